@@ -1,0 +1,83 @@
+"""Figure 3: paths of the tip, centre and tail of rigid and flexible rods for several N (H0 = 0.15 m).
+
+    python scenarios/fig3_paths.py [--quick] [--out DIR] [--ns 3,5,10,15,20,30] [--seeds 1] [--workers 2]
+
+Runs through pymgran's sweep (rigid and flexible x N x seeds, kept run folders)
+and reads each run's track.csv. Writes into renders/fig3_paths/ (or --out):
+
+- fig3_paths.toml, fig3_paths.csv, fig3_paths_runs/: the sweep's spec, table and runs;
+- fig3_paths_long.csv: kind, n, seed, t_s, point (tip | centre | tail), x_m
+  (horizontal, from the release line), depth_m (below the bed's initial free
+  surface, downward positive), one row per point per 1 ms sample;
+- fig3.png: one panel per kind, one colour per N, tip solid / centre dashed /
+  tail dotted (cm, depth downward).
+"""
+
+from __future__ import annotations
+
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+import study
+
+NS = (3, 5, 10, 15, 20, 30)
+QUICK_NS = (3, 15)
+POINTS = {"tip": "-", "centre": "--", "tail": ":"}
+LONG_COLUMNS = ("kind", "n", "seed", "t_s", "point", "x_m", "depth_m")
+
+
+def main(argv=None) -> int:
+    ap = study.parser(__doc__)
+    ap.add_argument("--ns", help=f"rod lengths N, comma-separated (default {','.join(map(str, NS))}; "
+                    f"--quick: {','.join(map(str, QUICK_NS))})")
+    ap.add_argument("--seeds", type=int, default=1, help="bed seeds per (kind, N): 0, 1, ...")
+    ap.add_argument("--h0", type=float, default=study.ROD_H0_M, help="drop height, m")
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    out = study.out_dir(a, __file__)
+    ns = [int(x) for x in a.ns.split(",")] if a.ns else list(QUICK_NS if a.quick else NS)
+    grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0],
+            "bed.seed": study.seeds(a.seeds)}
+    rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers)
+
+    long_rows = []
+    fig, axes = plt.subplots(1, len(study.KINDS), figsize=(8, 6), sharex=True, sharey=True, squeeze=False)
+    colours = dict(zip(ns, plt.cm.viridis(np.linspace(0, 0.9, len(ns)))))
+    for ax, kind in zip(axes[0], study.KINDS):
+        for r in sorted((r for r in rows if r["intruder"] == kind), key=lambda r: (int(r["n"]), int(r["seed"]))):
+            n, seed = int(r["n"]), int(r["seed"])
+            run_dir = runs / r["scene_hash"]
+            scene = study.read_result(run_dir)["scene"]
+            x0 = 0.5 * scene["cell"]["width_m"] + scene["intruder"]["offset_m"]  # the release line
+            surface = float(r["surface_y_m"])
+            tr = study.read_track(run_dir)
+            for point, style in POINTS.items():
+                x, depth = tr[f"{point}_x_m"] - x0, surface - tr[f"{point}_y_m"]
+                long_rows += [{"kind": kind, "n": n, "seed": seed, "t_s": f"{t:.4f}", "point": point,
+                               "x_m": f"{xi:.6g}", "depth_m": f"{di:.6g}"}
+                              for t, xi, di in zip(tr["t_s"], x, depth)]
+                label = f"N = {n}" if point == "tip" and seed == 0 else None
+                ax.plot(100 * x, 100 * depth, style, color=colours[n], lw=1.2, label=label)
+        ax.set_title(f"{kind} rods, H0 = {a.h0 * 100:g} cm")
+        ax.set_xlabel("x from the release line (cm)")
+        ax.axhline(0, color="0.6", lw=0.6)
+        ax.set_aspect("equal", adjustable="box")
+    axes[0][0].set_ylabel("depth below the free surface (cm)")
+    axes[0][0].invert_yaxis()  # depth downward, as in the cell
+    handles = [plt.Line2D([], [], color="k", ls=s, label=p) for p, s in POINTS.items()]
+    axes[0][0].legend(handles=handles, loc="lower left", fontsize=8)
+    axes[0][-1].legend(loc="lower right", fontsize=8)
+    if a.quick:
+        fig.suptitle(study.QUICK_NOTE, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / "fig3.png", dpi=150)
+    plt.close(fig)
+    long_csv = study.write_csv(out / "fig3_paths_long.csv", long_rows, LONG_COLUMNS)
+    study.done(__file__, t0, [long_csv, out / "fig3.png", out / "fig3_paths.csv"])
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

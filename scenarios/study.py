@@ -1,0 +1,209 @@
+"""Shared settings and helpers of the study's figure scripts (scenarios/fig*.py, rotation_stats.py).
+
+The figure bed is 0.25 m wide and 0.25 m deep: the package's default 0.15 m bed
+is too shallow (a rigid N = 15 rod reaches its floor). Everything else is the
+package's default Scene: calibrated materials, accurate pymunk numerics,
+t_max 2 s with stop at rest. Nothing here is tuned to any figure.
+
+``--quick`` is a smoke test of a script, not a result: a 0.10 m x 0.08 m bed,
+cheap pymunk numerics (dt 2.5e-4 s, 60 iterations), t_max 0.5 s, fewer seeds
+and parameter values. Not the --fast preview itself (PymunkNumerics.fast():
+2.5e-4 s, 30 iterations): a flexible rod's pivot joints need the solver
+iterations, and with 30 of them (at 2.5e-4 s, and even at 1e-4 s) a flexible
+N = 15 rod on some quick beds trips the stability guard (bead spacing drifts
+6-7 %, limit 5 %); a smoke test must not fail by chance. fast()'s time step
+with the default 60 iterations ran every quick scene and costs about the same
+as 1e-4 s with 30 iterations.
+
+The scripts run as ``python scenarios/NAME.py``, so this folder is on sys.path
+and ``import study`` works; they write into renders/NAME/ unless --out is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only, no display
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+RENDERS = ROOT / "renders"
+
+CELL_WIDTH_M = 0.25
+BED_DEPTH_M = 0.25
+QUICK_CELL_WIDTH_M = 0.10
+QUICK_BED_DEPTH_M = 0.08
+QUICK_T_MAX_S = 0.5
+QUICK_DT_S = 2.5e-4  # PymunkNumerics.fast().dt_s
+QUICK_ITERATIONS = 60  # PymunkNumerics().iterations, see above
+#: the study's drop height for rods (final depth versus N)
+ROD_H0_M = 0.15
+KINDS = ("rigid", "flexible")
+#: what a --quick figure says of itself
+QUICK_NOTE = "--quick: small bed, cheap numerics, not a result"
+
+
+# -- command line ----------------------------------------------------------------
+
+def parser(doc: str, *, workers: bool = True) -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description=doc.strip().splitlines()[0],
+                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="smoke test: small bed, cheap numerics, "
+                    "few runs (not a result)")
+    ap.add_argument("--out", metavar="DIR", help="output folder (default: renders/<script name>)")
+    if workers:
+        ap.add_argument("--workers", type=int, default=2, help="simulation processes")
+    return ap
+
+
+def out_dir(args, script_file: str) -> Path:
+    out = Path(args.out) if args.out else RENDERS / Path(script_file).stem
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def done(script_file: str, t0: float, paths) -> None:
+    print(f"{Path(script_file).stem}: wrote " + ", ".join(str(p) for p in paths))
+    print(f"{Path(script_file).stem}: wall time {time.perf_counter() - t0:.1f} s", flush=True)
+
+
+# -- scenes ----------------------------------------------------------------------
+
+def base_overrides(quick: bool) -> dict:
+    """The figure bed (and in quick mode the cheap numerics), in the Scene's JSON layout."""
+    if not quick:
+        return {"cell": {"width_m": CELL_WIDTH_M}, "bed": {"depth_m": BED_DEPTH_M}}
+    return {"cell": {"width_m": QUICK_CELL_WIDTH_M}, "bed": {"depth_m": QUICK_BED_DEPTH_M},
+            "pymunk": {"dt_s": QUICK_DT_S, "iterations": QUICK_ITERATIONS}, "run": {"t_max_s": QUICK_T_MAX_S}}
+
+
+def intruder_fields(kind: str, n: int | None = None, rows: int | None = None, columns: int | None = None) -> dict:
+    if kind == "jet":
+        return {"kind": "jet", "rows": rows, "columns": columns}
+    return {"kind": kind, "n": n}
+
+
+def make_scene(quick: bool, *, kind: str, seed: int, h0_m: float, n=None, rows=None, columns=None):
+    """A Scene on the figure bed (the default Scene otherwise)."""
+    from pymgran.scene import Scene
+
+    d = Scene().to_dict()
+    for section, values in base_overrides(quick).items():
+        d[section].update(values)
+    d["intruder"].update(intruder_fields(kind, n, rows, columns), material=None)
+    d["drop"]["h0_m"] = h0_m
+    d["bed"]["seed"] = seed
+    return Scene.from_dict(d)
+
+
+def _simulate_job(job):
+    from pymgran.scene import Scene
+    from pymgran.simulate import simulate
+
+    scene_dict, run_dir, capture_hz = job
+    return simulate(Scene.from_dict(scene_dict), run_dir, progress=False, capture_hz=capture_hz)
+
+
+def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
+    """simulate() each (scene, run_dir) with frame capture, on ``workers`` processes;
+    results in the given order."""
+    jobs = [(s.to_dict(), str(d), capture_hz) for s, d in scenes_and_dirs]
+    if workers <= 1 or len(jobs) == 1:
+        return [_simulate_job(j) for j in jobs]
+    with ProcessPoolExecutor(min(workers, len(jobs))) as ex:
+        return list(ex.map(_simulate_job, jobs))
+
+
+# -- sweeps ----------------------------------------------------------------------
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"no TOML form for {v!r}")
+
+
+def toml_text(spec: dict) -> str:
+    """A sweep spec ({"base": nested dict, "grid": {dotted path: list}, "cases":
+    [{dotted path: value or list}]}) as TOML (tomllib reads TOML, the standard
+    library cannot write it)."""
+    lines = []
+    for section, values in spec.get("base", {}).items():
+        lines.append(f"[base.{section}]")
+        lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
+        lines.append("")
+    tables = ([("[grid]", spec["grid"])] if "grid" in spec else []) + [("[[cases]]", c) for c in spec.get("cases", [])]
+    for header, table in tables:
+        lines.append(header)
+        lines += [f'"{k}" = {_toml_value(v)}' for k, v in table.items()]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int,
+              cases=()) -> tuple[list[dict], Path, int]:
+    """Write out/NAME.toml (figure bed + grid and/or cases), run it with pymgran's sweep into
+    out/NAME.csv keeping every run's folder (out/NAME_runs/<scene hash>/, with
+    track.csv), and return (this sweep's ok rows, the runs folder, the number of
+    failed runs; they are printed and left out of the figures). Rows of other
+    scenes a resumed CSV may hold (another --quick setting) are left out."""
+    from pymgran.sweep import load_sweep, read_rows, run_sweep as sweep_run
+
+    spec_path, csv_path = out / f"{name}.toml", out / f"{name}.csv"
+    spec = {"base": base_overrides(quick), **({"grid": grid} if grid else {}), "cases": list(cases)}
+    spec_path.write_text(f"# written by scenarios/{name}.py; the same runs: pymgran sweep {spec_path.name} "
+                         f"--out {csv_path.name} --keep-runs\n" + toml_text(spec))
+    sweep = load_sweep(spec_path)
+    s = sweep_run(sweep, csv_path, workers=workers, keep_runs=True)
+    print(f"sweep {spec_path}: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done", flush=True)
+    want = {t.hash for t in sweep.tasks}
+    rows = [r for r in read_rows(csv_path) if r["scene_hash"] in want]
+    bad = [r for r in rows if r["status"] != "ok"]
+    for r in bad:
+        print(f"  failed: {r['scene_name']}: {r['error']}")
+    floor = sum(r["reached_floor"] == "true" for r in rows)
+    if floor:
+        print(f"  {floor} of {len(rows)} runs reached the bed's floor: their depth is a lower bound "
+              f"(reached_floor in {csv_path.name})")
+    return [r for r in rows if r["status"] == "ok"], csv_path.with_name(csv_path.stem + "_runs"), len(bad)
+
+
+def read_track(run_dir) -> dict:
+    """track.csv of a run as name -> float array."""
+    with open(Path(run_dir) / "track.csv", newline="") as f:
+        rows = list(csv.reader(f))
+    names, data = rows[0], np.array(rows[1:], dtype=float).reshape(-1, len(rows[0]))
+    return {n: data[:, i] for i, n in enumerate(names)}
+
+
+def read_result(run_dir) -> dict:
+    return json.loads((Path(run_dir) / "result.json").read_text())
+
+
+def write_csv(path, rows, columns) -> Path:
+    path = Path(path)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
+def seeds(count: int, start: int = 0) -> list[int]:
+    if count < 1:
+        raise SystemExit("--seeds must be at least 1")
+    return list(range(start, start + count))
+

@@ -1,0 +1,147 @@
+"""The study's figure scripts (scenarios/fig*.py, rotation_stats.py) end to end in --quick mode.
+
+Each script runs as a user runs it (``python scenarios/NAME.py --quick --out DIR``,
+one worker) on the session's fresh bed cache; the tests check the exit code,
+the CSV columns and rows, and that every PNG holds a picture. The quick runs are
+smoke tests (small bed, cheap numerics): no number of them is a result, so only
+their form and physical sense are checked. About a minute for the file on 2 cores.
+"""
+
+import csv
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+
+
+def run_script(name, out, *extra):
+    cmd = [sys.executable, str(SCENARIOS / f"{name}.py"), "--quick", "--out", str(out), *extra]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    assert proc.returncode == 0, f"{name} exited {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+    assert f"{name}: wrote" in proc.stdout and str(out) in proc.stdout
+    assert f"{name}: wall time" in proc.stdout
+    return proc.stdout
+
+
+def read_csv(path):
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        return reader.fieldnames, list(reader)
+
+
+def assert_picture(path):
+    img = iio.imread(path)
+    assert img.ndim >= 2 and img.shape[0] > 50 and img.shape[1] > 50, (path, img.shape)
+    assert float(np.asarray(img, dtype=float).std()) > 5.0, f"{path} looks blank"
+
+
+def positive(value):
+    v = float(value)
+    return math.isfinite(v) and v > 0
+
+
+def test_fig2_rigid_vs_flexible(tmp_path):
+    out = tmp_path / "fig2"
+    run_script("fig2_rigid_vs_flexible", out, "--workers", "1")
+    cols, rows = read_csv(out / "fig2.csv")
+    assert cols == ["kind", "n", "h0_m", "seed", "final_depth_m", "final_depth_max_m", "final_tilt_deg",
+                    "turn_side", "stop_time_s", "stop_reason", "at_rest", "reached_floor"]
+    assert [r["kind"] for r in rows] == ["rigid", "flexible"]
+    for r in rows:
+        assert (r["n"], float(r["h0_m"]), r["seed"]) == ("15", 0.15, "0")
+        assert positive(r["final_depth_m"]) and float(r["final_depth_max_m"]) >= float(r["final_depth_m"])
+        assert 0 <= float(r["final_tilt_deg"]) <= 180 and r["turn_side"] in ("left", "right", "none")
+        assert positive(r["stop_time_s"])
+    for png in ("fig2", "rigid_snapshots", "rigid_montage", "flexible_snapshots", "flexible_montage"):
+        assert_picture(out / f"{png}.png")
+    assert (out / "runs" / "flexible" / "states.npz").exists()
+
+
+def test_fig3_paths(tmp_path):
+    out = tmp_path / "fig3"
+    run_script("fig3_paths", out, "--workers", "1")
+    cols, rows = read_csv(out / "fig3_paths_long.csv")
+    assert cols == ["kind", "n", "seed", "t_s", "point", "x_m", "depth_m"]
+    runs = {}
+    for r in rows:
+        runs.setdefault((r["kind"], int(r["n"]), int(r["seed"]), r["point"]), []).append(r)
+    assert set(runs) == {(k, n, 0, p) for k in ("rigid", "flexible") for n in (3, 15)
+                         for p in ("tip", "centre", "tail")}
+    for key, path in runs.items():
+        t = np.array([float(r["t_s"]) for r in path])
+        x = np.array([float(r["x_m"]) for r in path])
+        depth = np.array([float(r["depth_m"]) for r in path])
+        assert len(path) > 50 and np.all(np.diff(t) > 0), key
+        assert np.all(np.isfinite(x)) and np.all(np.isfinite(depth)), key
+        assert abs(x[0]) < 1e-6, key  # released on the release line
+        if key[3] != "tail":
+            assert depth[-1] > 0, key  # ends below the free surface
+    # the sweep's own table and its spec sit beside it
+    _, sweep_rows = read_csv(out / "fig3_paths.csv")
+    assert len(sweep_rows) == 4 and all(r["status"] == "ok" for r in sweep_rows)
+    assert_picture(out / "fig3.png")
+
+
+def test_fig4_jet(tmp_path):
+    out = tmp_path / "fig4"
+    run_script("fig4_jet", out)
+    cols, rows = read_csv(out / "fig4_jet.csv")
+    assert cols == ["t_s", "com_x_m", "com_depth_m", "spread_x_m", "spread_y_m", "deepest_depth_m"]
+    data = {c: np.array([float(r[c]) for r in rows]) for c in cols}
+    assert len(rows) > 50 and np.all(np.diff(data["t_s"]) > 0)
+    assert all(np.all(np.isfinite(v)) for v in data.values())
+    assert data["com_depth_m"][0] < 0 < data["com_depth_m"][-1]  # from above the surface into the bed
+    assert np.all(data["deepest_depth_m"] >= data["com_depth_m"])
+    assert data["spread_x_m"][-1] > data["spread_x_m"][0]  # the jet ends wider than it came
+    assert_picture(out / "fig4_snapshots.png")
+    assert_picture(out / "fig4_track.png")
+
+
+def test_fig6_jet_arrays(tmp_path):
+    from pymgran.sweep import load_sweep
+
+    out = tmp_path / "fig6"
+    run_script("fig6_jet_arrays", out, "--workers", "1")
+    _, rows = read_csv(out / "fig6_jet_arrays.csv")
+    assert all(r["status"] == "ok" and r["intruder"] == "jet" and r["rows"] == "25" for r in rows)
+    assert sorted((int(r["columns"]), float(r["h0_m"])) for r in rows) == [(1, 0.15), (1, 0.3), (2, 0.15), (2, 0.3)]
+    assert all(positive(r["final_depth_m"]) for r in rows)
+    # the spec written beside the table is the sweep that made it
+    assert {t.hash for t in load_sweep(out / "fig6_jet_arrays.toml").tasks} == {r["scene_hash"] for r in rows}
+    cols, summary = read_csv(out / "fig6_summary.csv")
+    assert cols == ["h0_m", "columns", "runs", "yf_mean_m", "yf_std_m", "reached_floor"]
+    assert len(summary) == 4 and all(r["runs"] == "1" and positive(r["yf_mean_m"]) for r in summary)
+    assert_picture(out / "fig6.png")
+
+
+def test_rotation_stats(tmp_path):
+    out = tmp_path / "rotation"
+    run_script("rotation_stats", out, "--workers", "1")
+    cols, counts = read_csv(out / "rotation_counts.csv")
+    assert cols == ["kind", "n", "runs", "left", "right", "none", "p_value"]
+    assert [(r["kind"], r["n"]) for r in counts] == [(k, n) for k in ("rigid", "flexible") for n in ("5", "15", "all")]
+    for r in counts:
+        runs, left, right, none = (int(r[c]) for c in ("runs", "left", "right", "none"))
+        assert runs == (4 if r["n"] == "all" else 2) and left + right + none == runs
+        if left + right:
+            assert 0 < float(r["p_value"]) <= 1
+    cols, runs = read_csv(out / "rotation_runs.csv")
+    assert len(runs) == 8
+    # each (kind, N) has its own beds; rigid and flexible rods of one N share them
+    seeds = {}
+    for r in runs:
+        seeds.setdefault((r["kind"], r["n"]), []).append(int(r["seed"]))
+    assert seeds[("rigid", "5")] == seeds[("flexible", "5")] == [0, 1]
+    assert seeds[("rigid", "15")] == seeds[("flexible", "15")] == [2, 3]
+    for r in runs:
+        assert positive(r["final_depth_m"])
+        if r["kind"] == "flexible":
+            assert math.isfinite(float(r["final_buckling_m"])) and float(r["max_buckling_m"]) >= 0
+        else:
+            assert r["max_buckling_m"] == ""
+    assert_picture(out / "rotation_stats.png")
