@@ -83,3 +83,34 @@ def final_numbers(kind: str, pos_final: np.ndarray, radius: float, surface_y: fl
         out["final_tilt_deg"] = abs(tilt)
         out["turn_side"] = "right" if tilt > 0 else ("left" if tilt < 0 else "none")
     return out
+
+
+def saturation(n, a, n_star):
+    """The study's fit of final depth against intruder size: y_F = A (1 - exp(-N / N*))."""
+    return a * -np.expm1(-np.asarray(n, float) / n_star)
+
+
+def fit_saturation(n, y_f) -> dict:
+    """Least-squares fit of y_F = A (1 - exp(-N / N*)) to single runs (scipy's curve_fit).
+
+    n, y_f: one entry per run (not per-N means, so the scatter over seeds sets the
+    uncertainties: the covariance is scaled by the residual variance). Returns A (m),
+    N*, their standard errors, the residual RMS (m) and the number of runs; the
+    errors are inf when the data cannot fix both parameters (fewer than three runs
+    or N values, or a fit that does not converge)."""
+    from scipy.optimize import curve_fit
+
+    n, y_f = np.asarray(n, float), np.asarray(y_f, float)
+    out = {"a_m": float("nan"), "a_err_m": float("inf"), "n_star": float("nan"), "n_star_err": float("inf"),
+           "rms_m": float("nan"), "runs": int(len(n))}
+    if len(n) < 3 or len(np.unique(n)) < 2:
+        return out
+    guess = (float(y_f.max()), float(max(np.median(n), 1.0)))
+    try:
+        p, cov = curve_fit(saturation, n, y_f, p0=guess, bounds=([0.0, 1e-3], [np.inf, 1e4]))
+    except (RuntimeError, ValueError):
+        return out
+    err = np.sqrt(np.diag(cov)) if np.all(np.isfinite(cov)) else np.full(2, np.inf)
+    out.update(a_m=float(p[0]), a_err_m=float(err[0]), n_star=float(p[1]), n_star_err=float(err[1]),
+               rms_m=float(np.sqrt(np.mean((saturation(n, *p) - y_f) ** 2))))
+    return out

@@ -178,9 +178,17 @@ class PymunkNumerics:
     (60, 1e-4 s) 0.1-0.2 cm. The default is the last, the accurate one;
     ``PymunkNumerics.fast()`` (``pymgran run --fast``) is the first, for
     previews, about 5x cheaper.
+
+    dt_s = None (default): 1e-4 s, or finer for fast impacts, so that the intruder
+    moves at most ``step_travel`` (7.5 %) of its bead radius per step at its
+    impact speed: dt = min(1e-4 s, step_travel x R / v_impact). 7.5 % is what
+    1e-4 s gives at the study's H0 = 0.15 m (1.72 m/s), the resolution the
+    cross-check measured as accurate; a fixed 1e-4 s left no stability margin at
+    H0 = 1 m and let a flexible rod's joints drift at 2 m (scenarios/stability_map.py).
     """
 
-    dt_s: float = 1e-4
+    dt_s: float | None = None
+    step_travel: float = 0.075
     iterations: int = 60
     collision_slop_m: float = 2e-5
     #: fraction of overlap left uncorrected after one second (Chipmunk's collision_bias)
@@ -193,7 +201,9 @@ class PymunkNumerics:
     spatial_hash: bool = True
 
     def __post_init__(self):
-        check_range("pymunk.dt_s", self.dt_s, 0.0, 0.01)
+        if self.dt_s is not None:
+            check_range("pymunk.dt_s", self.dt_s, 0.0, 0.01)
+        check_range("pymunk.step_travel", self.step_travel, 0.0, 1.0)
         check_int("pymunk.iterations", self.iterations, 1, 10000)
         check_range("pymunk.collision_slop_m", self.collision_slop_m, 0.0, 1e-3, lo_open=False)
         check_range("pymunk.collision_bias", self.collision_bias, 0.0, 1.0, hi_open=True)
@@ -206,6 +216,17 @@ class PymunkNumerics:
         """The preview setting: 2.5e-4 s, 30 iterations (about 5x cheaper; a single
         bead goes ~40 % deeper than the converged answer)."""
         return cls(dt_s=2.5e-4, iterations=30)
+
+    def resolved_dt(self, bead_radius_m: float, impact_speed_m_s: float) -> float:
+        """The time step a run uses (see the class docstring for dt_s = None)."""
+        if self.dt_s is not None:
+            return float(self.dt_s)
+        v = abs(float(impact_speed_m_s))
+        return PYMUNK_DT_MAX_S if v == 0 else min(PYMUNK_DT_MAX_S, self.step_travel * bead_radius_m / v)
+
+
+#: the longest pymunk step of the automatic choice (PymunkNumerics.dt_s = None)
+PYMUNK_DT_MAX_S = 1e-4
 
 
 @dataclass(frozen=True)
@@ -271,8 +292,11 @@ class Skipping:
     active_radius_m: float = 0.05
     rest_speed_m_s: float = 0.005
     check_interval_s: float = 0.005
+    wake_load_factor: float | None = 1.5
 
     def __post_init__(self):
+        if self.wake_load_factor is not None:
+            check_range("skip.wake_load_factor", self.wake_load_factor, 1.0, 1000.0, lo_open=False)
         if not isinstance(self.freeze_bed, bool):
             raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
         check_range("skip.active_radius_m", self.active_radius_m, 0.0, 10.0)

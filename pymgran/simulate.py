@@ -129,6 +129,8 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
         "surface_y_m": bed.surface_y,
         "impact_speed_m_s": float(-layout.velocity[1]),
         "fall_time_s": layout.fall_time_s,
+        # flexible rods: the largest relative error of a bead spacing seen (the pivots' drift)
+        "max_joint_drift": guard.max_drift if it.kind == "flexible" else None,
         "frozen_fraction_mean": None if freezer is None else freezer.mean_frozen_fraction,
         "pymgran_version": __version__,
         "scene_hash": scene.hash(),

@@ -114,7 +114,7 @@ RESULT_COLUMNS = (
     "engine", "intruder", "n", "rows", "columns", "h0_m", "seed",
     "final_depth_m", "final_depth_max_m", "final_tilt_deg", "turn_side",
     "at_rest", "reached_floor", "stop_reason", "stop_time_s", "sim_time_s", "steps", "dt_s", "wall_time_s",
-    "bed_particles", "phi", "surface_y_m", "impact_speed_m_s", "fall_time_s", "frozen_fraction_mean",
+    "bed_particles", "phi", "surface_y_m", "impact_speed_m_s", "fall_time_s", "max_joint_drift", "frozen_fraction_mean",
     "pymgran_version",
 )
 #: result columns that are known from the scene alone (filled on error rows too)

@@ -56,8 +56,8 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
 from pymgran.errors import PymgranError, StabilityError  # noqa: E402
 from pymgran.observers.base import Observer  # noqa: E402
-from pymgran.observers.guard import (OVERLAP_LIMIT, StabilityGuard, chain_drift, first_nonfinite,  # noqa: E402
-                                     first_outside, pair_overlap, wall_overlap)
+from pymgran.observers.guard import (DRIFT_LIMIT, OVERLAP_LIMIT, StabilityGuard, chain_drift, first_nonfinite,  # noqa: E402
+                                     first_outside, pair_overlap, self_overlap, wall_overlap)
 from pymgran import energy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,7 +71,7 @@ INTRUDERS = {  # label -> Intruder kwargs
 }
 H0S = (0.05, 0.15, 0.3, 0.6, 1.0, 2.0)
 GRID = {
-    "pymunk": dict(dt=(5e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3), iterations=(60,)),
+    "pymunk": dict(dt=(2.5e-5, 5e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3), iterations=(60,)),
     "reference": dict(dt=(5e-7, 1e-6, 2e-6, 4e-6, 8e-6, 1.6e-5, 3.2e-5), iterations=(None,)),
 }
 QUICK = {
@@ -82,7 +82,6 @@ QUICK_H0S = (0.15, 1.0, 2.0)
 KINDS = ("stable", "drift", "energy", "tunnel", "escape", "nan")  # worst last
 T_MAX_S = 0.3
 WIDTH_M, DEPTH_M, HEIGHT_M = 0.10, 0.08, 2.5
-DRIFT_LIMIT = 0.05
 SEED = 0
 
 COLUMNS = ["engine", "intruder", "h0_m", "impact_speed_m_s", "dt_s", "iterations", "default_dt_s", "status",
@@ -204,6 +203,11 @@ class Probe(Observer):
             if i is not None:
                 self._hit("escape", state, f"{who} {i} left the cell")
                 return self._unstable()
+        # grains through each other: the production guard checks this too (it stopped
+        # one map run that this probe, without the check, had called stable)
+        f, i, j = self_overlap(bp, self.rg)
+        if f > OVERLAP_LIMIT:
+            self._hit("tunnel", state, f"grain {i} {f:.0%} into grain {j}")
         f, i, j = pair_overlap(ip, self.rb, bp, self.rg)
         self.max_overlap = max(self.max_overlap, f)
         if f > OVERLAP_LIMIT:
@@ -259,7 +263,9 @@ def run_one(params: dict) -> dict:
         engine = make_engine(scene, bed, layout)
     from pymgran.scene import PymunkNumerics
 
-    row["default_dt_s"] = PymunkNumerics().dt_s if engine_name == "pymunk" else getattr(engine, "default_dt", "")
+    # the default a run of this scene would use (pymunk's depends on the impact speed)
+    row["default_dt_s"] = (PymunkNumerics().resolved_dt(r, v) if engine_name == "pymunk"
+                           else getattr(engine, "default_dt", ""))
     probe = Probe(scene, bed)
     t0 = time.perf_counter()
     err = None

@@ -42,3 +42,18 @@ def test_jet_stats():
     js = jet_stats(p, 0.5)
     assert np.allclose(js["com"], [[1.0, 1.0]]) and js["deepest_y"][0] == -0.5
     assert js["spread_x"][0] == pytest.approx(np.std([0, 2, 1]))
+
+
+def test_fit_saturation_recovers_known_parameters_within_its_errors():
+    from pymgran.analysis import fit_saturation, saturation
+
+    rng = np.random.default_rng(3)
+    n = np.repeat([1, 2, 3, 5, 7, 10, 15, 20, 30], 5)
+    y = saturation(n, 0.12, 6.0) + rng.normal(0, 0.005, len(n))
+    f = fit_saturation(n, y)
+    assert f["runs"] == 45 and abs(f["rms_m"] - 0.005) < 0.0015
+    assert abs(f["a_m"] - 0.12) < 3 * f["a_err_m"] and f["a_err_m"] < 0.01
+    assert abs(f["n_star"] - 6.0) < 3 * f["n_star_err"] and f["n_star_err"] < 1.5
+    # too little data to fix two parameters: no numbers pretending otherwise
+    bad = fit_saturation([5, 5, 5], [0.1, 0.11, 0.09])
+    assert np.isnan(bad["a_m"]) and bad["a_err_m"] == np.inf

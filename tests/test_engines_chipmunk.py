@@ -114,3 +114,15 @@ def test_a_resting_steel_bead_does_not_creep_into_the_bed():
     assert bed.surface_y - y0 > 0.005  # it did go in
     eng.step(int(1.0 / eng.dt))
     assert y0 - eng.state().intruder_pos[0, 1] < 1.5e-3
+
+
+def test_engine_step_follows_the_impact_speed():
+    slow = small_scene("jet", n=1, h0=0.05).replace(pymunk=PymunkNumerics(iterations=30))  # dt automatic
+    fast = slow.replace(drop=Drop(h0_m=2.0), cell=Cell(width_m=0.08, height_m=2.5))
+    for scene in (slow, fast):
+        bed = get_bed(scene)
+        lay = layout_intruder(scene, bed)
+        eng = PymunkEngine(scene, bed, lay)
+        v = float(np.hypot(*lay.velocity))
+        assert eng.dt == pytest.approx(min(1e-4, 0.075 * lay.radius[0] / v))
+    assert eng.dt < 8e-5  # 2 m: ~2.3 m/s at impact (the wall damping caps the fall speed near m g / beta)

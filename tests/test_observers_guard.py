@@ -200,6 +200,33 @@ def test_nan_in_the_intruder_is_caught_at_the_next_sample(tmp_path):
     assert t == pytest.approx(inj.done_at + 1e-3)
 
 
+def pull_magnet(engine, k, dx):
+    """Move magnet k of a flexible rod sideways by dx (m), past what its joints allow."""
+    bed = set(engine.bed_bodies)
+    b = [b for b in engine.space.bodies if b not in bed][k]
+    b.position = (b.position.x + dx, b.position.y)
+
+
+def test_joint_drift_of_a_flexible_rod_stops_the_run(tmp_path):
+    # pymunk only: the reference's bonds are stiff springs that pull a displaced
+    # magnet back within a sample, so there an injected drift heals before it is seen
+    # (the check itself is engine-neutral: it reads only the State)
+    sc = small_scene("flexible", n=5, h0=0.05).replace(run=RunControl(t_max_s=0.05, stop_at_rest=False))
+    d = sc.materials.magnet.diameter_m
+    inj = Inject(0.01, lambda e: pull_magnet(e, 2, 0.8 * d))
+    with pytest.raises(StabilityError, match=r"flexible-rod joint [12] \(beads \d and \d\) has drifted: bead spacing "
+                       r"off the diameter by \d+\.\d% \(limit 10%\)") as ei:
+        simulate(sc, tmp_path, observers=[inj], progress=False)
+    assert ei.value.failure["t_s"] == pytest.approx(inj.done_at, abs=1.5e-3)
+    assert (tmp_path / "last_good_state.npz").exists() and (tmp_path / "track.csv").exists()
+
+
+def test_a_sound_flexible_rod_run_does_not_trip_the_drift_check():
+    sc = small_scene("flexible", n=5, h0=0.05)
+    res = simulate(sc, None, progress=False)
+    assert res["at_rest"] and 0 < res["max_joint_drift"] < 0.05
+
+
 @pytest.mark.parametrize("engine", ["pymunk", "reference"])
 def test_grain_pushed_out_of_the_cell(engine, tmp_path):
     sc = quick_scene(engine, t_max=0.1 if engine == "pymunk" else 0.03)

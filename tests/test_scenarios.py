@@ -145,3 +145,25 @@ def test_rotation_stats(tmp_path):
         else:
             assert r["max_buckling_m"] == ""
     assert_picture(out / "rotation_stats.png")
+
+
+def test_fig5_depth_vs_n(tmp_path):
+    out = tmp_path / "fig5"
+    stdout = run_script("fig5_depth_vs_n", out, "--workers", "1")
+    _, rows = read_csv(out / "fig5_depth_vs_n.csv")
+    assert all(r["status"] == "ok" and positive(r["final_depth_m"]) for r in rows)
+    sizes = sorted((r["intruder"], int(r["rows"]) * int(r["columns"]) if r["intruder"] == "jet" else int(r["n"]))
+                   for r in rows)
+    assert sizes == sorted((k, n) for k in ("rigid", "flexible", "jet") for n in (1, 3, 6))
+    assert all(r["columns"] == "1" for r in rows if r["intruder"] == "jet")  # N x 1 columns
+    cols, summary = read_csv(out / "fig5_summary.csv")
+    assert cols == ["kind", "n", "runs", "yf_mean_m", "yf_std_m", "reached_floor"] and len(summary) == 9
+    cols, fits = read_csv(out / "fig5_fits.csv")
+    assert cols == ["kind", "a_m", "a_err_m", "n_star", "n_star_err", "rms_m", "runs", "reached_floor"]
+    assert [f["kind"] for f in fits] == ["rigid", "flexible", "jet"]
+    for f in fits:
+        # A is of the order of the depths it was fitted to; printed as the table says
+        deepest = max(float(r["yf_mean_m"]) for r in summary if r["kind"] == f["kind"])
+        assert 0.5 * deepest < float(f["a_m"]) < 2 * deepest and float(f["n_star"]) > 0
+        assert f"{f['kind']:8s} A = {100 * float(f['a_m']):.2f} +- " in stdout
+    assert_picture(out / "fig5.png")

@@ -78,3 +78,15 @@ def test_json_refuses_unknown_and_malformed():
 def test_load_missing_file(tmp_path):
     with pytest.raises(SceneError, match="scene file"):
         Scene.load(tmp_path / "nope.json")
+
+
+def test_automatic_pymunk_step_keeps_the_travel_per_step():
+    num, r = PymunkNumerics(), 2.35e-3
+    assert num.dt_s is None
+    assert num.resolved_dt(r, 1.72) == 1e-4            # the study's H0 = 0.15 m: 1e-4 s
+    assert num.resolved_dt(r, 0.0) == 1e-4
+    fast = num.resolved_dt(r, 6.26)                    # H0 = 2 m
+    assert fast == pytest.approx(0.075 * r / 6.26) and fast * 6.26 / r == pytest.approx(0.075)
+    assert PymunkNumerics(dt_s=2e-4).resolved_dt(r, 6.26) == 2e-4   # an explicit dt wins
+    with pytest.raises(SceneError, match="pymunk.step_travel"):
+        PymunkNumerics(step_travel=0)

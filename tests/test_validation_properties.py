@@ -55,7 +55,8 @@ FIELDS = [
     ("run", "stop_at_rest", "b", None, None, None, None, False),
     ("run", "rest_window_s", "f", 0.0, 100.0, True, False, False),
     ("run", "rest_displacement_m", "f", 0.0, 1.0, True, False, False),
-    ("pymunk", "dt_s", "f", 0.0, 0.01, True, False, False),
+    ("pymunk", "dt_s", "f", 0.0, 0.01, True, False, True),
+    ("pymunk", "step_travel", "f", 0.0, 1.0, True, False, False),
     ("pymunk", "iterations", "i", 1, 10000, False, False, False),
     ("pymunk", "collision_slop_m", "f", 0.0, 1e-3, False, False, False),
     ("pymunk", "collision_bias", "f", 0.0, 1.0, True, True, False),
@@ -69,6 +70,7 @@ FIELDS = [
     ("skip", "active_radius_m", "f", 0.0, 10.0, True, False, False),
     ("skip", "rest_speed_m_s", "f", 0.0, 10.0, False, False, False),
     ("skip", "check_interval_s", "f", 0.0, 1.0, True, False, False),
+    ("skip", "wake_load_factor", "f", 1.0, 1000.0, False, False, True),
 ]
 MATERIAL_FIELDS = [
     ("diameter_m", 0.0, 1.0, True, False), ("mass_kg", 0.0, 10.0, True, False),

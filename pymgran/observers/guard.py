@@ -8,6 +8,10 @@ every sample (intruder only, O(beads)):
   * escape: an intruder bead farther than one EPS diameter outside the cell;
   * wall overlap: an intruder bead pressing into a wall or the floor by more
     than ``overlap_limit`` of its radius (a bead tunnelling through a wall);
+  * joint drift (flexible rods): the spacing of two consecutive beads off the
+    bead diameter by more than ``drift_limit`` (10 %): the pivot joints have let
+    go, and the rod is no longer the chain of magnets it models (the largest
+    drift seen is kept as ``max_drift``, and reported in result.json);
 every ``bed_interval`` samples (one full read of the bed):
   * NaN / inf and escape of the bed grains;
   * intruder-bed overlap: an intruder bead overlapping a bed grain by more
@@ -52,6 +56,14 @@ from .base import Observer
 #: radius (measured on the small test beds); Hertz overlaps of the reference
 #: engine stay below ~0.05. Tunnelling through a grain goes on to ~2.
 OVERLAP_LIMIT = 1.0
+#: joint drift: a flexible rod's bead spacing off the diameter by more than this is
+#: counted as drift by the stability map (scenarios/stability_map.py, the 5 % of its spec)
+DRIFT_LIMIT = 0.05
+#: and by more than this stops a run: the joints have let go. Not 5 %: at the default
+#: numerics a 30-magnet chain's spacing errs by up to 5-6 % for a few ms at impact and
+#: then closes again (the pivots correct their error), which is a rod, not an explosion;
+#: result.json reports the run's largest drift (max_joint_drift) either way
+GUARD_DRIFT_LIMIT = 0.10
 #: the suggested time step is the current one divided by this
 DT_SUGGESTION_FACTOR = 4.0
 
@@ -167,8 +179,11 @@ class StabilityGuard(Observer):
 
     def __init__(self, scene, bed=None, *, bed_interval: int = 10, bed_overlap_every: int = 5,
                  overlap_limit: float = OVERLAP_LIMIT, energy_rel: float = energy.ENERGY_REL_TOL,
-                 energy_abs_height_m: float = energy.ENERGY_ABS_HEIGHT_M, check_energy: bool = True):
+                 energy_abs_height_m: float = energy.ENERGY_ABS_HEIGHT_M, check_energy: bool = True,
+                 drift_limit: float = GUARD_DRIFT_LIMIT):
         self.interval = 1
+        self.drift_limit = float(drift_limit)
+        self.chain = False
         self.bed_interval = max(1, int(bed_interval))
         self.bed_overlap_every = max(1, int(bed_overlap_every))
         self.overlap_limit = float(overlap_limit)
@@ -196,6 +211,7 @@ class StabilityGuard(Observer):
         #: the largest counted energy rise seen (J) and the largest overlap fraction seen
         self.max_energy_rise = 0.0
         self.max_overlap = 0.0
+        self.max_drift = 0.0
         self.last_good = None
         self.last_good_bed = None
         self.failure = None
@@ -211,6 +227,7 @@ class StabilityGuard(Observer):
         if layout is not None:
             self.intruder_radius = np.asarray(layout.radius, float)
             self.intruder_mass = np.asarray(layout.bead_mass, float)
+            self.chain = getattr(layout, "kind", None) == "flexible" and len(layout.radius) > 1
 
     @property
     def needs_bed(self):
@@ -260,6 +277,13 @@ class StabilityGuard(Observer):
                 self._fail(state, f"intruder bead {k}",
                            f"is {ov[k]:.0%} of its radius into a wall or the floor (limit "
                            f"{self.overlap_limit:.0%}): it is tunnelling out of the cell")
+        if self.chain:
+            f, k = chain_drift(pos, 2.0 * float(self.intruder_radius[0]))
+            self.max_drift = max(self.max_drift, f)
+            if f > self.drift_limit:
+                self._fail(state, f"flexible-rod joint {k} (beads {k} and {k + 1})",
+                           f"has drifted: bead spacing off the diameter by {f:.1%} (limit "
+                           f"{self.drift_limit:.0%}), the pivot joints are not holding")
 
     def _check_bed(self, state):
         self._bed_checks += 1

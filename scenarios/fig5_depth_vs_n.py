@@ -1,0 +1,134 @@
+"""Figure 5: final depth y_F against N for rigid rods, flexible rods and granular jets (H0 = 0.15 m).
+
+    python scenarios/fig5_depth_vs_n.py [--quick] [--out DIR] [--ns 1,2,3,5,7,10,15,20,30] [--seeds 5]
+                                        [--h0 0.15] [--workers 2]
+
+Runs through pymgran's sweep (kind x N x bed seeds; interrupted, it resumes):
+rods of N beads, and jets of N loose beads in one column (N x 1), each point
+the mean and standard deviation over the seeds (the study's five runs). Each
+kind is fitted with y_F = A (1 - exp(-N / N*)) by scipy's curve_fit on the
+single runs (pymgran.analysis.fit_saturation), with standard errors.
+y_F is result.json's final_depth_m: the intruder's centre of mass below the
+bed's initial free surface. A run whose intruder reached the bed's floor has a
+depth the floor limited (a lower bound): such points are drawn open, counted in
+the tables, and kept in the fit (the fit then describes this bed, and says so).
+
+Writes into renders/fig5_depth_vs_n/ (or --out):
+- fig5_depth_vs_n.toml, fig5_depth_vs_n.csv (the sweep's table, one row per run);
+- fig5_summary.csv: kind, n, runs, yf_mean_m, yf_std_m (population std), reached_floor;
+- fig5_fits.csv: kind, a_m, a_err_m, n_star, n_star_err, rms_m, runs, reached_floor;
+- fig5.png: y_F (cm) against N, mean +- std, the fits; an inset for the jets.
+"""
+
+from __future__ import annotations
+
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+import study
+from pymgran.analysis import fit_saturation, saturation
+
+NS = (1, 2, 3, 5, 7, 10, 15, 20, 30)
+QUICK_NS = (1, 3, 6)
+KINDS = ("rigid", "flexible", "jet")
+STYLE = {"rigid": ("tab:blue", "o"), "flexible": ("tab:red", "s"), "jet": ("tab:green", "^")}
+SUMMARY_COLUMNS = ("kind", "n", "runs", "yf_mean_m", "yf_std_m", "reached_floor")
+FIT_COLUMNS = ("kind", "a_m", "a_err_m", "n_star", "n_star_err", "rms_m", "runs", "reached_floor")
+
+
+def sweep_spec(ns, seeds, h0):
+    """Rods as a grid over kind x N; jets as cases of N x 1 columns (a jet is rows x columns)."""
+    grid = {"intruder.kind": list(study.KINDS), "intruder.n": list(ns), "drop.h0_m": [h0], "bed.seed": seeds}
+    cases = [{"intruder.kind": "jet", "intruder.rows": list(ns), "intruder.columns": 1, "drop.h0_m": h0,
+              "bed.seed": seeds}]
+    return grid, cases
+
+
+def size_of(row) -> int:
+    return int(row["rows"]) * int(row["columns"]) if row["intruder"] == "jet" else int(row["n"])
+
+
+def summarise(rows):
+    """Per (kind, N): the mean and std over seeds; per kind: the fit."""
+    summary, fits = [], []
+    for kind in KINDS:
+        mine = [r for r in rows if r["intruder"] == kind]
+        if not mine:
+            continue
+        n = np.array([size_of(r) for r in mine])
+        y = np.array([float(r["final_depth_m"]) for r in mine])
+        floor = np.array([r["reached_floor"] == "true" for r in mine])
+        for k in sorted(set(n.tolist())):
+            sel = n == k
+            summary.append({"kind": kind, "n": k, "runs": int(sel.sum()), "yf_mean_m": y[sel].mean(),
+                            "yf_std_m": y[sel].std(), "reached_floor": int(floor[sel].sum())})
+        fits.append({"kind": kind, **fit_saturation(n, y), "reached_floor": int(floor.sum())})
+    return summary, fits
+
+
+def draw(ax, summary, fits, kinds, n_max, *, label=True):
+    grid_n = np.linspace(0, n_max, 200)
+    for kind in kinds:
+        colour, marker = STYLE[kind]
+        pts = [s for s in summary if s["kind"] == kind]
+        if not pts:
+            continue
+        n = np.array([p["n"] for p in pts])
+        m = 100 * np.array([p["yf_mean_m"] for p in pts])
+        sd = 100 * np.array([p["yf_std_m"] for p in pts])
+        floored = np.array([p["reached_floor"] > 0 for p in pts])
+        ax.errorbar(n, m, yerr=sd, fmt="none", ecolor=colour, capsize=3)
+        ax.plot(n[~floored], m[~floored], marker, color=colour, label=kind if label else None)
+        ax.plot(n[floored], m[floored], marker, mfc="none", color=colour,
+                label=f"{kind}: a run reached the floor" if label and floored.any() else None)
+        fit = next(f for f in fits if f["kind"] == kind)
+        if np.isfinite(fit["a_m"]):
+            ax.plot(grid_n, 100 * saturation(grid_n, fit["a_m"], fit["n_star"]), "-", color=colour, lw=1,
+                    label=(f"A = {100 * fit['a_m']:.1f} +- {100 * fit['a_err_m']:.1f} cm, "
+                           f"N* = {fit['n_star']:.1f} +- {fit['n_star_err']:.1f}") if label else None)
+
+
+def main(argv=None) -> int:
+    ap = study.parser(__doc__)
+    ap.add_argument("--ns", help=f"sizes N, comma-separated (default {','.join(map(str, NS))}; "
+                    f"--quick: {','.join(map(str, QUICK_NS))})")
+    ap.add_argument("--seeds", type=int, help="bed seeds per point: 0, 1, ... (default 5; --quick: 1)")
+    ap.add_argument("--h0", type=float, default=study.ROD_H0_M, help="drop height, m")
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    out = study.out_dir(a, __file__)
+    ns = [int(x) for x in a.ns.split(",")] if a.ns else list(QUICK_NS if a.quick else NS)
+    seeds = study.seeds(a.seeds if a.seeds is not None else (1 if a.quick else 5))
+    grid, cases = sweep_spec(ns, seeds, a.h0)
+    rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases)
+    summary, fits = summarise(rows)
+
+    # the jets also on their own scale, beside the main panel (the study's inset)
+    fig, (ax, inset) = plt.subplots(1, 2, figsize=(9.0, 4.8), gridspec_kw={"width_ratios": [3, 1.3]})
+    draw(ax, summary, fits, KINDS, max(ns))
+    ax.set(xlabel="N (beads)", ylabel="final depth y_F, centre of mass (cm)", xlim=(0, max(ns) + 1))
+    ax.set_ylim(bottom=0)
+    ax.invert_yaxis()  # depth grows downward, as in the cell
+    ax.set_title(f"H0 = {100 * a.h0:g} cm, mean +- std over {len(seeds)} bed seed(s)"
+                 + (f"\n{study.QUICK_NOTE}" if a.quick else ""), fontsize=9)
+    ax.legend(fontsize=7, loc="upper right")
+    draw(inset, summary, fits, ("jet",), max(ns), label=False)
+    inset.set(xlabel="N (beads in one column)", title="jets")
+    inset.set_ylim(bottom=0)
+    inset.invert_yaxis()
+    fig.tight_layout()
+    fig.savefig(out / "fig5.png", dpi=150)
+    plt.close(fig)
+    summary_csv = study.write_csv(out / "fig5_summary.csv", summary, SUMMARY_COLUMNS)
+    fits_csv = study.write_csv(out / "fig5_fits.csv", fits, FIT_COLUMNS)
+    for f in fits:
+        print(f"  {f['kind']:8s} A = {100 * f['a_m']:.2f} +- {100 * f['a_err_m']:.2f} cm, "
+              f"N* = {f['n_star']:.2f} +- {f['n_star_err']:.2f} ({f['runs']} runs, {f['reached_floor']} at the floor)")
+    study.done(__file__, t0, [out / "fig5_depth_vs_n.csv", summary_csv, fits_csv, out / "fig5.png"])
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
