@@ -282,21 +282,26 @@ class Skipping:
     an intruder bead comes within ``active_radius_m`` of it or a moving grain
     touches it. Checked every ``check_interval_s``.
 
-    Off by default: on three bed seeds of the default scene with a single steel
-    bead, freezing at 5 cm ran 2-5x faster but gave final depths 0.1-1.2 cm
-    shallower (the frozen grains are an unyielding boundary), above the 1 %
-    the benchmark demands; see scenarios/ for the measurement.
+    Off by default, because it changes the answer. Measured on the default bed
+    (single steel bead, H0 = 0.15 m, bed seeds 0-7, default numerics; mean y_F):
+    off 4.70 cm; frozen beyond 1.25 x 5 cm 4.32 cm (-8 %), beyond 1.25 x 8 cm
+    4.15 cm (-12 %), and 4.09 cm (-13 %) with an extra wake of frozen grains by
+    the contact load the moving bed put on them (tried and removed). The bias
+    does not shrink with the active radius: a frozen grain is static (infinitely
+    heavy), so the far bed, which in the full run gives way by micrometres and
+    carries momentum away, reflects the impact instead. Rigid N = 15 rods (seeds 0-2)
+    ended tilted 25/35/17 deg frozen at 5 cm, 20/36/67 at 8 cm, 28/68/70 unfrozen. At
+    5 cm it ran 2-5x faster. Single seeds cannot show such a bias: moving one
+    far grain by 1e-7 m changes one bead's y_F by 0.5 cm (chaos), so compare
+    means over many seeds.
     """
 
     freeze_bed: bool = False
     active_radius_m: float = 0.05
     rest_speed_m_s: float = 0.005
     check_interval_s: float = 0.005
-    wake_load_factor: float | None = 1.5
 
     def __post_init__(self):
-        if self.wake_load_factor is not None:
-            check_range("skip.wake_load_factor", self.wake_load_factor, 1.0, 1000.0, lo_open=False)
         if not isinstance(self.freeze_bed, bool):
             raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
         check_range("skip.active_radius_m", self.active_radius_m, 0.0, 10.0)

@@ -70,7 +70,6 @@ FIELDS = [
     ("skip", "active_radius_m", "f", 0.0, 10.0, True, False, False),
     ("skip", "rest_speed_m_s", "f", 0.0, 10.0, False, False, False),
     ("skip", "check_interval_s", "f", 0.0, 1.0, True, False, False),
-    ("skip", "wake_load_factor", "f", 1.0, 1000.0, False, False, True),
 ]
 MATERIAL_FIELDS = [
     ("diameter_m", 0.0, 1.0, True, False), ("mass_kg", 0.0, 10.0, True, False),

@@ -55,7 +55,6 @@ WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 _FORCE = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
 _PAIR = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
-_PAIR_IMPULSE = _PAIR | pb.ArbiterFields.TOTAL_IMPULSE
 _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 
 
@@ -162,18 +161,6 @@ class BodyBatch:
         k = np.minimum(np.searchsorted(sorted_ids, ids), len(sorted_ids) - 1)
         ours = sorted_ids[k] == ids
         return self._order[k[ours]], ours
-
-    def contact_impulse(self) -> np.ndarray:
-        """Per body of ours, the sum of |total impulse| of its contacts in the last step (N s)."""
-        self.buf.clear()
-        pb.get_space_arbiters(self.space, _PAIR_IMPULSE, self.buf)
-        ids = np.frombuffer(self.buf.int_buf(), dtype=np.uintp)
-        imp = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, 2)
-        mag = np.repeat(np.hypot(imp[:, 0], imp[:, 1]), 2)   # both bodies of each arbiter
-        idx, ours = self._ours(ids)
-        out = np.zeros(len(self.ids))
-        np.add.at(out, idx, mag[ours])
-        return out
 
     def set(self, fields, values: np.ndarray) -> None:
         full = np.zeros((self.n_native, values.shape[1]))
@@ -306,16 +293,6 @@ class PymunkEngine:
         self.frozen = mask.copy()
         self._still[: self.bed_count] = mask
         self.batch.refresh()
-
-    def bed_weight(self) -> np.ndarray:
-        return np.asarray(self._bed_mass) * self.scene.drop.gravity_m_s2
-
-    def contact_load(self) -> np.ndarray:
-        """Per bed grain, the summed magnitude of its contact forces in the last step (N).
-
-        Frozen grains have no contacts among themselves (both static), so for a
-        frozen grain this is the load that the moving bed and the intruder put on it."""
-        return self.batch.contact_impulse()[: self.bed_count] / self.dt
 
     def state(self, bed: bool = False) -> State:
         a = self.batch.get(_POSE)          # angle, x, y, vx, vy, w

@@ -7,13 +7,7 @@ skipped by the force and integration kernels). The rule (Scene.skip):
   rest_speed and farther than 1.25 x active_radius from every intruder bead
   (the 1.25 is hysteresis, so that a grain does not flicker at the edge);
 - a frozen grain wakes when an intruder bead is within active_radius of it, or
-  when a grain moving faster than rest_speed is within 1.5 grain diameters, or
-  (engines that report contact loads) when the load the moving bed puts on it
-  exceeds wake_load_factor x its load when it was frozen + one own weight: the
-  impact's stress front runs through the bed's force chains far ahead of any
-  grain motion, and a frozen grain that did not yield to it would be an
-  unyielding wall (measured: without this wake a dropped bead stopped 9-16 %
-  shallower).
+  when a grain moving faster than rest_speed is within 1.5 grain diameters.
 Checked every check_interval_s; the intruder moves at most a few mm in that
 time, far less than active_radius.
 """
@@ -29,10 +23,8 @@ HYSTERESIS = 1.25
 TOUCH_DIAMETERS = 1.5
 
 
-def freeze_decision(frozen, bed_pos, bed_vel, intruder_pos, active_radius, rest_speed, diameter,
-                    loaded=None):
-    """New frozen mask from the current one and the state (pure function).
-    loaded: optional mask of grains whose contact load says they must move."""
+def freeze_decision(frozen, bed_pos, bed_vel, intruder_pos, active_radius, rest_speed, diameter):
+    """New frozen mask from the current one and the state (pure function)."""
     dist, _ = cKDTree(intruder_pos).query(bed_pos)
     speed = np.hypot(bed_vel[:, 0], bed_vel[:, 1])
     moving = speed > rest_speed
@@ -40,8 +32,6 @@ def freeze_decision(frozen, bed_pos, bed_vel, intruder_pos, active_radius, rest_
     if moving.any():
         d, _ = cKDTree(bed_pos[moving]).query(bed_pos, distance_upper_bound=TOUCH_DIAMETERS * diameter)
         touched = np.isfinite(d)
-    if loaded is not None:
-        touched = touched | loaded
     new = frozen & ~touched & (dist >= active_radius)
     new |= ~touched & (dist > HYSTERESIS * active_radius)
     return new
@@ -56,11 +46,8 @@ class BedFreezer(Observer):
         self.rest_speed = sk.rest_speed_m_s
         self.diameter = scene.materials.eps.diameter_m
         self.interval = max(1, int(round(sk.check_interval_s * scene.run.sample_hz)))
-        self.wake_load_factor = sk.wake_load_factor
         self.frozen = None
         self.engine = None
-        self.load0 = None     # contact load (N) of each grain when it was frozen
-        self.weight = None
         #: largest number of active grains seen, and the frozen fraction over samples
         self.max_active = 0
         self._fractions = []
@@ -68,21 +55,12 @@ class BedFreezer(Observer):
     def start(self, engine, scene, layout):
         self.engine = engine
         self.frozen = np.zeros(engine.bed_count, dtype=bool)
-        self.load0 = np.zeros(engine.bed_count)
-        self.weight = engine.bed_weight() if hasattr(engine, "bed_weight") else None
 
     def observe(self, state):
         if state.bed_pos is None or len(state.bed_pos) == 0:
             return None
-        load = loaded = None
-        if self.wake_load_factor is not None and hasattr(self.engine, "contact_load"):
-            load = self.engine.contact_load()
-            loaded = self.frozen & (load > self.wake_load_factor * self.load0 + self.weight)
         new = freeze_decision(self.frozen, state.bed_pos, state.bed_vel, state.intruder_pos,
-                              self.active_radius, self.rest_speed, self.diameter, loaded)
-        if load is not None:
-            fresh = new & ~self.frozen
-            self.load0[fresh] = load[fresh]
+                              self.active_radius, self.rest_speed, self.diameter)
         if not np.array_equal(new, self.frozen):
             self.engine.set_frozen(new)
             self.frozen = new
