@@ -71,23 +71,23 @@ H0_M = 0.15
 #: pymunk configurations: (dt_s, iterations, collision_slop_m, collision_bias); None = the Scene default
 QUICK_PYMUNK = [
     (1 / 1000, 10, None, None),
-    (1 / 2000, 10, None, None),
-    (1 / 4000, 10, None, None),
-    (1 / 4000, 30, None, None),   # the current default
-    (1 / 8000, 20, None, None),
-    (1 / 16000, 5, None, None),
-    (1 / 4000, 30, 1e-4, None),
-    (1 / 4000, 30, None, 0.1),
+    (1 / 2000, 30, None, None),
+    (1 / 4000, 30, None, None),   # --fast
+    (1 / 4000, 60, None, None),
+    (1 / 10000, 30, None, None),
+    (1 / 10000, 60, None, None),  # the default at H0 = 0.15 m
+    (1 / 16000, 20, None, None),
+    (1 / 10000, 60, 1e-4, None),
 ]
 FULL_PYMUNK = [
     (1 / 500, 80, None, None),
-    (1 / 2000, 10, None, None),
     (1 / 2000, 30, None, None),
-    (1 / 4000, 10, None, None),
-    (1 / 4000, 30, None, None),
-    (1 / 4000, 30, None, 0.1),
-    (1 / 8000, 20, None, None),
-    (1 / 16000, 5, None, None),
+    (1 / 4000, 30, None, None),   # --fast
+    (1 / 4000, 60, None, None),
+    (1 / 10000, 30, None, None),
+    (1 / 10000, 60, None, None),  # the default at H0 = 0.15 m
+    (1 / 10000, 60, None, 0.1),
+    (1 / 16000, 30, None, None),
 ]
 
 SKIP_VARIANTS = ("all_on", "no_freeze", "no_freefall", "no_rest", "record_all", "no_cache", "all_off")
