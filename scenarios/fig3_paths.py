@@ -30,16 +30,13 @@ LONG_COLUMNS = ("kind", "n", "seed", "t_s", "point", "x_m", "depth_m")
 
 def main(argv=None) -> int:
     ap = study.parser(__doc__)
-    ap.add_argument("--ns", help=f"rod lengths N, comma-separated (default {','.join(map(str, NS))}; "
-                    f"--quick: {','.join(map(str, QUICK_NS))})")
-    ap.add_argument("--seeds", type=int, default=1, help="bed seeds per (kind, N): 0, 1, ...")
-    ap.add_argument("--h0", type=float, default=study.ROD_H0_M, help="drop height, m")
+    study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 1, 1)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
-    ns = [int(x) for x in a.ns.split(",")] if a.ns else list(QUICK_NS if a.quick else NS)
+    ns, n_seeds = study.sizes_and_seed_count(a)
     grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0],
-            "bed.seed": study.seeds(a.seeds)}
+            "bed.seed": study.seeds(n_seeds)}
     rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers)
 
     long_rows = []

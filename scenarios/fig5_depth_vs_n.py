@@ -92,15 +92,12 @@ def draw(ax, summary, fits, kinds, n_max, *, label=True):
 
 def main(argv=None) -> int:
     ap = study.parser(__doc__)
-    ap.add_argument("--ns", help=f"sizes N, comma-separated (default {','.join(map(str, NS))}; "
-                    f"--quick: {','.join(map(str, QUICK_NS))})")
-    ap.add_argument("--seeds", type=int, help="bed seeds per point: 0, 1, ... (default 5; --quick: 1)")
-    ap.add_argument("--h0", type=float, default=study.ROD_H0_M, help="drop height, m")
+    study.add_size_options(ap, "sizes N", NS, QUICK_NS, 5, 1)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
-    ns = [int(x) for x in a.ns.split(",")] if a.ns else list(QUICK_NS if a.quick else NS)
-    seeds = study.seeds(a.seeds if a.seeds is not None else (1 if a.quick else 5))
+    ns, n_seeds = study.sizes_and_seed_count(a)
+    seeds = study.seeds(n_seeds)
     grid, cases = sweep_spec(ns, seeds, a.h0)
     rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases)
     summary, fits = summarise(rows)

@@ -52,14 +52,11 @@ def counts(kind, n, runs) -> dict:
 
 def main(argv=None) -> int:
     ap = study.parser(__doc__)
-    ap.add_argument("--ns", help="rod lengths N, comma-separated (default 5,10,15; --quick: 5,15)")
-    ap.add_argument("--seeds", type=int, help="bed seeds per (kind, N) (default 10; --quick: 2)")
-    ap.add_argument("--h0", type=float, default=study.ROD_H0_M, help="drop height, m")
+    study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 10, 2)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
-    ns = [int(x) for x in a.ns.split(",")] if a.ns else list(QUICK_NS if a.quick else NS)
-    n_seeds = a.seeds if a.seeds is not None else (2 if a.quick else 10)
+    ns, n_seeds = study.sizes_and_seed_count(a)
     cases = [{"intruder.kind": list(study.KINDS), "intruder.n": n, "drop.h0_m": a.h0,
               "bed.seed": study.seeds(n_seeds, start=i * n_seeds)} for i, n in enumerate(ns)]
     rows, runs, failed = study.run_sweep(out, "rotation_stats", a.quick, None, a.workers, cases=cases)

@@ -71,7 +71,7 @@ INTRUDERS = {  # label -> Intruder kwargs
 }
 H0S = (0.05, 0.15, 0.3, 0.6, 1.0, 2.0)
 GRID = {
-    "pymunk": dict(dt=(2.5e-5, 5e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3), iterations=(60,)),
+    "pymunk": dict(dt=(5e-5, 1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3), iterations=(60,)),
     "reference": dict(dt=(5e-7, 1e-6, 2e-6, 4e-6, 8e-6, 1.6e-5, 3.2e-5), iterations=(None,)),
 }
 QUICK = {

@@ -202,6 +202,23 @@ def write_csv(path, rows, columns) -> Path:
     return path
 
 
+def add_size_options(ap, what: str, ns, quick_ns, n_seeds: int, quick_seeds: int) -> None:
+    """The options of a script that varies the intruder size N over bed seeds at one H0."""
+    ap.add_argument("--ns", help=f"{what}, comma-separated (default {','.join(map(str, ns))}; "
+                    f"--quick: {','.join(map(str, quick_ns))})")
+    ap.add_argument("--seeds", type=int, help=f"bed seeds per point: 0, 1, ... (default {n_seeds}; "
+                    f"--quick: {quick_seeds})")
+    ap.add_argument("--h0", type=float, default=ROD_H0_M, help="drop height, m")
+    ap.set_defaults(_sizes=(tuple(ns), tuple(quick_ns), n_seeds, quick_seeds))
+
+
+def sizes_and_seed_count(a) -> tuple[list[int], int]:
+    """(N values, seeds per point) from the options add_size_options made."""
+    ns, quick_ns, n_seeds, quick_seeds = a._sizes
+    sizes = [int(x) for x in a.ns.split(",")] if a.ns else list(quick_ns if a.quick else ns)
+    return sizes, a.seeds if a.seeds is not None else (quick_seeds if a.quick else n_seeds)
+
+
 def seeds(count: int, start: int = 0) -> list[int]:
     if count < 1:
         raise SystemExit("--seeds must be at least 1")
