@@ -110,6 +110,16 @@ def add_discs(space, pos, radius, mass, friction, elasticity, group: int = 0):
     return bodies
 
 
+_STRIDES: dict = {}
+
+
+def _stride(fields) -> int:
+    """Floats per body record of these fields (pymunk builds a layout object per call)."""
+    if fields not in _STRIDES:
+        _STRIDES[fields] = pb.get_body_layout(fields).float_stride
+    return _STRIDES[fields]
+
+
 class BodyBatch:
     """Bulk access to a fixed list of bodies of a space, in our own order.
 
@@ -124,6 +134,7 @@ class BodyBatch:
         self.buf = pb.Buffer()
         self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
         self._order = np.argsort(self.ids)
+        self._full = self._out = None
         self.refresh()
 
     def refresh(self) -> None:
@@ -138,12 +149,13 @@ class BodyBatch:
         if int(ours.sum()) != len(self.ids):
             raise RuntimeError("a body of this batch is not in the space")
         self.n_native = len(native)
+        self._full = None   # the native order changed: rebuild the write buffer (zeros for bodies not ours)
         self.identity = bool(np.all(self.perm == np.arange(len(self.ids))))
 
     def get(self, fields) -> np.ndarray:
         self.buf.clear()
         pb.get_space_bodies(self.space, fields, self.buf)
-        stride = pb.get_body_layout(fields).float_stride
+        stride = _stride(fields)
         a = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, stride)
         return a[: len(self.perm)] if self.identity else a[self.perm]
 
@@ -163,11 +175,13 @@ class BodyBatch:
         return self._order[k[ours]], ours
 
     def set(self, fields, values: np.ndarray) -> None:
-        full = np.zeros((self.n_native, values.shape[1]))
-        full[self.perm] = values
-        out = pb.Buffer()
-        out.set_float_buf(full.ravel())
-        pb.set_space_bodies(self.space, fields, out)
+        shape = (self.n_native, values.shape[1])
+        if self._full is None or self._full.shape != shape:   # one buffer, reused every step
+            self._full = np.zeros(shape)
+            self._out = pb.Buffer()
+            self._out.set_float_buf(self._full.ravel())      # a view: writes to _full reach Chipmunk
+        self._full[self.perm] = values
+        pb.set_space_bodies(self.space, fields, self._out)
 
 
 class PymunkEngine:
