@@ -33,6 +33,7 @@ import matplotlib
 matplotlib.use("Agg")  # files only, no display
 
 import numpy as np  # noqa: E402
+import tomli_w  # noqa: E402  (the standard library reads TOML but cannot write it)
 
 ROOT = Path(__file__).resolve().parent.parent
 RENDERS = ROOT / "renders"
@@ -124,35 +125,6 @@ def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
 
 # -- sweeps ----------------------------------------------------------------------
 
-def _toml_value(v) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"no TOML form for {v!r}")
-
-
-def toml_text(spec: dict) -> str:
-    """A sweep spec ({"base": nested dict, "grid": {dotted path: list}, "cases":
-    [{dotted path: value or list}]}) as TOML (tomllib reads TOML, the standard
-    library cannot write it)."""
-    lines = []
-    for section, values in spec.get("base", {}).items():
-        lines.append(f"[base.{section}]")
-        lines += [f"{k} = {_toml_value(v)}" for k, v in values.items()]
-        lines.append("")
-    tables = ([("[grid]", spec["grid"])] if "grid" in spec else []) + [("[[cases]]", c) for c in spec.get("cases", [])]
-    for header, table in tables:
-        lines.append(header)
-        lines += [f'"{k}" = {_toml_value(v)}' for k, v in table.items()]
-        lines.append("")
-    return "\n".join(lines)
-
-
 def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int,
               cases=()) -> tuple[list[dict], Path, int]:
     """Write out/NAME.toml (figure bed + grid and/or cases), run it with pymgran's sweep into
@@ -163,9 +135,9 @@ def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int
     from pymgran.sweep import load_sweep, read_rows, run_sweep as sweep_run
 
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}.csv"
-    spec = {"base": base_overrides(quick), **({"grid": grid} if grid else {}), "cases": list(cases)}
+    spec = {"base": base_overrides(quick), **({"grid": grid} if grid else {}), **({"cases": list(cases)} if cases else {})}
     spec_path.write_text(f"# written by scenarios/{name}.py; the same runs: pymgran sweep {spec_path.name} "
-                         f"--out {csv_path.name} --keep-runs\n" + toml_text(spec))
+                         f"--out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec))
     sweep = load_sweep(spec_path)
     s = sweep_run(sweep, csv_path, workers=workers, keep_runs=True)
     print(f"sweep {spec_path}: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done", flush=True)

@@ -134,6 +134,7 @@ class BodyBatch:
         self.buf = pb.Buffer()
         self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
         self._order = np.argsort(self.ids)
+        self._sorted_ids = self.ids[self._order]
         self._full = self._out = None
         self.refresh()
 
@@ -141,11 +142,9 @@ class BodyBatch:
         self.buf.clear()
         pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, self.buf)
         native = np.frombuffer(self.buf.int_buf(), dtype=np.uintp)
-        k = np.searchsorted(self.ids[self._order], native)
-        k = np.minimum(k, len(self.ids) - 1)
-        ours = self.ids[self._order][k] == native
+        idx, ours = self._ours(native)
         self.perm = np.empty(len(self.ids), dtype=np.intp)   # perm[j] = native index of our body j
-        self.perm[self._order[k[ours]]] = np.flatnonzero(ours)
+        self.perm[idx] = np.flatnonzero(ours)
         if int(ours.sum()) != len(self.ids):
             raise RuntimeError("a body of this batch is not in the space")
         self.n_native = len(native)
@@ -169,9 +168,8 @@ class BodyBatch:
 
     def _ours(self, ids: np.ndarray):
         """(our indices, mask) of the native body ids that belong to this batch."""
-        sorted_ids = self.ids[self._order]
-        k = np.minimum(np.searchsorted(sorted_ids, ids), len(sorted_ids) - 1)
-        ours = sorted_ids[k] == ids
+        k = np.minimum(np.searchsorted(self._sorted_ids, ids), len(self.ids) - 1)
+        ours = self._sorted_ids[k] == ids
         return self._order[k[ours]], ours
 
     def set(self, fields, values: np.ndarray) -> None:
