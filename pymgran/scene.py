@@ -183,8 +183,8 @@ class PymunkNumerics:
     moves at most ``step_travel`` (7.5 %) of its bead radius per step at its
     impact speed: dt = min(1e-4 s, step_travel x R / v_impact). 7.5 % is what
     1e-4 s gives at the study's H0 = 0.15 m (1.72 m/s), the resolution the
-    cross-check measured as accurate; a fixed 1e-4 s left no stability margin at
-    H0 = 1 m and let a flexible rod's joints drift at 2 m (scenarios/stability_map.py).
+    cross-check measured as accurate; a fixed 1e-4 s left a stability margin of
+    only x1.4 at H0 = 2 m (scenarios/stability_map.py).
     """
 
     dt_s: float | None = None
@@ -194,8 +194,9 @@ class PymunkNumerics:
     #: fraction of overlap left uncorrected after one second (Chipmunk's collision_bias)
     collision_bias: float = 1e-3
     #: fraction of a flexible rod's joint error left after one second (Chipmunk's
-    #: error_bias; its default 0.0018 corrects ~0.2 % per step at dt = 2.5e-4 s and
-    #: let bead spacings drift 7 % in a 0.3 m drop; 1e-150 corrects ~8 % per step: 4.8 %)
+    #: error_bias). Its default 0.0018 lets a pivot's two anchors open to 3.6 % of a
+    #: bead diameter in a 2 m drop at 1e-4 s; 1e-150 (the error corrected as fast as
+    #: Chipmunk allows): 2.0 % (map bed, guard.chain_drift at every step)
     joint_error_bias: float = 1e-150
     #: broad phase: Chipmunk's spatial hash (faster for many equal discs) or its AABB tree
     spatial_hash: bool = True

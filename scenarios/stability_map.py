@@ -20,7 +20,7 @@ or at every step when dt is coarser than that):
   energy   counted mechanical energy (pymgran/energy.py) above the initial one
            by more than 5 % of the intruder's initial kinetic energy + the
            system's weight x 0.25 mm;
-  drift    flexible rods: a joint's bead spacing off the diameter by > 5 %.
+  drift    flexible rods: a pivot's two anchors > 5 % of a bead diameter apart.
 A run is stable when none of them fires. Besides, each row says whether the
 production run guard (pymgran/observers/guard.py, at its own cheaper sampling)
 caught the run, so the map also measures the guard.
@@ -231,10 +231,10 @@ class Probe(Observer):
             if ratio > 1.0:
                 self._hit("energy", state, f"energy +{e['total'] - self.e0:.3g} J (tol {self.tol:.2g} J)")
         if self.kind == "flexible":
-            f, k = chain_drift(ip, self.diam)
+            f, k = chain_drift(ip, state.intruder_angle, self.diam / 2.0)
             self.max_drift = max(self.max_drift, f)
             if f > DRIFT_LIMIT:
-                self._hit("drift", state, f"joint {k} spacing off by {f:.1%}")
+                self._hit("drift", state, f"joint {k} anchors {f:.1%} of a diameter apart")
         self.prev = state
         return None
 
@@ -324,11 +324,14 @@ def engine_works(name: str) -> str | None:
     return None
 
 
-def run_map(engine: str, workers: int = 2, quick: bool = False, out_dir: Path = RENDERS) -> Path:
+def run_map(engine: str, workers: int = 2, quick: bool = False, out_dir: Path = RENDERS,
+            intruders=tuple(INTRUDERS)) -> Path:
+    """Run the map; with a subset of intruders, the other intruders' rows of an
+    existing CSV are kept and only the named ones are run again."""
     grid = (QUICK if quick else GRID)[engine]
     h0s = QUICK_H0S if quick else H0S
     jobs = [dict(engine=engine, intruder=i, h0_m=h, dt_s=dt, iterations=it)
-            for it in grid["iterations"] for i in INTRUDERS for h in h0s for dt in grid["dt"]]
+            for it in grid["iterations"] for i in intruders for h in h0s for dt in grid["dt"]]
     jobs.sort(key=lambda j: j["dt_s"])  # the slow, small-dt runs first, so the pool stays busy
     from pymgran.bed import get_bed
 
@@ -336,11 +339,13 @@ def run_map(engine: str, workers: int = 2, quick: bool = False, out_dir: Path = 
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"stability_{engine}.csv"
     tmp = path.with_name(path.name + ".part")
+    kept = [r for r in read_rows(path) if r["intruder"] not in intruders] if path.exists() else []
     t0 = time.perf_counter()
     rows = []
     with open(tmp, "w", newline="") as f, ProcessPoolExecutor(max_workers=workers) as pool:
         w = csv.DictWriter(f, COLUMNS)
         w.writeheader()
+        w.writerows(kept)
         futs = {pool.submit(run_one, j): j for j in jobs}
         for k, fut in enumerate(as_completed(futs), 1):
             j = futs[fut]
@@ -492,9 +497,16 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="a smaller grid (a few minutes)")
     ap.add_argument("--plot-only", action="store_true", help="redraw the PNGs and summary from the CSVs")
+    ap.add_argument("--intruders", default=",".join(INTRUDERS),
+                    help="comma-separated subset to run again (the others' rows of an existing CSV are "
+                         f"kept); default all: {','.join(INTRUDERS)}")
     ap.add_argument("--out", type=Path, default=RENDERS)
     args = ap.parse_args(argv)
     engines = ["pymunk", "reference"] if args.engine == "both" else [args.engine]
+    intruders = tuple(i for i in args.intruders.split(",") if i)
+    bad = [i for i in intruders if i not in INTRUDERS]
+    if bad or not intruders:
+        ap.error(f"--intruders must name some of {', '.join(INTRUDERS)}, got {args.intruders!r}")
     for e in engines:
         csv_path = args.out / f"stability_{e}.csv"
         if not args.plot_only:
@@ -502,7 +514,7 @@ def main(argv=None) -> int:
             if why is not None:
                 print(f"{e}: engine not usable ({why}); skipped", file=sys.stderr)
                 continue
-            run_map(e, args.workers, args.quick, args.out)
+            run_map(e, args.workers, args.quick, args.out, intruders)
         if csv_path.exists():
             print("wrote", plot(e, read_rows(csv_path), args.out / f"stability_{e}.png"))
     write_summary(args.out)

@@ -13,6 +13,7 @@ from pymgran.engines.chipmunk import PymunkEngine
 from pymgran.freefall import damped_velocity
 from pymgran.intruder import layout_intruder
 from pymgran.magnets import joint_rotary_stiffness
+from pymgran.observers.guard import chain_drift
 from pymgran.scene import Cell, Drop, Intruder, PymunkNumerics, Scene
 
 
@@ -90,6 +91,33 @@ def test_flexible_rod_joints_and_no_self_collision():
     eng.step(10)
     gaps = np.linalg.norm(np.diff(eng.state().intruder_pos, axis=0), axis=1)
     assert np.allclose(gaps, 4.7e-3, rtol=1e-3)
+
+
+def test_joint_check_reads_the_pivots_anchors_on_a_bent_rod():
+    # lay the rod out kinked by 40 deg at every joint, pivots intact: the guard's
+    # chain_drift must equal the gap between each PivotJoint's two world anchors
+    # (the engine's own convention), and stay ~0 while the centres sit 6 % closer (2 R cos 20 deg)
+    scene, eng = in_empty_cell(Intruder(kind="flexible", n=6), dt=1e-4)
+    pivots = [c for c in eng.space.constraints if isinstance(c, pymunk.PivotJoint)]
+    beads = [pivots[0].a] + [j.b for j in pivots]
+    r = 4.7e-3 / 2
+    x = np.array(beads[0].position)
+    for i, b in enumerate(beads):
+        th = math.radians(40.0) * i
+        u = r * np.array([-math.sin(th), math.cos(th)])
+        if i:
+            x = x + u
+        b.position, b.angle = tuple(x), th
+        x = x + u
+    eng.batch.refresh()
+    eng.step(5)
+    st = eng.state()
+    direct = max(abs(j.a.local_to_world(j.anchor_a) - j.b.local_to_world(j.anchor_b)) for j in pivots) / (2 * r)
+    f, _ = chain_drift(st.intruder_pos, st.intruder_angle, r)
+    assert f == pytest.approx(direct, rel=1e-6, abs=1e-9)
+    centre_gap = np.linalg.norm(np.diff(st.intruder_pos, axis=0), axis=1) / (2 * r)
+    # the springs start to straighten the kinks; the centres are still > 4 % closer than d
+    assert centre_gap.max() < 0.96 and f < 1e-3
 
 
 def test_jet_beads_touch_and_are_loose():

@@ -47,8 +47,15 @@ def test_self_overlap_wall_overlap_and_chain_drift():
     assert {i, j} == {0, 1} and f == pytest.approx(0.5)
     ov = wall_overlap(np.array([[0.5, 5.0], [5.0, 5.0], [9.0, 0.2]]), 1.0, (0.0, 10.0, 0.0))
     assert ov == pytest.approx([0.5, 0.0, 0.8])
-    f, k = chain_drift(np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.1]]), 1.0)
+    # straight chain of unit diameter, the second joint opened by 0.1
+    f, k = chain_drift(np.array([[0.0, 0.0], [0.0, 1.0], [0.0, 2.1]]), np.zeros(3), 0.5)
     assert k == 1 and f == pytest.approx(0.1)
+    # a joint bent by 60 deg about its intact pivot: centres 2 R cos(30 deg) apart, no drift
+    th = math.radians(60.0)
+    tail = np.array([0.0, 0.5]) + 0.5 * np.array([-math.sin(th), math.cos(th)])
+    f, k = chain_drift(np.array([[0.0, 0.0], tail]), np.array([0.0, th]), 0.5)
+    assert f == pytest.approx(0.0, abs=1e-12)
+    assert np.linalg.norm(tail) == pytest.approx(math.cos(th / 2))
 
 
 def test_suggest_dt_is_a_round_quarter():
@@ -214,8 +221,8 @@ def test_joint_drift_of_a_flexible_rod_stops_the_run(tmp_path):
     sc = small_scene("flexible", n=5, h0=0.05).replace(run=RunControl(t_max_s=0.05, stop_at_rest=False))
     d = sc.materials.magnet.diameter_m
     inj = Inject(0.01, lambda e: pull_magnet(e, 2, 0.8 * d))
-    with pytest.raises(StabilityError, match=r"flexible-rod joint [12] \(beads \d and \d\) has drifted: bead spacing "
-                       r"off the diameter by \d+\.\d% \(limit 10%\)") as ei:
+    with pytest.raises(StabilityError, match=r"flexible-rod joint [12] \(beads \d and \d\) has drifted: its pivot's two "
+                       r"anchors \d+\.\d% of a bead diameter apart \(limit 10%\)") as ei:
         simulate(sc, tmp_path, observers=[inj], progress=False)
     assert ei.value.failure["t_s"] == pytest.approx(inj.done_at, abs=1.5e-3)
     assert (tmp_path / "last_good_state.npz").exists() and (tmp_path / "track.csv").exists()

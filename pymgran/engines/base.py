@@ -23,6 +23,9 @@ class State:
     intruder_vel: np.ndarray          # (k, 2) m/s
     bed_pos: np.ndarray | None = None  # (n, 2) m, only when asked for
     bed_vel: np.ndarray | None = None  # (n, 2) m/s, only when asked for
+    #: (k,) rad, each intruder bead's body angle (a rigid rod's beads share one); the
+    #: flexible-rod joint check needs it: a pivot sits at the beads' rim, not between centres
+    intruder_angle: np.ndarray | None = None
 
 
 class Engine(Protocol):

@@ -316,9 +316,11 @@ class PymunkEngine:
             off = self._rod_offsets @ np.array([[c, s], [-s, c]])
             pos = off + (x, y)
             vel = np.column_stack([vx - w * off[:, 1], vy + w * off[:, 0]])
+            angle = np.full(len(pos), ang)
         else:
             pos = intr[:, 1:3].copy()
             vel = intr[:, 3:5].copy()
+            angle = intr[:, 0].copy()
         if bed:
-            return State(self.time, self.steps, pos, vel, a[:nb, 1:3].copy(), a[:nb, 3:5].copy())
-        return State(self.time, self.steps, pos, vel)
+            return State(self.time, self.steps, pos, vel, a[:nb, 1:3].copy(), a[:nb, 3:5].copy(), angle)
+        return State(self.time, self.steps, pos, vel, intruder_angle=angle)

@@ -554,10 +554,11 @@ class ReferenceEngine:
 
     def state(self, bed: bool = False) -> State:
         pos, vel = self._intruder()
+        angle = self.angles()
         if bed:
             nb = self.bed_count
-            return State(self.time, self.steps, pos, vel, self._p["x"][:nb].copy(), self._p["v"][:nb].copy())
-        return State(self.time, self.steps, pos, vel)
+            return State(self.time, self.steps, pos, vel, self._p["x"][:nb].copy(), self._p["v"][:nb].copy(), angle)
+        return State(self.time, self.steps, pos, vel, intruder_angle=angle)
 
     # -- inspection (tests, diagnostics) ------------------------------------------
     def rigid_body(self) -> dict:
@@ -569,8 +570,12 @@ class ReferenceEngine:
                     mass=self.rod_mass, moment=self.rod_moment)
 
     def angles(self) -> np.ndarray:
-        """Body angles of the intruder's beads (flexible rods: each bead's own)."""
-        return self._p["th"][self.bed_count:].copy()
+        """Body angles of the intruder's beads (flexible rods: each bead's own; a rigid
+        rod's beads share the rod's)."""
+        th = self._p["th"][self.bed_count:].copy()
+        if self.kind == "rigid":
+            th[:] = self._p["rb"][_TH]
+        return th
 
     @property
     def pair_count(self) -> int:

@@ -8,10 +8,11 @@ every sample (intruder only, O(beads)):
   * escape: an intruder bead farther than one EPS diameter outside the cell;
   * wall overlap: an intruder bead pressing into a wall or the floor by more
     than ``overlap_limit`` of its radius (a bead tunnelling through a wall);
-  * joint drift (flexible rods): the spacing of two consecutive beads off the
-    bead diameter by more than ``drift_limit`` (10 %): the pivot joints have let
-    go, and the rod is no longer the chain of magnets it models (the largest
-    drift seen is kept as ``max_drift``, and reported in result.json);
+  * joint drift (flexible rods): the two anchors of a pivot joint (the rims of
+    two consecutive beads) more than ``drift_limit`` (10 %) of a bead diameter
+    apart: the pivot joints have let go, and the rod is no longer the chain of
+    magnets it models (the largest drift seen is kept as ``max_drift``, and
+    reported in result.json);
 every ``bed_interval`` samples (one full read of the bed):
   * NaN / inf and escape of the bed grains;
   * intruder-bed overlap: an intruder bead overlapping a bed grain by more
@@ -56,13 +57,13 @@ from .base import Observer
 #: radius (measured on the small test beds); Hertz overlaps of the reference
 #: engine stay below ~0.05. Tunnelling through a grain goes on to ~2.
 OVERLAP_LIMIT = 1.0
-#: joint drift: a flexible rod's bead spacing off the diameter by more than this is
-#: counted as drift by the stability map (scenarios/stability_map.py, the 5 % of its spec)
+#: joint drift: a flexible rod's pivot anchors farther apart than this fraction of a
+#: bead diameter is counted as drift by the stability map (scenarios/stability_map.py,
+#: the 5 % of its spec)
 DRIFT_LIMIT = 0.05
-#: and by more than this stops a run: the joints have let go. Not 5 %: at the default
-#: numerics a 30-magnet chain's spacing errs by up to 5-6 % for a few ms at impact and
-#: then closes again (the pivots correct their error), which is a rod, not an explosion;
-#: result.json reports the run's largest drift (max_joint_drift) either way
+#: and farther than this stops a run: the joints have let go (the pivots correct
+#: a smaller error within a few steps; result.json reports the run's largest drift,
+#: max_joint_drift, either way)
 GUARD_DRIFT_LIMIT = 0.10
 #: the suggested time step is the current one divided by this
 DT_SUGGESTION_FACTOR = 4.0
@@ -148,15 +149,22 @@ def self_overlap(pos, radius):
     return (float(frac[k]), int(i[k]), int(j[k])) if frac[k] > 0 else (0.0, -1, -1)
 
 
-def chain_drift(pos, diameter):
-    """Largest relative deviation of the spacing of consecutive beads from the
-    bead diameter (a flexible rod's joints): (fraction, joint index)."""
+def chain_drift(pos, angle, radius):
+    """Largest gap between the two anchors of a flexible rod's pivot joints, as a
+    fraction of the bead diameter: (fraction, joint index).
+
+    Bead i's pivot to bead i + 1 sits on its rim towards the tail, at
+    x_i + R u_i, and bead i + 1's at x_(i+1) - R u_(i+1), with u = (-sin theta,
+    cos theta) the bead's rod axis (both engines build the joints so). A joint
+    that holds keeps the two together. The spacing of the centres is no measure
+    of that: a joint bent by theta holds the centres 2 R cos(theta / 2) apart
+    (5 % closer at a 36 deg kink) with its pivot intact."""
     if len(pos) < 2:
         return 0.0, -1
-    gap = np.linalg.norm(np.diff(pos, axis=0), axis=1)
-    dev = np.abs(gap - diameter) / diameter
-    k = int(np.argmax(dev))
-    return float(dev[k]), k
+    u = np.column_stack([-np.sin(angle), np.cos(angle)]) * radius
+    gap = np.linalg.norm(pos[:-1] + u[:-1] - (pos[1:] - u[1:]), axis=1) / (2.0 * radius)
+    k = int(np.argmax(gap))
+    return float(gap[k]), k
 
 
 def suggest_dt(dt: float) -> float:
@@ -278,12 +286,12 @@ class StabilityGuard(Observer):
                            f"is {ov[k]:.0%} of its radius into a wall or the floor (limit "
                            f"{self.overlap_limit:.0%}): it is tunnelling out of the cell")
         if self.chain:
-            f, k = chain_drift(pos, 2.0 * float(self.intruder_radius[0]))
+            f, k = chain_drift(pos, state.intruder_angle, float(self.intruder_radius[0]))
             self.max_drift = max(self.max_drift, f)
             if f > self.drift_limit:
                 self._fail(state, f"flexible-rod joint {k} (beads {k} and {k + 1})",
-                           f"has drifted: bead spacing off the diameter by {f:.1%} (limit "
-                           f"{self.drift_limit:.0%}), the pivot joints are not holding")
+                           f"has drifted: its pivot's two anchors {f:.1%} of a bead diameter apart "
+                           f"(limit {self.drift_limit:.0%}), the pivot joints are not holding")
 
     def _check_bed(self, state):
         self._bed_checks += 1
