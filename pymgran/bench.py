@@ -540,7 +540,7 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
        does) against ``PymunkEngine.step`` alone over the same ``run_steps`` steps
        from the same start (deterministic: the same trajectory), CPU time."""
     from .bed import get_bed
-    from .engines.chipmunk import _VEL, PymunkEngine
+    from .engines.chipmunk import PymunkEngine
     from .intruder import layout_intruder
     from .runner import steps_per_sample
 
@@ -563,9 +563,7 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
         wrapped.append((time.perf_counter() - t) / steps)
     t = time.perf_counter()
     for _ in range(steps):
-        v = eng.batch.get(_VEL)
-        v = v + eng._gcorr - eng._v_prev * (1.0 - eng._D)
-        eng.batch.set(_VEL, v)
+        eng.apply_wall_damping()
     corr = (time.perf_counter() - t) / steps
     # runner against engine.step on the same trajectory
     sc = scene.replace(run=dataclasses.replace(scene.run, t_max_s=run_steps * dt, stop_at_rest=False))

@@ -47,3 +47,16 @@ def test_cli_has_bench_and_no_skip():
     p = make_parser()
     assert p.parse_args(["bench", "--quick", "--out", "x"]).quick
     assert p.parse_args(["run", "--no-skip"]).no_skip
+
+
+def test_overhead_measurement_runs_on_a_small_bed():
+    from pymgran.bed import get_bed
+
+    bed = get_bed(bench.make_scene("rigid15", 0, 0.06, 0.05))
+    o = bench.measure_overhead(steps=5, repeats=3, run_steps=40, bed=bed)
+    assert o["bed_particles"] == len(bed) > 0
+    for k in ("bare_ms_per_step", "engine_ms_per_step", "damping_ms_per_step", "engine_loop_cpu_ms_per_step",
+              "runner_loop_cpu_ms_per_step"):
+        assert 0 < o[k] < 1e3, (k, o[k])
+    # the engine does the bare step plus the damping: it cannot be much cheaper than bare
+    assert o["engine_ratio"] > 0.8 and o["runner_over_engine"] > 0.8

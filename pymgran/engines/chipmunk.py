@@ -132,9 +132,13 @@ class BodyBatch:
     def __init__(self, space: pymunk.Space, bodies: list[pymunk.Body]):
         self.space = space
         self.buf = pb.Buffer()
-        self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
-        self._order = np.argsort(self.ids)
-        self._sorted_ids = self.ids[self._order]
+        self.ids = np.array([b.id for b in bodies], dtype=np.int64)
+        # body id -> our index, as a dense table: pymunk numbers bodies by a counter,
+        # so ours span a short range, and one gather maps the ~10^4 ids of a step's
+        # arbiters (a sorted search did the same at 3x the cost, 0.3 ms a step)
+        self._id0 = int(self.ids.min())
+        self._lut = np.full(int(self.ids.max()) - self._id0 + 2, -1, dtype=np.intp)   # last entry: not ours
+        self._lut[self.ids - self._id0] = np.arange(len(self.ids))
         self._full = self._out = None
         self.refresh()
 
@@ -168,9 +172,11 @@ class BodyBatch:
 
     def _ours(self, ids: np.ndarray):
         """(our indices, mask) of the native body ids that belong to this batch."""
-        k = np.minimum(np.searchsorted(self._sorted_ids, ids), len(self.ids) - 1)
-        ours = self._sorted_ids[k] == ids
-        return self._order[k[ours]], ours
+        k = ids.astype(np.int64) - self._id0
+        k[(k < 0) | (k >= len(self._lut))] = len(self._lut) - 1
+        idx = self._lut[k]
+        ours = idx >= 0
+        return idx[ours], ours
 
     def set(self, fields, values: np.ndarray) -> None:
         shape = (self.n_native, values.shape[1])
@@ -270,16 +276,22 @@ class PymunkEngine:
     # -- running ------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         space, dt = self.space, self.dt
+        damped = self.damped
         for _ in range(n):
-            if self.damped:
-                v = self.batch.get(_VEL)        # (vx, vy, w) at the start of the step
-                g = self._gterm * ~self.batch.touching()[:, None]
-                f = self._inertia * (g - v * self._lose)
-                f[self._still] = 0.0
-                self.batch.set(_FORCE, f)
+            if damped:
+                self.apply_wall_damping()
             space.step(dt)
         self.steps += n
         self.time = self.steps * dt
+
+    def apply_wall_damping(self) -> None:
+        """Set every body's force for the coming step to the exact glass-wall friction
+        (see the module docstring): the engine's only per-step work besides space.step."""
+        v = self.batch.get(_VEL)        # (vx, vy, w) at the start of the step
+        g = self._gterm * ~self.batch.touching()[:, None]
+        f = self._inertia * (g - v * self._lose)
+        f[self._still] = 0.0
+        self.batch.set(_FORCE, f)
 
     def set_frozen(self, mask: np.ndarray) -> None:
         """Freeze (make static) the bed grains where mask is True, wake the others.
