@@ -132,13 +132,10 @@ class BodyBatch:
     def __init__(self, space: pymunk.Space, bodies: list[pymunk.Body]):
         self.space = space
         self.buf = pb.Buffer()
-        self.ids = np.array([b.id for b in bodies], dtype=np.int64)
-        # body id -> our index, as a dense table: pymunk numbers bodies by a counter,
-        # so ours span a short range, and one gather maps the ~10^4 ids of a step's
-        # arbiters (a sorted search did the same at 3x the cost, 0.3 ms a step)
-        self._id0 = int(self.ids.min())
-        self._lut = np.full(int(self.ids.max()) - self._id0 + 2, -1, dtype=np.intp)   # last entry: not ours
-        self._lut[self.ids - self._id0] = np.arange(len(self.ids))
+        self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
+        # body ids are handles (pointer-sized, not a counter): map them by a sorted search
+        self._order = np.argsort(self.ids)
+        self._sorted_ids = self.ids[self._order]
         self._full = self._out = None
         self.refresh()
 
@@ -172,11 +169,9 @@ class BodyBatch:
 
     def _ours(self, ids: np.ndarray):
         """(our indices, mask) of the native body ids that belong to this batch."""
-        k = ids.astype(np.int64) - self._id0
-        k[(k < 0) | (k >= len(self._lut))] = len(self._lut) - 1
-        idx = self._lut[k]
-        ours = idx >= 0
-        return idx[ours], ours
+        k = np.minimum(np.searchsorted(self._sorted_ids, ids), len(self.ids) - 1)
+        ours = self._sorted_ids[k] == ids
+        return self._order[k[ours]], ours
 
     def set(self, fields, values: np.ndarray) -> None:
         shape = (self.n_native, values.shape[1])
