@@ -97,7 +97,7 @@ COLUMNS = ("group", "scene", "engine", "variant", "dt_s", "iterations", "collisi
            "steps", "ms_per_step", "final_depth_m", "y_conv_m", "error_rel", "track_rms_m", "stop_reason",
            "stop_time_s", "reached_floor", "above_bound", "frozen_fraction", "error")
 SUMMARY_COLUMNS = ("scene", "engine", "dt_s", "iterations", "collision_slop_m", "collision_bias", "seeds",
-                   "failed", "wall_s_median", "cpu_s_median", "y_mean_m", "y_sem_m", "y_conv_mean_m", "error_mean_rel", "error_rel_mean",
+                   "failed", "wall_s_median", "cpu_s_median", "y_mean_m", "y_sem_m", "y_conv_mean_m", "error_mean_rel", "error_sem_rel", "error_rel_mean",
                    "track_rms_m_mean", "speedup_vs_ref5us", "pareto")
 
 
@@ -403,6 +403,10 @@ def summarise(rows: list[dict]) -> list[dict]:
                  cpu_s_median=float(np.median([r["cpu_s"] for r in rs])),
                  y_mean_m=float(y.mean()), y_sem_m=float(y.std(ddof=1) / math.sqrt(len(y))) if len(y) > 1 else None,
                  y_conv_mean_m=float(yc.mean()), error_mean_rel=float(abs(y.mean() - yc.mean()) / yc.mean()),
+                 # how well the seeds resolve that error: the two means' standard errors combined
+                 # (chaos makes a run and its converged twin independent draws)
+                 error_sem_rel=(float(math.hypot(y.std(ddof=1), yc.std(ddof=1)) / math.sqrt(len(y)) / yc.mean())
+                                if len(y) > 1 and not np.array_equal(y, yc) else None),   # None: converged itself
                  error_rel_mean=float(np.mean([r["error_rel"] for r in rs])),
                  track_rms_m_mean=float(np.nanmean([r["track_rms_m"] for r in rs])))
         if s["engine"] == "reference" and abs(s["dt_s"] - 5e-6) < 1e-12:
@@ -472,6 +476,11 @@ def plot(summary, path: Path, floor=1e-3) -> None:
                 continue
             ok = [s for s in pts if not s["failed"]]
             bad = [s for s in pts if s["failed"]]
+            # up to error + 2 standard errors: how far off the setting may be, given the seeds' scatter
+            for i, s in enumerate(p for p in ok if p.get("error_sem_rel")):
+                y0 = max(s["error_mean_rel"], floor)
+                ax.plot([s["cpu_s_median"]] * 2, [y0, y0 + 2 * s["error_sem_rel"]], c=colours[eng], alpha=0.3,
+                        lw=2, zorder=1, label=f"{eng}: error + 2 sem" if i == 0 else None)
             ax.scatter([s["cpu_s_median"] for s in ok], [max(s["error_mean_rel"], floor) for s in ok],
                        c=colours[eng], label=eng, s=30, zorder=3)
             if bad:
@@ -604,8 +613,11 @@ def recommend(summary, max_error=0.05):
         return None
     cands.sort(key=lambda c: (c[0], c[1] if math.isfinite(c[1]) else -1e300), reverse=True)
     ok, _, cfg, worst, wall, ss = cands[0]
+    # error + 2 standard errors: how far off the setting may be, given the seeds' scatter
+    upper = {s["scene"]: s["error_mean_rel"] + 2 * (s.get("error_sem_rel") or math.inf) for s in ss}
     return dict(meets_target=ok, dt_s=cfg[0], iterations=cfg[1], collision_slop_m=cfg[2], collision_bias=cfg[3],
-                worst_error_mean_rel=worst, total_wall_s=wall,
+                worst_error_mean_rel=worst, total_wall_s=wall, worst_error_upper_rel=max(upper.values()),
+                worst_upper_scene=max(upper, key=upper.get),
                 min_speedup_vs_ref5us=min((s["speedup_vs_ref5us"] for s in ss if s["speedup_vs_ref5us"]), default=None),
                 per_scene={s["scene"]: dict(error_mean_rel=s["error_mean_rel"], cpu_s=s["cpu_s_median"],
                                             speedup_vs_ref5us=s["speedup_vs_ref5us"]) for s in ss})
@@ -628,15 +640,19 @@ def write_readme(out: Path, plan, summary, skips, overhead, rec, elapsed, ref_dt
          f"reference (friction on) at dt = {ref_dt * 1e6:g} us, same bed seed. Error = |<y_F> - <y_F,conv>| / "
          f"<y_F,conv> on seed means (the runs are chaotic: per-seed errors, column error_rel_mean, are dominated "
          f"by path scatter). Wall time = engine construction + loop, bed from the cache, median over seeds. "
-         f"Total benchmark time {elapsed:.0f} s.", "", "![time vs error](time_vs_error.png)", "",
+         + (f"Total benchmark time {elapsed:.0f} s." if elapsed is not None else
+            "Summarised again from rows.pkl (the runs' times are in the table).")
+         + " error +/- sem: the seed-mean error and the standard error of the two means combined.",
+         "", "![time vs error](time_vs_error.png)", "",
          "| scene | engine | setting | failed | CPU s | wall s | speed-up vs ref 5 us | <y_F> cm | +/- sem | <y_F,conv> cm | "
-         "error (means) | error (per seed, mean) | track RMS mm | front |",
+         "error (means) +/- sem | error (per seed, mean) | track RMS mm | front |",
          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for s in summary:
         L.append(f"| {s['scene']} | {s['engine']} | {cfg_label(s)} | {s['failed']} | {s['cpu_s_median']:.2f} | "
                  f"{s['wall_s_median']:.2f} | "
                  f"{(s['speedup_vs_ref5us'] or float('nan')):.2f} | {s['y_mean_m'] * 100:.2f} | "
-                 f"{(s['y_sem_m'] or 0) * 100:.2f} | {s['y_conv_mean_m'] * 100:.2f} | {s['error_mean_rel'] * 100:.1f} % | "
+                 f"{(s['y_sem_m'] or 0) * 100:.2f} | {s['y_conv_mean_m'] * 100:.2f} | {s['error_mean_rel'] * 100:.1f} "
+                 f"+/- {(s.get('error_sem_rel') or math.nan) * 100:.1f} % | "
                  f"{s['error_rel_mean'] * 100:.1f} % | {s['track_rms_m_mean'] * 1e3:.1f} | "
                  f"{'*' if s['pareto'] else ''} |")
     if failures:
@@ -665,7 +681,11 @@ def write_readme(out: Path, plan, summary, skips, overhead, rec, elapsed, ref_dt
               f"dt = 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations, slop {rec['collision_slop_m']:g} m, "
               f"bias {rec['collision_bias']:g}: worst seed-mean error {rec['worst_error_mean_rel'] * 100:.1f} % "
               f"({'meets' if rec['meets_target'] else 'does NOT meet'} the 5 % target), smallest speed-up against the "
-              f"reference at 5 us {rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x (CPU time)."]
+              f"reference at 5 us {rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x (CPU time). With the seeds' "
+              f"scatter, error + 2 standard errors reaches {rec['worst_error_upper_rel'] * 100:.0f} % "
+              f"({rec['worst_upper_scene']}): "
+              + ("the 5 % is resolved on every scene." if rec["worst_error_upper_rel"] <= 0.05 else
+                 "these seeds do not resolve a 5 % error there; more seeds would.")]
     (out / "README.md").write_text("\n".join(L) + "\n")
 
 
@@ -685,6 +705,7 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
     import pickle
 
     out = Path(out)
+    again = t0 is None
     t0 = time.perf_counter() if t0 is None else t0
     if rows is None:
         with open(out / "rows.pkl", "rb") as f:
@@ -700,6 +721,8 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
     if summary:
         plot(summary, out / "time_vs_error.png")
     overhead = None
+    if not plan.overhead and (out / "overhead.json").exists():   # measured before: kept
+        overhead = json.loads((out / "overhead.json").read_text())
     if plan.overhead:
         try:
             overhead = measure_overhead()  # always the default bed: what pymgran run steps
@@ -712,7 +735,7 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
             f"engine.step {overhead['runner_over_engine']:.3f}, runner loop / bare {overhead['runner_over_bare']:.3f}")
     rec = recommend(summary) if summary else None
     elapsed = time.perf_counter() - t0
-    write_readme(out, plan, summary, skips, overhead, rec, elapsed, ref_dt, failed_configs(rows))
+    write_readme(out, plan, summary, skips, overhead, rec, None if again else elapsed, ref_dt, failed_configs(rows))
     log(f"wrote {out / 'time_vs_error.csv'}, {out / 'time_vs_error.png'}, {out / 'README.md'} in {elapsed:.0f} s")
     return dict(rows=rows, summary=summary, skips=skips, overhead=overhead, recommended=rec, elapsed_s=elapsed)
 
