@@ -8,6 +8,16 @@ grains above the requested depth are then removed and the rest settles again,
 so every seed gives the same flat free-surface level with a new random packing
 (the study turns its cell over between runs to the same effect).
 
+Rest, at any depth: a bed is at rest when the largest displacement of any grain
+over the last ``SETTLE_REST_WINDOW_S`` divided by that window (its mean speed) is
+below ``SETTLE_REST_SPEED_M_S``. The instantaneous speed is no measure: a grain
+that is free for one step (a rattler) moves at g dt = 4.9 mm/s, and the more
+grains, the more such grains; their window-mean speed stays near zero. The
+settle limits grow with depth: the pour runs up to SETTLE_MAX_S plus the free
+fall of the column's top, the final settle up to SETTLE_FINAL_MAX_S x
+max(1, depth / SETTLE_REF_DEPTH_M) (a deep column consolidates slowly). A bed
+still faster than SETTLE_ACCEPT_SPEED_M_S at the end is a one-line BedError.
+
 Why friction: equal frictionless discs crystallise into a hexagonal packing
 (phi ~ 0.89), which is neither the study's disordered bed nor able to tilt a
 rod at random. Friction during deposition freezes grains where they land and
@@ -36,19 +46,23 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .errors import SceneError
+from .errors import BedError, SceneError
 from .progress import progress_bar
 
-BED_FORMAT_VERSION = 4  # 2: pair friction (shape gets its root);
-# 3: spatial hash; 4: settled to 0.5 mm/s (at 2 mm/s a bed left alone compacted by 0.8 % in 5 s)
+BED_FORMAT_VERSION = 5  # 2: pair friction (shape gets its root);
+# 3: spatial hash; 4: settled to 0.5 mm/s (at 2 mm/s a bed left alone compacted by 0.8 % in 5 s);
+# 5: rest by the window-mean speed, settle limits that grow with depth
 SETTLE_DT_S = 5e-4
 SETTLE_ITERATIONS = 20
 SETTLE_MAX_S = 4.0
+#: rest: max over grains of |x(t) - x(t - window)| / window below this, m/s
 SETTLE_REST_SPEED_M_S = 5e-4
-#: the final settle runs up to this long; a bed whose fastest grain is still above
-#: SETTLE_REST_SPEED_M_S then is accepted below SETTLE_ACCEPT_SPEED_M_S (the grains
-#: jiggle at ~1 mm/s for a long time), refused above it
+SETTLE_REST_WINDOW_S = 0.25
+#: the final settle runs up to SETTLE_FINAL_MAX_S x max(1, depth / SETTLE_REF_DEPTH_M);
+#: a bed whose window-mean speed is still above SETTLE_REST_SPEED_M_S then is accepted
+#: below SETTLE_ACCEPT_SPEED_M_S (a deep column creeps slowly for a long time), refused above it
 SETTLE_FINAL_MAX_S = 2.0
+SETTLE_REF_DEPTH_M = 0.15
 SETTLE_ACCEPT_SPEED_M_S = 2e-3
 CACHE_ENV = "PYMGRAN_CACHE"
 #: how far (in radii) a grain of a bed file may press into a wall or the floor
@@ -65,6 +79,8 @@ class BedState:
     walls: tuple           # (x_left, x_right, y_floor) m
     seed: int = -1
     key: str = ""
+    #: window-mean speed of the fastest grain at the end of settling, m/s (nan: unknown)
+    rest_speed_m_s: float = math.nan
 
     def __len__(self):
         return len(self.radius)
@@ -133,7 +149,8 @@ def bed_key(scene, deposition_friction: float | None = None) -> str:
                    friction=b.deposition_friction if deposition_friction is None else deposition_friction,
                    d=eps.diameter_m, m=eps.mass_kg, g=scene.drop.gravity_m_s2,
                    wall_friction=scene.cell.wall_friction,
-                   settle=(SETTLE_DT_S, SETTLE_ITERATIONS, SETTLE_MAX_S, SETTLE_REST_SPEED_M_S, SETTLE_FINAL_MAX_S),
+                   settle=(SETTLE_DT_S, SETTLE_ITERATIONS, SETTLE_MAX_S, SETTLE_REST_SPEED_M_S, SETTLE_FINAL_MAX_S,
+                           SETTLE_REST_WINDOW_S, SETTLE_REF_DEPTH_M, SETTLE_ACCEPT_SPEED_M_S),
                    slop=scene.pymunk.collision_slop_m)
     return hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -151,7 +168,7 @@ def save_bed(path, bed: BedState) -> Path:
     tmp = path.with_name(path.name + ".part.npz")
     np.savez_compressed(tmp, pos=bed.pos, radius=bed.radius, mass=bed.mass,
                         surface_y=bed.surface_y, phi=bed.phi, walls=np.asarray(bed.walls, float),
-                        seed=bed.seed, key=bed.key, version=BED_FORMAT_VERSION)
+                        seed=bed.seed, key=bed.key, version=BED_FORMAT_VERSION, rest_speed_m_s=bed.rest_speed_m_s)
     os.replace(tmp, path)  # atomic: a crash never leaves half a bed in the cache
     return path
 
@@ -199,7 +216,8 @@ def load_bed(path) -> BedState:
                          f"(by more than {WALL_OVERLAP_TOLERANCE:g} radius)")
     seed = int(data["seed"]) if "seed" in data else -1
     key = str(data["key"]) if "key" in data else ""
-    return BedState(pos, radius, mass, surface_y, phi, walls, seed, key)
+    rest = float(data["rest_speed_m_s"]) if "rest_speed_m_s" in data else math.nan
+    return BedState(pos, radius, mass, surface_y, phi, walls, seed, key, rest)
 
 
 # -- making ----------------------------------------------------------------------
@@ -224,8 +242,20 @@ def _initial_column(scene, rng, n):
     return pos, radius, mass
 
 
+def settle_limits(scene, column_top_m: float) -> tuple[float, float]:
+    """(pour, final) settle time limits, s: the pour SETTLE_MAX_S + sqrt(2 h / g) for a
+    column top at h; the final settle SETTLE_FINAL_MAX_S x max(1, depth / SETTLE_REF_DEPTH_M)."""
+    g = scene.drop.gravity_m_s2
+    pour = SETTLE_MAX_S + math.sqrt(2 * max(column_top_m, 0.0) / g)
+    final = SETTLE_FINAL_MAX_S * max(1.0, scene.bed.depth_m / SETTLE_REF_DEPTH_M)
+    return pour, final
+
+
 def _settle(scene, pos, radius, mass, friction, vel, max_s, label):
-    """Let discs fall and settle in the cell; returns final positions."""
+    """Let discs fall and settle in the cell, at most max_s; returns (positions, at
+    rest, rest speed). Rest speed: max over grains of |x(t) - x(t - W)| / W, m/s, with
+    W = SETTLE_REST_WINDOW_S (inf before a window has passed); at rest below
+    SETTLE_REST_SPEED_M_S, judged from 0.2 s on."""
     from types import SimpleNamespace
 
     from .engines.chipmunk import BodyBatch, add_discs, add_walls, make_space, use_spatial_hash
@@ -243,28 +273,33 @@ def _settle(scene, pos, radius, mass, friction, vel, max_s, label):
     batch = BodyBatch(space, bodies)
     steps = int(round(max_s / SETTLE_DT_S))
     check = 50
+    lag = max(1, int(round(SETTLE_REST_WINDOW_S / (check * SETTLE_DT_S))))  # checks per window
+    window_s = lag * check * SETTLE_DT_S
+    ring = [batch.get(pb.BodyFields.POSITION).copy()]
     settled = False
-    vmax = math.inf
+    speed = math.inf
     with progress_bar(total=steps, desc=label, unit="step") as bar:
         for k in range(0, steps, check):
             for _ in range(check):
                 space.step(SETTLE_DT_S)
             bar.update(check)
-            if (k + check) * SETTLE_DT_S < 0.2:
+            p = batch.get(pb.BodyFields.POSITION).copy()
+            if not np.all(np.isfinite(p)):
+                raise BedError(f"bed settling went unstable (NaN positions) after {(k + check) * SETTLE_DT_S:.2f} s")
+            ring.append(p)
+            if len(ring) <= lag:
                 continue
-            v = batch.get(pb.BodyFields.VELOCITY)
-            if not np.all(np.isfinite(v)):
-                raise RuntimeError("bed settling produced NaN velocities")
-            vmax = float(np.max(np.hypot(v[:, 0], v[:, 1])))
-            if vmax < SETTLE_REST_SPEED_M_S:
+            old = ring.pop(0)
+            speed = float(np.max(np.hypot(*(p - old).T))) / window_s
+            if (k + check) * SETTLE_DT_S >= 0.2 and speed < SETTLE_REST_SPEED_M_S:
                 settled = True
                 break
-    p = batch.get(pb.BodyFields.POSITION).copy()
-    return p, settled, vmax
+    return ring[-1], settled, speed
 
 
 def generate_bed(scene, friction: float | None = None) -> BedState:
-    """Pour and settle a new bed (no cache)."""
+    """Pour and settle a new bed (no cache); a bed that does not come to rest within
+    the depth's settle limits (``settle_limits``) is a BedError."""
     b = scene.bed
     friction = b.deposition_friction if friction is None else friction
     eps = scene.materials.eps
@@ -274,19 +309,20 @@ def generate_bed(scene, friction: float | None = None) -> BedState:
     n = int(math.ceil(width * (b.depth_m + 3 * eps.diameter_m) * 0.80 / (math.pi * eps.radius_m ** 2)))
     pos, radius, mass = _initial_column(scene, rng, n)
     vel = rng.normal(0.0, 0.05, (n, 2))
-    pos, _, _ = _settle(scene, pos, radius, mass, friction, vel, SETTLE_MAX_S, "pouring bed")
+    pour_s, final_s = settle_limits(scene, float(pos[:, 1].max()))
+    pos, _, _ = _settle(scene, pos, radius, mass, friction, vel, pour_s, "pouring bed")
     keep = pos[:, 1] <= b.depth_m - radius
     if keep.sum() < 10:
         raise SceneError("bed.depth_m too small: the bed would hold fewer than 10 grains")
     pos, radius, mass = pos[keep], radius[keep], mass[keep]
-    pos, ok, vmax = _settle(scene, pos, radius, mass, friction, np.zeros_like(pos), SETTLE_FINAL_MAX_S,
-                            "settling bed")
-    if not ok and vmax > SETTLE_ACCEPT_SPEED_M_S:
-        raise RuntimeError(f"bed did not come to rest within {SETTLE_FINAL_MAX_S:g} s: fastest grain "
-                           f"{vmax * 1000:.2f} mm/s (needs < {SETTLE_ACCEPT_SPEED_M_S * 1000:g} mm/s)")
+    pos, ok, speed = _settle(scene, pos, radius, mass, friction, np.zeros_like(pos), final_s, "settling bed")
+    if not ok and not speed < SETTLE_ACCEPT_SPEED_M_S:
+        raise BedError(f"bed ({width:g} m x {b.depth_m:g} m, seed {b.seed}) did not come to rest within "
+                       f"{final_s:g} s of settling: fastest grain {speed * 1000:.2f} mm/s over the last "
+                       f"{SETTLE_REST_WINDOW_S:g} s (needs < {SETTLE_ACCEPT_SPEED_M_S * 1000:g} mm/s)")
     surface = free_surface(pos, radius, width)
     phi = bulk_phi(pos, radius, width, surface)
-    return BedState(pos, radius, mass, surface, phi, (0.0, width, 0.0), b.seed, bed_key(scene, friction))
+    return BedState(pos, radius, mass, surface, phi, (0.0, width, 0.0), b.seed, bed_key(scene, friction), speed)
 
 
 def phi_table() -> dict:

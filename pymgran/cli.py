@@ -238,13 +238,14 @@ def cmd_render(args) -> int:
 
 
 def cmd_bed(args) -> int:
-    from .bed import get_bed, save_bed
+    from .bed import SETTLE_REST_WINDOW_S, get_bed, save_bed
 
     scene = build_scene(args)
     bed = get_bed(scene)
     path = save_bed(args.out, bed)
     print(f"bed: {len(bed)} grains, width {bed.walls[1]:g} m, surface at {bed.surface_y * 100:.2f} cm, "
-          f"phi {bed.phi:.3f}, seed {bed.seed}; wrote {path}")
+          f"phi {bed.phi:.3f}, seed {bed.seed}, fastest grain {bed.rest_speed_m_s * 1000:.2f} mm/s "
+          f"(mean over the last {SETTLE_REST_WINDOW_S:g} s of settling); wrote {path}")
     return 0
 
 

@@ -17,6 +17,10 @@ class SceneError(PymgranError, ValueError):
     exit_code = 2
 
 
+class BedError(SceneError):
+    """A bed that cannot be made as asked (it did not come to rest, or settling went unstable)."""
+
+
 class StabilityError(PymgranError, RuntimeError):
     """The simulation went unstable; the run stopped without returning its numbers."""
 
