@@ -177,6 +177,22 @@ def _render(states_or_dir, outputs: dict, args) -> None:
     print(rep.summary())
 
 
+def _run_warnings(res: dict) -> list[str]:
+    """The run summary's plain words for a result the cell limited or that did not end at rest."""
+    notes = []
+    if res.get("reached_floor"):
+        notes.append("the depth is floor-limited: the intruder or the grains it moved reached the floor "
+                     "(use a deeper bed, --bed-depth)")
+    if res.get("reached_wall"):
+        notes.append("the result is wall-limited: the intruder or the grains it moved reached a side wall "
+                     "(use a wider bed, --bed-width)")
+    if not res.get("at_rest"):
+        speed = res.get("rest_speed_m_s")
+        how = "" if speed is None else f" (last {res['rest_window_s']:g} s: {speed * 1000:.3f} mm/s)"
+        notes.append(f"the intruder never came to rest{how}: the run ended on {res['stop_reason']}")
+    return notes
+
+
 def cmd_run(args) -> int:
     from .simulate import simulate
 
@@ -208,6 +224,8 @@ def cmd_run(args) -> int:
           f"{res['final_depth_max_m'] * 100:.2f} cm), tilt {tilt}, stopped at {res['stop_time_s'] * 1000:.0f} ms "
           f"({res['stop_reason']}), {res['steps']} steps in {res['wall_time_s']:.2f} s wall, "
           f"bed {res['bed_particles']} grains, phi {res['phi']:.3f}")
+    for note in _run_warnings(res):
+        print(f"{scene.name}: {note}")
     wrote = [out / "result.json", out / "track.csv", out / "scene.json"]
     if "frames" in res:
         fr = res["frames"]

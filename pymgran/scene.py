@@ -145,14 +145,16 @@ class RunControl:
     Rest: the bed rings and a stopped bead jiggles at mm/s for a long time, so
     rest is judged by displacement over a window, not by a speed threshold: the
     intruder is at rest when no bead of it has moved more than
-    ``rest_displacement_m`` over the last ``rest_window_s``.
+    ``rest_displacement_m`` over the last ``rest_window_s``, i.e. its mean speed
+    over the window is below rest_displacement_m / rest_window_s (default
+    5e-5 m / 0.5 s = 1e-4 m/s, issue 12: a bead creeping at 0.3 mm/s is not at rest).
     """
 
     t_max_s: float = 2.0
     sample_hz: float = 1000.0
     stop_at_rest: bool = True
-    rest_window_s: float = 0.1
-    rest_displacement_m: float = 5e-4
+    rest_window_s: float = 0.5
+    rest_displacement_m: float = 5e-5
 
     def __post_init__(self):
         check_range("run.t_max_s", self.t_max_s, 0.0, 1000.0)

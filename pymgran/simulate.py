@@ -23,7 +23,7 @@ from .bed import get_bed
 from .engines.base import make_engine
 from .errors import StabilityError
 from .intruder import layout_intruder
-from .observers import BedFreezer, FrameCapture, ProgressObserver, RestDetector, StabilityGuard, TrackRecorder
+from .observers import BedFreezer, BedReach, FrameCapture, ProgressObserver, RestDetector, StabilityGuard, TrackRecorder
 from .observers.frames import capture_interval
 from .runner import run
 from .scene import Scene
@@ -74,10 +74,12 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
     if scene.skip.freeze_bed and len(bed) and hasattr(engine, "set_frozen"):
         freezer = BedFreezer(scene)
         obs.insert(1, freezer)  # after the guard, before anything records
-    rest = None
-    if rc.stop_at_rest:
-        rest = RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz)
-        obs.append(rest)
+    # measures the intruder's speed over the last window in every run; stops the run only with stop_at_rest
+    rest = RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz, stop=rc.stop_at_rest)
+    obs.append(rest)
+    reach = BedReach(bed) if len(bed) else None
+    if reach is not None:
+        obs.append(reach)
     if progress:
         obs.append(ProgressObserver(rc.t_max_s, scene.name))
     capture = None
@@ -105,6 +107,10 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
         raise
     final = final_numbers(layout.kind, outcome.state.intruder_pos, radius, bed.surface_y)
     it = scene.intruder
+    # the intruder's closest approach to a side wall at any sample, bead surface to wall, m
+    xl, xr, _ = bed.walls
+    tx = track.pos[..., 0]
+    wall_gap = float(min(np.min(tx - radius - xl), np.min(xr - tx - radius)))
     at_rest = outcome.reason == "rest"
     result = {
         "engine": engine.name,
@@ -116,10 +122,23 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
         "seed": scene.bed.seed,
         **final,
         "at_rest": at_rest,
-        # the intruder's deepest point within one bead radius of the floor: a depth the floor limited
-        "reached_floor": bool(outcome.state.intruder_pos[:, 1].min() - radius < bed.walls[2] + radius),
+        # floor-limited: the intruder's deepest point within one bead radius of the floor at the end, or
+        # bed grains starting within 2 grain diameters of the floor moved > 0.5 diameter (observers/reach.py)
+        "reached_floor": bool(outcome.state.intruder_pos[:, 1].min() - radius < bed.walls[2] + radius
+                              or (reach is not None and reach.floor_moved > 0)),
+        # wall-limited: an intruder bead's surface within 2 of its diameters of a side wall at any sample, or
+        # bed grains starting within 2 grain diameters of a side wall moved > 0.5 diameter (observers/reach.py)
+        "reached_wall": bool(wall_gap < 2 * (2 * radius) or (reach is not None and reach.wall_moved > 0)),
+        "wall_gap_min_m": wall_gap,
+        "floor_grains_moved": None if reach is None else reach.floor_moved,
+        "wall_grains_moved": None if reach is None else reach.wall_moved,
         "stop_reason": outcome.reason,
         "stop_time_s": rest.rest_time_s if at_rest else outcome.state.t,
+        # rest: the largest intruder-bead displacement over the last rest window (m) at the end of the
+        # run, and that over the window (m/s); null if the run was shorter than one window
+        "rest_window_s": rest.window_s,
+        "rest_displacement_max_m": rest.displacement_max_m,
+        "rest_speed_m_s": rest.speed_m_s,
         "sim_time_s": outcome.state.t,
         "steps": outcome.steps,
         "dt_s": engine.dt,

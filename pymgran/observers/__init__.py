@@ -9,7 +9,8 @@ from .freeze import BedFreezer
 from .frames import FrameCapture
 from .guard import StabilityGuard
 from .progress import ProgressObserver
+from .reach import BedReach
 from .rest import RestDetector
 from .track import TrackRecorder
 
-__all__ = ["BedFreezer", "Observer", "FrameCapture", "StabilityGuard", "ProgressObserver", "RestDetector", "TrackRecorder"]
+__all__ = ["BedFreezer", "BedReach", "Observer", "FrameCapture", "StabilityGuard", "ProgressObserver", "RestDetector", "TrackRecorder"]
