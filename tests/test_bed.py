@@ -90,3 +90,43 @@ def test_top_between_and_empty_bed(beds):
     b = beds[0]
     assert b.top_between(0.0, 0.08) == pytest.approx(np.max(b.pos[:, 1] + b.radius))
     assert BedState.empty(0.1).top_between(0, 0.1) == 0.0
+
+
+def test_a_bed_that_does_not_come_to_rest_is_a_one_line_error_with_exit_code_2(tmp_path, monkeypatch, capsys):
+    from pymgran.cli import main
+
+    # an impossible rest (nothing is faster than 0 m/s... nor slower) and short limits: the failure path, fast
+    monkeypatch.setattr(bedmod, "SETTLE_MAX_S", 0.3)
+    monkeypatch.setattr(bedmod, "SETTLE_FINAL_MAX_S", 0.3)
+    monkeypatch.setattr(bedmod, "SETTLE_REST_SPEED_M_S", 0.0)
+    monkeypatch.setattr(bedmod, "SETTLE_ACCEPT_SPEED_M_S", 0.0)
+    code = main(["bed", "--bed-width", "0.05", "--bed-depth", "0.04", "--seed", "3", "--out", str(tmp_path / "b.npz")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith("pymgran: BedError: bed (0.05 m x 0.04 m, seed 3) did not come to rest within 0.3 s")
+    assert "mm/s over the last 0.25 s (needs < 0 mm/s)" in err
+    assert not (tmp_path / "b.npz").exists()
+
+
+def test_settle_limits_grow_with_depth():
+    from pymgran.scene import Bed, Scene
+
+    shallow = bedmod.settle_limits(Scene(bed=Bed(depth_m=0.15)), 0.3)
+    deep = bedmod.settle_limits(Scene(bed=Bed(depth_m=0.45)), 0.9)
+    assert shallow[1] == bedmod.SETTLE_FINAL_MAX_S and deep[1] == pytest.approx(3 * bedmod.SETTLE_FINAL_MAX_S)
+    assert deep[0] - shallow[0] == pytest.approx((0.9 ** 0.5 - 0.3 ** 0.5) * (2 / 9.81) ** 0.5)
+
+
+@pytest.mark.slow
+def test_a_deeper_bed_settles_to_rest_and_stays_there():
+    """0.10 m x 0.20 m (~900 grains, deeper than the default): made, at rest by the
+    window criterion, and still at rest when settled again from where it ended."""
+    bed = get_bed(small_scene(width=0.10, depth=0.20))
+    assert 800 < len(bed) < 1100 and abs(bed.surface_y - 0.20) < 0.005 and 0.78 < bed.phi < 0.86
+    assert bed.rest_speed_m_s < bedmod.SETTLE_ACCEPT_SPEED_M_S
+    assert max_overlap(bed.pos, bed.radius) < 0.05
+    sc = small_scene(width=0.10, depth=0.20)
+    _, _, speed = bedmod._settle(sc, bed.pos, bed.radius, bed.mass, sc.bed.deposition_friction,
+                                 np.zeros_like(bed.pos), 0.3, "again")
+    assert speed < bedmod.SETTLE_ACCEPT_SPEED_M_S  # its fastest grain, mean over 0.25 s
