@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 from pathlib import Path
 
@@ -261,9 +262,10 @@ def cmd_bed(args) -> int:
     scene = build_scene(args)
     bed = get_bed(scene)
     path = save_bed(args.out, bed)
+    rest = (f"fastest grain {bed.rest_speed_m_s * 1000:.2f} mm/s (mean over the last {SETTLE_REST_WINDOW_S:g} s "
+            f"of settling)" if math.isfinite(bed.rest_speed_m_s) else "rest speed not recorded")
     print(f"bed: {len(bed)} grains, width {bed.walls[1]:g} m, surface at {bed.surface_y * 100:.2f} cm, "
-          f"phi {bed.phi:.3f}, seed {bed.seed}, fastest grain {bed.rest_speed_m_s * 1000:.2f} mm/s "
-          f"(mean over the last {SETTLE_REST_WINDOW_S:g} s of settling); wrote {path}")
+          f"phi {bed.phi:.3f}, seed {bed.seed}, {rest}; wrote {path}")
     return 0
 
 
