@@ -31,6 +31,17 @@ def test_each_kind_ends_at_rest_below_the_surface(runs, kind):
     assert res["engine"] == "pymunk" and res["intruder"] == kind
     assert res["bed_particles"] > 100 and 0.7 < res["phi"] < 0.9
     assert res["stop_time_s"] < res["sim_time_s"] <= scene.run.t_max_s
+    # rest means rest: the measured window speed is reported and below 1e-4 m/s
+    assert res["rest_window_s"] == pytest.approx(0.5)
+    assert res["rest_displacement_max_m"] < scene.run.rest_displacement_m
+    assert res["rest_speed_m_s"] == pytest.approx(res["rest_displacement_max_m"] / 0.5) and res["rest_speed_m_s"] < 1e-4
+    assert res["sim_time_s"] - res["stop_time_s"] == pytest.approx(0.5, abs=2e-3)
+    # a rod in the middle of an 8 cm cell never comes within 2 diameters of a wall, but the grains
+    # it sets moving do (6 cm deep: the floor's too): the flags follow their two criteria
+    if kind != "jet":
+        assert res["wall_gap_min_m"] > 4 * 2.35e-3
+    assert res["reached_wall"] is (res["wall_gap_min_m"] < 4 * 2.35e-3 or res["wall_grains_moved"] > 0)
+    assert res["reached_floor"] is True and res["floor_grains_moved"] > 0
     for f in ("result.json", "track.csv", "track.npz", "scene.json"):
         assert (d / f).exists()
     assert Scene.load(d / "scene.json") == scene
@@ -68,3 +79,23 @@ def test_different_seed_different_run(runs):
     scene, res, _ = runs["rigid"]
     other = simulate(small_scene("rigid", n=5, h0=0.10, seed=1), None, progress=False)
     assert other["final_depth_m"] != res["final_depth_m"]
+
+
+def test_a_bead_dropped_beside_a_wall_is_wall_limited():
+    r, gap = 2.35e-3, 5e-3  # released 5 mm (about one diameter) from the right wall
+    scene = small_scene("jet", n=1, h0=0.05, offset_m=0.04 - r - gap)
+    res = simulate(scene, None, progress=False)
+    assert res["wall_gap_min_m"] <= gap + 1e-9
+    assert res["reached_wall"] is True
+
+
+def test_the_cli_summary_says_when_a_run_is_limited_or_not_at_rest():
+    from pymgran.cli import _run_warnings
+
+    ok = dict(reached_floor=False, reached_wall=False, at_rest=True)
+    assert _run_warnings(ok) == []
+    bad = dict(reached_floor=True, reached_wall=True, at_rest=False, rest_speed_m_s=3e-4, rest_window_s=0.5,
+               stop_reason="t_max")
+    notes = _run_warnings(bad)
+    assert len(notes) == 3 and "floor-limited" in notes[0] and "wall-limited" in notes[1]
+    assert "never came to rest (last 0.5 s: 0.300 mm/s)" in notes[2] and "t_max" in notes[2]
