@@ -113,7 +113,9 @@ class SweepError(PymgranError):
 RESULT_COLUMNS = (
     "engine", "intruder", "n", "rows", "columns", "h0_m", "seed",
     "final_depth_m", "final_depth_max_m", "final_tilt_deg", "turn_side",
-    "at_rest", "reached_floor", "stop_reason", "stop_time_s", "sim_time_s", "steps", "dt_s", "wall_time_s",
+    "at_rest", "reached_floor", "reached_wall", "wall_gap_min_m", "floor_grains_moved", "wall_grains_moved",
+    "stop_reason", "stop_time_s", "rest_window_s", "rest_displacement_max_m", "rest_speed_m_s",
+    "sim_time_s", "steps", "dt_s", "wall_time_s",
     "bed_particles", "phi", "surface_y_m", "impact_speed_m_s", "fall_time_s", "max_joint_drift", "frozen_fraction_mean",
     "pymgran_version",
 )

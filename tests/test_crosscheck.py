@@ -82,7 +82,9 @@ def scene_for(label, seed, engine):
     from pymgran.scene import PymunkNumerics, ReferenceNumerics, RunControl
 
     sc = small_scene(seed=seed, depth=DEPTH_M, h0=H0_M, **SCENES[label])
-    return sc.replace(engine=engine, run=RunControl(t_max_s=T_MAX_S),
+    # the rest these tolerances were measured with (the pre-issue-12 default, 0.5 mm over 0.1 s): under
+    # today's 1e-4 m/s over 0.5 s the jet 5x1 on seed 3 still creeps at t_max (both engines' beds creep)
+    return sc.replace(engine=engine, run=RunControl(t_max_s=T_MAX_S, rest_window_s=0.1, rest_displacement_m=5e-4),
                       pymunk=PymunkNumerics(dt_s=PYMUNK_DT_S, iterations=PYMUNK_ITERATIONS),
                       reference=ReferenceNumerics(friction=True, steps_per_contact=STEPS_PER_CONTACT))
 

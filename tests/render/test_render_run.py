@@ -85,6 +85,7 @@ def test_montage_dark_along_track_blank_far_from_it(run_dir):
     track = read_track(run_dir / "track.csv")
     # the rod's tip leads it: every pixel it passes changed from bed (or air) to steel
     uv = view.to_px(np.column_stack([track["tip_x_m"], track["tip_y_m"]])).astype(int)
+    uv = np.unique(uv, axis=0)  # each pixel once: the 0.5 s at rest is one pixel, not half the samples
     along = grey[uv[:, 1], uv[:, 0]]
     assert np.median(along) < 128  # dark = much change
     # the air above the bed beside the falling rod: no change at all
