@@ -7,7 +7,9 @@ Numbers are those of ../shared/PAPER.md:
   Poisson 0.24 (sintered NdFeB datasheet values), remanence 1.3 T (grade N42).
 Contact coefficients (not given by the study; typical values): EPS on EPS
 restitution 0.5 (expanded foam is lossy) and friction 0.5; steel and NdFeB
-restitution 0.9, friction 0.3.
+restitution 0.9, friction 0.3. On glass (Coulomb, handbook values for dry
+contacts): polystyrene on glass 0.5 (plastics on glass 0.4-0.6), steel and
+nickel-plated NdFeB on glass 0.5 (metals on glass 0.5-0.7).
 
 The wall-damping coefficients beta (glass-wall friction, f = -beta v) are the
 only constants fitted to the study; they are read from ``data/calibration.json``
@@ -47,6 +49,8 @@ class Material:
     friction: float
     #: glass-wall friction beta in f = -beta v, kg/s, per sphere
     wall_damping_kg_s: float
+    #: Coulomb coefficient of this material on the glass plates (the Janssen glass law, scene.Glass)
+    glass_friction: float = 0.5
     #: magnet remanence B_r in tesla (0 for non-magnetic materials)
     remanence_t: float = 0.0
 
@@ -59,6 +63,7 @@ class Material:
         _check(f"{p}.elasticity", self.elasticity, 0, 1, lo_open=False)
         _check(f"{p}.friction", self.friction, 0, 10, lo_open=False)
         _check(f"{p}.wall_damping_kg_s", self.wall_damping_kg_s, 0, 1e3, lo_open=False)
+        _check(f"{p}.glass_friction", self.glass_friction, 0, 10, lo_open=False)
         _check(f"{p}.remanence_t", self.remanence_t, 0, 2, lo_open=False)
 
     @property

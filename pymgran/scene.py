@@ -46,6 +46,40 @@ class Cell:
         check_range("cell.wall_elasticity", self.wall_elasticity, 0.0, 1.0, lo_open=False)
 
 
+GLASS_LAWS = ("none", "constant", "janssen")
+
+
+@dataclass(frozen=True)
+class Glass:
+    """Static (Coulomb) friction of the spheres on the two glass plates, added to the
+    viscous -beta v of every material, inside the solver of both engines (glass.py).
+
+    A body does not move while the in-plane force on it is below F_max and slides
+    with (F - F_max) / m above it:
+    - none: F_max = 0, the viscous glass alone (the study's model);
+    - constant: F_max = weight_fraction m g on every EPS sphere (EPS's charge and
+      adhesion on glass; the steel and magnet beads get none);
+    - janssen: F_max = mu_glass tilt_sine sum_c |f_c| on every body: the out-of-plane
+      part of its contact forces f_c presses it on the glass (mu_glass =
+      Material.glass_friction; tilt_sine = (gap - d) / d = (5.0 - 4.7) / 4.7, the
+      largest tilt of a contact between the study's spheres in its 5.0 mm gap).
+    A rigid rod's rotation is held below F_max times its beads' mean distance from
+    its centre of mass; a disc's spin is free (its glass contact is a point)."""
+
+    law: str = "none"
+    weight_fraction: float = 0.0
+    tilt_sine: float = 0.3 / 4.7
+
+    def __post_init__(self):
+        if self.law not in GLASS_LAWS:
+            raise SceneError(f"glass.law must be one of {', '.join(GLASS_LAWS)}, got {self.law!r}")
+        check_range("glass.weight_fraction", self.weight_fraction, 0.0, 100.0, lo_open=False)
+        check_range("glass.tilt_sine", self.tilt_sine, 0.0, 1.0, lo_open=False)
+        if self.law != "constant" and self.weight_fraction != 0.0:
+            raise SceneError(f"glass.weight_fraction is for glass.law = 'constant', not {self.law!r}; "
+                             f"got {self.weight_fraction!r}")
+
+
 @dataclass(frozen=True)
 class Bed:
     """How the bed is made. A bed is fully determined by these fields, the cell
@@ -317,6 +351,7 @@ ENGINES = ("pymunk", "reference")
 class Scene:
     materials: Materials = field(default_factory=default_materials)
     cell: Cell = field(default_factory=Cell)
+    glass: Glass = field(default_factory=Glass)
     bed: Bed = field(default_factory=Bed)
     intruder: Intruder = field(default_factory=Intruder)
     drop: Drop = field(default_factory=Drop)
@@ -452,6 +487,7 @@ def _build_materials(data, where):
 _SECTIONS = {
     (Scene, "materials"): Materials,
     (Scene, "cell"): Cell,
+    (Scene, "glass"): Glass,
     (Scene, "bed"): Bed,
     (Scene, "intruder"): Intruder,
     (Scene, "drop"): Drop,

@@ -48,6 +48,7 @@ import pymunk
 import pymunk.batch as pb
 
 from ..freefall import relax_factor
+from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from .base import State
 
@@ -55,6 +56,7 @@ WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 _FORCE = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
 _PAIR = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
+_PAIR_IMPULSE = _PAIR | pb.ArbiterFields.TOTAL_IMPULSE
 _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 
 
@@ -161,11 +163,22 @@ class BodyBatch:
 
     def touching(self) -> np.ndarray:
         """Which of our bodies had a contact (an arbiter) in the last step."""
+        return self.contacts()[0]
+
+    def contacts(self, impulses: bool = False):
+        """(touching, impulse) of our bodies in the last step, from one arbiter read:
+        which had a contact, and (if asked, else None) the sum of |total impulse| of
+        their contacts, N s."""
         self.buf.clear()
-        pb.get_space_arbiters(self.space, _PAIR, self.buf)
+        pb.get_space_arbiters(self.space, _PAIR_IMPULSE if impulses else _PAIR, self.buf)
+        idx, ours = self._ours(np.frombuffer(self.buf.int_buf(), dtype=np.uintp))
         out = np.zeros(len(self.ids), dtype=bool)
-        out[self._ours(np.frombuffer(self.buf.int_buf(), dtype=np.uintp))[0]] = True
-        return out
+        out[idx] = True
+        if not impulses:
+            return out, None
+        j = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        mag = np.repeat(np.hypot(j[:, 0], j[:, 1]), 2)[ours]   # each arbiter loads both its bodies
+        return out, np.bincount(idx, weights=mag, minlength=len(self.ids))
 
     def _ours(self, ids: np.ndarray):
         """(our indices, mask) of the native body ids that belong to this batch."""
@@ -206,6 +219,7 @@ class PymunkEngine:
         if scene.pymunk.spatial_hash:
             use_spatial_hash(space, 1.2 * max(eps.diameter_m, scene.intruder_material.diameter_m))
         self.bed_bodies = bed_bodies
+        self.intruder_bodies = intr_bodies
         self.frozen = np.zeros(self.bed_count, dtype=bool)
         self._still = np.zeros(len(bodies), dtype=bool)   # frozen bodies: velocity held at 0
         self.batch = BodyBatch(space, bodies)
@@ -221,6 +235,7 @@ class PymunkEngine:
         self._lose = np.column_stack([-np.expm1(-k_v * dt), -np.expm1(-k_v * dt), -np.expm1(-k_w * dt)]) / dt
         self._gterm = np.zeros((len(bodies), 3))
         self._gterm[:, 1] = -g * (relax_factor(k_v, dt) - 1.0)
+        self._add_glass_friction(bodies, bed, layout, k_v, k_w)
 
     # -- building -----------------------------------------------------------
     def _build_intruder(self, lay: IntruderLayout):
@@ -268,12 +283,53 @@ class PymunkEngine:
         self.rotary_stiffness, self.rotary_damping = k, c
         return joints
 
+    def _add_glass_friction(self, bodies, bed, layout, k_v, k_w) -> None:
+        """Static glass friction (glass.py): a PivotJoint from the static body to each
+        body's centre with max_bias 0 and max_force F_max phi (a rigid rod also gets a
+        GearJoint, torque limit F_max phi_w rigid_lever_m); phi, phi_w = relax_factor
+        of the body's damping rates k_v, k_w: the exact damped slide."""
+        const, coeff = particle_limits(self.scene, bed.mass, layout.bead_mass)
+        nb = self.bed_count
+        lever = np.zeros(len(bodies))
+        if layout.kind == "rigid":
+            const = np.append(const[:nb], const[nb:].sum())
+            coeff = np.append(coeff[:nb], coeff[nb:].max(initial=0.0))
+            lever[-1] = rigid_lever_m(self._rod_offsets)
+        idx = np.flatnonzero((const > 0) | (coeff > 0))
+        self._glass_idx, self._glass_const, self._glass_coeff = idx, const[idx], coeff[idx]
+        self._glass_phi = relax_factor(k_v, self.dt)[idx]
+        self._glass_torque_arm = (lever * relax_factor(k_w, self.dt))[idx] / np.maximum(self._glass_phi, 1e-300)
+        self.janssen = bool(np.any(self._glass_coeff > 0))
+        sb = self.space.static_body
+        self._glass_joints = []     # (pivot, gear or None) per body of idx
+        for i, arm in zip(idx, self._glass_torque_arm):
+            b = bodies[i]
+            pivot = pymunk.PivotJoint(sb, b, tuple(b.position), (0.0, 0.0))
+            gear = pymunk.GearJoint(sb, b, 0.0, 1.0) if arm > 0 else None
+            for j in (pivot, gear):
+                if j is not None:
+                    j.max_bias = 0.0
+                    self.space.add(j)
+            self._glass_joints.append((pivot, gear))
+        self._set_glass_limits(self._glass_const * self._glass_phi)
+
+    def _set_glass_limits(self, limits: np.ndarray) -> None:
+        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m)."""
+        for (pivot, gear), f, arm in zip(self._glass_joints, limits.tolist(), self._glass_torque_arm.tolist()):
+            pivot.max_force = f
+            if gear is not None:
+                gear.max_force = f * arm
+
+    def glass_limits(self, load_n: np.ndarray) -> np.ndarray:
+        """F_max of the glass-friction bodies (N) for contact loads L (N, one per body)."""
+        return self._glass_const + self._glass_coeff * load_n[self._glass_idx]
+
     # -- running ------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         space, dt = self.space, self.dt
-        damped = self.damped
+        before = self.damped or self.janssen
         for _ in range(n):
-            if damped:
+            if before:
                 self.apply_wall_damping()
             space.step(dt)
         self.steps += n
@@ -281,9 +337,16 @@ class PymunkEngine:
 
     def apply_wall_damping(self) -> None:
         """Set every body's force for the coming step to the exact glass-wall friction
-        (see the module docstring): the engine's only per-step work besides space.step."""
+        (see the module docstring), and with the Janssen glass law each joint's limit
+        from the last step's contact impulses: the engine's only per-step work besides
+        space.step (one batch read of velocities and arbiters, one batch write)."""
+        touching, impulse = self.batch.contacts(self.janssen)
+        if self.janssen:
+            self._set_glass_limits(self.glass_limits(impulse / self.dt) * self._glass_phi)
+        if not self.damped:
+            return
         v = self.batch.get(_VEL)        # (vx, vy, w) at the start of the step
-        g = self._gterm * ~self.batch.touching()[:, None]
+        g = self._gterm * ~touching[:, None]
         f = self._inertia * (g - v * self._lose)
         f[self._still] = 0.0
         self.batch.set(_FORCE, f)
@@ -297,8 +360,17 @@ class PymunkEngine:
         if len(change) == 0:
             return
         static, dynamic = pymunk.Body.STATIC, pymunk.Body.DYNAMIC
+        slot = {int(i): k for k, i in enumerate(self._glass_idx)}
         for i in change:
             b = self.bed_bodies[i]
+            k = slot.get(int(i))
+            if k is not None:   # a static grain needs no glass; a woken one is held where it is now
+                pivot = self._glass_joints[k][0]
+                if mask[i]:
+                    self.space.remove(pivot)
+                else:
+                    pivot.anchor_a = tuple(b.position)
+                    self.space.add(pivot)
             if mask[i]:
                 b.velocity = (0.0, 0.0)
                 b.angular_velocity = 0.0

@@ -75,6 +75,7 @@ import numpy as np
 from numba import njit
 
 from ..freefall import relax_factor
+from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from ..material_map import pair_models
 from .base import State
@@ -91,8 +92,12 @@ RELAX_S = 0.02
 RELAX_RATE_S = 2000.0
 RELAX_SPEED_M_S = 3.0
 
-# rigid body record layout
-_X, _Y, _TH, _VX, _VY, _W, _FX, _FY, _T, _IM, _II, _DV, _PV, _DW, _PW = range(15)
+# rigid body record layout; the last four: glass friction's constant part (N), its load
+# coefficient, the current F_max (N), the torque lever (m)
+_X, _Y, _TH, _VX, _VY, _W, _FX, _FY, _T, _IM, _II, _DV, _PV, _DW, _PW, _GC, _GK, _GF, _LV = range(19)
+RB_SIZE = 19
+# glass array columns, per particle: constant part of F_max (N), load coefficient, contact load (N)
+_G_CONST, _G_COEFF, _G_LOAD = range(3)
 
 
 # ----------------------------------------------------------------------------- kernel
@@ -104,6 +109,18 @@ def _normal_force(k, a, delta, vn):
     if fn < 0.0:
         fn = 0.0
     return fn, sq
+
+
+@njit(cache=True, inline="always")
+def _coulomb(vx, vy, lim):
+    """Static glass friction as an implicit Coulomb projection of a trial velocity:
+    stopped if an impulse of the friction limit cancels it (lim = F_max dt / m, m/s),
+    else shortened by lim (glass.py)."""
+    s = math.sqrt(vx * vx + vy * vy)
+    if s <= lim:
+        return 0.0, 0.0
+    c = 1.0 - lim / s
+    return vx * c, vy * c
 
 
 @njit(cache=True, inline="always")
@@ -121,8 +138,9 @@ def _tangential(ft_el, vt, kt, gam, lim, dt):
 
 @njit(cache=True)
 def _forces(x, v, th, w, f, tq, rad, start, nbr, kn, al, mu, ft, knw, alw, muw, ftw, width,
-            friction, hdt, bonds, bond_p, rb, rb_first, rb_off):
-    """Contact, wall and bond forces at (x, v); updates the tangential history by hdt."""
+            friction, hdt, bonds, bond_p, rb, rb_first, rb_off, glass):
+    """Contact, wall and bond forces at (x, v); updates the tangential history by hdt
+    and each particle's contact load glass[:, _G_LOAD] = sum_c |f_c| (bonds excluded)."""
     n = x.shape[0]
     # -- walls: left (n = -x), right (n = +x), floor (n = -y); t = (-n_y, n_x)
     # (this pass also resets f and tq: it assigns instead of adding)
@@ -132,6 +150,7 @@ def _forces(x, v, th, w, f, tq, rad, start, nbr, kn, al, mu, ft, knw, alw, muw, 
             f[i, 0] = 0.0
             f[i, 1] = 0.0
             tq[i] = 0.0
+            glass[i, _G_LOAD] = 0.0
             if friction:
                 ftw[i, 0] = 0.0
                 ftw[i, 1] = 0.0
@@ -140,6 +159,7 @@ def _forces(x, v, th, w, f, tq, rad, start, nbr, kn, al, mu, ft, knw, alw, muw, 
         fxi = 0.0
         fyi = 0.0
         tqi = 0.0
+        load = 0.0
         for s in range(3):
             if s == 0:
                 delta = r - x[i, 0]
@@ -167,9 +187,11 @@ def _forces(x, v, th, w, f, tq, rad, start, nbr, kn, al, mu, ft, knw, alw, muw, 
                 tqi += r * tot
             fxi += fx
             fyi += fy
+            load += math.sqrt(fx * fx + fy * fy)
         f[i, 0] = fxi
         f[i, 1] = fyi
         tq[i] = tqi
+        glass[i, _G_LOAD] = load
     # -- pairs of the Verlet list
     for i in range(n):
         xi0 = x[i, 0]
@@ -209,6 +231,9 @@ def _forces(x, v, th, w, f, tq, rad, start, nbr, kn, al, mu, ft, knw, alw, muw, 
             fyi += fy
             f[j, 0] -= fx
             f[j, 1] -= fy
+            fm = math.sqrt(fx * fx + fy * fy)
+            glass[i, _G_LOAD] += fm
+            glass[j, _G_LOAD] += fm
         f[i, 0] += fxi
         f[i, 1] += fyi
     # -- flexible rod: anchor bonds and rotary springs between beads i and i + 1
@@ -241,6 +266,7 @@ def _forces(x, v, th, w, f, tq, rad, start, nbr, kn, al, mu, ft, knw, alw, muw, 
         fx = 0.0
         fy = 0.0
         t = 0.0
+        load = 0.0
         for p in range(rb_off.shape[0]):
             i = rb_first + p
             rx = x[i, 0] - rb[_X]
@@ -248,19 +274,33 @@ def _forces(x, v, th, w, f, tq, rad, start, nbr, kn, al, mu, ft, knw, alw, muw, 
             fx += f[i, 0]
             fy += f[i, 1]
             t += rx * f[i, 1] - ry * f[i, 0] + tq[i]
+            load += glass[i, _G_LOAD]
         rb[_FX] = fx
         rb[_FY] = fy
         rb[_T] = t
+        rb[_GF] = rb[_GC] + rb[_GK] * load
+
+
+@njit(cache=True, inline="always")
+def _kick_one(v, f, inv_m, dh, ph, g, glass, i):
+    """Half kick of particle i: exact damped update, then the glass's Coulomb projection."""
+    vx = v[i, 0] * dh[i] + f[i, 0] * inv_m[i] * ph[i]
+    vy = v[i, 1] * dh[i] + (f[i, 1] * inv_m[i] - g) * ph[i]
+    fmax = glass[i, _G_CONST] + glass[i, _G_COEFF] * glass[i, _G_LOAD]
+    if fmax > 0.0:
+        vx, vy = _coulomb(vx, vy, fmax * inv_m[i] * ph[i])
+    v[i, 0] = vx
+    v[i, 1] = vy
 
 
 @njit(cache=True)
-def _kick(v, w, f, tq, inv_m, inv_I, dyn, dh, ph, g, h, rb, rb_first):
-    """Half kick: the exact solution of dv/dt = g - k v + F/m over h with F constant."""
+def _kick(v, w, f, tq, inv_m, inv_I, dyn, dh, ph, g, h, rb, rb_first, glass):
+    """Half kick: the exact solution of dv/dt = g - k v + F/m over h with F constant,
+    then static glass friction (_coulomb)."""
     n = v.shape[0]
     for i in range(n):
         if dyn[i]:
-            v[i, 0] = v[i, 0] * dh[i] + f[i, 0] * inv_m[i] * ph[i]
-            v[i, 1] = v[i, 1] * dh[i] + (f[i, 1] * inv_m[i] - g) * ph[i]
+            _kick_one(v, f, inv_m, dh, ph, g, glass, i)
             w[i] += tq[i] * inv_I[i] * h
     if rb_first >= 0:
         _kick_rigid(rb, g)
@@ -268,9 +308,15 @@ def _kick(v, w, f, tq, inv_m, inv_I, dyn, dh, ph, g, h, rb, rb_first):
 
 @njit(cache=True, inline="always")
 def _kick_rigid(rb, g):
-    rb[_VX] = rb[_VX] * rb[_DV] + rb[_FX] * rb[_IM] * rb[_PV]
-    rb[_VY] = rb[_VY] * rb[_DV] + (rb[_FY] * rb[_IM] - g) * rb[_PV]
-    rb[_W] = rb[_W] * rb[_DW] + rb[_T] * rb[_II] * rb[_PW]
+    vx = rb[_VX] * rb[_DV] + rb[_FX] * rb[_IM] * rb[_PV]
+    vy = rb[_VY] * rb[_DV] + (rb[_FY] * rb[_IM] - g) * rb[_PV]
+    w = rb[_W] * rb[_DW] + rb[_T] * rb[_II] * rb[_PW]
+    if rb[_GF] > 0.0:
+        vx, vy = _coulomb(vx, vy, rb[_GF] * rb[_IM] * rb[_PV])
+        w, _ = _coulomb(w, 0.0, rb[_GF] * rb[_LV] * rb[_II] * rb[_PW])
+    rb[_VX] = vx
+    rb[_VY] = vy
+    rb[_W] = w
 
 
 @njit(cache=True)
@@ -292,7 +338,7 @@ def _place_rigid(x, v, w, rb, rb_first, rb_off):
 @njit(cache=True)
 def _run(nsteps, dt, g, x, v, th, w, f, tq, inv_m, inv_I, rad, mat, group, dyn, dh, ph, xb,
          start, nbr, kn, al, mu, ft, knw, alw, muw, ftw, width, friction, skin,
-         e_tab, a_tab, m_tab, bonds, bond_p, rb, rb_first, rb_off):
+         e_tab, a_tab, m_tab, bonds, bond_p, rb, rb_first, rb_off, glass):
     """nsteps of velocity Verlet; returns the (possibly rebuilt) list and the number of rebuilds."""
     h = 0.5 * dt
     n = x.shape[0]
@@ -303,12 +349,9 @@ def _run(nsteps, dt, g, x, v, th, w, f, tq, inv_m, inv_I, rad, mat, group, dyn, 
         dmax = 0.0
         for i in range(n):
             if dyn[i]:
-                vx = v[i, 0] * dh[i] + f[i, 0] * inv_m[i] * ph[i]
-                vy = v[i, 1] * dh[i] + (f[i, 1] * inv_m[i] - g) * ph[i]
-                v[i, 0] = vx
-                v[i, 1] = vy
-                x[i, 0] += vx * dt
-                x[i, 1] += vy * dt
+                _kick_one(v, f, inv_m, dh, ph, g, glass, i)
+                x[i, 0] += v[i, 0] * dt
+                x[i, 1] += v[i, 1] * dt
                 if inv_I[i] != 0.0:
                     w[i] += tq[i] * inv_I[i] * h
                     th[i] += w[i] * dt
@@ -337,8 +380,8 @@ def _run(nsteps, dt, g, x, v, th, w, f, tq, inv_m, inv_I, rad, mat, group, dyn, 
                 xb[i, 1] = x[i, 1]
             rebuilds += 1
         _forces(x, v, th, w, f, tq, rad, start, nbr, kn, al, mu, ft, knw, alw, muw, ftw, width,
-                friction, dt, bonds, bond_p, rb, rb_first, rb_off)
-        _kick(v, w, f, tq, inv_m, inv_I, dyn, dh, ph, g, h, rb, rb_first)
+                friction, dt, bonds, bond_p, rb, rb_first, rb_off, glass)
+        _kick(v, w, f, tq, inv_m, inv_I, dyn, dh, ph, g, h, rb, rb_first, glass)
     return start, nbr, kn, al, mu, ft, rebuilds
 
 
@@ -373,10 +416,11 @@ def relax_bed(pos, radius, mass, pairs, width, g, friction, skin):
     lst = build_verlet_list(x, radius, group, mat, skin, *tab, e0, e0[:0], np.zeros(0))
     xb = x.copy()
     ftw = np.zeros((n, 3))
+    glass = np.zeros((n, 3))
     args = (knw, alw, muw, ftw, float(width), bool(friction), float(skin), *tab, np.zeros(0, np.int64),
-            np.zeros(5), np.zeros(15), -1, np.zeros((0, 2)))
+            np.zeros(5), np.zeros(RB_SIZE), -1, np.zeros((0, 2)), glass)
     _forces(x, v, th, w, f, tq, radius, *lst, knw, alw, muw, ftw, float(width), bool(friction), 0.0,
-            np.zeros(0, np.int64), np.zeros(5), np.zeros(15), -1, np.zeros((0, 2)))
+            np.zeros(0, np.int64), np.zeros(5), np.zeros(RB_SIZE), -1, np.zeros((0, 2)), glass)
     _run(int(round(RELAX_S / dt)), dt, g, x, v, th, w, f, tq, inv_m, inv_I, radius, mat, group, dyn, dh, ph,
          xb, *lst, *args)
     return x
@@ -451,7 +495,7 @@ class ReferenceEngine:
         muw = np.array([0.0 if wall[m] is None else wall[m].mu for m in matid])
 
         # -- rigid rod body
-        rb = np.zeros(15)
+        rb = np.zeros(RB_SIZE)
         rb_first = -1
         rb_off = np.zeros((0, 2))
         if kind == "rigid":
@@ -507,6 +551,12 @@ class ReferenceEngine:
             rb[_DV], rb[_PV] = _half_kick_factors(k_v, h)
             rb[_DW], rb[_PW] = _half_kick_factors(k_w, h)
             _place_rigid(x, v, w, rb, rb_first, rb_off)
+        glass = np.zeros((n, 3))
+        glass[:, _G_CONST], glass[:, _G_COEFF] = particle_limits(scene, bed.mass, layout.bead_mass)
+        if kind == "rigid":   # the rod is one body: its beads' limits act on it (glass.py)
+            rb[_GC], rb[_GK] = glass[nb:, _G_CONST].sum(), glass[nb:, _G_COEFF].max(initial=0.0)
+            rb[_LV] = rigid_lever_m(rb_off)
+            glass[nb:, :2] = 0.0
         self.g = g
         self.width = float(scene.cell.width_m)
         self.friction = bool(num.friction)
@@ -515,7 +565,8 @@ class ReferenceEngine:
         self._p = dict(x=x, v=v, th=th, w=w, f=np.zeros((n, 2)), tq=np.zeros(n), inv_m=inv_m, inv_I=inv_I,
                        rad=rad, mat=matid, group=group, dyn=dyn, dh=dh, ph=ph, knw=knw, alw=alw, muw=muw,
                        ftw=np.zeros((n, 3)), e_tab=e_tab, a_tab=a_tab, m_tab=m_tab, bonds=bonds,
-                       bond_p=bond_p, rb=rb, rb_first=rb_first, rb_off=np.ascontiguousarray(rb_off, float))
+                       bond_p=bond_p, rb=rb, rb_first=rb_first, rb_off=np.ascontiguousarray(rb_off, float),
+                       glass=glass)
         self.mass = mass
         self.beta = beta
         p = self._p
@@ -524,7 +575,7 @@ class ReferenceEngine:
                                        empty_i, empty_i[:0], empty_f)
         self._xb = x.copy()
         _forces(x, v, th, w, p["f"], p["tq"], rad, *self._list[:6], knw, alw, muw, p["ftw"], self.width,
-                self.friction, 0.0, bonds, bond_p, rb, rb_first, p["rb_off"])
+                self.friction, 0.0, bonds, bond_p, rb, rb_first, p["rb_off"], glass)
 
     # -- running ------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -535,7 +586,7 @@ class ReferenceEngine:
                    p["inv_I"], p["rad"], p["mat"], p["group"], p["dyn"], p["dh"], p["ph"], self._xb,
                    *self._list, p["knw"], p["alw"], p["muw"], p["ftw"], self.width, self.friction, self.skin,
                    p["e_tab"], p["a_tab"], p["m_tab"], p["bonds"], p["bond_p"], p["rb"], p["rb_first"],
-                   p["rb_off"])
+                   p["rb_off"], p["glass"])
         self._list = out[:6]
         self.rebuilds += int(out[6])
         self.steps += n
