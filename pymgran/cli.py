@@ -44,6 +44,9 @@ def _add_scene_options(p):
     p.add_argument("--iterations", type=int, help="pymunk solver iterations (default: 60)")
     p.add_argument("--fast", action="store_true", help="pymunk preview numerics (dt 2.5e-4 s, 30 iterations: "
                    "about 5x cheaper, a single bead goes ~40%% too deep)")
+    p.add_argument("--glass", choices=["none", "constant", "janssen"], help="static glass friction (default: "
+                   "none): constant = F_max eps m g on EPS; janssen = F_max mu_glass tilt_sine x contact load")
+    p.add_argument("--glass-weight-fraction", type=float, help="eps of --glass constant, F_max / (m g) (>= 0)")
     p.add_argument("--t-max", type=float, help="longest simulated time, s (default: 2)")
     p.add_argument("--sample-hz", type=float, help="track sample rate, Hz (default: 1000)")
     p.add_argument("--scene", help="a scene.json to run (options given as well override it)")
@@ -88,6 +91,8 @@ def build_scene(args):
     put("bed", "depth_m", args.bed_depth)
     put("bed", "target_phi", args.phi)
     put("cell", "width_m", args.bed_width)
+    put("glass", "law", args.glass)
+    put("glass", "weight_fraction", args.glass_weight_fraction)
     put("run", "t_max_s", args.t_max)
     put("run", "sample_hz", args.sample_hz)
     if getattr(args, "fast", False):

@@ -46,6 +46,7 @@ import math
 import numpy as np
 import pymunk
 import pymunk.batch as pb
+from pymunk._chipmunk_cffi import lib as _cp
 
 from ..freefall import relax_factor
 from ..glass import particle_limits, rigid_lever_m
@@ -314,11 +315,16 @@ class PymunkEngine:
         self._set_glass_limits(self._glass_const * self._glass_phi)
 
     def _set_glass_limits(self, limits: np.ndarray) -> None:
-        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m)."""
-        for (pivot, gear), f, arm in zip(self._glass_joints, limits.tolist(), self._glass_torque_arm.tolist()):
-            pivot.max_force = f
-            if gear is not None:
-                gear.max_force = f * arm
+        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), through
+        Chipmunk's own setter (pymunk's property costs 3x more per call; pymunk < 8)."""
+        if not hasattr(self, "_glass_ptrs"):
+            self._glass_ptrs = [p._constraint for p, _ in self._glass_joints]
+            self._gear_ptrs = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
+        set_max = _cp.cpConstraintSetMaxForce
+        for ptr, f in zip(self._glass_ptrs, limits.tolist()):
+            set_max(ptr, f)
+        for k, ptr in self._gear_ptrs:
+            set_max(ptr, float(limits[k] * self._glass_torque_arm[k]))
 
     def glass_limits(self, load_n: np.ndarray) -> np.ndarray:
         """F_max of the glass-friction bodies (N) for contact loads L (N, one per body)."""
