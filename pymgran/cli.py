@@ -30,6 +30,13 @@ def _add_scene_options(p):
     p.add_argument("--n", type=int, help="beads in the rod, or a jet's column height (default: 15)")
     p.add_argument("--rows", type=int, help="jet: beads tall (a)")
     p.add_argument("--columns", type=int, help="jet: columns side by side (b)")
+    from .scene import Intruder
+
+    it = Intruder(kind="jet")
+    p.add_argument("--jet-release", choices=list(Intruder.JET_RELEASES), help="jet: how the beads leave the rail "
+                   "(default: touching, one collinear block with one velocity; gapped: each bead falls from "
+                   f"the rail with its own glass damping, relative spread {it.jet_beta_spread:g}, and a lateral "
+                   f"jitter of {it.jet_lateral_jitter_m * 1e3:g} mm, seeded by the bed seed; see scene.Intruder)")
     p.add_argument("--tilt", type=float, help="initial tilt from the vertical, degrees (default: 0)")
     p.add_argument("--offset", type=float, help="lateral offset of the release point, m (default: 0)")
     p.add_argument("--h0", type=float, help="drop height above the bed surface, m (default: 0.15)")
@@ -51,7 +58,7 @@ def _add_scene_options(p):
 
 def build_scene(args):
     """A Scene from --scene (or the defaults) with the command-line overrides applied."""
-    from .scene import Scene
+    from .scene import Intruder, Scene
 
     scene = Scene.load(args.scene) if getattr(args, "scene", None) else Scene()
     d = scene.to_dict()
@@ -81,6 +88,14 @@ def build_scene(args):
                 raise SceneError(f"--rows and --columns are for --intruder jet, not {intr['kind']!r}")
             intr["rows"] = intr["columns"] = None
             put("intruder", "n", args.n)
+            if args.intruder is not None:  # a rod has no jet release: back to its defaults
+                for f in dataclasses.fields(Intruder):
+                    if f.name.startswith("jet_") or f.name == "release_seed":
+                        intr[f.name] = f.default
+    if getattr(args, "jet_release", None) is not None:
+        if d["intruder"]["kind"] != "jet":
+            raise SceneError(f"--jet-release is for --intruder jet, not {d['intruder']['kind']!r}")
+        put("intruder", "jet_release", args.jet_release)
     put("intruder", "tilt_deg", args.tilt)
     put("intruder", "offset_m", args.offset)
     put("drop", "h0_m", args.h0)

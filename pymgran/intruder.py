@@ -13,11 +13,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .freefall import fall_speed
+from .freefall import damped_distance, damped_velocity, fall_speed
 from .scene import Scene
 
 #: vertical gap between the intruder's lowest point and the highest bed grain below it
 START_GAP_FRACTION = 0.05
+#: spawn key of the gapped release's random stream: the same seed as the bed's, another stream
+RELEASE_STREAM = 0x6A6574
 
 
 @dataclass(frozen=True)
@@ -28,7 +30,7 @@ class IntruderLayout:
     bead_mass: np.ndarray    # (k,) kg
     bead_beta: np.ndarray    # (k,) wall damping per bead, kg/s
     angle: float             # body angle at the start, rad (rods)
-    velocity: np.ndarray     # (2,) m/s, the same for every bead at the start
+    velocity: np.ndarray     # (k, 2) m/s, per bead at the start
     fall_time_s: float       # duration of the skipped free fall
     fall_height_m: float     # height fallen in the skipped free fall
 
@@ -39,6 +41,12 @@ class IntruderLayout:
     @property
     def total_mass(self) -> float:
         return float(self.bead_mass.sum())
+
+    @property
+    def max_speed(self) -> float:
+        """The fastest bead's start speed, m/s (a (2,) velocity counts for every bead)."""
+        v = np.reshape(np.asarray(self.velocity, dtype=float), (-1, 2))
+        return float(np.hypot(v[:, 0], v[:, 1]).max())
 
 
 def rod_offsets(n: int, d: float) -> np.ndarray:
@@ -110,6 +118,8 @@ def layout_intruder(scene: Scene, bed) -> IntruderLayout:
     # contact in a jet: a hair of clearance so that no pair starts overlapping
     if it.kind == "jet":
         local = local * (1 + 1e-6)
+        if it.jet_release == "gapped":
+            return gapped_jet_release(scene, bed, local, mass, x0)
     beta = np.full(len(local), mat.wall_damping_kg_s)
     xs = local[:, 0] + x0
     top = bed.top_between(xs.min() - r, xs.max() + r)
@@ -118,6 +128,79 @@ def layout_intruder(scene: Scene, bed) -> IntruderLayout:
     fall = scene.drop.h0_m - (bottom - bed.surface_y)
     k = beta.sum() / mass.sum()
     speed, t_fall = fall_speed(max(fall, 0.0), scene.drop.gravity_m_s2, k)
+    velocity = np.tile([0.0, -speed], (len(local), 1))
     return IntruderLayout(it.kind, pos, np.full(len(local), r), mass, beta, theta,
-                          np.array([0.0, -speed]), t_fall, max(fall, 0.0))
+                          velocity, t_fall, max(fall, 0.0))
+
+
+def release_draws(scene, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """(xi, u) for k beads: xi ~ N(0, 1) clipped at +-3, u ~ U(-1/2, 1/2).
+
+    Seeded by ``intruder.release_seed`` or, if None, ``bed.seed``, on a stream of
+    its own (spawn key RELEASE_STREAM), so that it is not the bed's stream."""
+    seed = scene.intruder.release_seed
+    seed = scene.bed.seed if seed is None else seed
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(RELEASE_STREAM,)))
+    xi = np.clip(rng.standard_normal(k), -3.0, 3.0)
+    u = rng.uniform(-0.5, 0.5, k)
+    return xi, u
+
+
+def falling_clusters(beta: np.ndarray, mass: np.ndarray) -> list[tuple[int, int]]:
+    """Split a column of touching beads (bottom first) into the groups that fall together.
+
+    Released at rest, bead i alone would fall with k_i = beta_i / m_i. The contact
+    force between a group's lower part B and the rest is F = v m_B (k_B - k_c),
+    k_c = sum beta / sum m of the group: a pushing contact holds while every lower
+    part is at least as damped as its group, and a gap opens where the group below
+    is less damped (faster) than the group above. The signs do not change in the
+    fall, so the groups are those of the weighted isotonic (pool-adjacent-violators)
+    fit of k upward. Returns [(start, stop)] index ranges, bottom first."""
+    blocks: list[list] = []                      # [beta sum, mass sum, start, stop]
+    for i, (b, m) in enumerate(zip(beta, mass)):
+        blocks.append([float(b), float(m), i, i + 1])
+        while len(blocks) > 1 and blocks[-2][0] * blocks[-1][1] > blocks[-1][0] * blocks[-2][1]:
+            top = blocks.pop()
+            blocks[-1][0] += top[0]
+            blocks[-1][1] += top[1]
+            blocks[-1][3] = top[3]
+    return [(b[2], b[3]) for b in blocks]
+
+
+def gapped_jet_release(scene: Scene, bed, local: np.ndarray, mass: np.ndarray, x0: float) -> IntruderLayout:
+    """A jet whose beads leave the rail at rest and fall each with its own glass damping.
+
+    beta_i = beta (1 + s xi_i) (s = ``intruder.jet_beta_spread``) and a lateral
+    offset jitter * u_i (``intruder.jet_lateral_jitter_m``; columns stand that much
+    further apart so that no neighbours overlap), xi_i and u_i from release_draws.
+    In each column the groups of falling_clusters fall the exact damped fall of
+    freefall.py with k = sum beta / sum m (a lone bead: k_i = beta_i / m_i) from the
+    rail, whose lowest point is h0 above the free surface. The layout is taken when
+    the lowest bead reaches the start height (START_GAP_FRACTION * d above the
+    highest grain under the jet): each group with its own position and velocity."""
+    it, mat = scene.intruder, scene.intruder_material
+    d, r, g = mat.diameter_m, mat.radius_m, scene.drop.gravity_m_s2
+    k = len(local)
+    xi, u = release_draws(scene, k)
+    beta = mat.wall_damping_kg_s * (1.0 + it.jet_beta_spread * xi)
+    jitter = it.jet_lateral_jitter_m
+    col = np.arange(k) % it.columns                # beads are row-major, bottom row first
+    xs = x0 + local[:, 0] + (col - 0.5 * (it.columns - 1)) * jitter + jitter * u
+    top = bed.top_between(xs.min() - r, xs.max() + r)
+    bottom = top + START_GAP_FRACTION * d          # lowest point of the jet at the start
+    fall = max(scene.drop.h0_m - (bottom - bed.surface_y), 0.0)
+    k_bead = np.empty(k)                           # decay rate of each bead's group, 1/s
+    for c in range(it.columns):
+        idx = np.flatnonzero(col == c)             # bottom to top
+        for a, b in falling_clusters(beta[idx], mass[idx]):
+            group = idx[a:b]
+            k_bead[group] = beta[group].sum() / mass[group].sum()
+    k_low = float(k_bead[: it.columns].min())     # the least damped bottom group reaches the start first
+    _, t_fall = fall_speed(fall, g, k_low)
+    drop_low = damped_distance(g, k_low, t_fall)
+    lag = np.array([drop_low - damped_distance(g, kb, t_fall) for kb in k_bead])   # >= 0, m
+    speed = np.array([damped_velocity(0.0, g, kb, t_fall) for kb in k_bead])
+    pos = np.column_stack([xs, local[:, 1] + bottom + r + lag])
+    velocity = np.column_stack([np.zeros(k), -speed])
+    return IntruderLayout(it.kind, pos, np.full(k, r), mass, beta, 0.0, velocity, t_fall, fall)
 

@@ -99,6 +99,20 @@ class Intruder:
     #: No measured value exists for magnet chains; 0.3 damps a bent rod's
     #: spring-back within a few oscillations, as the study's films suggest.
     joint_damping_ratio: float = 0.3
+    #: jets: how the beads leave the rail. "touching": one collinear block, every bead
+    #: with the same velocity; "gapped": every bead with its own glass damping falls
+    #: from the rail, so gaps open in the fall (intruder.gapped_jet_release)
+    jet_release: str = "touching"
+    #: gapped: relative spread s of the per-bead glass damping, beta_i = beta (1 + s xi_i),
+    #: xi_i ~ N(0, 1) clipped at 3 sigma; source: 0.1 mm diameter tolerance / 0.3 mm glass
+    #: clearance (PAPER.md), beta taken inversely proportional to the clearance (an assumption)
+    jet_beta_spread: float = 0.33
+    #: gapped: full width of each bead's lateral jitter, uniform in +-jitter/2, m; source: the
+    #: cell's 0.3 mm clearance (5.0 mm gap - 4.7 mm beads) taken as the rail's play (an assumption)
+    jet_lateral_jitter_m: float = 0.3e-3
+    #: gapped: seed of the damping spread and the jitter; None takes bed.seed
+    release_seed: int | None = None
+    JET_RELEASES = ("touching", "gapped")  # not a field (no annotation)
 
     def __post_init__(self):
         if self.kind not in INTRUDER_KINDS:
@@ -125,6 +139,19 @@ class Intruder:
         check_range("intruder.tilt_deg", self.tilt_deg, -90.0, 90.0, lo_open=False)
         check_range("intruder.offset_m", self.offset_m, -5.0, 5.0, lo_open=False)
         check_range("intruder.joint_damping_ratio", self.joint_damping_ratio, 0.0, 10.0, lo_open=False)
+        if self.jet_release not in self.JET_RELEASES:
+            raise SceneError(f"intruder.jet_release must be one of {', '.join(self.JET_RELEASES)}, got {self.jet_release!r}")
+        # s <= 1/3 keeps every beta_i = beta (1 + s xi_i) >= 0 at the 3 sigma clip
+        check_range("intruder.jet_beta_spread", self.jet_beta_spread, 0.0, 1.0 / 3.0, lo_open=False)
+        check_range("intruder.jet_lateral_jitter_m", self.jet_lateral_jitter_m, 0.0, 1e-3, lo_open=False)
+        if self.release_seed is not None:
+            check_int("intruder.release_seed", self.release_seed, 0, 2**32 - 1)
+        if self.kind != "jet":
+            defaults = type(self).__dataclass_fields__
+            for name in ("jet_release", "jet_beta_spread", "jet_lateral_jitter_m", "release_seed"):
+                if getattr(self, name) != defaults[name].default:
+                    raise SceneError(f"intruder.{name} is for jets only (kind 'jet'), not for {self.kind!r} rods; "
+                                     f"leave it at {defaults[name].default!r}")
 
 
 @dataclass(frozen=True)

@@ -127,7 +127,7 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
         "bed_particles": len(bed),
         "phi": bed.phi,
         "surface_y_m": bed.surface_y,
-        "impact_speed_m_s": float(-layout.velocity[1]),
+        "impact_speed_m_s": layout.max_speed,  # the fastest bead
         "fall_time_s": layout.fall_time_s,
         # flexible rods: the largest relative error of a bead spacing seen (the pivots' drift)
         "max_joint_drift": guard.max_drift if it.kind == "flexible" else None,

@@ -251,7 +251,7 @@ def run_one(params: dict) -> dict:
     scene = map_scene(engine_name, intruder, h0, dt, iters)
     bed = get_bed(scene)
     layout = layout_intruder(scene, bed)
-    v = float(-layout.velocity[1])
+    v = layout.max_speed
     # an intruder bead moves at most half a radius between samples (or one sample per step)
     r = float(layout.radius[0])
     sample_hz = min(max(1000.0, 2.0 * max(v, 0.5) / r), 1.0 / dt)

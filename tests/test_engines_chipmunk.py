@@ -56,7 +56,7 @@ def test_skipped_fall_gives_the_stepped_velocity():
     v_at = damped_velocity(0.0, 9.81, k, eng.time)
     assert v_engine == pytest.approx(v_at, rel=1e-6)
     assert abs(eng.time - lay.fall_time_s) <= dt
-    assert abs(-lay.velocity[1] - v_engine) <= 9.81 * dt * 1.01
+    assert abs(-lay.velocity[0, 1] - v_engine) <= 9.81 * dt * 1.01
     # the distance fallen (symplectic Euler) agrees to O(dt)
     y0 = lone_bead(dt, h=0.5)[1].state().intruder_pos[0, 1]
     assert y0 - eng.state().intruder_pos[0, 1] == pytest.approx(lay.fall_height_m, abs=9.81 * dt * lay.fall_time_s)
@@ -151,6 +151,6 @@ def test_engine_step_follows_the_impact_speed():
         bed = get_bed(scene)
         lay = layout_intruder(scene, bed)
         eng = PymunkEngine(scene, bed, lay)
-        v = float(np.hypot(*lay.velocity))
+        v = lay.max_speed
         assert eng.dt == pytest.approx(min(1e-4, 0.075 * lay.radius[0] / v))
     assert eng.dt < 8e-5  # 2 m: ~2.3 m/s at impact (the wall damping caps the fall speed near m g / beta)

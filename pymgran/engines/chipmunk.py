@@ -188,7 +188,7 @@ class PymunkEngine:
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
-        self.dt = scene.pymunk.resolved_dt(float(layout.radius.min()), float(np.hypot(*layout.velocity)))
+        self.dt = scene.pymunk.resolved_dt(float(layout.radius.min()), layout.max_speed)
         self.time = 0.0
         self.steps = 0
         g = scene.drop.gravity_m_s2
@@ -235,7 +235,7 @@ class PymunkEngine:
             body = pymunk.Body(float(lay.bead_mass.sum()), moment)
             body.position = tuple(lay.pos.mean(axis=0))
             body.angle = lay.angle
-            body.velocity = tuple(lay.velocity)
+            body.velocity = tuple(np.reshape(lay.velocity, (-1, 2))[0])  # released without spin: every bead alike
             shapes = [pymunk.Circle(body, mat.radius_m, offset=tuple(o)) for o in offsets]
             for c in shapes:
                 c.friction, c.elasticity = math.sqrt(mat.friction), math.sqrt(mat.elasticity)
@@ -246,8 +246,8 @@ class PymunkEngine:
             return [body], k_v, k_w
         group = 1 if kind == "flexible" else 0
         bodies = add_discs(space, lay.pos, lay.radius, lay.bead_mass, mat.friction, mat.elasticity, group)
-        for b in bodies:
-            b.velocity = tuple(lay.velocity)
+        for b, v in zip(bodies, np.broadcast_to(lay.velocity, (len(bodies), 2))):
+            b.velocity = (float(v[0]), float(v[1]))
             b.angle = lay.angle
         if kind == "flexible":
             self.joints = self._join_chain(bodies, mat)
