@@ -180,7 +180,8 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
     t_shift = 0.0
     if not freefall and layout.fall_height_m > 0:
         t_shift = layout.fall_time_s
-        layout = dataclasses.replace(layout, pos=layout.pos + np.array([0.0, layout.fall_height_m]),
+        rail = layout.pos + np.array([0.0, layout.fall_height_m]) if layout.release_pos is None else layout.release_pos
+        layout = dataclasses.replace(layout, pos=rail, release_pos=None,
                                      velocity=np.zeros(2), fall_time_s=0.0, fall_height_m=0.0)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the reference's dt-above-bound warning: flagged below

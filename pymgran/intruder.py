@@ -32,7 +32,10 @@ class IntruderLayout:
     angle: float             # body angle at the start, rad (rods)
     velocity: np.ndarray     # (k, 2) m/s, per bead at the start
     fall_time_s: float       # duration of the skipped free fall
-    fall_height_m: float     # height fallen in the skipped free fall
+    fall_height_m: float     # height fallen in the skipped free fall (the lowest bead's)
+    #: (k, 2) bead centres on the rail before the skipped fall, where beads fell unequal
+    #: heights (gapped jets); None: every bead fell fall_height_m
+    release_pos: np.ndarray | None = None
 
     @property
     def count(self) -> int:
@@ -202,5 +205,6 @@ def gapped_jet_release(scene: Scene, bed, local: np.ndarray, mass: np.ndarray, x
     speed = np.array([damped_velocity(0.0, g, kb, t_fall) for kb in k_bead])
     pos = np.column_stack([xs, local[:, 1] + bottom + r + lag])
     velocity = np.column_stack([np.zeros(k), -speed])
-    return IntruderLayout(it.kind, pos, np.full(k, r), mass, beta, 0.0, velocity, t_fall, fall)
+    rail = np.column_stack([xs, local[:, 1] + bottom + r + fall])
+    return IntruderLayout(it.kind, pos, np.full(k, r), mass, beta, 0.0, velocity, t_fall, fall, rail)
 

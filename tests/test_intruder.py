@@ -142,6 +142,8 @@ def test_gapped_beads_fall_the_exact_damped_fall_of_their_own_beta(rows, columns
                 y_rail = bed.surface_y + scene.drop.h0_m + r + row * d * (1 + 1e-6)
                 assert lay.velocity[i, 1] == pytest.approx(-damped_velocity(0.0, g, k, t), abs=1e-9)
                 assert lay.pos[i, 1] == pytest.approx(y_rail - damped_distance(g, k, t), abs=1e-9)
+                assert lay.release_pos[i, 1] == pytest.approx(y_rail, abs=1e-12)
+    assert np.array_equal(lay.release_pos[:, 0], lay.pos[:, 0])
     assert lone >= 2  # the check covers beads falling alone with their own beta
     # the lowest bead fell exactly the skipped height in the skipped time
     low = int(np.argmin(lay.pos[:, 1]))
