@@ -99,6 +99,7 @@ def layout_intruder(scene: Scene, bed) -> IntruderLayout:
     free surface; the start is START_GAP_FRACTION * d above the highest grain
     under it, so the skipped fall height is h0 minus the start's height above
     the free surface (exact under gravity and wall damping; see freefall.py).
+    A jet with ``intruder.jet_release = "gapped"`` is laid out by gapped_jet_release.
     """
     it = scene.intruder
     mat = scene.intruder_material
