@@ -31,7 +31,7 @@ cm), seeds 0-4, mean: bead -0.89/+2.13/+0.47/-0.40/+0.52, +0.37; jet 5x1
 flexible +0.18/+0.42/+1.73/-0.62/-0.37, +0.27 (119 s for the 40 runs on 2 cores).
 The rods and jets reach 5-7.5 cm, near the floor of the 8 cm bed.
 
-Run ``python tests/test_crosscheck.py`` for the table of measured differences.
+Run ``python tests/test_crosscheck.py [none|janssen]`` for the table of measured differences.
 """
 
 from __future__ import annotations
@@ -78,21 +78,26 @@ PYMUNK_DT_S = 1e-4
 PYMUNK_ITERATIONS = 60
 
 
-def scene_for(label, seed, engine):
-    from pymgran.scene import PymunkNumerics, ReferenceNumerics, RunControl
+#: glass laws cross-checked: the viscous glass alone, and the Janssen static friction
+#: (glass.py; the same limits in both engines, pymunk's load lagged one step)
+GLASS_LAWS = ("none", "janssen")
+
+
+def scene_for(label, seed, engine, glass="none"):
+    from pymgran.scene import Glass, PymunkNumerics, ReferenceNumerics, RunControl
 
     sc = small_scene(seed=seed, depth=DEPTH_M, h0=H0_M, **SCENES[label])
-    return sc.replace(engine=engine, run=RunControl(t_max_s=T_MAX_S),
+    return sc.replace(engine=engine, run=RunControl(t_max_s=T_MAX_S), glass=Glass(law=glass),
                       pymunk=PymunkNumerics(dt_s=PYMUNK_DT_S, iterations=PYMUNK_ITERATIONS),
                       reference=ReferenceNumerics(friction=True, steps_per_contact=STEPS_PER_CONTACT))
 
 
 def run_one(args):
-    label, seed, engine = args
+    label, seed, engine, glass = args
     from pymgran.bed import get_bed
     from pymgran.simulate import simulate
 
-    sc = scene_for(label, seed, engine)
+    sc = scene_for(label, seed, engine, glass)
     t = time.perf_counter()
     res = simulate(sc, None, bed=get_bed(sc), progress=False)
     return dict(label=label, seed=seed, engine=engine, depth=res["final_depth_m"],
@@ -100,12 +105,12 @@ def run_one(args):
                 stop=res["stop_time_s"], wall=time.perf_counter() - t, steps=res["steps"], dt=res["dt_s"])
 
 
-def run_matrix(workers=2):
+def run_matrix(workers=2, glass="none"):
     from pymgran.bed import get_bed
 
     for seed in SEEDS:  # settle the beds once, before the workers share the cache
         get_bed(scene_for("bead (jet 1x1)", seed, "pymunk"))
-    jobs = [(label, seed, eng) for label in SCENES for seed in SEEDS for eng in ("reference", "pymunk")]
+    jobs = [(label, seed, eng, glass) for label in SCENES for seed in SEEDS for eng in ("reference", "pymunk")]
     with ProcessPoolExecutor(max_workers=workers) as ex:
         rows = list(ex.map(run_one, jobs))
     table = {}
@@ -114,9 +119,9 @@ def run_matrix(workers=2):
     return table
 
 
-@pytest.fixture(scope="module")
-def matrix():
-    return run_matrix()
+@pytest.fixture(scope="module", params=GLASS_LAWS)
+def matrix(request):
+    return run_matrix(glass=request.param)
 
 
 def test_final_depths_agree(matrix):
@@ -141,7 +146,7 @@ def test_final_depths_agree(matrix):
 if __name__ == "__main__":
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
     t0 = time.perf_counter()
-    table = run_matrix()
+    table = run_matrix(glass=sys.argv[1] if len(sys.argv) > 1 else "none")
     for (label, seed), r in table.items():
         a, b = r["reference"], r["pymunk"]
         print(f"{label:15s} seed {seed}: ref {a['depth'] * 100:5.2f} cm (max {a['depth_max'] * 100:5.2f}, tilt "
