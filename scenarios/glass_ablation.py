@@ -40,13 +40,17 @@ VARIANTS = {
     "constant0.5": {"glass.law": "constant", "glass.weight_fraction": 0.5},
     "constant1": {"glass.law": "constant", "glass.weight_fraction": 1.0},
     "janssen": {"glass.law": "janssen"},
+    # the mean contact tilt instead of the largest: two spheres' offsets uniform across the
+    # 0.3 mm clearance differ by 0.1 mm on average, sin(theta) = 0.1 / 4.7
+    "janssen_mean": {"glass.law": "janssen", "glass.tilt_sine": 0.1 / 4.7},
 }
 #: each variant's beta grid (kg/s): bracketing 5 cm, from one-seed probes
 BETAS = {
     "viscous": (1.2e-3, 1.664e-3, 2.4e-3),
     "constant0.5": (1.2e-3, 1.664e-3, 2.4e-3),
     "constant1": (1.2e-3, 1.664e-3, 2.4e-3),
-    "janssen": (1e-5, 1e-4, 4e-4),
+    "janssen": (1e-5,),        # y_F falls with beta: beta -> 0 is the deepest it can go
+    "janssen_mean": (1e-5, 1e-3),
 }
 SCENES = {
     "bead": {"intruder.kind": "jet", "intruder.rows": 1, "intruder.columns": 1},
@@ -111,7 +115,8 @@ def creep_speed(run_dir: Path, window_s: float) -> float | None:
 def variant_of(res: dict) -> str:
     glass = res["scene"]["glass"]
     for name, f in VARIANTS.items():
-        if f["glass.law"] == glass["law"] and f.get("glass.weight_fraction", 0.0) == glass["weight_fraction"]:
+        if all(glass[k.split(".")[1]] == f.get(k, default) for k, default in
+               (("glass.law", None), ("glass.weight_fraction", 0.0), ("glass.tilt_sine", 0.3 / 4.7))):
             return name
     return "?"
 
@@ -129,7 +134,7 @@ def calibrate(a, out: Path) -> int:
     for v in a.variants:
         for b in (a.betas or BETAS[v]):
             cases.append({**VARIANTS[v], **SCENES["bead"], **beta_fields(b), "bed.seed": seeds})
-    rows = sweep(out, "calibrate", a.quick, cases, a.workers)
+    rows = sweep(out, "calibrate_" + "_".join(a.variants), a.quick, cases, a.workers)
     path = out / "calibration.json"
     cal = json.loads(path.read_text()) if path.exists() else {}
     for v in a.variants:
@@ -154,13 +159,13 @@ def screen(a, out: Path) -> int:
     seeds = study.seeds(a.seeds)
     cases = []
     for v in a.variants:
-        beta = cal.get(v, {}).get("beta_kg_s")
+        beta = beta_for_screen(v, cal)
         if beta is None:
-            print(f"{v}: not calibrated (5 cm not bracketed): left out of the screen")
+            print(f"{v}: not calibrated: run 'calibrate --variants {v}' first")
             continue
         for s in a.scenes:
             cases.append({**VARIANTS[v], **SCENES[s], **beta_fields(float(f"{beta:.4g}")), "bed.seed": seeds})
-    rows = sweep(out, "screen", a.quick, cases, a.workers)
+    rows = sweep(out, "screen_" + "_".join(a.variants), a.quick, cases, a.workers)
     for r in rows:
         r["variant"] = variant_of(r)
         r["scene_kind"] = scene_name(r)
@@ -182,7 +187,7 @@ def screen(a, out: Path) -> int:
                                 creep_mm_s=round(creep * 1000, 3), at_rest=sum(bool(r["at_rest"]) for r in sel),
                                 floor=sum(bool(r.get("reached_floor")) for r in sel),
                                 wall=sum(bool(r.get("reached_wall")) for r in sel), clean=len(clean),
-                                beta_kg_s=cal[v]["beta_kg_s"]))
+                                beta_kg_s=cal[v]["beta_kg_s"], note=cal[v].get("note", "calibrated")))
     cols = list(summary[0]) if summary else []
     study.write_csv(out / "summary.csv", summary, cols)
     md = ["| variant | beta kg/s | scene | runs | y_F cm (mean +- sem) | tilt deg | creep mm/s | at rest | floor | wall |",
@@ -194,6 +199,27 @@ def screen(a, out: Path) -> int:
     print("\n".join(md))
     plot(summary, out / "screen.png", a.quick)
     return 0
+
+
+def beta_for_screen(v: str, cal: dict) -> float | None:
+    """The variant's calibrated beta; where 5 cm was not bracketed, the scanned beta whose
+    mean came closest (cal[v]["note"] says so); for the viscous variant without a
+    calibration of its own, the package's (pymgran/data/calibration.json)."""
+    c = cal.get(v)
+    if c is None and v == "viscous":
+        from pymgran.materials import default_materials
+
+        beta = default_materials().steel.wall_damping_kg_s
+        cal[v] = {"beta_kg_s": beta, "note": "the package's calibration (pymunk 1e-4 s, 0.25 x 0.15 m bed)"}
+        return beta
+    if c is None:
+        return None
+    if c["beta_kg_s"] is None:
+        scan = {float(b): m for b, m in c["scan"].items()}
+        beta = min(scan, key=lambda b: abs(scan[b] - TARGET_M))
+        c["note"] = f"5 cm not reached: the closest scanned beta ({scan[beta] * 100:.2f} cm)"
+        c["beta_kg_s"] = beta
+    return c["beta_kg_s"]
 
 
 def scene_name(res: dict) -> str:
