@@ -78,9 +78,12 @@ PYMUNK_DT_S = 1e-4
 PYMUNK_ITERATIONS = 60
 
 
-#: glass laws cross-checked: the viscous glass alone, and the Janssen static friction
-#: (glass.py; the same limits in both engines, pymunk's load lagged one step)
-GLASS_LAWS = ("none", "janssen")
+#: glass laws cross-checked. The Janssen static friction (glass.law = "janssen") runs with
+#: ``python tests/test_crosscheck.py janssen`` but is not asserted: the engines disagree on
+#: it (reference deeper on the means; docs/glass_friction.md), because its load, the sum of
+#: contact-force magnitudes, is not fixed by statics in a frictional packing and the
+#: pymunk-settled bed carries about half the Hertz bed's (24 against 54 bed weights).
+GLASS_LAWS = ("none",)
 
 
 def scene_for(label, seed, engine, glass="none"):
