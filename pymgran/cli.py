@@ -31,6 +31,13 @@ def _add_scene_options(p):
     p.add_argument("--n", type=int, help="beads in the rod, or a jet's column height (default: 15)")
     p.add_argument("--rows", type=int, help="jet: beads tall (a)")
     p.add_argument("--columns", type=int, help="jet: columns side by side (b)")
+    from .scene import Intruder
+
+    it = Intruder(kind="jet")
+    p.add_argument("--jet-release", choices=list(Intruder.JET_RELEASES), help="jet: how the beads leave the rail "
+                   "(default: touching, one collinear block with one velocity; gapped: each bead falls from "
+                   f"the rail with its own glass damping, relative spread {it.jet_beta_spread:g}, and a lateral "
+                   f"jitter of {it.jet_lateral_jitter_m * 1e3:g} mm, seeded by the bed seed; see scene.Intruder)")
     p.add_argument("--tilt", type=float, help="initial tilt from the vertical, degrees (default: 0)")
     p.add_argument("--offset", type=float, help="lateral offset of the release point, m (default: 0)")
     p.add_argument("--h0", type=float, help="drop height above the bed surface, m (default: 0.15)")
@@ -45,6 +52,9 @@ def _add_scene_options(p):
     p.add_argument("--iterations", type=int, help="pymunk solver iterations (default: 60)")
     p.add_argument("--fast", action="store_true", help="pymunk preview numerics (dt 2.5e-4 s, 30 iterations: "
                    "about 5x cheaper, a single bead goes ~40%% too deep)")
+    p.add_argument("--glass", choices=["none", "constant", "janssen"], help="static glass friction (default: "
+                   "none): constant = F_max eps m g on EPS; janssen = F_max mu_glass tilt_sine x contact load")
+    p.add_argument("--glass-weight-fraction", type=float, help="eps of --glass constant, F_max / (m g) (>= 0)")
     p.add_argument("--t-max", type=float, help="longest simulated time, s (default: 2)")
     p.add_argument("--sample-hz", type=float, help="track sample rate, Hz (default: 1000)")
     p.add_argument("--scene", help="a scene.json to run (options given as well override it)")
@@ -52,7 +62,7 @@ def _add_scene_options(p):
 
 def build_scene(args):
     """A Scene from --scene (or the defaults) with the command-line overrides applied."""
-    from .scene import Scene
+    from .scene import Intruder, Scene
 
     scene = Scene.load(args.scene) if getattr(args, "scene", None) else Scene()
     d = scene.to_dict()
@@ -82,6 +92,14 @@ def build_scene(args):
                 raise SceneError(f"--rows and --columns are for --intruder jet, not {intr['kind']!r}")
             intr["rows"] = intr["columns"] = None
             put("intruder", "n", args.n)
+            if args.intruder is not None:  # a rod has no jet release: back to its defaults
+                for f in dataclasses.fields(Intruder):
+                    if f.name.startswith("jet_") or f.name == "release_seed":
+                        intr[f.name] = f.default
+    if getattr(args, "jet_release", None) is not None:
+        if d["intruder"]["kind"] != "jet":
+            raise SceneError(f"--jet-release is for --intruder jet, not {d['intruder']['kind']!r}")
+        put("intruder", "jet_release", args.jet_release)
     put("intruder", "tilt_deg", args.tilt)
     put("intruder", "offset_m", args.offset)
     put("drop", "h0_m", args.h0)
@@ -89,6 +107,8 @@ def build_scene(args):
     put("bed", "depth_m", args.bed_depth)
     put("bed", "target_phi", args.phi)
     put("cell", "width_m", args.bed_width)
+    put("glass", "law", args.glass)
+    put("glass", "weight_fraction", args.glass_weight_fraction)
     put("run", "t_max_s", args.t_max)
     put("run", "sample_hz", args.sample_hz)
     if getattr(args, "fast", False):
