@@ -95,6 +95,8 @@ def sweep(out: Path, name: str, quick: bool, cases: list, workers: int) -> list[
             continue
         res = study.read_result(runs / r["scene_hash"])
         res["creep_m_s"] = creep_speed(runs / r["scene_hash"], res["scene"]["run"]["rest_window_s"])
+        if "reached_wall" not in res:   # runs made before result.json had the flag: its intruder half
+            res["reached_wall"] = near_wall(runs / r["scene_hash"], res["scene"])
         res["run_dir"] = str(runs / r["scene_hash"])
         rows.append(res)
     return rows
@@ -110,6 +112,13 @@ def creep_speed(run_dir: Path, window_s: float) -> float | None:
     k = int(np.searchsorted(t, t[-1] - window_s))
     com = pos.mean(axis=1)
     return float(np.linalg.norm(com[-1] - com[k]) / (t[-1] - t[k]))
+
+
+def near_wall(run_dir: Path, scene: dict) -> bool:
+    """An intruder bead within 2 of its diameters of a side wall at any sample (track.npz)."""
+    with np.load(Path(run_dir) / "track.npz") as z:
+        x, r = z["pos"][..., 0], float(z["radius"])
+    return bool(min(x.min() - r, scene["cell"]["width_m"] - x.max() - r) < 4 * r)
 
 
 def variant_of(res: dict) -> str:
