@@ -4,6 +4,7 @@ Two stages, both through pymgran's sweep executor (local processes or Dask):
 
     python scenarios/glass_ablation.py calibrate [--variants ...] [--seeds 6]
     python scenarios/glass_ablation.py screen    [--variants ...] [--seeds 6]
+    python scenarios/glass_ablation.py report    (the summary of every screen run in OUT)
 
 calibrate: for each variant, the single steel bead from 0.15 m on a grid of beta
 (--betas, or the variant's own grid) and bed seeds; beta is interpolated where the
@@ -57,6 +58,8 @@ SCENES = {
     "rigid15": {"intruder.kind": "rigid", "intruder.n": 15},
     "flexible15": {"intruder.kind": "flexible", "intruder.n": 15},
     "jet15x1": {"intruder.kind": "jet", "intruder.rows": 15, "intruder.columns": 1},
+    "jet15x1_gapped": {"intruder.kind": "jet", "intruder.rows": 15, "intruder.columns": 1,
+                       "intruder.jet_release": "gapped"},
 }
 TARGET_M = 0.05
 CREEP_WINDOW_S = 0.5
@@ -74,7 +77,7 @@ def beta_fields(beta: float) -> dict:
 
 def sweep(out: Path, name: str, quick: bool, cases: list, workers: int) -> list[dict]:
     """Run the cases with pymgran's sweep (resumable); ok rows with their run folders."""
-    from pymgran.sweep import load_sweep, read_rows, run_sweep
+    from pymgran.sweep import load_sweep, run_sweep
     import tomli_w
 
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}_runs.csv"
@@ -84,11 +87,20 @@ def sweep(out: Path, name: str, quick: bool, cases: list, workers: int) -> list[
     sw = load_sweep(spec_path)
     s = run_sweep(sw, csv_path, workers=workers, keep_runs=True)
     print(f"{spec_path.name}: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done", flush=True)
-    want = {t.hash: t for t in sw.tasks}
+    return read_runs(csv_path, {t.hash for t in sw.tasks})
+
+
+def read_runs(csv_path: Path, want=None) -> list[dict]:
+    """result.json of every ok run of a sweep table (of the scene hashes in want, if given),
+    with its creep speed and wall flag."""
+    import csv
+
     runs = csv_path.with_name(csv_path.stem + "_runs")
     rows = []
-    for r in read_rows(csv_path):
-        if r["scene_hash"] not in want:
+    with open(csv_path, newline="") as f:
+        table = list(csv.DictReader(f))
+    for r in table:
+        if want is not None and r["scene_hash"] not in want:
             continue
         if r["status"] != "ok":
             print(f"  failed: {r['scene_name']}: {r['error']}")
@@ -174,7 +186,17 @@ def screen(a, out: Path) -> int:
             continue
         for s in a.scenes:
             cases.append({**VARIANTS[v], **SCENES[s], **beta_fields(float(f"{beta:.4g}")), "bed.seed": seeds})
-    rows = sweep(out, "screen_" + "_".join(a.variants), a.quick, cases, a.workers)
+    sweep(out, "screen_" + "_".join(a.variants), a.quick, cases, a.workers)
+    return report(a, out, cal)
+
+
+def report(a, out: Path, cal: dict | None = None) -> int:
+    """The summary of every screen table in OUT (screen_*_runs.csv) for --variants and --scenes."""
+    if cal is None:
+        cal = json.loads((out / "calibration.json").read_text())
+        for v in a.variants:
+            beta_for_screen(v, cal)
+    rows = [r for p in sorted(out.glob("screen_*_runs.csv")) for r in read_runs(p)]
     for r in rows:
         r["variant"] = variant_of(r)
         r["scene_kind"] = scene_name(r)
@@ -233,8 +255,10 @@ def beta_for_screen(v: str, cal: dict) -> float | None:
 
 def scene_name(res: dict) -> str:
     it = res["scene"]["intruder"]
-    return "bead" if it["kind"] == "jet" and it["n"] == 1 else (
-        f"jet{it['rows']}x{it['columns']}" if it["kind"] == "jet" else f"{it['kind']}{it['n']}")
+    if it["kind"] != "jet":
+        return f"{it['kind']}{it['n']}"
+    gapped = "_gapped" if it.get("jet_release") == "gapped" else ""
+    return "bead" if it["n"] == 1 else f"jet{it['rows']}x{it['columns']}{gapped}"
 
 
 def plot(summary, path: Path, quick: bool) -> None:
@@ -263,7 +287,7 @@ def plot(summary, path: Path, quick: bool) -> None:
 
 def main(argv=None) -> int:
     ap = study.parser(__doc__)
-    ap.add_argument("stage", choices=["calibrate", "screen"])
+    ap.add_argument("stage", choices=["calibrate", "screen", "report"])
     ap.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated, of " + ", ".join(VARIANTS))
     ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated, of " + ", ".join(SCENES))
     ap.add_argument("--betas", help="calibrate: this beta grid (kg/s, comma-separated) for every variant")
@@ -281,7 +305,7 @@ def main(argv=None) -> int:
     a.seeds = a.seeds if a.seeds is not None else (2 if a.quick else 6)
     out = study.out_dir(a, __file__)
     t0 = time.perf_counter()
-    rc = calibrate(a, out) if a.stage == "calibrate" else screen(a, out)
+    rc = {"calibrate": calibrate, "screen": screen, "report": report}[a.stage](a, out)
     study.done(__file__, t0, [out])
     return rc
 
