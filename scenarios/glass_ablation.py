@@ -186,7 +186,7 @@ def screen(a, out: Path) -> int:
             continue
         for s in a.scenes:
             cases.append({**VARIANTS[v], **SCENES[s], **beta_fields(float(f"{beta:.4g}")), "bed.seed": seeds})
-    sweep(out, "screen_" + "_".join(a.variants), a.quick, cases, a.workers)
+    sweep(out, "screen_" + "_".join(a.variants + a.scenes), a.quick, cases, a.workers)
     return report(a, out, cal)
 
 
