@@ -167,3 +167,25 @@ def test_fig5_depth_vs_n(tmp_path):
         assert 0.5 * deepest < float(f["a_m"]) < 2 * deepest and float(f["n_star"]) > 0
         assert f"{f['kind']:8s} A = {100 * float(f['a_m']):.2f} +- " in stdout
     assert_picture(out / "fig5.png")
+
+
+def test_glass_ablation(tmp_path):
+    """calibrate then screen one variant in --quick mode: beta interpolated (or the closest
+    scanned one when 5 cm is not bracketed), the summary has one row per scene."""
+    import json
+
+    out = tmp_path / "abl"
+    stdout = run_script("glass_ablation", out, "calibrate", "--variants", "janssen_mean", "--betas", "1e-5,1e-3",
+                        "--seeds", "1", "--workers", "1")
+    assert "janssen_mean: beta 1e-05 kg/s: y_F =" in stdout
+    cal = json.loads((out / "calibration.json").read_text())["janssen_mean"]
+    assert set(cal["scan"]) == {"1e-05", "0.001"} and all(positive(v) for v in cal["scan"].values())
+    assert cal["bracketed"] == (cal["beta_kg_s"] is not None)
+    run_script("glass_ablation", out, "screen", "--variants", "janssen_mean", "--scenes", "bead,rigid15",
+               "--seeds", "1", "--workers", "1")
+    cols, rows = read_csv(out / "summary.csv")
+    assert [r["scene"] for r in rows] == ["bead", "rigid15"] and {r["variant"] for r in rows} == {"janssen_mean"}
+    for r in rows:
+        assert positive(r["y_f_cm"]) and r["runs"] == "1" and positive(r["beta_kg_s"])
+        assert math.isfinite(float(r["creep_mm_s"])) and float(r["creep_mm_s"]) >= 0
+    assert_picture(out / "screen.png")
