@@ -176,7 +176,7 @@ def calibrate(a, out: Path) -> int:
 
 
 def screen(a, out: Path) -> int:
-    cal = json.loads((out / "calibration.json").read_text())
+    cal = read_calibration(out)
     seeds = study.seeds(a.seeds)
     cases = []
     for v in a.variants:
@@ -193,7 +193,7 @@ def screen(a, out: Path) -> int:
 def report(a, out: Path, cal: dict | None = None) -> int:
     """The summary of every screen table in OUT (screen_*_runs.csv) for --variants and --scenes."""
     if cal is None:
-        cal = json.loads((out / "calibration.json").read_text())
+        cal = read_calibration(out)
         for v in a.variants:
             beta_for_screen(v, cal)
     rows = [r for p in sorted(out.glob("screen_*_runs.csv")) for r in read_runs(p)]
@@ -230,6 +230,13 @@ def report(a, out: Path, cal: dict | None = None) -> int:
     print("\n".join(md))
     plot(summary, out / "screen.png", a.quick)
     return 0
+
+
+def read_calibration(out: Path) -> dict:
+    path = out / "calibration.json"
+    if not path.exists():
+        raise SystemExit(f"glass_ablation: {path} does not exist: run the calibrate stage first")
+    return json.loads(path.read_text())
 
 
 def beta_for_screen(v: str, cal: dict) -> float | None:
