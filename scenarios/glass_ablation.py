@@ -218,7 +218,8 @@ def report(a, out: Path, cal: dict | None = None) -> int:
                                 creep_mm_s=round(creep * 1000, 3), at_rest=sum(bool(r["at_rest"]) for r in sel),
                                 floor=sum(bool(r.get("reached_floor")) for r in sel),
                                 wall=sum(bool(r.get("reached_wall")) for r in sel), clean=len(clean),
-                                beta_kg_s=cal[v]["beta_kg_s"], note=cal[v].get("note", "calibrated")))
+                                beta_kg_s=sel[0]["scene"]["materials"]["steel"]["wall_damping_kg_s"],
+                                note=cal.get(v, {}).get("note", "calibrated")))
     cols = list(summary[0]) if summary else []
     study.write_csv(out / "summary.csv", summary, cols)
     md = ["| variant | beta kg/s | scene | runs | y_F cm (mean +- sem) | tilt deg | creep mm/s | at rest | floor | wall |",
