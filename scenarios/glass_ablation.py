@@ -75,13 +75,18 @@ def beta_fields(beta: float) -> dict:
     return {f"materials.{m}.wall_damping_kg_s": float(beta) for m in ("eps", "steel", "magnet")}
 
 
-def sweep(out: Path, name: str, quick: bool, cases: list, workers: int) -> list[dict]:
-    """Run the cases with pymgran's sweep (resumable); ok rows with their run folders."""
+def sweep(out: Path, name: str, quick: bool, cases: list, workers: int, dt_s=None) -> list[dict]:
+    """Run the cases with pymgran's sweep (resumable); ok rows with their run folders.
+    dt_s: the pymunk step instead of the base's (the table's name says it)."""
     from pymgran.sweep import load_sweep, run_sweep
     import tomli_w
 
+    base = json.loads(json.dumps(QUICK_BASE if quick else BASE))
+    if dt_s is not None:
+        base["pymunk"]["dt_s"] = dt_s
+        name += f"_dt{dt_s:g}"
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}_runs.csv"
-    spec = {"base": QUICK_BASE if quick else BASE, "cases": cases}
+    spec = {"base": base, "cases": cases}
     spec_path.write_text(f"# written by scenarios/glass_ablation.py; the same runs: pymgran sweep "
                          f"{spec_path.name} --out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec))
     sw = load_sweep(spec_path)
@@ -155,7 +160,7 @@ def calibrate(a, out: Path) -> int:
     for v in a.variants:
         for b in (a.betas or BETAS[v]):
             cases.append({**VARIANTS[v], **SCENES["bead"], **beta_fields(b), "bed.seed": seeds})
-    rows = sweep(out, "calibrate_" + "_".join(a.variants), a.quick, cases, a.workers)
+    rows = sweep(out, "calibrate_" + "_".join(a.variants), a.quick, cases, a.workers, a.dt)
     path = out / "calibration.json"
     cal = json.loads(path.read_text()) if path.exists() else {}
     for v in a.variants:
@@ -186,7 +191,7 @@ def screen(a, out: Path) -> int:
             continue
         for s in a.scenes:
             cases.append({**VARIANTS[v], **SCENES[s], **beta_fields(float(f"{beta:.4g}")), "bed.seed": seeds})
-    sweep(out, "screen_" + "_".join(a.variants + a.scenes), a.quick, cases, a.workers)
+    sweep(out, "screen_" + "_".join(a.variants + a.scenes), a.quick, cases, a.workers, a.dt)
     return report(a, out, cal)
 
 
@@ -300,6 +305,8 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated, of " + ", ".join(SCENES))
     ap.add_argument("--betas", help="calibrate: this beta grid (kg/s, comma-separated) for every variant")
     ap.add_argument("--seeds", type=int, help="bed seeds 0, 1, ... (default 6; --quick 2)")
+    ap.add_argument("--dt", type=float, help="pymunk time step, s (default 2.5e-4: screening numerics; "
+                    "1e-4 s checks a result at the accurate default)")
     a = ap.parse_args(argv)
     a.variants = [v for v in a.variants.split(",") if v]
     a.scenes = [s for s in a.scenes.split(",") if s]
