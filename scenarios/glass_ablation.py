@@ -289,6 +289,7 @@ def plot(summary, path: Path, quick: bool) -> None:
         axes[1].bar(x, [rs[s]["tilt_deg"] if s in rs else np.nan for s in scenes], w, label=v)
     for ax, lab in zip(axes, ("final depth y_F, cm (bars: 2 sem)", "final tilt, deg")):
         ax.set_xticks(np.arange(len(scenes)), scenes)
+        ax.tick_params(axis="x", labelrotation=20)
         ax.set_ylabel(lab)
     axes[0].axhline(TARGET_M * 100, color="k", lw=0.8, ls=":")
     axes[0].legend(fontsize=8)
