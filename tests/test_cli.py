@@ -25,6 +25,9 @@ SMALL = ["--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "3
     (["run", "--n", "three"], "--n"),
     (["run", "--bed", "/nonexistent/bed.npz"], "bed file"),
     (["run", "--scene", "/nonexistent/scene.json"], "scene file"),
+    (["run", "--glass", "sticky"], "--glass"),
+    (["run", "--glass", "janssen", "--glass-weight-fraction", "0.5"], "glass.weight_fraction"),
+    (["run", "--glass", "constant", "--glass-weight-fraction=-1"], "glass.weight_fraction"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, name, capsys):
     with pytest.raises(SystemExit) as ex:
@@ -90,3 +93,12 @@ def test_bed_command_and_run_on_that_bed(tmp_path):
     res = json.loads((out / "result.json").read_text())
     assert res["bed_particles"] == n and res["seed"] == 2 and res["n"] == 2 and res["rows"] == 2
     assert res["scene"]["bed"]["file"] == str(bed.resolve())
+
+
+def test_glass_options_reach_the_scene():
+    from pymgran.cli import build_scene, make_parser
+
+    glass = build_scene(make_parser().parse_args(["run", "--glass", "constant", "--glass-weight-fraction", "0.5"])).glass
+    assert (glass.law, glass.weight_fraction) == ("constant", 0.5)
+    assert build_scene(make_parser().parse_args(["run", "--glass", "janssen"])).glass.law == "janssen"
+    assert build_scene(make_parser().parse_args(["run"])).glass.law == "none"
