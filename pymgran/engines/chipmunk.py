@@ -312,14 +312,13 @@ class PymunkEngine:
                     j.max_bias = 0.0
                     self.space.add(j)
             self._glass_joints.append((pivot, gear))
+        self._glass_ptrs = [p._constraint for p, _ in self._glass_joints]
+        self._gear_ptrs = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
         self._set_glass_limits(self._glass_const * self._glass_phi)
 
     def _set_glass_limits(self, limits: np.ndarray) -> None:
         """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), through
         Chipmunk's own setter (pymunk's property costs 3x more per call; pymunk < 8)."""
-        if not hasattr(self, "_glass_ptrs"):
-            self._glass_ptrs = [p._constraint for p, _ in self._glass_joints]
-            self._gear_ptrs = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
         set_max = _cp.cpConstraintSetMaxForce
         for ptr, f in zip(self._glass_ptrs, limits.tolist()):
             set_max(ptr, f)
