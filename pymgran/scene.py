@@ -64,9 +64,10 @@ class Glass:
       Material.glass_friction; tilt_sine = (gap - d) / d = (5.0 - 4.7) / 4.7, the
       largest tilt of a contact between the study's spheres in its 5.0 mm gap).
     A rigid rod's rotation is held below F_max times its beads' mean distance from
-    its centre of mass; a disc's spin is free (its glass contact is a point)."""
+    its centre of mass; a disc's spin is free (its glass contact is a point).
+    Default janssen: the ablation of docs/glass_friction.md (README) chose it."""
 
-    law: str = "none"
+    law: str = "janssen"
     weight_fraction: float = 0.0
     tilt_sine: float = 0.3 / 4.7
 
@@ -90,7 +91,8 @@ class Bed:
     the reachable range and why the study's image value 0.66 is below it).
     """
 
-    depth_m: float = 0.15
+    #: deep enough that a rigid N = 15 rod from H0 = 0.15 m stops above the floor
+    depth_m: float = 0.25
     seed: int = 0
     #: relative standard deviation of the EPS diameter (study: 0.1 mm / 4.7 mm)
     dispersity: float = 0.02

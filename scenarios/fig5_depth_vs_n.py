@@ -1,7 +1,7 @@
 """Figure 5: final depth y_F against N for rigid rods, flexible rods and granular jets (H0 = 0.15 m).
 
     python scenarios/fig5_depth_vs_n.py [--quick] [--out DIR] [--ns 1,2,3,5,7,10,15,20,30] [--seeds 5]
-                                        [--h0 0.15] [--workers 2]
+                                        [--h0 0.15] [--workers 2] [--dt S]
 
 Runs through pymgran's sweep (kind x N x bed seeds; interrupted, it resumes):
 rods of N beads, and jets of N loose beads in one column (N x 1), each point
@@ -91,7 +91,7 @@ def draw(ax, summary, fits, kinds, n_max, *, label=True):
 
 
 def main(argv=None) -> int:
-    ap = study.parser(__doc__)
+    ap = study.parser(__doc__, dt=True)
     study.add_size_options(ap, "sizes N", NS, QUICK_NS, 5, 1)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -99,7 +99,8 @@ def main(argv=None) -> int:
     ns, n_seeds = study.sizes_and_seed_count(a)
     seeds = study.seeds(n_seeds)
     grid, cases = sweep_spec(ns, seeds, a.h0)
-    rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases)
+    rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases,
+                                       dt_s=a.dt)
     summary, fits = summarise(rows)
 
     # the jets also on their own scale, beside the main panel (the study's inset)
@@ -109,6 +110,7 @@ def main(argv=None) -> int:
     ax.set_ylim(bottom=0)
     ax.invert_yaxis()  # depth grows downward, as in the cell
     ax.set_title(f"H0 = {100 * a.h0:g} cm, mean +- std over {len(seeds)} bed seed(s)"
+                 + (f", dt {a.dt:g} s" if a.dt else "")
                  + (f"\n{study.QUICK_NOTE}" if a.quick else ""), fontsize=9)
     ax.legend(fontsize=7, loc="upper right")
     draw(inset, summary, fits, ("jet",), max(ns), label=False)

@@ -54,7 +54,7 @@ QUICK_NOTE = "--quick: small bed, cheap numerics, not a result"
 
 # -- command line ----------------------------------------------------------------
 
-def parser(doc: str, *, workers: bool = True) -> argparse.ArgumentParser:
+def parser(doc: str, *, workers: bool = True, dt: bool = False) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=doc.strip().splitlines()[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smoke test: small bed, cheap numerics, "
@@ -62,6 +62,9 @@ def parser(doc: str, *, workers: bool = True) -> argparse.ArgumentParser:
     ap.add_argument("--out", metavar="DIR", help="output folder (default: renders/<script name>)")
     if workers:
         ap.add_argument("--workers", type=int, default=2, help="simulation processes")
+    if dt:
+        ap.add_argument("--dt", type=float, help="pymunk time step, s (default: the Scene's; "
+                        "2.5e-4 s is the cheap screening step)")
     return ap
 
 
@@ -78,10 +81,12 @@ def done(script_file: str, t0: float, paths) -> None:
 
 # -- scenes ----------------------------------------------------------------------
 
-def base_overrides(quick: bool) -> dict:
-    """The figure bed (and in quick mode the cheap numerics), in the Scene's JSON layout."""
+def base_overrides(quick: bool, dt_s: float | None = None) -> dict:
+    """The figure bed (and in quick mode the cheap numerics; dt_s a pymunk step), in
+    the Scene's JSON layout."""
     if not quick:
-        return {"cell": {"width_m": CELL_WIDTH_M}, "bed": {"depth_m": BED_DEPTH_M}}
+        return {"cell": {"width_m": CELL_WIDTH_M}, "bed": {"depth_m": BED_DEPTH_M},
+                **({"pymunk": {"dt_s": dt_s}} if dt_s else {})}
     return {"cell": {"width_m": QUICK_CELL_WIDTH_M}, "bed": {"depth_m": QUICK_BED_DEPTH_M},
             "pymunk": {"dt_s": QUICK_DT_S, "iterations": QUICK_ITERATIONS}, "run": {"t_max_s": QUICK_T_MAX_S}}
 
@@ -126,7 +131,7 @@ def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
 # -- sweeps ----------------------------------------------------------------------
 
 def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int,
-              cases=()) -> tuple[list[dict], Path, int]:
+              cases=(), dt_s: float | None = None) -> tuple[list[dict], Path, int]:
     """Write out/NAME.toml (figure bed + grid and/or cases), run it with pymgran's sweep into
     out/NAME.csv keeping every run's folder (out/NAME_runs/<scene hash>/, with
     track.csv), and return (this sweep's ok rows, the runs folder, the number of
@@ -135,7 +140,7 @@ def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int
     from pymgran.sweep import load_sweep, read_rows, run_sweep as sweep_run
 
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}.csv"
-    spec = {"base": base_overrides(quick), **({"grid": grid} if grid else {}), **({"cases": list(cases)} if cases else {})}
+    spec = {"base": base_overrides(quick, dt_s), **({"grid": grid} if grid else {}), **({"cases": list(cases)} if cases else {})}
     spec_path.write_text(f"# written by scenarios/{name}.py; the same runs: pymgran sweep {spec_path.name} "
                          f"--out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec))
     sweep = load_sweep(spec_path)
