@@ -62,10 +62,12 @@ def _add_scene_options(p):
 
 def build_scene(args):
     """A Scene from --scene (or the defaults) with the command-line overrides applied."""
+    from .materials import load_calibration
     from .scene import Intruder, Scene
 
     scene = Scene.load(args.scene) if getattr(args, "scene", None) else Scene()
     d = scene.to_dict()
+    old_law = scene.glass.law
 
     def put(section, key, value):
         if value is not None:
@@ -128,7 +130,11 @@ def build_scene(args):
         d["bed"]["depth_m"] = round(bed.surface_y, 6)  # the file's bed, as it is
         if bed.seed >= 0:
             d["bed"]["seed"] = bed.seed
-    return Scene.from_dict(d)
+    scene = Scene.from_dict(d).with_glass_calibration(old_law)
+    if args.glass is not None and load_calibration(args.glass) is None:
+        print(f"note: no calibrated beta for glass law {args.glass!r}: the materials keep "
+              f"wall_damping_kg_s = {scene.materials.steel.wall_damping_kg_s:g} kg/s", file=sys.stderr)
+    return scene
 
 
 def _add_render_options(p, *, run: bool):

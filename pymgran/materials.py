@@ -90,17 +90,21 @@ def calibration_path() -> Path:
     return Path(str(resources.files("pymgran") / "data" / "calibration.json"))
 
 
-def load_calibration(path: Path | None = None) -> dict:
+def load_calibration(glass_law: str, path: Path | None = None) -> dict | None:
+    """The calibrated material overrides for one glass law ({material: {field: value}}),
+    or None when the calibration file has none for that law."""
     path = calibration_path() if path is None else Path(path)
     try:
-        data = json.loads(Path(path).read_text())
-        return {k: dict(v) for k, v in data["materials"].items()}
+        laws = json.loads(Path(path).read_text())["glass_laws"]
+        entry = laws.get(glass_law)
+        return None if entry is None else {k: dict(v) for k, v in entry["materials"].items()}
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise SceneError(f"calibration file {path} is missing or malformed: {exc}") from None
 
 
-def default_materials() -> Materials:
-    """The study's materials with the calibrated constants applied."""
+def default_materials(glass_law: str = "janssen") -> Materials:
+    """The study's materials with the constants calibrated for ``glass_law`` applied
+    (the default Glass law's; SceneError if that law has no calibration)."""
     base = dict(
         eps=Material("eps", 4.7e-3, 1.69e-6, 5.0e6, 0.3, elasticity=0.5, friction=0.5,
                      wall_damping_kg_s=0.0),
@@ -110,7 +114,10 @@ def default_materials() -> Materials:
                         wall_damping_kg_s=0.0, remanence_t=1.3),
     )
     known = {f.name for f in fields(Material)}
-    for name, overrides in load_calibration().items():
+    calibrated = load_calibration(glass_law)
+    if calibrated is None:
+        raise SceneError(f"calibration file {calibration_path()} has no constants for glass law {glass_law!r}")
+    for name, overrides in calibrated.items():
         if name not in base:
             raise SceneError(f"calibration names unknown material {name!r}")
         bad = set(overrides) - known

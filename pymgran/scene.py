@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SceneError, check_int, check_range
-from .materials import Material, Materials, default_materials
+from .materials import Material, Materials, default_materials, load_calibration
 
 INTRUDER_KINDS = ("rigid", "flexible", "jet")
 DEFAULT_MATERIAL = {"rigid": "steel", "flexible": "magnet", "jet": "steel"}
@@ -380,7 +380,7 @@ ENGINES = ("pymunk", "reference")
 
 @dataclass(frozen=True)
 class Scene:
-    materials: Materials = field(default_factory=default_materials)
+    materials: Materials = field(default_factory=lambda: default_materials(Glass.law))
     cell: Cell = field(default_factory=Cell)
     glass: Glass = field(default_factory=Glass)
     bed: Bed = field(default_factory=Bed)
@@ -465,6 +465,19 @@ class Scene:
 
     def replace(self, **sections) -> "Scene":
         return dataclasses.replace(self, **sections)
+
+    def with_glass_calibration(self, old_law: str) -> "Scene":
+        """This scene with the betas calibrated for its glass law, if its betas are still
+        the ones calibrated for ``old_law`` (a user's own betas, or a law without a
+        calibration, keep them as they are)."""
+        old, new = load_calibration(old_law), load_calibration(self.glass.law)
+        if old is None or new is None or old_law == self.glass.law:
+            return self
+        names = ("eps", "steel", "magnet")
+        if any(getattr(self.materials, m).wall_damping_kg_s != old[m]["wall_damping_kg_s"] for m in names):
+            return self
+        mats = {m: dataclasses.replace(getattr(self.materials, m), **new[m]) for m in names}
+        return self.replace(materials=Materials(**mats))
 
 
 def _build(cls, data, where: str):

@@ -101,4 +101,8 @@ def test_glass_options_reach_the_scene():
     glass = build_scene(make_parser().parse_args(["run", "--glass", "constant", "--glass-weight-fraction", "0.5"])).glass
     assert (glass.law, glass.weight_fraction) == ("constant", 0.5)
     assert build_scene(make_parser().parse_args(["run", "--glass", "janssen"])).glass.law == "janssen"
-    assert build_scene(make_parser().parse_args(["run"])).glass.law == "none"
+    assert build_scene(make_parser().parse_args(["run"])).glass.law == "janssen"
+    from pymgran.scene import Scene
+
+    viscous = build_scene(make_parser().parse_args(["run", "--glass", "none"]))
+    assert viscous.materials.steel.wall_damping_kg_s > 10 * Scene().materials.steel.wall_damping_kg_s

@@ -80,10 +80,12 @@ def scene_for(label, seed, engine, glass="none"):
     sc = small_scene(seed=seed, depth=DEPTH_M, h0=H0_M, **SCENES[label])
     # the rest these tolerances were measured with (the pre-issue-12 default, 0.5 mm over 0.1 s): under
     # today's 1e-4 m/s over 0.5 s the jet 5x1 on seed 3 still creeps at t_max (both engines' beds creep)
+    # each glass law with its own calibrated beta (data/calibration.json)
     return sc.replace(engine=engine, run=RunControl(t_max_s=T_MAX_S, rest_window_s=0.1, rest_displacement_m=5e-4),
                       glass=Glass(law=glass),
                       pymunk=PymunkNumerics(dt_s=PYMUNK_DT_S, iterations=PYMUNK_ITERATIONS),
-                      reference=ReferenceNumerics(friction=True, steps_per_contact=STEPS_PER_CONTACT))
+                      reference=ReferenceNumerics(friction=True, steps_per_contact=STEPS_PER_CONTACT)
+                      ).with_glass_calibration(sc.glass.law)
 
 
 def run_one(args):

@@ -179,7 +179,10 @@ class BodyBatch:
             return out, None
         j = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, 2)
         mag = np.repeat(np.hypot(j[:, 0], j[:, 1]), 2)[ours]   # each arbiter loads both its bodies
-        return out, np.bincount(idx, weights=mag, minlength=len(self.ids))
+        # Chipmunk lists the arbiters in its hash set's order, which follows the shapes' memory
+        # addresses: sum in a sorted order so that a run repeats bit for bit
+        order = np.lexsort((mag, idx))
+        return out, np.bincount(idx[order], weights=mag[order], minlength=len(self.ids))
 
     def _ours(self, ids: np.ndarray):
         """(our indices, mask) of the native body ids that belong to this batch."""
