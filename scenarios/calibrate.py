@@ -1,4 +1,4 @@
-"""Calibrate the glass-wall friction beta to the study's one calibration point.
+"""Calibrate the glass-wall friction beta to the study's one calibration point, for one glass law.
 
 A single steel bead dropped from H0 = 0.15 m stops at y_F ~ 5.0 cm (PAPER.md).
 One beta (kg/s) is used for every 4.7 mm sphere, EPS, steel and magnet alike:
@@ -8,15 +8,19 @@ restitution 0.5, friction 0.5, the Hertz constants) stays at its physical value.
 pymunk runs at a converged setting (dt 1e-4 s, 60 iterations; --dt, --iterations);
 the reference engine with its Coulomb friction on, as in the cross-check.
 
-    python scenarios/calibrate.py [--engine pymunk] [--seeds 5] [--betas 1e-4,3e-4,1e-3,3e-3]
-                                  [--write] [--workers 2]
+    python scenarios/calibrate.py [--glass janssen] [--engine pymunk] [--seeds 5]
+                                  [--betas 1e-4,3e-4,1e-3,3e-3] [--write] [--workers 2]
 
 For each beta it runs the bead on every seed (a new bed per seed), prints the mean
 and standard deviation of y_F, interpolates the beta at which the mean crosses
 5.0 cm (linear in log beta between the bracketing values), checks it on the same
 seeds, and with --write stores it in pymgran/data/calibration.json with its
-provenance (date, engine, seeds, per-seed depths, residual). If 5.0 cm is not
-bracketed it says so, names the closest beta and exits with code 1 without writing.
+provenance (date, engine, seeds, per-seed depths, residual), under the glass law
+(calibration.json's glass_laws). If 5.0 cm is not bracketed it says so and names
+the closest beta; that beta is accepted (status "closest, not bracketed") only
+when its mean is within the tolerance of 5.0 cm, else it exits with code 1
+without writing. (Under the Janssen glass the bead stops near 5 cm with beta ~ 0:
+more beta only makes it shallower.)
 """
 
 from __future__ import annotations
@@ -43,12 +47,13 @@ CALIBRATION_DT_S = 1e-4
 CALIBRATION_ITERATIONS = 60
 
 
-def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS):
-    from pymgran.scene import Bed, Drop, Intruder, PymunkNumerics, ReferenceNumerics, Scene
+def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS,
+               glass=None):
+    from pymgran.scene import Bed, Drop, Glass, Intruder, PymunkNumerics, ReferenceNumerics, Scene
 
     base = Scene(engine=engine, intruder=Intruder(kind="jet", rows=1, columns=1), drop=Drop(h0_m=0.15),
                  bed=Bed(seed=seed), pymunk=PymunkNumerics(dt_s=dt, iterations=iterations),
-                 reference=ReferenceNumerics(friction=True))
+                 reference=ReferenceNumerics(friction=True), glass=Glass(law=glass or Glass.law))
     m = base.materials
     mats = dataclasses.replace(m, **{k: dataclasses.replace(getattr(m, k), wall_damping_kg_s=beta)
                                      for k in ("eps", "steel", "magnet")})
@@ -56,15 +61,15 @@ def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterati
 
 
 def run_one(args):
-    engine, beta, seed, dt, iterations = args
+    engine, beta, seed, dt, iterations, glass = args
     from pymgran.simulate import simulate
 
-    res = simulate(bead_scene(engine, beta, seed, dt, iterations), None, progress=False)
+    res = simulate(bead_scene(engine, beta, seed, dt, iterations, glass), None, progress=False)
     return beta, seed, res["final_depth_m"], res["stop_time_s"], res["wall_time_s"], res["at_rest"]
 
 
-def depths(engine, betas, seeds, workers, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS):
-    jobs = [(engine, b, s, dt, iterations) for b in betas for s in seeds]
+def depths(engine, betas, seeds, workers, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS, glass=None):
+    jobs = [(engine, b, s, dt, iterations, glass) for b in betas for s in seeds]
     table = {b: {} for b in betas}
     with ProcessPoolExecutor(workers) as ex:
         for beta, seed, yf, stop, wall, at_rest in ex.map(run_one, jobs):
@@ -86,6 +91,9 @@ def crossing(betas, means, target):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from pymgran.scene import GLASS_LAWS, Glass
+
+    ap.add_argument("--glass", default=Glass.law, choices=GLASS_LAWS, help="the glass law calibrated")
     ap.add_argument("--engine", default="pymunk", choices=["pymunk", "reference"])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--betas", default="1e-4,3e-4,1e-3,3e-3")
@@ -97,18 +105,24 @@ def main(argv=None):
     betas = sorted(float(b) for b in a.betas.split(","))
     seeds = list(range(a.seeds))
     t0 = time.perf_counter()
-    table = depths(a.engine, betas, seeds, a.workers, a.dt, a.iterations)
+    table = depths(a.engine, betas, seeds, a.workers, a.dt, a.iterations, a.glass)
     means = [float(np.mean(list(table[b].values()))) for b in betas]
-    for b, m in zip(betas, means):
-        print(f"beta {b:.3g}: mean y_F = {m * 100:.2f} +- {np.std(list(table[b].values())) * 100:.2f} cm")
+    sems = [float(np.std(list(table[b].values()), ddof=1) / math.sqrt(len(seeds))) if len(seeds) > 1 else math.nan
+            for b in betas]
+    for b, m, e in zip(betas, means, sems):
+        print(f"beta {b:.3g}: mean y_F = {m * 100:.2f} +- {e * 100:.2f} cm (sem)")
     beta = crossing(betas, means, TARGET_M)
+    status = "calibrated"
     if beta is None:
         k = int(np.argmin([abs(m - TARGET_M) for m in means]))
-        print(f"calibration point not reached with {a.engine}: the mean y_F spans "
+        print(f"calibration point not bracketed with {a.engine}, glass {a.glass}: the mean y_F spans "
               f"{min(means) * 100:.2f}-{max(means) * 100:.2f} cm over beta {betas[0]:g}-{betas[-1]:g} kg/s; "
               f"closest beta {betas[k]:g} gives {means[k] * 100:.2f} cm (target 5.0 +- 0.3 cm)")
-        return 1
-    check = depths(a.engine, [beta], seeds, a.workers, a.dt, a.iterations)[beta]
+        if abs(means[k] - TARGET_M) > TOLERANCE_M:
+            return 1
+        beta, check, status = betas[k], table[betas[k]], "closest, not bracketed"
+    else:
+        check = depths(a.engine, [beta], seeds, a.workers, a.dt, a.iterations, a.glass)[beta]
     mean = float(np.mean(list(check.values())))
     residual = mean - TARGET_M
     print(f"fitted beta = {beta:.4g} kg/s: mean y_F = {mean * 100:.2f} cm over seeds {seeds} "
@@ -121,15 +135,18 @@ def main(argv=None):
 
         path = calibration_path()
         data = json.loads(path.read_text())
+        entry = data["glass_laws"].setdefault(a.glass, {"materials": {}})
         for k in ("eps", "steel", "magnet"):
-            data["materials"].setdefault(k, {})["wall_damping_kg_s"] = float(f"{beta:.4g}")
-        data["provenance"] = {
-            "status": "calibrated", "date": date.today().isoformat(), "engine": a.engine, "seeds": seeds,
+            entry["materials"].setdefault(k, {})["wall_damping_kg_s"] = float(f"{beta:.4g}")
+        entry["provenance"] = {
+            "status": status, "date": date.today().isoformat(), "engine": a.engine, "seeds": seeds,
             "numerics": ({"pymunk_dt_s": a.dt, "pymunk_iterations": a.iterations} if a.engine == "pymunk"
                          else {"reference": "default dt, Coulomb friction on"}),
             "target_m": TARGET_M, "mean_final_depth_m": mean, "residual_m": residual,
+            "sem_final_depth_m": float(np.std(list(check.values()), ddof=1) / math.sqrt(len(check)))
+            if len(check) > 1 else None,
             "per_seed_final_depth_m": {str(s): v for s, v in check.items()},
-            "scan": {f"{b:g}": {"mean_final_depth_m": m} for b, m in zip(betas, means)},
+            "scan": {f"{b:g}": {"mean_final_depth_m": m, "sem_m": e} for b, m, e in zip(betas, means, sems)},
             "command": "python scenarios/calibrate.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         }
         path.write_text(json.dumps(data, indent=2) + "\n")
