@@ -15,9 +15,12 @@ the tables, and kept in the fit (the fit then describes this bed, and says so).
 
 Writes into renders/fig5_depth_vs_n/ (or --out):
 - fig5_depth_vs_n.toml, fig5_depth_vs_n.csv (the sweep's table, one row per run);
-- fig5_summary.csv: kind, n, runs, yf_mean_m, yf_std_m (population std), reached_floor;
+- fig5_summary.csv: kind, n, runs, yf_mean_m, yf_std_m (population std), yf_sem_m (standard
+  error of the mean, sample std / sqrt(runs)), tilt_mean_deg (rods), creep_max_m_s (the largest
+  rest_speed_m_s: bead displacement over the last rest window / the window), and the counts
+  at_rest, reached_floor, reached_wall;
 - fig5_fits.csv: kind, a_m, a_err_m, n_star, n_star_err, rms_m, runs, reached_floor;
-- fig5.png: y_F (cm) against N, mean +- std, the fits; an inset for the jets.
+- fig5.png: y_F (cm) against N, mean +- standard error, the fits; an inset for the jets.
 """
 
 from __future__ import annotations
@@ -34,7 +37,8 @@ NS = (1, 2, 3, 5, 7, 10, 15, 20, 30)
 QUICK_NS = (1, 3, 6)
 KINDS = ("rigid", "flexible", "jet")
 STYLE = {"rigid": ("tab:blue", "o"), "flexible": ("tab:red", "s"), "jet": ("tab:green", "^")}
-SUMMARY_COLUMNS = ("kind", "n", "runs", "yf_mean_m", "yf_std_m", "reached_floor")
+SUMMARY_COLUMNS = ("kind", "n", "runs", "yf_mean_m", "yf_std_m", "yf_sem_m", "tilt_mean_deg", "creep_max_m_s",
+                   "at_rest", "reached_floor", "reached_wall")
 FIT_COLUMNS = ("kind", "a_m", "a_err_m", "n_star", "n_star_err", "rms_m", "runs", "reached_floor")
 
 
@@ -60,10 +64,21 @@ def summarise(rows):
         n = np.array([size_of(r) for r in mine])
         y = np.array([float(r["final_depth_m"]) for r in mine])
         floor = np.array([r["reached_floor"] == "true" for r in mine])
+        wall = np.array([r.get("reached_wall") == "true" for r in mine])
+        rest = np.array([r["at_rest"] == "true" for r in mine])
+        tilt = np.array([float(r["final_tilt_deg"]) if r["final_tilt_deg"] not in ("", None) else np.nan
+                         for r in mine])
+        creep = np.array([float(r["rest_speed_m_s"]) if r.get("rest_speed_m_s") else np.nan for r in mine])
         for k in sorted(set(n.tolist())):
             sel = n == k
-            summary.append({"kind": kind, "n": k, "runs": int(sel.sum()), "yf_mean_m": y[sel].mean(),
-                            "yf_std_m": y[sel].std(), "reached_floor": int(floor[sel].sum())})
+            runs = int(sel.sum())
+            sem = y[sel].std(ddof=1) / np.sqrt(runs) if runs > 1 else np.nan
+            summary.append({"kind": kind, "n": k, "runs": runs, "yf_mean_m": y[sel].mean(),
+                            "yf_std_m": y[sel].std(), "yf_sem_m": sem,
+                            "tilt_mean_deg": np.nanmean(tilt[sel]) if np.isfinite(tilt[sel]).any() else np.nan,
+                            "creep_max_m_s": np.nanmax(creep[sel]) if np.isfinite(creep[sel]).any() else np.nan,
+                            "at_rest": int(rest[sel].sum()), "reached_floor": int(floor[sel].sum()),
+                            "reached_wall": int(wall[sel].sum())})
         fits.append({"kind": kind, **fit_saturation(n, y), "reached_floor": int(floor.sum())})
     return summary, fits
 
@@ -77,7 +92,7 @@ def draw(ax, summary, fits, kinds, n_max, *, label=True):
             continue
         n = np.array([p["n"] for p in pts])
         m = 100 * np.array([p["yf_mean_m"] for p in pts])
-        sd = 100 * np.array([p["yf_std_m"] for p in pts])
+        sd = 100 * np.array([p["yf_sem_m"] for p in pts])
         floored = np.array([p["reached_floor"] > 0 for p in pts])
         ax.errorbar(n, m, yerr=sd, fmt="none", ecolor=colour, capsize=3)
         ax.plot(n[~floored], m[~floored], marker, color=colour, label=kind if label else None)
@@ -109,7 +124,7 @@ def main(argv=None) -> int:
     ax.set(xlabel="N (beads)", ylabel="final depth y_F, centre of mass (cm)", xlim=(0, max(ns) + 1))
     ax.set_ylim(bottom=0)
     ax.invert_yaxis()  # depth grows downward, as in the cell
-    ax.set_title(f"H0 = {100 * a.h0:g} cm, mean +- std over {len(seeds)} bed seed(s)"
+    ax.set_title(f"H0 = {100 * a.h0:g} cm, mean +- standard error over {len(seeds)} bed seed(s)"
                  + (f", dt {a.dt:g} s" if a.dt else "")
                  + (f"\n{study.QUICK_NOTE}" if a.quick else ""), fontsize=9)
     ax.legend(fontsize=7, loc="upper right")
@@ -122,6 +137,10 @@ def main(argv=None) -> int:
     plt.close(fig)
     summary_csv = study.write_csv(out / "fig5_summary.csv", summary, SUMMARY_COLUMNS)
     fits_csv = study.write_csv(out / "fig5_fits.csv", fits, FIT_COLUMNS)
+    for r in summary:
+        print(f"  {r['kind']:8s} N = {r['n']:2d}: y_F = {100 * r['yf_mean_m']:5.2f} +- {100 * r['yf_sem_m']:.2f} cm "
+              f"({r['runs']} runs), tilt {r['tilt_mean_deg']:.0f} deg, creep <= {1000 * r['creep_max_m_s']:.3f} mm/s, "
+              f"at rest {r['at_rest']}, floor {r['reached_floor']}, wall {r['reached_wall']}")
     for f in fits:
         print(f"  {f['kind']:8s} A = {100 * f['a_m']:.2f} +- {100 * f['a_err_m']:.2f} cm, "
               f"N* = {f['n_star']:.2f} +- {f['n_star_err']:.2f} ({f['runs']} runs, {f['reached_floor']} at the floor)")
