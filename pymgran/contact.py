@@ -1,113 +1,20 @@
-"""Normal contact law of the soft-sphere reference engine: Hertz spring + linear dashpot.
+"""Normal contact of the soft-sphere reference engine: Hertz spring + linear dashpot.
 
-Plain functions of floats / numpy arrays (SI units throughout). No scene objects:
-the Hertz / velocity-Verlet engine calls these per pair.
+For a pair with overlap delta > 0 (m) and approach speed v_n = d(delta)/dt (m/s,
+> 0 while the bodies close in)::
 
-Model (PAPER.md, "The study's own simulation")
------------------------------------------------
-For a pair with overlap ``delta > 0`` and approach speed ``v_n = d(delta)/dt``
-(``= -d(separation)/dt``; positive while the bodies move towards each other)::
+    F = max(0, k_n delta^1.5 + alpha v_n),   k_n = (4/3) E* sqrt(R*)   (N, N m^-1.5)
+    1/E* = (1 - nu1^2)/E1 + (1 - nu2^2)/E2,  1/R* = 1/R1 + 1/R2,  m* = m1 m2 / (m1 + m2)
 
-    F = k_n * delta**1.5 + alpha * v_n,     k_n = (4/3) E* sqrt(R*)
-
-with the effective pair quantities::
-
-    1/E* = (1 - nu1**2)/E1 + (1 - nu2**2)/E2
-    1/R* = 1/R1 + 1/R2            (flat wall: R2 = inf  ->  R* = R1)
-    m*   = m1 m2 / (m1 + m2)      (wall: m2 = inf      ->  m* = m1)
-
-``F > 0`` is repulsive. ``alpha`` (kg/s) is a constant per material pair.
-
-Clamped versus unclamped force
-------------------------------
-During the separation phase ``v_n < 0`` the dashpot term is negative, and near
-the end of the contact (where the elastic term vanishes like ``delta**1.5``) the
-sum becomes negative: an *attractive* force that holds the bodies together.
-
-* ``clamp=True`` (default, the engine's convention): ``F = max(0, k_n delta**1.5
-  + alpha v_n)``. Once the force reaches zero the bodies coast apart freely.
-  A clamped collision always ends in finite time and ``0 < e <= 1``.
-* ``clamp=False``: the raw sum, attraction allowed. The attraction removes extra
-  energy, so for the same ``alpha`` the unclamped restitution is lower. Above a
-  finite ``alpha`` the unclamped pair never separates (the overlap creeps to zero
-  in infinite time); :func:`binary_collision` then reports ``separated=False``
-  and ``e = 0``.
-
-Measured with this module (``steps_per_contact=2000``), EPS-EPS (d = 4.7 mm,
-m = 1.69e-6 kg, E = 5 MPa, nu = 0.3; m* = 8.45e-7 kg, R* = 1.175 mm,
-E* = 2.747 MPa) head-on at 1 m/s: ``alpha = 8.83e-3 kg/s`` gives ``e = 0.50``
-unclamped but ``e = 0.57`` (0.573) clamped; conversely ``e = 0.50`` clamped needs
-``alpha = 1.12e-2 kg/s`` (27 % more). Unclamped, e falls to 0 at alpha ~ 0.028-0.029
-kg/s (about 3.2x), beyond which the pair sticks (never separates). The two
-conventions are therefore *not* interchangeable when ``alpha`` is fitted to a
-restitution coefficient; :func:`alpha_for_restitution` takes the same ``clamp``
-flag.
-
-Because ``alpha`` is constant while the Hertz contact gets shorter at higher
-speed (``t_c ~ v**-1/5``), the restitution of this model *increases* with the
-impact speed (towards 1 as v -> inf); it is not a constant-e model.
-
-Hertz contact time (elastic, alpha = 0)
----------------------------------------
-Energy conservation ``m* v**2 / 2 = (2/5) k_n delta_max**2.5`` gives::
-
-    delta_max = (5 m* v**2 / (4 k_n))**(2/5) = (15 m* v**2 / (16 E* sqrt(R*)))**(2/5)
-
-and the duration (loading + unloading, symmetric) is::
-
-    t_c = 2 (delta_max / v) * I,   I = int_0^1 dx / sqrt(1 - x**(5/2))
-                                     = (2/5) B(2/5, 1/2)
-                                     = (2/5) sqrt(pi) Gamma(2/5) / Gamma(9/10)
-                                     = 1.4716375921...
-
-so ``t_c = C (m*^2 / (R* E*^2 v))**(1/5)`` with::
-
-    C = 2 I (15/16)**(2/5) = (4/5) (15/16)**(2/5) sqrt(pi) Gamma(2/5) / Gamma(9/10)
-      = 2.8682656992...            (the "2.87" of textbooks)
-
-Note the factor 2/5 inside ``I``: ``2 (15/16)**(2/5) sqrt(pi) Gamma(2/5)/Gamma(9/10)``
-without it is 7.17, not 2.87. The value of C is checked against numerical
-quadrature in the tests.
-
-Time integration of a binary collision
---------------------------------------
-:func:`binary_collision` integrates ``m* x'' = -F(x, x')`` (``x`` = overlap) by
-velocity Verlet. Because the dashpot depends on the velocity, which velocity
-Verlet only knows after the force, the force at step n+1 uses the *half-step*
-velocity (the usual explicit treatment in DEM codes)::
-
-    u_half  = u_n + a_n dt / 2
-    x_{n+1} = x_n + u_half dt
-    a_{n+1} = -F(x_{n+1}, u_half) / m*
-    u_{n+1} = u_half + a_{n+1} dt / 2
-
-The dashpot force jumps at touch-down (to alpha v) and, unclamped, at lift-off.
-The integrator starts from the right limit (a_0 = -alpha v / m*) and, in the
-step in which the overlap changes sign, locates the crossing by linear
-interpolation and applies the force only up to it; this makes e a smooth
-function of alpha (needed by the root finder). The remaining lag of the dashpot
-velocity makes the restitution first order in dt: with the default 2000 steps
-per Hertz contact time it is within ~7e-5 of the dt -> 0 limit (EPS-EPS at
-e = 0.5; the error halves when dt halves; checked in the tests). For alpha = 0
-the scheme is plain (symplectic) velocity Verlet: contact time and maximum
-overlap within ~1e-7 of Hertz theory, energy conserved to ~4e-7 during the
-contact. An engine using the same update with ~20 steps per contact and
-touch-downs falling anywhere inside a step will see restitutions that differ
-from these converged values by O(alpha dt / m*).
-
-The kernel is compiled with numba when it is importable (first call ~0.5 s;
-then ~0.1 ms per collision); without numba the same code runs in pure Python.
-
-Time-step bounds
-----------------
-:func:`stable_time_step`: Hertz contact time of the stiffest/fastest pair divided
-by ``steps_per_contact`` (default 20). :func:`stability_bound_dt`: linear stability
-bound of velocity Verlet for a harmonic oscillator, ``dt < 2/omega``, with
-``omega = sqrt(k_eff / m*)`` and ``k_eff = dF/d(delta) = 1.5 k_n sqrt(delta_max)``
-the tangent stiffness at the largest expected overlap (the stiffest point of the
-contact). It is a hard upper limit, not an accuracy target: at ``dt = 2/omega`` a
-contact lasts only ~2 steps (e.g. steel-steel at 1.72 m/s: t_c = 13.1 us,
-bound 6.5 us, stable_time_step 0.65 us).
+(a flat wall: R2 = m2 = inf). alpha (kg/s) is a constant per material pair.
+:func:`normal_force` is the one compiled copy of this law: the reference
+engine's kernel and :func:`binary_collision` both call it. Elastic Hertz theory:
+t_c = C (m*^2 / (R* E*^2 v))^(1/5), C = 2.8683, delta_max = (15 m* v^2 / (16 E*
+sqrt(R*)))^(2/5). Source: Hertz theory as in the study (soft-sphere DEM with a
+Hertz spring and a linear dashpot); the constants are derived in docs/model.md.
+Limits: head-on normal contacts only; the restitution of this law is not a
+constant (it rises with the impact speed); clamp=False (attraction allowed at
+the end of a contact) exists for comparison only.
 """
 
 from __future__ import annotations
@@ -118,17 +25,7 @@ from numbers import Integral, Real
 
 import numpy as np
 
-try:  # numba is a speed-up only; the same kernel runs (slowly) without it.
-    from numba import njit as _njit
-
-    _HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only without numba
-    _HAVE_NUMBA = False
-
-    def _njit(*args, **kwargs):
-        if args and callable(args[0]):
-            return args[0]
-        return lambda f: f
+from numba import njit, vectorize
 
 
 __all__ = [
@@ -139,6 +36,8 @@ __all__ = [
     "effective_radius",
     "effective_mass",
     "hertz_stiffness",
+    "stiffness",
+    "normal_force",
     "hertz_force",
     "hertz_contact_time",
     "hertz_max_overlap",
@@ -275,18 +174,50 @@ def effective_mass(m1, m2):
     return _out(1.0 / (1.0 / m1a + 1.0 / m2a))
 
 
+@njit(cache=True, inline="always")
+def stiffness(E_star, R_star):
+    """k_n = (4/3) E* sqrt(R*) [N m^-1.5], compiled, unvalidated (the engines' copy)."""
+    return 4.0 / 3.0 * E_star * math.sqrt(R_star)
+
+
+@vectorize(["float64(float64, float64)"], cache=True)
+def _stiffness_ufunc(E_star, R_star):
+    return stiffness(E_star, R_star)
+
+
 def hertz_stiffness(E_star, R_star):
-    """k_n = (4/3) E* sqrt(R*) [N m^-1.5], so that F_elastic = k_n delta^1.5."""
+    """k_n = (4/3) E* sqrt(R*) [N m^-1.5], so that F_elastic = k_n delta^1.5 (validated)."""
     E = _pos("E_star", E_star)
     R = _pos("R_star", R_star)
-    return _out(4.0 / 3.0 * E * np.sqrt(R))
+    return _out(np.asarray(_stiffness_ufunc(E, R)))
 
 
 # --------------------------------------------------------------------------- force
 
 
+@njit(cache=True, inline="always")
+def normal_force(k_n, alpha, delta, v_n, clamp=True):
+    """The contact law, compiled: F = k_n delta^1.5 + alpha v_n [N], 0 for delta <= 0,
+    and clamped at 0 (no attraction) unless clamp is False.
+
+    k_n [N m^-1.5], alpha [kg/s], delta: overlap [m], v_n: approach speed d(delta)/dt [m/s].
+    No validation (the engine calls it per pair and step): use :func:`hertz_force` from Python.
+    """
+    if delta <= 0.0:
+        return 0.0
+    f = k_n * delta * math.sqrt(delta) + alpha * v_n
+    if clamp and f < 0.0:
+        f = 0.0
+    return f
+
+
+@vectorize(["float64(float64, float64, float64, float64, boolean)"], cache=True)
+def _normal_force_ufunc(delta, v_n, k_n, alpha, clamp):
+    return normal_force(k_n, alpha, delta, v_n, clamp)
+
+
 def hertz_force(delta, rel_normal_speed, k_n, alpha, clamp=True):
-    """Normal force magnitude (positive = repulsive) [N], numpy-vectorised (broadcasting).
+    """:func:`normal_force` on validated, broadcast numpy arrays [N] (positive = repulsive).
 
     delta: overlap [m], any finite value; no force where delta <= 0.
     rel_normal_speed: approach speed d(delta)/dt [m/s] (> 0 approaching, < 0 separating).
@@ -298,12 +229,7 @@ def hertz_force(delta, rel_normal_speed, k_n, alpha, clamp=True):
     k = _pos("k_n", k_n)
     a = _nonneg("alpha", alpha)
     clamp = _check_bool("clamp", clamp)
-    dpos = np.maximum(d, 0.0)
-    f = k * dpos * np.sqrt(dpos) + a * v
-    if clamp:
-        f = np.maximum(f, 0.0)
-    f = np.where(d > 0.0, f, 0.0)
-    return _out(f)
+    return _out(np.asarray(_normal_force_ufunc(d, v, k, a, clamp)))
 
 
 # --------------------------------------------------------------------------- Hertz theory
@@ -343,7 +269,7 @@ def hertz_max_overlap(m_star, R_star, E_star, v):
 # --------------------------------------------------------------------------- binary collision
 
 
-@_njit(cache=False)
+@njit(cache=True)
 def _collide_kernel(m, k, alpha, v0, dt, clamp, max_steps, record, t_rec, x_rec, u_rec, f_rec):
     """Velocity Verlet for m x'' = -F(x, u_half), from x=0, u=v0 until x <= 0 again.
 
@@ -367,12 +293,7 @@ def _collide_kernel(m, k, alpha, v0, dt, clamp, max_steps, record, t_rec, x_rec,
         u_half = u + 0.5 * a * dt
         x_new = x + u_half * dt
         t_new = n * dt
-        if x_new > 0.0:
-            f = k * x_new * math.sqrt(x_new) + alpha * u_half
-            if clamp and f < 0.0:
-                f = 0.0
-        else:
-            f = 0.0
+        f = normal_force(k, alpha, x_new, u_half, clamp)
         if t_force_end < 0.0 and f <= 0.0:
             t_force_end = t_new
         a_new = -f / m
@@ -446,7 +367,7 @@ def binary_collision(m_star, k_n, alpha, v, clamp=True, steps_per_contact=2000, 
 
     Starts at first touch (x = 0, approach speed v > 0) and runs until the overlap
     returns to zero. Velocity Verlet with the half-step velocity in the dashpot
-    (see module docstring); dt = (elastic Hertz contact time at v) / steps_per_contact,
+    (docs/model.md); dt = (elastic Hertz contact time at v) / steps_per_contact,
     reduced to 0.05 m*/alpha when the dashpot is very strong.
 
     m_star > 0 [kg], k_n > 0 [N m^-1.5], alpha >= 0 [kg/s], v > 0 [m/s],

@@ -11,7 +11,7 @@ from scipy.integrate import quad
 
 from pymgran import contact as c
 
-# Materials (PAPER.md). All spheres d = 4.7 mm; Poisson ratio 0.3.
+# Materials (the study's). All spheres d = 4.7 mm; Poisson ratio 0.3.
 R_BEAD = 4.7e-3 / 2
 NU = 0.3
 EPS = dict(m=1.69e-6, E=5e6)
@@ -259,13 +259,21 @@ def test_bad_inputs_raise_one_line_value_error(call, name):
     assert "must" in msg
 
 
-def test_pure_python_kernel_matches_compiled():
-    """The no-numba fallback runs the same kernel source."""
-    kernel = getattr(c._collide_kernel, "py_func", c._collide_kernel)
-    m, _, _, k = EPS_EPS
-    dt = c.binary_collision(m, k, 5e-3, 1.0, steps_per_contact=200).dt
-    empty = [np.empty(1) for _ in range(4)]
-    out_py = kernel(m, k, 5e-3, 1.0, dt, True, 10_000, False, *empty)
-    out_nb = c._collide_kernel(m, k, 5e-3, 1.0, dt, True, 10_000, False, *empty)
-    assert out_py[0] == out_nb[0] and out_py[1] == out_nb[1]
-    np.testing.assert_allclose(out_py[2:], out_nb[2:], rtol=1e-12)
+def test_one_compiled_law_for_the_engine_and_the_collision_integrator():
+    """normal_force is the law: the reference kernel imports this very function, and
+    the vectorised hertz_force and the binary-collision integrator agree with it."""
+    from pymgran.engines import reference_kernel
+
+    assert reference_kernel.normal_force is c.normal_force
+    k, alpha = 1e5, 0.02
+    for delta, vn, clamp in [(1e-5, 0.3, True), (1e-5, -5.0, True), (1e-5, -5.0, False), (0.0, 1.0, True),
+                             (-1e-6, 1.0, False)]:
+        want = max(0.0, k * delta ** 1.5 + alpha * vn) if clamp else k * max(delta, 0) ** 1.5 + alpha * vn
+        if delta <= 0:
+            want = 0.0
+        assert c.normal_force(k, alpha, delta, vn, clamp) == pytest.approx(want, rel=1e-12, abs=1e-300)
+        assert c.hertz_force(delta, vn, k, alpha, clamp) == c.normal_force(k, alpha, delta, vn, clamp)
+    # the integrator's recorded forces are the law at its overlaps (alpha = 0: no speed term)
+    m, _, _, kn = EPS_EPS
+    res = c.binary_collision(m, kn, 0.0, 1.0, steps_per_contact=50, record=True)
+    assert all(f == c.normal_force(kn, 0.0, d, 0.0) for f, d in zip(res.force[1:], res.delta[1:]))
