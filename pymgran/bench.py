@@ -167,7 +167,7 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
     whole bed at every sample, in memory. Returns scalars plus the centre track."""
     from .analysis import final_numbers
     from .bed import get_bed
-    from .engines.base import make_engine
+    from .engines import make_engine
     from .intruder import layout_intruder
     from .observers import BedFreezer, FrameCapture, RestDetector, StabilityGuard, TrackRecorder
     from .runner import run
@@ -190,7 +190,7 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
     obs = [StabilityGuard(scene, bed), TrackRecorder()]
     track = obs[1]
     freezer = None
-    if scene.skip.freeze_bed and len(bed) and hasattr(engine, "set_frozen"):
+    if scene.skip.freeze_bed and len(bed) and engine.supports_freezing:
         freezer = BedFreezer(scene)
         obs.insert(1, freezer)
     rest = None

@@ -20,7 +20,7 @@ import numpy as np
 from . import __version__
 from .analysis import final_numbers, track_table
 from .bed import get_bed
-from .engines.base import make_engine
+from .engines import make_engine
 from .errors import StabilityError
 from .intruder import layout_intruder
 from .observers import BedFreezer, BedReach, FrameCapture, ProgressObserver, RestDetector, StabilityGuard, TrackRecorder
@@ -71,7 +71,7 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
     guard, track = StabilityGuard(scene, bed), TrackRecorder()
     obs = [guard, track]
     freezer = None
-    if scene.skip.freeze_bed and len(bed) and hasattr(engine, "set_frozen"):
+    if scene.skip.freeze_bed and len(bed) and engine.supports_freezing:
         freezer = BedFreezer(scene)
         obs.insert(1, freezer)  # after the guard, before anything records
     # measures the intruder's speed over the last window in every run; stops the run only with stop_at_rest

@@ -75,7 +75,7 @@ def bench_capture(scene, samples: int = 200) -> dict:
     import tempfile
 
     from pymgran.bed import get_bed
-    from pymgran.engines.base import make_engine
+    from pymgran.engines import make_engine
     from pymgran.intruder import layout_intruder
     from pymgran.render.record import StatesWriter
 

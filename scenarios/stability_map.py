@@ -243,7 +243,7 @@ def run_one(params: dict) -> dict:
     """One map run (in a worker process); returns its CSV row."""
     from pymgran.analysis import final_numbers
     from pymgran.bed import get_bed
-    from pymgran.engines.base import make_engine
+    from pymgran.engines import make_engine
     from pymgran.intruder import layout_intruder
     from pymgran.runner import run
 
@@ -309,7 +309,7 @@ def engine_works(name: str) -> str | None:
     """None when the engine builds and steps a tiny scene, else why not."""
     try:
         from pymgran.bed import get_bed
-        from pymgran.engines.base import make_engine
+        from pymgran.engines import make_engine
         from pymgran.intruder import layout_intruder
 
         scene = map_scene(name, "bead", 0.15, GRID[name]["dt"][1], GRID[name]["iterations"][-1] or None)

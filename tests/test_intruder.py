@@ -260,7 +260,7 @@ def test_cli_switching_a_gapped_scene_to_a_rod(tmp_path):
 def test_each_bead_keeps_its_own_velocity_and_damping_in_the_engines(engine):
     """Gapped beads spread far apart in an empty cell: each starts with its layout
     velocity and then follows the exact damped fall of its own beta_i."""
-    from pymgran.engines.base import make_engine
+    from pymgran.engines import make_engine
 
     scene = jet_scene(5, 1, jet_release="gapped", seed=2).replace(engine=engine)
     bed = BedState.empty(WIDTH)

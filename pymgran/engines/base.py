@@ -2,13 +2,14 @@
 
 An engine turns a Scene (plus its settled bed) into its own world, advances it
 by whole steps, and returns a State read in one batch call. Nothing outside
-the engines touches pymunk or the reference integrator's arrays.
+the engines touches pymunk or the reference integrator's arrays. The concrete
+engines subclass Engine and are registered in engines/__init__.py; this module
+imports none of them.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 
@@ -28,26 +29,28 @@ class State:
     intruder_angle: np.ndarray | None = None
 
 
-class Engine(Protocol):
-    name: str
+class Engine:
+    """What every engine offers; the optional parts are declared here, off by default.
+
+    Required: name, dt (s), time (s), steps, bed_count, step(n), state(bed).
+    Optional: freezing bed grains (supports_freezing, set_frozen)."""
+
+    name: str = "engine"
     dt: float
     time: float
     steps: int
     bed_count: int
+    #: True if set_frozen is implemented (the BedFreezer observer is attached only then)
+    supports_freezing: bool = False
 
     def step(self, n: int = 1) -> None:
         """Advance n fixed steps of dt."""
+        raise NotImplementedError
 
     def state(self, bed: bool = False) -> State:
         """Read the intruder (and, if asked, the bed) in one batch call."""
+        raise NotImplementedError
 
-
-def make_engine(scene, bed, layout):
-    """Build the engine the scene names (imported lazily: each pulls its own deps)."""
-    if scene.engine == "pymunk":
-        from .chipmunk import PymunkEngine
-        return PymunkEngine(scene, bed, layout)
-    if scene.engine == "reference":
-        from .reference import ReferenceEngine
-        return ReferenceEngine(scene, bed, layout)
-    raise ValueError(f"unknown engine {scene.engine!r}")
+    def set_frozen(self, mask: np.ndarray) -> None:
+        """Freeze the bed grains where mask (bed_count,) is True, wake the others."""
+        raise NotImplementedError(f"the {self.name} engine cannot freeze bed grains (supports_freezing is False)")

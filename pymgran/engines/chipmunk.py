@@ -3,14 +3,9 @@
 Units are SI. Chipmunk's defaults were made for worlds measured in pixels, so:
 - collision_slop (allowed overlap) is a small fraction of a bead radius instead of 0.1;
 - collision_bias is given per second, as Chipmunk defines it;
-- iterations: a 0.44 g steel bead on 1.7 mg EPS grains is a 260:1
-  heavy-on-light stack, which sequential-impulse solvers resolve slowly. Measured
-  on the default bed: a bead set down on the bed sinks a few cm (the bed is
-  very light) and then creeps by 0.3-0.5 mm/s with 10, 30 or 100 iterations
-  alike, so resting creep does not set the iteration count; the penetration
-  depth of a dropped bead does (mean of 3 seeds: 7.1 cm at 30 iterations,
-  6.1 cm at 60, 2.5e-4 s), which is why scene.pymunk.iterations is a benchmark
-  choice (scenarios/bench_time_vs_error.py), not a constant.
+- iterations: a 0.44 g steel bead on 1.7 mg EPS grains is a 260:1 heavy-on-light
+  stack, which sequential-impulse solvers resolve slowly; the count
+  (scene.pymunk.iterations) is a benchmark choice (measurements in docs/model.md);
 - broad phase: Chipmunk's spatial hash, faster than its AABB tree for many equal discs.
 
 Contact coefficients: a Material's friction and elasticity are those of two
@@ -30,13 +25,9 @@ so before each step every body gets
 and a rigid rod the torque -I omega (1 - D_w) / dt (its beads' wall friction gives
 -beta sum(r_i^2) omega). The gravity term g (phi - 1) damps the velocity that
 gravity adds within the step; a body held by contacts never gains it, so that term
-goes only to bodies without a contact in the previous step (else a resting EPS
-grain, k ~ 1000 /s, would weigh k dt / 2 ~ 5 % less and the bed would be too weak).
-Free flight stays exact for any dt. Writing the same correction into the velocities after
-the step, outside the solver, was tried first: it left resting contacts out of
-balance every step (the EPS grains, k ~ 1000 /s, got a small upward kick each
-step), the bed jiggled, and a steel bead sank through it (single bead 7.3 cm
-against the reference's 3.9 cm at the calibrated beta).
+goes only to bodies without a contact in the previous step (else a resting grain
+would weigh less). Free flight stays exact for any dt. Why through the solver and
+not after the step: docs/model.md.
 """
 
 from __future__ import annotations
@@ -51,7 +42,7 @@ from pymunk._chipmunk_cffi import lib as _cp
 from ..freefall import relax_factor
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
-from .base import State
+from .base import Engine, State
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
@@ -72,10 +63,9 @@ def make_space(numerics, gravity: float) -> pymunk.Space:
 
 
 def use_spatial_hash(space: pymunk.Space, cell_size: float) -> None:
-    """Chipmunk's spatial hash instead of its AABB tree: for thousands of equal
-    discs it is faster (measured on the default scene: 4.4 vs 9.2 ms per step at
-    30 iterations, 2.5 vs 5.4 ms at 10, medians of 8 x 50 steps). Cells of about
-    one bead diameter; ~10 cells per shape, as Chipmunk's docs advise."""
+    """Chipmunk's spatial hash instead of its AABB tree (faster for thousands of
+    equal discs: docs/model.md). Cells of about one bead diameter; ~10 cells per
+    shape, as Chipmunk's docs advise."""
     space.use_spatial_hash(cell_size, max(1000, 10 * len(space.shapes)))
 
 
@@ -197,8 +187,9 @@ class BodyBatch:
         pb.set_space_bodies(self.space, fields, self._out)
 
 
-class PymunkEngine:
+class PymunkEngine(Engine):
     name = "pymunk"
+    supports_freezing = True
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene

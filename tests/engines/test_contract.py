@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from pymgran.bed import BedState
-from pymgran.engines.base import State, make_engine
+from pymgran.engines import State, make_engine
 from pymgran.freefall import damped_velocity
 from pymgran.intruder import layout_intruder
 from pymgran.scene import Drop, Intruder, Scene
