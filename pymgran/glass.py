@@ -11,7 +11,7 @@ stopped, else its velocity is shortened by F_max dt phi / m, where
 phi = (1 - exp(-k dt)) / (k dt), k = beta / m, makes a free slide the exact
 damped motion under F - F_max (pymunk: a
 PivotJoint to the static body with max_bias 0 and max_force F_max, as in
-pymunk's examples/tank.py; reference: engines/reference.py's _coulomb).
+pymunk's examples/tank.py; reference: engines/reference_kernel.py's _coulomb).
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from pymgran.bed import BedState
-from pymgran.engines.base import make_engine
+from pymgran.engines import make_engine
 from pymgran.freefall import damped_velocity
 from pymgran.glass import particle_limits, rigid_lever_m
 from pymgran.intruder import layout_intruder, rod_offsets
@@ -99,8 +99,7 @@ def spin(eng, omega):
     if eng.name == "pymunk":
         eng.intruder_bodies[0].angular_velocity = omega
     else:
-        from pymgran.engines.reference import _W
-        eng._p["rb"][_W] = omega
+        eng.set_rigid_omega(omega)
 
 
 def rod_angle(eng):

@@ -144,9 +144,9 @@ def set_bed(engine, i, pos=None, vel=None):
             b.velocity = tuple(vel)
     else:
         if pos is not None:
-            engine._p["x"][i] = pos
+            engine.particles.pos[i] = pos
         if vel is not None:
-            engine._p["v"][i] = vel
+            engine.particles.vel[i] = vel
 
 
 def set_intruder_velocity(engine, vel):
@@ -155,7 +155,7 @@ def set_intruder_velocity(engine, vel):
         for b in [b for b in engine.space.bodies if b not in bed]:
             b.velocity = tuple(vel)
     else:
-        engine._p["v"][engine.bed_count:] = vel
+        engine.particles.vel[engine.bed_count:] = vel
 
 
 def quick_scene(engine="pymunk", t_max=0.1, **kw):

@@ -7,9 +7,9 @@ A pair that is not in the list cannot touch before some particle has moved
 skin / 2 since the build, which is when the engine rebuilds.
 
 Per pair the build also stores the contact constants (k_n, alpha, mu from the
-material-pair tables, k_n = (4/3) E* sqrt(R*) with the pair's own radii) and
-carries the tangential spring force of pairs that were already in the list over
-from the old list (friction history survives a rebuild).
+material-pair tables, k_n = (4/3) E* sqrt(R*) with the pair's own radii,
+contact.stiffness) and carries the tangential spring force of pairs that were
+already in the list over from the old list (friction history survives a rebuild).
 
 Determinism: cells are visited in a fixed order and a row's partners are sorted
 by index, so the same positions give the same list.
@@ -17,10 +17,19 @@ by index, so the same positions give the same list.
 
 from __future__ import annotations
 
-import math
+from collections import namedtuple
 
 import numpy as np
 from numba import njit
+
+from ..contact import stiffness
+
+#: the list, CSR: partners of i are nbr[start[i]:start[i + 1]]; per listed pair its
+#: Hertz stiffness k_n (N m^-1.5), dashpot alpha (kg/s), Coulomb mu and tangential
+#: spring force ft (N, carried over rebuilds)
+PairList = namedtuple("PairList", "start nbr k_n alpha mu ft")
+#: material-pair tables, indexed [material_i, material_j]: E* (Pa), alpha (kg/s), mu
+PairTables = namedtuple("PairTables", "e_star alpha mu")
 
 #: more cells than this: the cells are made larger (sparse, tall worlds)
 MAX_CELLS = 4_000_000
@@ -56,7 +65,10 @@ def _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, nbr, fillpos
 
 
 @njit(cache=True)
-def build_verlet_list(x, rad, group, mat, skin, e_tab, a_tab, m_tab, old_start, old_nbr, old_ft):
+def build_verlet_list(x, rad, group, mat, skin, tables, old):
+    """The PairList of the discs at x (m) with radii rad (m): every pair whose gap is
+    below skin (m), except pairs of one rod (group > 0 and equal); constants from
+    tables (PairTables) by material id mat; tangential forces carried over from old."""
     n = x.shape[0]
     rmax = 0.0
     xmin, xmax, ymin, ymax = np.inf, -np.inf, np.inf, -np.inf
@@ -111,6 +123,7 @@ def build_verlet_list(x, rad, group, mat, skin, e_tab, a_tab, m_tab, old_start, 
     al = np.empty(m)
     mu = np.empty(m)
     ft = np.zeros(m)
+    old_start, old_nbr, old_ft = old.start, old.nbr, old.ft
     n_old = old_start.shape[0] - 1
     for i in range(n):
         a, b = start[i], start[i + 1]
@@ -126,12 +139,18 @@ def build_verlet_list(x, rad, group, mat, skin, e_tab, a_tab, m_tab, old_start, 
             j = nbr[k]
             mi, mj = mat[i], mat[j]
             rs = rad[i] * rad[j] / (rad[i] + rad[j])
-            kn[k] = 4.0 / 3.0 * e_tab[mi, mj] * math.sqrt(rs)
-            al[k] = a_tab[mi, mj]
-            mu[k] = m_tab[mi, mj]
+            kn[k] = stiffness(tables.e_star[mi, mj], rs)
+            al[k] = tables.alpha[mi, mj]
+            mu[k] = tables.mu[mi, mj]
             if i < n_old:
                 for q in range(old_start[i], old_start[i + 1]):
                     if old_nbr[q] == j:
                         ft[k] = old_ft[q]
                         break
-    return start, nbr, kn, al, mu, ft
+    return PairList(start, nbr, kn, al, mu, ft)
+
+
+def empty_pair_list() -> PairList:
+    """A list of no pairs (the `old` of a first build)."""
+    return PairList(np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0),
+                    np.zeros(0))

@@ -1,0 +1,339 @@
+"""The reference engine's compiled step: velocity Verlet over Hertz contacts (numba).
+
+Per step, with h = dt / 2 and F the contact / bond force (SI units):
+  1. half kick  v <- v D + (g + F/m) h phi,  D = exp(-k h), phi = (1 - D)/(k h), k = beta/m,
+     then the glass's static friction (an implicit Coulomb projection, glass.py)
+  2. drift      x <- x + v dt  (angles: theta <- theta + omega dt)
+  3. forces F(x, v) at the new positions with the half-step velocity (contact.normal_force)
+  4. half kick  as 1 with the new F.
+Source: velocity Verlet as in the study; with beta = 0 it is r' = r + v dt + a dt^2/2,
+v' = v + (a + a') dt/2. Limits: explicit, stable below the bound of engines/reference.py.
+
+The state lives in a few named tuples of arrays (Particles, Walls, neighbours.PairList,
+Rigid, Chain, Numerics), mutated in place; serial loops in a fixed order keep a run
+deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+from numba import njit
+
+from ..contact import normal_force
+from .neighbours import build_verlet_list
+
+#: tangential spring stiffness / tangent normal stiffness (friction on)
+KT_RATIO = 2.0 / 7.0
+
+#: every disc (bed grains first, then the intruder's beads): pos, vel (n, 2) m, m/s; angle
+#: (rad), omega (rad/s), force (n, 2) N, torque (N m); inv_mass (1/kg), inv_inertia (0: does
+#: not rotate); radius (m); material id (0 EPS, 1 intruder); group (rod beads share one > 0:
+#: never in contact); moves (False: a rigid rod's beads, moved by the body); decay = D and
+#: kick = h phi of the half kick (s); pos_at_build (the Verlet list's build positions);
+#: glass friction's F_max = glass_const + glass_per_load * load (N), load = sum of |contact force|
+Particles = namedtuple("Particles", "pos vel angle omega force torque inv_mass inv_inertia radius material "
+                                    "group moves decay kick pos_at_build glass_const glass_per_load load")
+#: per particle, its contact with a flat wall (left x = 0, right x = width, floor y = 0):
+#: k_n (N m^-1.5), alpha (kg/s), mu, tangential spring force per wall ft (n, 3) N; width (m)
+Walls = namedtuple("Walls", "k_n alpha mu ft width")
+#: a rigid rod: body record (the RB_* fields), index of its first bead (-1: no rod), bead
+#: offsets from the centre of mass in the body frame (k, 2) m
+Rigid = namedtuple("Rigid", "body first offsets")
+#: a flexible rod: bonds[q] = i bonds beads i and i + 1; anchor springs k_bond (N/m) and
+#: c_bond (kg/s) between the beads' rims (anchor = bead radius, m), rotary spring k_rot
+#: (N m/rad) and c_rot (N m s/rad)
+Chain = namedtuple("Chain", "bonds k_bond c_bond k_rot c_rot anchor")
+#: dt (s), gravity g (m/s^2, pointing down), friction (tangential contact forces on),
+#: skin of the Verlet list (m)
+Numerics = namedtuple("Numerics", "dt g friction skin")
+
+# the rigid body record: pose, velocities, summed force and torque, inverse mass and
+# moment, half-kick factors of translation and rotation, glass friction's constant part
+# (N), its load coefficient, the current F_max (N), and the torque lever (m)
+(RB_X, RB_Y, RB_ANGLE, RB_VX, RB_VY, RB_OMEGA, RB_FX, RB_FY, RB_TORQUE, RB_INV_MASS, RB_INV_INERTIA,
+ RB_DECAY_V, RB_KICK_V, RB_DECAY_W, RB_KICK_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD, RB_GLASS_FMAX,
+ RB_LEVER) = range(19)
+RB_SIZE = 19
+
+
+@njit(cache=True, inline="always")
+def _coulomb(vx, vy, lim):
+    """Static glass friction as an implicit Coulomb projection of a trial velocity:
+    stopped if an impulse of the friction limit cancels it (lim = F_max dt / m, m/s),
+    else shortened by lim (glass.py)."""
+    s = math.sqrt(vx * vx + vy * vy)
+    if s <= lim:
+        return 0.0, 0.0
+    c = 1.0 - lim / s
+    return vx * c, vy * c
+
+
+@njit(cache=True, inline="always")
+def _tangential(ft_el, vt, kt, gam, lim, dt):
+    """Incremental tangential spring + dashpot capped at lim; returns (new elastic part, total)."""
+    fe = ft_el - kt * vt * dt
+    if abs(fe) > lim:
+        fe = math.copysign(lim, fe)
+        return fe, fe
+    tot = fe - gam * vt
+    if abs(tot) > lim:
+        tot = math.copysign(lim, tot)
+    return fe, tot
+
+
+@njit(cache=True)
+def forces(p, walls, pl, rigid, chain, friction, dt_t):
+    """Contact, wall and bond forces at (pos, vel) into p.force / p.torque; updates the
+    tangential history by dt_t (s) and each particle's contact load p.load = sum_c |f_c|
+    (bonds excluded)."""
+    x, v, th, w, f, tq, rad, load_ = p.pos, p.vel, p.angle, p.omega, p.force, p.torque, p.radius, p.load
+    n = x.shape[0]
+    width = walls.width
+    # -- walls: left (n = -x), right (n = +x), floor (n = -y); t = (-n_y, n_x)
+    # (this pass also resets force, torque and load: it assigns instead of adding)
+    for i in range(n):
+        r = rad[i]
+        if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:  # touches no wall (the usual case)
+            f[i, 0] = 0.0
+            f[i, 1] = 0.0
+            tq[i] = 0.0
+            load_[i] = 0.0
+            if friction:
+                walls.ft[i, 0] = 0.0
+                walls.ft[i, 1] = 0.0
+                walls.ft[i, 2] = 0.0
+            continue
+        fxi = 0.0
+        fyi = 0.0
+        tqi = 0.0
+        load = 0.0
+        for s in range(3):
+            if s == 0:
+                delta = r - x[i, 0]
+                nx, ny = -1.0, 0.0
+            elif s == 1:
+                delta = x[i, 0] + r - width
+                nx, ny = 1.0, 0.0
+            else:
+                delta = r - x[i, 1]
+                nx, ny = 0.0, -1.0
+            if delta <= 0.0:
+                walls.ft[i, s] = 0.0
+                continue
+            fn = normal_force(walls.k_n[i], walls.alpha[i], delta, v[i, 0] * nx + v[i, 1] * ny)
+            fx = -fn * nx
+            fy = -fn * ny
+            if friction:
+                tx = -ny
+                ty = nx
+                vt = v[i, 0] * tx + v[i, 1] * ty + w[i] * r
+                kt = KT_RATIO * 1.5 * walls.k_n[i] * math.sqrt(delta)
+                fe, tot = _tangential(walls.ft[i, s], vt, kt, walls.alpha[i], walls.mu[i] * fn, dt_t)
+                walls.ft[i, s] = fe
+                fx += tot * tx
+                fy += tot * ty
+                tqi += r * tot
+            fxi += fx
+            fyi += fy
+            load += math.sqrt(fx * fx + fy * fy)
+        f[i, 0] = fxi
+        f[i, 1] = fyi
+        tq[i] = tqi
+        load_[i] = load
+    # -- pairs of the Verlet list
+    start, nbr, kn, al, mu, ft = pl.start, pl.nbr, pl.k_n, pl.alpha, pl.mu, pl.ft
+    for i in range(n):
+        xi0 = x[i, 0]
+        xi1 = x[i, 1]
+        ri = rad[i]
+        fxi = 0.0
+        fyi = 0.0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[j, 0] - xi0
+            dy = x[j, 1] - xi1
+            rr = ri + rad[j]
+            d2 = dx * dx + dy * dy
+            if d2 >= rr * rr:
+                ft[k] = 0.0
+                continue
+            d = math.sqrt(d2)
+            nx = dx / d
+            ny = dy / d
+            delta = rr - d
+            vrx = v[i, 0] - v[j, 0]
+            vry = v[i, 1] - v[j, 1]
+            fn = normal_force(kn[k], al[k], delta, vrx * nx + vry * ny)
+            fx = -fn * nx
+            fy = -fn * ny
+            if friction:
+                tx = -ny
+                ty = nx
+                vt = vrx * tx + vry * ty + w[i] * ri + w[j] * rad[j]
+                kt = KT_RATIO * 1.5 * kn[k] * math.sqrt(delta)
+                fe, tot = _tangential(ft[k], vt, kt, al[k], mu[k] * fn, dt_t)
+                ft[k] = fe
+                fx += tot * tx
+                fy += tot * ty
+                tq[i] += ri * tot
+                tq[j] += rad[j] * tot
+            fxi += fx
+            fyi += fy
+            f[j, 0] -= fx
+            f[j, 1] -= fy
+            fm = math.sqrt(fx * fx + fy * fy)
+            load_[i] += fm
+            load_[j] += fm
+        f[i, 0] += fxi
+        f[i, 1] += fyi
+    # -- flexible rod: anchor bonds and rotary springs between beads i and i + 1
+    kb, cb, kr, cr, ra = chain.k_bond, chain.c_bond, chain.k_rot, chain.c_rot, chain.anchor
+    for q in range(chain.bonds.shape[0]):
+        i = chain.bonds[q]
+        j = i + 1
+        uix = -math.sin(th[i])
+        uiy = math.cos(th[i])
+        ujx = -math.sin(th[j])
+        ujy = math.cos(th[j])
+        # anchor of i towards the tail, of j towards the tip: x_i + ra u_i, x_j - ra u_j
+        gx = x[i, 0] + ra * uix - x[j, 0] + ra * ujx
+        gy = x[i, 1] + ra * uiy - x[j, 1] + ra * ujy
+        gvx = v[i, 0] - w[i] * ra * uiy - v[j, 0] - w[j] * ra * ujy
+        gvy = v[i, 1] + w[i] * ra * uix - v[j, 1] - w[j] * ra * ujx
+        fx = -kb * gx - cb * gvx
+        fy = -kb * gy - cb * gvy
+        f[i, 0] += fx
+        f[i, 1] += fy
+        f[j, 0] -= fx
+        f[j, 1] -= fy
+        tq[i] += ra * (uix * fy - uiy * fx)
+        tq[j] += ra * (ujx * fy - ujy * fx)
+        t = -kr * (th[j] - th[i]) - cr * (w[j] - w[i])
+        tq[j] += t
+        tq[i] -= t
+    # -- rigid rod: sum forces and torques of its beads about the centre of mass
+    if rigid.first >= 0:
+        rb = rigid.body
+        fx = 0.0
+        fy = 0.0
+        t = 0.0
+        load = 0.0
+        for q in range(rigid.offsets.shape[0]):
+            i = rigid.first + q
+            rx = x[i, 0] - rb[RB_X]
+            ry = x[i, 1] - rb[RB_Y]
+            fx += f[i, 0]
+            fy += f[i, 1]
+            t += rx * f[i, 1] - ry * f[i, 0] + tq[i]
+            load += load_[i]
+        rb[RB_FX] = fx
+        rb[RB_FY] = fy
+        rb[RB_TORQUE] = t
+        rb[RB_GLASS_FMAX] = rb[RB_GLASS_CONST] + rb[RB_GLASS_PER_LOAD] * load
+
+
+@njit(cache=True, inline="always")
+def _kick_one(p, g, i):
+    """Half kick of particle i: exact damped update, then the glass's Coulomb projection."""
+    v, f, inv_m, dh, ph = p.vel, p.force, p.inv_mass, p.decay, p.kick
+    vx = v[i, 0] * dh[i] + f[i, 0] * inv_m[i] * ph[i]
+    vy = v[i, 1] * dh[i] + (f[i, 1] * inv_m[i] - g) * ph[i]
+    fmax = p.glass_const[i] + p.glass_per_load[i] * p.load[i]
+    if fmax > 0.0:
+        vx, vy = _coulomb(vx, vy, fmax * inv_m[i] * ph[i])
+    v[i, 0] = vx
+    v[i, 1] = vy
+
+
+@njit(cache=True, inline="always")
+def _kick_rigid(rb, g):
+    vx = rb[RB_VX] * rb[RB_DECAY_V] + rb[RB_FX] * rb[RB_INV_MASS] * rb[RB_KICK_V]
+    vy = rb[RB_VY] * rb[RB_DECAY_V] + (rb[RB_FY] * rb[RB_INV_MASS] - g) * rb[RB_KICK_V]
+    w = rb[RB_OMEGA] * rb[RB_DECAY_W] + rb[RB_TORQUE] * rb[RB_INV_INERTIA] * rb[RB_KICK_W]
+    if rb[RB_GLASS_FMAX] > 0.0:
+        vx, vy = _coulomb(vx, vy, rb[RB_GLASS_FMAX] * rb[RB_INV_MASS] * rb[RB_KICK_V])
+        w, _ = _coulomb(w, 0.0, rb[RB_GLASS_FMAX] * rb[RB_LEVER] * rb[RB_INV_INERTIA] * rb[RB_KICK_W])
+    rb[RB_VX] = vx
+    rb[RB_VY] = vy
+    rb[RB_OMEGA] = w
+
+
+@njit(cache=True)
+def _kick(p, rigid, g, h):
+    """Half kick: the exact solution of dv/dt = g - k v + F/m over h with F constant,
+    then static glass friction (_coulomb)."""
+    w, tq, inv_I = p.omega, p.torque, p.inv_inertia
+    for i in range(p.pos.shape[0]):
+        if p.moves[i]:
+            _kick_one(p, g, i)
+            w[i] += tq[i] * inv_I[i] * h
+    if rigid.first >= 0:
+        _kick_rigid(rigid.body, g)
+
+
+@njit(cache=True)
+def place_rigid(p, rigid):
+    """Bead positions and velocities of the rigid rod from its pose."""
+    rb, x, v, w = rigid.body, p.pos, p.vel, p.omega
+    c = math.cos(rb[RB_ANGLE])
+    s = math.sin(rb[RB_ANGLE])
+    for q in range(rigid.offsets.shape[0]):
+        i = rigid.first + q
+        rx = c * rigid.offsets[q, 0] - s * rigid.offsets[q, 1]
+        ry = s * rigid.offsets[q, 0] + c * rigid.offsets[q, 1]
+        x[i, 0] = rb[RB_X] + rx
+        x[i, 1] = rb[RB_Y] + ry
+        v[i, 0] = rb[RB_VX] - rb[RB_OMEGA] * ry
+        v[i, 1] = rb[RB_VY] + rb[RB_OMEGA] * rx
+        w[i] = rb[RB_OMEGA]
+
+
+@njit(cache=True)
+def run(nsteps, p, walls, pl, tables, rigid, chain, num):
+    """nsteps of velocity Verlet; returns the (possibly rebuilt) PairList and the number of rebuilds."""
+    dt, g = num.dt, num.g
+    x, v, w, th, xb, inv_I, tq = p.pos, p.vel, p.omega, p.angle, p.pos_at_build, p.inv_inertia, p.torque
+    h = 0.5 * dt
+    n = x.shape[0]
+    lim2 = 0.25 * num.skin * num.skin
+    rebuilds = 0
+    for _ in range(nsteps):
+        # first half kick and drift, fused (one pass over the particles)
+        dmax = 0.0
+        for i in range(n):
+            if p.moves[i]:
+                _kick_one(p, g, i)
+                x[i, 0] += v[i, 0] * dt
+                x[i, 1] += v[i, 1] * dt
+                if inv_I[i] != 0.0:
+                    w[i] += tq[i] * inv_I[i] * h
+                    th[i] += w[i] * dt
+                ddx = x[i, 0] - xb[i, 0]
+                ddy = x[i, 1] - xb[i, 1]
+                d2 = ddx * ddx + ddy * ddy
+                if d2 > dmax or d2 != d2:
+                    dmax = d2
+        if rigid.first >= 0:
+            rb = rigid.body
+            _kick_rigid(rb, g)
+            rb[RB_X] += rb[RB_VX] * dt
+            rb[RB_Y] += rb[RB_VY] * dt
+            rb[RB_ANGLE] += rb[RB_OMEGA] * dt
+            place_rigid(p, rigid)
+            for i in range(rigid.first, rigid.first + rigid.offsets.shape[0]):
+                ddx = x[i, 0] - xb[i, 0]
+                ddy = x[i, 1] - xb[i, 1]
+                d2 = ddx * ddx + ddy * ddy
+                if d2 > dmax or d2 != d2:
+                    dmax = d2
+        if not dmax <= lim2:  # also true for NaN: the list is rebuilt, the guard reports it
+            pl = build_verlet_list(x, p.radius, p.group, p.material, num.skin, tables, pl)
+            for i in range(n):
+                xb[i, 0] = x[i, 0]
+                xb[i, 1] = x[i, 1]
+            rebuilds += 1
+        forces(p, walls, pl, rigid, chain, num.friction, dt)
+        _kick(p, rigid, g, h)
+    return pl, rebuilds
