@@ -6,22 +6,10 @@ sum(m g y) (y is up, measured from the floor). For a rigid rod the beads'
 velocities carry the rod's rotation about its centre of mass, so that part of
 its rotation is counted too; the spin of a disc about its own centre is not.
 
-What is not counted, and why it does not matter for a stability check:
-- the spin energy of discs (pymunk bodies, the reference engine with friction):
-  it starts at zero and is fed from the translational energy, so leaving it
-  out can only make the counted energy smaller;
-- elastic energy stored in contacts (the reference engine's Hertz overlaps),
-  in the magnet chain's rotary springs and in pymunk's position correction:
-  a settled bed holds a little of it at the start (its own weight compresses
-  its contacts), and releasing that is the one way the counted energy may
-  rise without anything being wrong. It is of the order of the bed's weight
-  times its contacts' overlaps, far below the absolute tolerance term used by
-  the guard (``default_tolerance``).
-
-Nothing feeds energy into a run (no drive, no moving walls): the intruder's
-release energy is the only input, and wall damping and inelastic contacts take
-energy out. So a counted energy above the initial one by more than the
-tolerance means the integrator made energy: the run is unstable.
+Not counted: the spin of discs and the elastic energy of contacts and springs
+(small, see docs/model.md). Nothing feeds energy into a run, so a counted energy
+above the initial one by more than the tolerance means the integrator made
+energy: the run is unstable.
 """
 
 from __future__ import annotations

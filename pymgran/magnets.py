@@ -58,8 +58,7 @@ MU0 = 1.25663706212e-6
 #: Apery's constant zeta(3) = sum_k 1/k^3.
 ZETA3 = 1.2020569031595942
 
-# Dimensionless C in  B = C * mu0 m^2 / (pi d^2)  (derivation in
-# ``chain_bending_stiffness``).
+# Dimensionless C in  B = C * mu0 m^2 / (pi d^2)  (derivation in docs/model.md).
 #: Nearest-neighbour pairs only: C = 1/8.
 BENDING_COEFF_NEAREST = 1.0 / 8.0
 #: All pairs, open chain, local (small total bend): C = zeta(3)/8. Adopted.
@@ -104,76 +103,11 @@ def chain_bending_stiffness(diameter_m: float, remanence_t: float) -> float:
 
     d = 4.7 mm, Br = 1.3 T: B = 8.61e-6 N m^2 (k_theta = B/d = 1.83e-3 N m/rad).
 
-    Derivation
-    ----------
-    Pair energy of two tangent dipoles k beads apart. Put the bead centres on
-    a circle of radius R = 1/kappa with touching neighbours (chord d), so the
-    tangent turns by phi per bead, sin(phi/2) = kappa d / 2. Each moment makes
-    the angle k phi/2 with the chord joining the pair, the chord has length
-    r_k = d sin(k phi/2) / sin(phi/2) and m_i . m_j = m^2 cos(k phi), so::
-
-        U_k = -(mu0 m^2 / (4 pi r_k^3)) [1 + cos^2(k phi / 2)].
-
-    Straight (phi = 0): U_k = -mu0 m^2 / (2 pi k^3 d^3); an infinite straight
-    chain has e_inf = -zeta(3) mu0 m^2 / (2 pi d^3) per bead. Expanding at
-    fixed k, the k-dependence cancels to second order::
-
-        U_k = -(mu0 m^2 / (2 pi k^3 d^3)) [1 - phi^2/8 + O(k^2 phi^4)],
-        dU_k = mu0 m^2 kappa^2 / (16 pi k^3 d)      (phi ~ kappa d).
-
-    Matching to an elastic rod, E = (B/2) kappa^2 L:
-
-    1. Nearest neighbours only (one pair per joint, L = d per joint):
-       B_nn = mu0 m^2 / (8 pi d^2)   (C = 1/8; 17 % below the adopted value).
-    2. All pairs, open chain of N beads, total bend N kappa d << 1:
-       dE = (mu0 m^2 kappa^2 / (16 pi d)) sum_{k=1}^{N-1} (N-k)/k^3 with
-       sum = N zeta(3) - zeta(2) + O(1/N), L = (N-1) d, hence
-       B_N = B [1 - (zeta(2)/zeta(3) - 1)/(N-1) + O(N^-2)] -> B as N -> inf
-       (N = 15: -2.6 %). This is the adopted value: the quadratic energy
-       of a slightly bent chain, i.e. exactly what local rotary springs
-       represent. The direct sum (``dipole_chain_energy`` on an arc of 400
-       beads) reproduces it to 0.1 % (tests/test_magnets.py).
-    3. All pairs, closed ring of N beads (phi = 2 pi/N) against N e_inf:
-       sum_k U_k involves 2 csc^3 x - csc x at x = pi k/N; subtracting the
-       singular parts 2/x^3 + 2/(pi - x)^3 and integrating the remainder
-       (antiderivative -csc x cot x + 1/x^2 - 1/(pi-x)^2, whose end limits
-       give -1/3 + 2/pi^2) gives
-       E_ring - N e_inf = (mu0 m^2/(4 pi d^3)) (pi^2/N) (zeta(3) + 1/6)
-       + O(N^-3). Matching to an elastic ring, pi B/R with R = N d/(2 pi):
-       B_ring = (zeta(3) + 1/6) mu0 m^2 / (8 pi d^2), 13.9 % above (2).
-       The extra 1/6 is non-local: it comes from pairs whose separation is
-       comparable to the radius of curvature. This ring-based value is, as
-       far as we could establish, the "effective magnetic bending stiffness"
-       introduced in [V14] (section 2, from the energy of a ring of magnets),
-       and the ring energies are the subject of [H13]; we could not read the
-       papers' equations from here, so the equation numbers and the printed
-       form of their constant are NOT verified - only the physics above is.
-
-    Why (2) and not (3) for the simulator: the rods are open chains of ~15
-    beads bent by O(1) total angles, and the joints are local springs. For an
-    open arc the non-local terms have the opposite sign to the ring's (the
-    fitted stiffness of a 50-bead arc falls from 1.193 to 1.170 x C_nn at a
-    total bend of 2 rad). Decisively, the exact self-buckling threshold of an
-    all-pairs dipole chain standing on a clamped base bead (rigid touching
-    spheres, free or tangent moments, the problem of [SF17]) is reproduced by
-    a chain of local springs only if k_theta = (1.20..1.23) mu0 m^2/(8 pi d^3),
-    i.e. C = zeta(3)/8 to within 0-2 % (tests/test_magnets.py); the ring value
-    would be 14 % too stiff, nearest-neighbour 17 % too soft.
-
-    Assumptions: rigid uniform magnetisation (no induced moments); moments
-    along the local tangent (letting all orientations relax tilts only the
-    end moments, by ~0.34 kappa d, lowering B_N by a term O(1/N): -1 % at
-    N = 100); no friction at the contacts; small curvature kappa d << 1;
-    3D dipoles with all moments in the plane of the chain (the Hele-Shaw
-    cell keeps the chain planar).
-
-    Self-buckling: with this B, Greenhill's clamped-free column gives
-    L_c = (7.837 B / w)^(1/3), w = m_bead g / d; for 0.48 g beads this is
-    4.1 cm (8.7 diameters). The discrete all-pairs calculation gives: 9 beads
-    stand, 10 buckle under their own weight (9 is 4.5 % from threshold in
-    m_bead g / Br^2). A 15-magnet rod (7 cm) clamped upright would therefore
-    buckle under its own weight; released in free fall it carries no load
-    until it hits the bed.
+    Source: the all-pairs dipole energy of a slightly bent open chain, matched to
+    an elastic rod (derivation, and why not the ring value of [V14], in
+    docs/model.md). Limits: rigid uniform magnetisation, moments along the local
+    tangent, small curvature kappa d << 1, moments in the plane of the chain;
+    an open chain of N beads is softer by (zeta(2)/zeta(3) - 1)/(N - 1) (N = 15: -2.6 %).
     """
     m = dipole_moment(diameter_m, remanence_t)
     d = float(diameter_m)
@@ -196,9 +130,8 @@ def joint_rotary_stiffness(diameter_m: float, remanence_t: float) -> float:
 def critical_damping_rotary(k_theta: float, moment_of_inertia: float) -> float:
     """Critical damping 2 sqrt(k I) of a rotary spring, N m s / rad.
 
-    Use the inertia about the joint that the spring actually drives; for a
-    bead pivoting about its contact point that is (2/5) m r^2 + m r^2
-    (3.7e-9 kg m^2 for a 0.48 g, 4.7 mm bead; 1.06e-9 about its centre).
+    Use the inertia about the joint that the spring actually drives: for a
+    bead pivoting about its contact point, (2/5) m r^2 + m r^2.
     """
     k = _positive_finite("k_theta", k_theta)
     inertia = _positive_finite("moment_of_inertia", moment_of_inertia)

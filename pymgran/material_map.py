@@ -27,8 +27,7 @@ restitution e(v) is not a constant: alpha is a constant while the Hertz contact
 shortens with speed (t_c ~ v^-1/5), so e(v) rises with the impact speed towards 1.
 Given the pymunk pair restitution e_ab, alpha of the pair is the value for which
 a head-on binary collision (contact.binary_collision, converged dt) at
-``reference.restitution_speed_m_s`` (default 1 m/s, the order of the impact
-speeds at H0 = 5-15 cm) has e = e_ab: :func:`pair_models`. The effective mass
+``reference.restitution_speed_m_s`` (default 1 m/s) has e = e_ab: :func:`pair_models`. The effective mass
 of a pair is that of two free spheres (rigid rod: its bead mass; a wall: infinite).
 
 dashpot -> pymunk (the other way)
@@ -41,22 +40,10 @@ remaining pairs are then predicted, and their mismatch is returned).
 
 Limits of the mapping
 ---------------------
-* Chipmunk resolves a contact by impulses: it sets the post-contact normal
-  velocity to -e v_n at once, with no contact duration, no overlap of Hertz
-  size and no dependence of e on speed. The mapping matches the two only at
-  v_ref; at other speeds the reference's e(v) differs (higher above v_ref,
-  lower below; for EPS-EPS e = 0.5 at 1 m/s is ~0.40 at 0.1 m/s and ~0.6 at 4 m/s).
-* Chipmunk applies restitution only at the first contact step; long-lasting
-  contacts (a bead resting on grains) are handled by its iterative solver and
-  position bias, not by any stiffness. Multi-body contacts, force chains and
-  the 260:1 heavy-on-light stacks are where the two can differ most.
-* Restitution is mapped for head-on collisions; no tangential restitution.
-* The geometric-mean rule has one number per material, so when the reference's
-  dashpots are free (fitted), not every pair can be matched exactly.
-* In the reference engine itself, with ~20 steps per contact the dashpot sees
-  the half-step velocity and touch-downs fall anywhere in a step, so its
-  restitution differs from the converged e(v) by O(alpha dt / m*) (a few
-  per cent at the default dt).
+Matched at v_ref only (Chipmunk's restitution does not depend on speed, the
+Hertz pair's does), for head-on collisions (no tangential restitution), with one
+number per material under the geometric-mean rule; measured differences in
+docs/model.md.
 """
 
 from __future__ import annotations

@@ -1,15 +1,12 @@
 """The three materials of the study, in SI units.
 
-Numbers are those of ../shared/PAPER.md:
+Numbers are those of the study:
 - EPS spheres: d = 4.7 mm, density 31 kg/m^3 -> 1.69 mg, E = 5 MPa.
-- Steel beads: d = 4.7 mm, 0.44 g (the study's printed "4.4 g" is a slip), E = 200 GPa.
-- NdFeB sphere magnets: d = 4.7 mm, 0.48 g (15 magnets weigh 7.2 g); E = 160 GPa,
-  Poisson 0.24 (sintered NdFeB datasheet values), remanence 1.3 T (grade N42).
-Contact coefficients (not given by the study; typical values): EPS on EPS
-restitution 0.5 (expanded foam is lossy) and friction 0.5; steel and NdFeB
-restitution 0.9, friction 0.3. On glass (Coulomb, handbook values for dry
-contacts): polystyrene on glass 0.5 (plastics on glass 0.4-0.6), steel and
-nickel-plated NdFeB on glass 0.5 (metals on glass 0.5-0.7).
+- Steel beads: d = 4.7 mm, 0.44 g, E = 200 GPa.
+- NdFeB sphere magnets: d = 4.7 mm, 0.48 g; E = 160 GPa, Poisson 0.24, remanence 1.3 T.
+Contact coefficients are typical values (the study gives none): restitution 0.5
+(EPS) and 0.9 (steel, NdFeB), friction 0.5 and 0.3, 0.5 on glass; their sources
+in docs/model.md.
 
 The wall-damping coefficients beta (glass-wall friction, f = -beta v) are the
 only constants fitted to the study; they are read from ``data/calibration.json``
