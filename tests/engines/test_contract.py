@@ -1,8 +1,10 @@
 """One contract, both engines: the same test body run on pymunk and on the reference.
 
-Each engine is built by engines.base.make_engine from the same Scene (only
+Each engine is built by engines.make_engine from the same Scene (only
 ``engine`` differs) and the same intruder layout, and is judged by the same
-numbers: free fall, a bead resting on the floor, two beads bouncing on it.
+numbers: free fall, a bead resting on the floor, two beads bouncing on it, a
+tilted rigid rod and a flexible chain toppling over on the floor, a bead
+entering a small bed.
 """
 
 import dataclasses
@@ -10,8 +12,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from pymgran.bed import BedState
-from pymgran.engines import State, make_engine
+import math
+
+from conftest import small_scene
+
+from pymgran import energy
+from pymgran.bed import BedState, get_bed
+from pymgran.engines import REGISTRY, Engine, State, engine_class, make_engine
 from pymgran.freefall import damped_velocity
 from pymgran.intruder import layout_intruder
 from pymgran.scene import Drop, Intruder, Scene
@@ -97,3 +104,73 @@ def test_two_bead_bounce(engine):
     assert pos[-1, 0, 1] == pytest.approx(r, abs=5e-5)
     assert pos[-1, 1, 1] == pytest.approx(3 * r, abs=1e-4)
     assert np.abs(vel[-1]).max() < 1e-3
+
+
+def test_registry_and_interface_declarations():
+    assert set(REGISTRY) == {"pymunk", "reference"}
+    for name in REGISTRY:
+        cls = engine_class(name)
+        assert issubclass(cls, Engine) and cls.name == name
+    assert engine_class("pymunk").supports_freezing and not engine_class("reference").supports_freezing
+    with pytest.raises(ValueError, match="^engine must be one of pymunk, reference"):
+        engine_class("box2d")
+    scene, eng = build("reference", Intruder(kind="jet", rows=1, columns=1), 0.1)
+    with pytest.raises(NotImplementedError, match="reference engine cannot freeze"):
+        eng.set_frozen(np.zeros(0, bool))
+
+
+@pytest.mark.parametrize("kind", ["rigid", "flexible"])
+@pytest.mark.parametrize("engine", ENGINES)
+def test_tilted_rod_falls_topples_and_lies_on_the_floor(engine, kind):
+    """A 5-bead rod tilted 30 deg (tip lowest, to the right of the tail) falls 1 cm:
+    no rotation in free fall, then it turns about its tip (the angle grows, as
+    the torque of its weight about the tip says) until it lies on the floor, at rest,
+    tip on the right; a flexible chain does so with its joints intact and ends straight."""
+    scene, eng = build(engine, Intruder(kind=kind, n=5, tilt_deg=30.0), 0.01)
+    d, r = scene.intruder_material.diameter_m, scene.intruder_material.radius_m
+    t_hit = math.sqrt(2 * 0.01 / scene.drop.gravity_m_s2)
+    states = run_for(eng, 0.4, every=0.005)
+    t = np.array([s.t for s in states])
+    ang = np.degrees([s.intruder_angle for s in states])            # (samples, beads)
+    pos = np.array([s.intruder_pos for s in states])
+    falling = t < 0.9 * t_hit
+    assert np.allclose(ang[falling], 30.0, atol=1e-6)              # no spin in free flight
+    assert ang[~falling].max() > 80.0 and ang.min() > 30.0 - 1.0    # it turned the right way
+    last = states[-1]
+    assert np.allclose(np.degrees(last.intruder_angle), 90.0, atol=1.0)
+    assert np.allclose(last.intruder_pos[:, 1], r, atol=2e-3 * r)  # every bead on the floor
+    assert np.all(np.diff(last.intruder_pos[:, 0]) < 0)             # tip (bead 0) on the right
+    assert np.abs(last.intruder_vel).max() < 1e-3
+    gaps = np.linalg.norm(np.diff(pos, axis=1), axis=2)             # centre distances of neighbours
+    assert np.all(np.abs(gaps / d - 1.0) < 0.01)                   # rigid; or the chain's joints held
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_bead_enters_a_small_bed(engine):
+    """A steel bead dropped 5 cm onto a ~200-grain bed: it goes in, every grain stays
+    in the cell, no energy is made, the states carry the bed."""
+    scene = small_scene("jet", n=1, h0=0.05).replace(engine=engine)
+    bed = get_bed(scene)
+    eng = make_engine(scene, bed, layout_intruder(scene, bed))
+    assert eng.bed_count == len(bed.radius)
+    steel = scene.intruder_material
+    g = scene.drop.gravity_m_s2
+
+    def total(st):
+        return energy.mechanical(st, np.array([steel.mass_kg]), bed.mass, g)
+
+    s0 = eng.state(bed=True)
+    assert s0.bed_pos.shape == s0.bed_vel.shape == (len(bed.radius), 2)
+    e0 = total(s0)
+    tol = energy.default_tolerance(e0["intruder_kinetic"], steel.mass_kg + bed.mass.sum(), g)
+    rise = []
+    for _ in range(8):                                                 # 80 ms, sampled every 10 ms
+        eng.step(int(round(0.01 / eng.dt)))
+        st = eng.state(bed=True)
+        rise.append(total(st)["total"] - e0["total"])
+    assert np.all(np.isfinite(st.bed_pos)) and np.all(np.isfinite(st.intruder_pos))
+    assert bed.surface_y - st.intruder_pos[0, 1] > 0.01              # it went in by more than 1 cm
+    r = bed.radius
+    assert np.all(st.bed_pos[:, 0] > r * 0.9) and np.all(st.bed_pos[:, 0] < scene.cell.width_m - 0.9 * r)
+    assert np.all(st.bed_pos[:, 1] > 0.9 * r)
+    assert max(rise) < tol and rise[-1] < 0                           # no energy made; the drop's is spent

@@ -1,0 +1,97 @@
+"""engines/neighbours.py: the Verlet list against a brute-force pair search."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pymgran.contact import hertz_stiffness
+from pymgran.engines.neighbours import MAX_CELLS, PairTables, build_verlet_list, empty_pair_list
+
+TABLES = PairTables(e_star=np.array([[2.7e6, 5.4e6], [5.4e6, 1.1e11]]), alpha=np.array([[1e-2, 2e-2], [2e-2, 3e-2]]),
+                    mu=np.array([[0.5, 0.4], [0.4, 0.3]]))
+
+
+def discs(n=300, seed=1, width=0.05):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0, width, (n, 2))
+    rad = rng.uniform(2.0e-3, 2.6e-3, n)
+    mat = (rng.random(n) < 0.2).astype(np.int64)
+    group = np.zeros(n, np.int64)
+    group[:5] = 1                      # a rod: its beads are never paired
+    return x, rad, group, mat
+
+
+def brute_force(x, rad, group, skin):
+    out = set()
+    for i in range(len(x)):
+        for j in range(i + 1, len(x)):
+            if group[i] > 0 and group[i] == group[j]:
+                continue
+            if np.hypot(*(x[j] - x[i])) < rad[i] + rad[j] + skin:
+                out.add((i, j))
+    return out
+
+
+def pairs_of(pl):
+    return {(i, int(j)) for i in range(len(pl.start) - 1) for j in pl.nbr[pl.start[i]:pl.start[i + 1]]}
+
+
+@pytest.mark.parametrize("skin", [0.0, 5e-4, 3e-3])
+def test_the_list_is_every_pair_within_the_skin_with_its_constants(skin):
+    x, rad, group, mat = discs()
+    pl = build_verlet_list(x, rad, group, mat, skin, TABLES, empty_pair_list())
+    assert pairs_of(pl) == brute_force(x, rad, group, skin)
+    assert len(pl.start) == len(x) + 1 and pl.start[0] == 0 and pl.start[-1] == len(pl.nbr)
+    for i in range(len(x)):
+        row = pl.nbr[pl.start[i]:pl.start[i + 1]]
+        assert np.all(np.diff(row) > 0) and np.all(row > i)       # sorted, i < j
+        for k in range(pl.start[i], pl.start[i + 1]):
+            j = pl.nbr[k]
+            a, b = mat[i], mat[j]
+            r_star = rad[i] * rad[j] / (rad[i] + rad[j])
+            assert pl.k_n[k] == pytest.approx(hertz_stiffness(TABLES.e_star[a, b], r_star), rel=1e-14)
+            assert pl.alpha[k] == TABLES.alpha[a, b] and pl.mu[k] == TABLES.mu[a, b]
+    assert np.all(pl.ft == 0.0)
+
+
+def test_no_contact_is_missed_until_something_moved_half_the_skin():
+    skin = 1e-3
+    x, rad, group, mat = discs(seed=2)
+    pl = build_verlet_list(x, rad, group, mat, skin, TABLES, empty_pair_list())
+    rng = np.random.default_rng(3)
+    step = rng.normal(size=x.shape)
+    step *= (0.4999 * skin / np.linalg.norm(step, axis=1))[:, None]
+    assert brute_force(x + step, rad, group, 0.0) <= pairs_of(pl)
+
+
+def test_tangential_force_is_carried_over_a_rebuild_and_the_build_is_deterministic():
+    x, rad, group, mat = discs(seed=4)
+    pl = build_verlet_list(x, rad, group, mat, 1e-3, TABLES, empty_pair_list())
+    pl.ft[:] = np.arange(len(pl.ft)) + 1.0
+    old = {p: f for p, f in zip(sorted(pairs_of(pl)), pl.ft)}       # rows are sorted: same order
+    x2 = x + 2e-4
+    x2[7] += 0.01                                                     # one disc jumps: new partners
+    new = build_verlet_list(x2, rad, group, mat, 1e-3, TABLES, pl)
+    for (i, j), f in zip(sorted(pairs_of(new)), new.ft):
+        assert f == old.get((i, j), 0.0)
+    again = build_verlet_list(x2, rad, group, mat, 1e-3, TABLES, pl)
+    for a, b in zip(new, again):
+        assert np.array_equal(a, b)
+
+
+def test_a_runaway_particle_and_a_tall_sparse_world_still_give_the_right_list():
+    """Particles beyond GRID_LIMIT_M (a run gone unstable) or NaN fall into the edge
+    cells; a world of more than MAX_CELLS cells gets larger cells."""
+    x, rad, group, mat = discs(n=60, seed=5)
+    x[10] = (1e9, -1e9)
+    x[11] = (math.nan, 0.01)
+    pl = build_verlet_list(x, rad, group, mat, 1e-3, TABLES, empty_pair_list())
+    finite = np.isfinite(x).all(axis=1)
+    want = {(i, j) for i, j in brute_force(np.where(finite[:, None], x, 1e12), rad, group, 1e-3)}
+    assert pairs_of(pl) == want
+    tall = np.array([[0.0, 0.0], [0.004, 0.0], [0.0, 90.0], [90.0, 90.0]])
+    r = np.full(4, 2.35e-3)
+    z = np.zeros(4, np.int64)
+    assert (90.0 / (2 * 2.35e-3)) ** 2 > MAX_CELLS
+    assert pairs_of(build_verlet_list(tall, r, z, z, 1e-4, TABLES, empty_pair_list())) == {(0, 1)}
