@@ -12,7 +12,7 @@ from pymgran.bed import BedState
 from pymgran.engines.reference import ReferenceEngine
 from pymgran.freefall import damped_distance, damped_velocity
 from pymgran.intruder import layout_intruder, rigid_rod_moment, rod_offsets
-from pymgran.scene import Drop, Intruder, ReferenceNumerics, Scene, SceneError
+from pymgran.scene import Drop, Glass, Intruder, ReferenceNumerics, Scene, SceneError
 
 STEEL_NO_BETA = None
 
@@ -26,9 +26,10 @@ def undamped(scene):
 
 
 def empty_cell_engine(intruder, *, pos=None, vel=None, h=0.5, g=9.81, beta=True, **numerics):
-    """A reference engine with only the intruder in an empty cell, lowest point h above the floor."""
+    """A reference engine with only the intruder in an empty cell, lowest point h above the floor;
+    no static glass friction (glass.law none), so that the contact law is checked alone."""
     scene = Scene(intruder=intruder, drop=Drop(h0_m=0.0, gravity_m_s2=g), engine="reference",
-                  reference=ReferenceNumerics(**numerics))
+                  reference=ReferenceNumerics(**numerics), glass=Glass(law="none"))
     if not beta:
         scene = undamped(scene)
     bed = BedState.empty(scene.cell.width_m)
