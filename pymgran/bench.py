@@ -208,7 +208,7 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
                 steps=outcome.steps, dt_s=engine.dt, stop_reason=outcome.reason,
                 stop_time_s=(rest.rest_time_s if at_rest else outcome.state.t) - t_shift,
                 reached_floor=bool(outcome.state.intruder_pos[:, 1].min() - radius < bed.walls[2] + radius),
-                above_bound=bool(engine.dt > getattr(engine, "stability_bound", math.inf)),
+                above_bound=bool(engine.dt > engine.stability_bound),
                 frozen_fraction=None if freezer is None else freezer.mean_frozen_fraction,
                 bed_particles=len(bed), t=track.t - t_shift, centre=track.pos.mean(axis=1))
 

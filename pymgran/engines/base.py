@@ -9,6 +9,7 @@ imports none of them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +34,8 @@ class Engine:
     """What every engine offers; the optional parts are declared here, off by default.
 
     Required: name, dt (s), time (s), steps, bed_count, step(n), state(bed).
-    Optional: freezing bed grains (supports_freezing, set_frozen)."""
+    Optional: freezing bed grains (supports_freezing, set_frozen); a known
+    stability bound of dt (stability_bound, s; inf when the engine knows none)."""
 
     name: str = "engine"
     dt: float
@@ -42,6 +44,8 @@ class Engine:
     bed_count: int
     #: True if set_frozen is implemented (the BedFreezer observer is attached only then)
     supports_freezing: bool = False
+    #: largest stable dt, s (the reference engine's Hertz / bond bound; inf: none known)
+    stability_bound: float = math.inf
 
     def step(self, n: int = 1) -> None:
         """Advance n fixed steps of dt."""

@@ -8,12 +8,12 @@ entering a small bed.
 """
 
 import dataclasses
+import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
-
-import math
-
 from conftest import small_scene
 
 from pymgran import energy
@@ -112,6 +112,7 @@ def test_registry_and_interface_declarations():
         cls = engine_class(name)
         assert issubclass(cls, Engine) and cls.name == name
     assert engine_class("pymunk").supports_freezing and not engine_class("reference").supports_freezing
+    assert engine_class("pymunk").stability_bound == math.inf
     with pytest.raises(ValueError, match="^engine must be one of pymunk, reference"):
         engine_class("box2d")
     scene, eng = build("reference", Intruder(kind="jet", rows=1, columns=1), 0.1)
@@ -174,3 +175,11 @@ def test_bead_enters_a_small_bed(engine):
     assert np.all(st.bed_pos[:, 0] > r * 0.9) and np.all(st.bed_pos[:, 0] < scene.cell.width_m - 0.9 * r)
     assert np.all(st.bed_pos[:, 1] > 0.9 * r)
     assert max(rise) < tol and rise[-1] < 0                           # no energy made; the drop's is spent
+
+
+def test_the_interface_imports_no_engine():
+    """engines/base.py and the registry load no engine module (no import cycle back to base)."""
+    code = ("import sys, pymgran.engines, pymgran.engines.base; "
+            "print(sorted(m for m in sys.modules if m.startswith('pymgran.engines.')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "['pymgran.engines.base']"
