@@ -8,7 +8,7 @@ For a pair with overlap delta > 0 (m) and approach speed v_n = d(delta)/dt (m/s,
 
 (a flat wall: R2 = m2 = inf). alpha (kg/s) is a constant per material pair.
 :func:`normal_force` is the one compiled copy of this law: the reference
-engine's kernel and :func:`binary_collision` both call it. Elastic Hertz theory:
+engine's kernel, :func:`binary_collision` and :func:`hertz_force` call it. Elastic Hertz theory:
 t_c = C (m*^2 / (R* E*^2 v))^(1/5), C = 2.8683, delta_max = (15 m* v^2 / (16 E*
 sqrt(R*)))^(2/5). Source: Hertz theory as in the study (soft-sphere DEM with a
 Hertz spring and a linear dashpot); the constants are derived in docs/model.md.
@@ -24,9 +24,7 @@ from dataclasses import dataclass
 from numbers import Integral, Real
 
 import numpy as np
-
 from numba import njit, vectorize
-
 
 __all__ = [
     "HERTZ_TIME_INTEGRAL",
