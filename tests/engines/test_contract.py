@@ -21,6 +21,7 @@ from pymgran.bed import BedState, get_bed
 from pymgran.engines import REGISTRY, Engine, State, engine_class, make_engine
 from pymgran.freefall import damped_velocity
 from pymgran.intruder import layout_intruder
+from pymgran.scene import ENGINES as ENGINE_NAMES
 from pymgran.scene import Drop, Intruder, Scene
 
 ENGINES = ["pymunk", "reference"]
@@ -107,7 +108,7 @@ def test_two_bead_bounce(engine):
 
 
 def test_registry_and_interface_declarations():
-    assert set(REGISTRY) == {"pymunk", "reference"}
+    assert tuple(REGISTRY) == ENGINE_NAMES                           # what a Scene accepts
     for name in REGISTRY:
         cls = engine_class(name)
         assert issubclass(cls, Engine) and cls.name == name
