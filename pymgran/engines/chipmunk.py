@@ -363,14 +363,10 @@ class PymunkEngine(Engine):
         for i in change:
             b = self.bed_bodies[i]
             k = slot.get(int(i))
-            if k is not None:   # a static grain needs no glass; a woken one is held where it is now
-                pivot = self._glass_joints[k][0]
-                if mask[i]:
+            pivot = None if k is None else self._glass_joints[k][0]
+            if mask[i]:   # a static grain needs no glass
+                if pivot is not None:
                     self.space.remove(pivot)
-                else:
-                    pivot.anchor_a = tuple(b.position)
-                    self.space.add(pivot)
-            if mask[i]:
                 b.velocity = (0.0, 0.0)
                 b.angular_velocity = 0.0
                 b.body_type = static
@@ -380,6 +376,9 @@ class PymunkEngine(Engine):
                 b.mass = m
                 b.moment = pymunk.moment_for_circle(m, 0, r)
                 b.velocity = (0.0, 0.0)
+                if pivot is not None:   # a woken grain is held where it is now (a joint needs a dynamic body)
+                    pivot.anchor_a = tuple(b.position)
+                    self.space.add(pivot)
         self.frozen = mask.copy()
         self._still[: self.bed_count] = mask
         self.batch.refresh()

@@ -14,12 +14,15 @@ from pymgran.freefall import damped_velocity
 from pymgran.intruder import layout_intruder
 from pymgran.magnets import joint_rotary_stiffness
 from pymgran.observers.guard import chain_drift
-from pymgran.scene import Cell, Drop, Intruder, PymunkNumerics, Scene
+from pymgran.scene import Cell, Drop, Glass, Intruder, PymunkNumerics, Scene
 
 
 def in_empty_cell(intruder, dt=2.5e-4, h=0.5, v0=0.0):
-    """An engine with the intruder h above the floor of an empty cell, moving down at v0."""
-    scene = Scene(intruder=intruder, pymunk=PymunkNumerics(dt_s=dt), drop=Drop(h0_m=0.0))
+    """An engine with the intruder h above the floor of an empty cell, moving down at v0:
+    the viscous glass alone, with its calibrated beta (the static glass part has its own
+    tests, tests/test_glass.py)."""
+    scene = Scene(intruder=intruder, pymunk=PymunkNumerics(dt_s=dt), drop=Drop(h0_m=0.0),
+                  glass=Glass(law="none")).with_glass_calibration(Glass.law)
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
     lay = dataclasses.replace(lay, pos=lay.pos + (0.0, h), velocity=np.array([0.0, -v0]))
@@ -46,8 +49,7 @@ def test_skipped_fall_gives_the_stepped_velocity():
     """Step a bead through a fall of h0 and compare with the analytic start velocity."""
     dt = 1e-4
     scene, eng = lone_bead(dt, h=0.5)
-    lay = layout_intruder(Scene(intruder=Intruder(kind="jet", rows=1, columns=1), drop=Drop(h0_m=0.15)),
-                          BedState.empty(0.25))
+    lay = layout_intruder(scene.replace(drop=Drop(h0_m=0.15)), BedState.empty(0.25))
     steps = int(round(lay.fall_time_s / dt))
     eng.step(steps)
     # the stepped fall reaches the same time a fraction of a step off: compare at equal time
