@@ -259,7 +259,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from .render.record import load_states
+    from .states import load_states
 
     try:
         states = load_states(args.run_dir)

@@ -8,7 +8,7 @@ from pymgran.cli import main
 from pymgran.errors import SceneError, StabilityError
 from pymgran.observers import FrameCapture, Observer
 from pymgran.observers.frames import capture_interval
-from pymgran.render.record import CHUNK_FRAMES, StatesWriter, load_states
+from pymgran.states import load_states
 from pymgran.simulate import simulate
 
 
@@ -108,28 +108,20 @@ def test_partial_run_keeps_its_frames(tmp_path, exc):
     assert not list(tmp_path.glob("*.part"))
 
 
-def test_writer_streams_in_chunks(tmp_path):
-    n_bed, k, F = 50, 3, 3 * CHUNK_FRAMES + 5
-    rng = np.random.default_rng(1)
-    frames = rng.uniform(0, 0.1, (F, n_bed + k, 2)).astype(np.float32)
-    w = StatesWriter(tmp_path / "states.npz", radius=np.full(n_bed + k, 0.002), kind=np.r_[np.zeros(n_bed), 2 * np.ones(k)],
-                     n_bed=n_bed, intruder_kind="flexible", cell=(0, 0.1, 0), surface_y=0.05, capture_hz=1000)
-    for i in range(F):
-        w.append(i * 1e-3, frames[i, :n_bed], frames[i, n_bed:])
-        # never more than one chunk in memory: the rest is on disk already
-        assert w.raw_path.stat().st_size == (i + 1) // CHUNK_FRAMES * CHUNK_FRAMES * (n_bed + k) * 8
-    path = w.close()
-    st = load_states(path)
-    assert np.array_equal(np.asarray(st.record.pos), frames) and not w.raw_path.exists()
-    assert st.record.kind.tolist() == [0] * n_bed + [2] * k
-    assert np.array_equal(load_states(path, mmap=False).record.pos, frames)
-    with np.load(path) as z:  # a plain npz for anyone else
-        assert z["pos"].shape == (F, n_bed + k, 2)
-
-
 def test_cli_rejects_capture_faster_than_sampling(tmp_path, capsys):
     argv = ["run", "--bed-width", "0.08", "--bed-depth", "0.06", "--out", str(tmp_path),
             "--video", str(tmp_path / "v.mp4"), "--capture-hz", "5000"]
     assert main(argv) == 2
     assert "above the run's sample rate" in capsys.readouterr().err
     assert main(["run", "--out", str(tmp_path), "--capture-hz", "500"]) == 2
+
+
+def test_frame_capture_imports_no_rendering():
+    """The states format is pymgran.states: capturing frames loads nothing of pymgran.render."""
+    import subprocess
+    import sys
+
+    code = ("import sys, pymgran.observers.frames, pymgran.simulate; "
+            "print([m for m in sys.modules if m.startswith('pymgran.render')])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
