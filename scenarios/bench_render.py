@@ -13,7 +13,7 @@
    ``--run-dir DIR`` renders an existing run folder instead of simulating one
    (the bed comes from the cache, $PYMGRAN_CACHE).
 
-    python scenarios/bench_render.py [--frames 50] [--backend auto|numba|numpy]
+    python scenarios/bench_render.py [--frames 50] [--backend numba|numpy]
     python scenarios/bench_render.py --run [--run-dir DIR] [--presets medium,veryfast]
 """
 
@@ -31,7 +31,6 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 import numpy as np  # noqa: E402
 
 from pymgran.render import DEFAULT_LOOK, View, draw_overlay, rasterize  # noqa: E402
-from pymgran.render.raster import HAVE_NUMBA  # noqa: E402
 
 N_DISCS = 5000
 D_M = 4.7e-3
@@ -77,7 +76,7 @@ def bench_capture(scene, samples: int = 200) -> dict:
     from pymgran.bed import get_bed
     from pymgran.engines.base import make_engine
     from pymgran.intruder import layout_intruder
-    from pymgran.render.record import StatesWriter
+    from pymgran.states import StatesWriter
 
     bed = get_bed(scene)
     layout = layout_intruder(scene, bed)
@@ -102,7 +101,7 @@ def bench_run(run_dir: str | None, presets: list[str]) -> None:
     import tempfile
 
     from pymgran.render.outputs import RenderOptions, render_outputs
-    from pymgran.render.record import load_states
+    from pymgran.states import load_states
     from pymgran.scene import Scene
     from pymgran.simulate import simulate
 
@@ -139,7 +138,7 @@ def bench_run(run_dir: str | None, presets: list[str]) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=50)
-    ap.add_argument("--backend", default="auto", choices=["auto", "numba", "numpy"])
+    ap.add_argument("--backend", default="numba", choices=["numba", "numpy"])
     ap.add_argument("--run", action="store_true", help="benchmark a whole default run (capture + render + encode)")
     ap.add_argument("--run-dir", help="with --run: render this run folder instead of simulating")
     ap.add_argument("--presets", default="medium,veryfast", help="with --run: x264 presets to compare")
@@ -148,8 +147,6 @@ def main(argv=None) -> int:
         bench_run(args.run_dir, [p for p in args.presets.split(",") if p])
         return 0
     backend = args.backend
-    if backend == "auto":
-        backend = "numba" if HAVE_NUMBA else "numpy"
     print(f"backend: {backend}; {N_DISCS} discs of {D_M * 1e3:.1f} mm; {W_PX}x{H_PX} px; "
           f"median over {args.frames} frames")
     worst = 0.0

@@ -1,32 +1,24 @@
-"""Rendering of recorded runs: frames, MP4 videos, montages.
+"""Rendering of recorded runs (a states file, never a live engine): frames, MP4s, stills.
 
-Works only from recorded arrays (a run's states file), never from a live
-physics engine.  The look (colours) lives in :mod:`pymgran.render.look`.
-
-- :mod:`.raster`: :class:`View` (window -> pixels, y up), :func:`follow`
-  (window following the intruder), :func:`as_record` (record normaliser),
-  :func:`rasterize` (one frame of beads, numba sprite kernel),
-  :func:`draw_overlay` (time stamp, scale bar, markers), :func:`render_frame`.
-- :mod:`.video`: :func:`write_mp4` (H.264/yuv420p, streamed),
-  :func:`render_video`, :func:`probe`.
-- :mod:`.montage`: :func:`difference_montage` (accumulated frame
-  subtraction), :func:`snapshot_strip`, :func:`save_png`.
+- :mod:`.view` :class:`View` (window -> pixels, y up); :mod:`.camera` fixed
+  views and :func:`follow` (a window following the intruder);
+- :mod:`.record` :func:`as_record`; :mod:`.look` colours and styles;
+- :mod:`.raster` :func:`rasterize`, :func:`render_frame`, drawing with
+  :mod:`.discs` (beads), :mod:`.cells` (walls) and :mod:`.text` (overlay);
+- :mod:`.video` :func:`write_mp4`, :func:`render_video`, :func:`probe`;
+- :mod:`.montage` :func:`difference_montage`, :func:`snapshot_strip`, :func:`save_png`;
+- :mod:`.outputs` :func:`~.outputs.render_outputs`, what ``pymgran run`` / ``render`` write.
 """
 
+from ..states import Record
+from .camera import default_view, follow, intruder_track
 from .look import DEFAULT_LOOK, BeadStyle, Look
 from .montage import difference_montage, save_png, snapshot_strip
-from .raster import (
-    Record,
-    View,
-    as_record,
-    default_view,
-    draw_overlay,
-    follow,
-    intruder_track,
-    rasterize,
-    render_frame,
-)
+from .raster import rasterize, render_frame
+from .record import as_record
+from .text import draw_overlay
 from .video import VideoInfo, iter_frames, probe, render_video, write_mp4
+from .view import View
 
 __all__ = [
     "BeadStyle",

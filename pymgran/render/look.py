@@ -1,20 +1,11 @@
 """The look of rendered frames: the one place that owns colours and styles.
 
-The study films a backlit Hele-Shaw cell: light passes through the pale,
-translucent expanded-polystyrene (EPS) spheres and is stopped by steel beads
-and magnets, which therefore appear dark.  :class:`Look` reproduces that:
-
-* a light background (the backlight),
-* EPS beads (kind 0) as a translucent pale grey-blue disc with a darker,
-  more opaque rim, so that touching beads stay distinguishable,
-* rigid-rod beads (kind 1, glued steel) dark grey,
-* flexible-rod beads (kind 2, magnets) dark with a blue-ish tint,
-* jet beads (kind 3, loose steel) near black,
-* tracked points: tip grey, centre blue, tail red (as in the study's plots).
-
-Every other module of :mod:`pymgran.render` takes its colours from a
-:class:`Look`; nothing else hard-codes a colour.  Colours are RGB tuples of
-ints in 0..255, alphas floats in 0..1.
+Reproduces the study's backlit Hele-Shaw cell (docs/rendering.md): a light
+background; EPS beads (kind 0) translucent pale grey-blue with a darker rim;
+rigid-rod beads (1) dark grey; flexible-rod magnets (2) dark blue-ish; jet
+beads (3) near black; tracked points tip grey, centre blue, tail red.
+Colours are RGB ints in 0..255, alphas floats in 0..1; no other module of
+:mod:`pymgran.render` hard-codes a colour.
 """
 
 from __future__ import annotations
@@ -23,6 +14,8 @@ from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
+
+from ..states import KIND_BED, KIND_FLEXIBLE, KIND_JET, KIND_RIGID
 
 __all__ = [
     "BeadStyle",
@@ -34,11 +27,6 @@ __all__ = [
     "KIND_JET",
 ]
 
-# Kind codes of the recorded states (see the record format in raster.py).
-KIND_BED = 0
-KIND_RIGID = 1
-KIND_FLEXIBLE = 2
-KIND_JET = 3
 
 RGB = tuple[int, int, int]
 
@@ -139,8 +127,8 @@ class Look:
         Marker dot radius in pixels and the colour of the thin ring around it.
     text, text_box:
         Overlay text colour and the colour of the box behind it (``None``: no
-        box).  ``font_scale``: integer pixel size of the 5x7 bitmap font, 0
-        means "choose from the image height".
+        box).  ``font_scale``: integer text scale, digits ``7 font_scale`` px
+        tall; 0 means "choose from the image height" (see :mod:`.text`).
     scalebar_m:
         Length of the scale bar (10 cm as in the study); if that does not fit
         in 60 % of the image width a shorter one (5, 2, 1 cm...) is drawn.

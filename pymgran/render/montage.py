@@ -1,12 +1,11 @@
-"""Still images of recorded runs: frame-difference montages and snapshot strips.
+"""Still images of a recorded run: the frame-difference montage and the snapshot strip.
 
-The study visualises the intruder's path and the fluidised region of the bed
-by subtracting consecutive frames; :func:`difference_montage` accumulates
-``|frame(t) - frame(t - 1)|`` (grey levels) over the whole run.  Display
-convention: **dark = much change, on a light background** (like the backlit
-frames: the path reads as a dark trace where the intruder passed, the
-fluidised bed as a grey halo, the static bed stays white).  Pass
-``dark_on_light=False`` for the reverse.
+The montage is the study's frame subtraction: over consecutive rendered frames
+``k`` it sums ``|g_k - g_(k-1)|`` per pixel, ``g`` the luma ``(77 R + 150 G +
+29 B) >> 8`` (ITU-R 601 weights, grey levels 0..255), counting a change only if
+it is at least ``threshold`` grey levels (render_outputs uses 16, which drops
+the sub-pixel jiggle of the resting bed).  Shown dark = much change on white
+(like the backlit frames), scaled by the 99.5th percentile and a gamma of 0.5.
 """
 
 from __future__ import annotations
@@ -14,20 +13,38 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
+from .camera import default_view
 from .look import DEFAULT_LOOK, Look
-from .raster import View, as_record, default_view, draw_overlay, render_frame, view_at
+from .raster import render_frame
+from .record import as_record
+from .text import draw_overlay
+from .view import View, view_at
 
-__all__ = ["difference_accumulate", "normalise_montage", "difference_montage", "snapshot_strip", "save_png"]
+__all__ = ["diff_step", "difference_accumulate", "normalise_montage", "montage_image", "difference_montage",
+           "snapshot_strip", "save_png"]
 
 
-def _grey(img: np.ndarray) -> np.ndarray:
-    """Luma (ITU-R 601 weights) of a uint8 RGB image as float32 in 0..255."""
-    g = img[..., 0].astype(np.uint16) * 77
-    g += img[..., 1].astype(np.uint16) * 150
-    g += img[..., 2].astype(np.uint16) * 29
-    return (g >> 8).astype(np.float32)
+@numba.njit(cache=True, nogil=True)
+def _diff_step_nb(img, prev, acc, first, thr):  # pragma: no cover - jitted
+    H, W = acc.shape
+    for r in range(H):
+        for c in range(W):
+            g = np.float32((np.uint32(img[r, c, 0]) * 77 + np.uint32(img[r, c, 1]) * 150
+                            + np.uint32(img[r, c, 2]) * 29) >> 8)
+            if not first:
+                d = abs(g - prev[r, c])
+                if d >= thr:
+                    acc[r, c] += d
+            prev[r, c] = g
+
+
+def diff_step(img: np.ndarray, prev: np.ndarray, acc: np.ndarray, first: bool, threshold: float = 0.0) -> None:
+    """One frame of the montage: ``acc += |g - prev|`` where that is ``>= threshold`` (not
+    for the ``first`` frame), then ``prev = g``; ``img`` (H, W, 3) uint8, ``prev``/``acc`` (H, W) float32."""
+    _diff_step_nb(img, prev, acc, bool(first), np.float32(threshold))
 
 
 def _fixed_view(rec, view) -> View:
@@ -47,12 +64,10 @@ def difference_accumulate(
     capture_every: int = 1,
     start: int = 0,
     stop: int | None = None,
+    threshold: float = 0.0,
 ) -> np.ndarray:
-    """Sum over the run of ``|grey(frame k) - grey(frame k-1)|``, float32 (H, W).
-
-    Frames ``start, start + capture_every, ...`` are rendered (beads and cell,
-    no overlay or markers) in a fixed ``view``; the sum is in grey levels.
-    """
+    """The montage's sum (grey levels, float32 (H, W)) over frames ``start, start +
+    capture_every, ...`` rendered bare (beads and cell) in one fixed ``view``."""
     rec = as_record(record)
     look = DEFAULT_LOOK if look is None else look
     vw = _fixed_view(rec, view)
@@ -60,17 +75,12 @@ def difference_accumulate(
     if step < 1:
         raise ValueError(f"capture_every must be >= 1, got {capture_every}")
     acc = np.zeros((vw.height_px, vw.width_px), np.float32)
+    prev = np.zeros_like(acc)
     buf = np.empty(vw.shape, np.uint8)
-    prev = None
     stop = rec.n_frames if stop is None else min(int(stop), rec.n_frames)
-    for i in range(int(start), stop, step):
+    for k, i in enumerate(range(int(start), stop, step)):
         render_frame(rec, i, vw, look, markers=False, overlay=False, out=buf)
-        g = _grey(buf)
-        if prev is not None:
-            prev -= g
-            np.abs(prev, out=prev)
-            acc += prev
-        prev = g
+        diff_step(buf, prev, acc, k == 0, threshold)
     return acc
 
 
@@ -103,6 +113,20 @@ def normalise_montage(
     return np.repeat(g[..., None], 3, axis=2)
 
 
+def montage_image(acc: np.ndarray, view: View, look: Look | None = None, *, percentile: float = 99.5,
+                  gamma: float = 0.5, dark_on_light: bool = True, scalebar: bool = True) -> np.ndarray:
+    """:func:`normalise_montage` of ``acc``, with the scale bar of ``view`` (boxed in the background colour)."""
+    img = normalise_montage(acc, percentile=percentile, gamma=gamma, dark_on_light=dark_on_light)
+    if scalebar:
+        look = DEFAULT_LOOK if look is None else look
+        if not dark_on_light:
+            look = look.with_(text=(235, 235, 235), text_box=(0, 0, 0))
+        else:
+            look = look.with_(text_box=(255, 255, 255))
+        draw_overlay(img, view, None, None, look)
+    return img
+
+
 def difference_montage(
     record,
     view: View | None = None,
@@ -111,29 +135,20 @@ def difference_montage(
     capture_every: int = 1,
     start: int = 0,
     stop: int | None = None,
+    threshold: float = 0.0,
     percentile: float = 99.5,
     gamma: float = 0.5,
     dark_on_light: bool = True,
     scalebar: bool = False,
 ) -> np.ndarray:
-    """The study's frame subtraction over a run, as a uint8 (H, W, 3) image.
-
-    See :func:`difference_accumulate` and :func:`normalise_montage`.  By
-    default dark means change (the intruder's path, the fluidised bed) on a
-    light background; ``scalebar`` adds the 10 cm bar.
-    """
+    """The montage of a run as a uint8 (H, W, 3) image (:func:`difference_accumulate`
+    then :func:`montage_image`); ``scalebar`` adds the 10 cm bar."""
     rec = as_record(record)
     vw = _fixed_view(rec, view)
-    acc = difference_accumulate(rec, vw, look, capture_every=capture_every, start=start, stop=stop)
-    img = normalise_montage(acc, percentile=percentile, gamma=gamma, dark_on_light=dark_on_light)
-    if scalebar:
-        look = DEFAULT_LOOK if look is None else look
-        if not dark_on_light:
-            look = look.with_(text=(235, 235, 235), text_box=(0, 0, 0))
-        else:
-            look = look.with_(text_box=(255, 255, 255))
-        draw_overlay(img, vw, None, None, look)
-    return img
+    acc = difference_accumulate(rec, vw, look, capture_every=capture_every, start=start, stop=stop,
+                                threshold=threshold)
+    return montage_image(acc, vw, look, percentile=percentile, gamma=gamma, dark_on_light=dark_on_light,
+                         scalebar=scalebar)
 
 
 def snapshot_strip(
@@ -151,7 +166,7 @@ def snapshot_strip(
 
     Each time picks the nearest recorded frame; the stamp shows that frame's
     ``t - t0_s``.  ``view``: a fixed View, one View per recorded frame (e.g.
-    :func:`pymgran.render.raster.follow`) or ``None`` (the whole cell).  The
+    :func:`pymgran.render.camera.follow`) or ``None`` (the whole cell).  The
     scale bar is drawn on the first panel only.  Panels are separated by
     ``gap_px`` columns of ``gap_rgb``; panels of unequal height are padded at
     the bottom.

@@ -1,255 +1,102 @@
-"""The states file of a run: what frame capture records and rendering reads.
+"""Adapting recorded runs to the :class:`~pymgran.states.Record` the renderer reads.
 
-``RUN_DIR/states.npz`` is a plain, *uncompressed* numpy ``.npz`` (so any numpy
-can read it with ``np.load``, and :func:`load_states` can memory-map its
-largest array instead of reading it).  Keys:
-
-==================  ==================  =========================================
-key                 shape / dtype        meaning
-==================  ==================  =========================================
-``t``               (F,) float64         time of each frame, s (t = 0: impact start)
-``pos``             (F, n, 2) float32    bead centres, m, y up; the ``n_bed`` bed
-                                         grains first, then the intruder's beads
-                                         (bead ``n_bed`` = a rod's tip)
-``radius``          (n,) float32         bead radii, m
-``kind``            (n,) uint8           0 bed (EPS), 1 rigid rod, 2 flexible rod,
-                                         3 jet bead
-``n_bed``           () int64             number of bed grains
-``markers_tip``,    (F, 2) float32       rods: tip (first bead), centre (mean of
-``markers_centre``,                      the beads) and tail (last bead); jets:
-``markers_tail``                         ``markers_centre`` only (centre of mass)
-``cell``            (3,) float64         (x_left, x_right, y_floor) of the cell, m
-``surface_y``       () float64           the bed's initial free surface, m
-``capture_hz``      () float64           frames per simulated second
-``complete``        () bool              False when the run stopped on an error
-                                         or an interrupt (the frames captured
-                                         until then are all there)
-``stopped_by``      () str               '' or the exception's class name
-``name``, ``seed``  () str, () int64     scene name and bed seed
-``scene``           () str               the scene as JSON (Scene.from_json)
-``format``          () int64             FORMAT_VERSION
-==================  ==================  =========================================
-
-Writing (:class:`StatesWriter`) streams: frames go in small chunks to a raw
-``states.npz.pos.part`` file as they are captured (memory is one chunk,
-whatever the run length); ``close()`` wraps it and the small arrays into
-``states.npz`` (written to ``.part`` and renamed, so a half-written file is
-never left under the final name) and deletes the raw file.
+:func:`as_record` accepts a Record, an object or mapping with ``t``, ``pos``,
+``radius``, ``kind`` (optional ``markers`` / ``markers_<name>`` keys, ``cell``
+or ``walls``, ``surface_y``), an opened ``.npz`` or a path to one, and checks
+the shapes (format: :mod:`pymgran.states`; metres, seconds, y up).
 """
 
 from __future__ import annotations
 
 import os
-import struct
-import zipfile
-from dataclasses import dataclass
-from pathlib import Path
+from collections.abc import Mapping
 
 import numpy as np
 
-from .look import KIND_BED, KIND_FLEXIBLE, KIND_JET, KIND_RIGID
-from .raster import Record
+from ..states import Record
 
-__all__ = ["FORMAT_VERSION", "KIND_CODES", "STATES_NAME", "StatesWriter", "States", "load_states",
-           "states_path", "intruder_markers"]
+__all__ = ["Record", "as_record"]
 
-FORMAT_VERSION = 1
-STATES_NAME = "states.npz"
-KIND_CODES = {"bed": KIND_BED, "rigid": KIND_RIGID, "flexible": KIND_FLEXIBLE, "jet": KIND_JET}
-#: frames buffered in memory before they are appended to the raw file
-CHUNK_FRAMES = 32
+_MARKER_PREFIXES = ("markers_", "marker_", "markers/", "marker/")
 
 
-def intruder_markers(kind: str, ipos: np.ndarray) -> dict[str, np.ndarray]:
-    """Tracked points of an intruder from its bead positions (F, k, 2).
-
-    Rods: tip (bead 0), centre (mean of the beads, the centre of mass of equal
-    beads, as in track.csv) and tail (last bead); jets: the centre of mass.
-    """
-    ipos = np.asarray(ipos, dtype=np.float64)
-    centre = ipos.mean(axis=1).astype(np.float32)
-    if kind == "jet":
-        return {"centre": centre}
-    return {"tip": ipos[:, 0].astype(np.float32), "centre": centre, "tail": ipos[:, -1].astype(np.float32)}
-
-
-class StatesWriter:
-    """Streams captured frames to ``path`` (a states.npz; see the module doc).
-
-    ``radius`` / ``kind`` cover the bed grains first, then the intruder's
-    beads; ``append(t, bed_pos, intruder_pos)`` adds one frame.
-    """
-
-    def __init__(self, path, *, radius, kind, n_bed: int, intruder_kind: str, cell, surface_y: float,
-                 capture_hz: float, name: str = "", seed: int = -1, scene_json: str = ""):
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.raw_path = self.path.with_name(self.path.name + ".pos.part")
-        self.radius = np.asarray(radius, np.float32)
-        self.kind = np.asarray(kind, np.uint8)
-        self.n = len(self.radius)
-        self.n_bed = int(n_bed)
-        self.intruder_kind = intruder_kind
-        self.meta = dict(cell=np.asarray(cell, np.float64), surface_y=np.float64(surface_y),
-                         capture_hz=np.float64(capture_hz), name=np.str_(name), seed=np.int64(seed),
-                         scene=np.str_(scene_json), n_bed=np.int64(n_bed), format=np.int64(FORMAT_VERSION))
-        self._raw = open(self.raw_path, "wb")
-        self._chunk = np.empty((CHUNK_FRAMES, self.n, 2), np.float32)
-        self._fill = 0
-        self._t: list[float] = []
-        self.closed = False
-
-    @property
-    def n_frames(self) -> int:
-        return len(self._t)
-
-    def append(self, t: float, bed_pos, intruder_pos) -> None:
-        row = self._chunk[self._fill]
-        row[: self.n_bed] = bed_pos
-        row[self.n_bed:] = intruder_pos
-        self._t.append(float(t))
-        self._fill += 1
-        if self._fill == CHUNK_FRAMES:
-            self._flush()
-
-    def _flush(self) -> None:
-        if self._fill:
-            self._raw.write(self._chunk[: self._fill].tobytes())
-            self._fill = 0
-
-    def close(self, complete: bool = True, stopped_by: str = "") -> Path | None:
-        """Write states.npz from what was captured; returns its path (None if no frame)."""
-        if self.closed:
-            return self.path if self.path.exists() else None
-        self.closed = True
-        self._flush()
-        self._raw.close()
+def _get(obj, key, default=None):
+    if isinstance(obj, Mapping) or hasattr(obj, "files"):
         try:
-            F = len(self._t)
-            if F == 0:
-                return None
-            pos = np.memmap(self.raw_path, dtype=np.float32, mode="r", shape=(F, self.n, 2))
-            markers = intruder_markers(self.intruder_kind, pos[:, self.n_bed:])
-            arrays = dict(t=np.asarray(self._t, np.float64), pos=pos, radius=self.radius, kind=self.kind,
-                          **{f"markers_{k}": v for k, v in markers.items()}, **self.meta,
-                          complete=np.bool_(complete), stopped_by=np.str_(stopped_by))
-            tmp = self.path.with_name(self.path.name + ".part")
-            with open(tmp, "wb") as f:
-                np.savez(f, **arrays)
-            del pos
-            os.replace(tmp, self.path)
-            return self.path
-        finally:
-            try:
-                os.remove(self.raw_path)
-            except OSError:
-                pass
+            return obj[key]
+        except KeyError:
+            return default
+    return getattr(obj, key, default)
 
 
-# --------------------------------------------------------------------------
-# Reading
-# --------------------------------------------------------------------------
+def _markers(obj, n_frames: int) -> dict[str, np.ndarray]:
+    raw = _get(obj, "markers")
+    markers: dict[str, np.ndarray] = {}
+    if isinstance(raw, Mapping):
+        markers.update(raw)
+    keys = list(obj.keys()) if isinstance(obj, Mapping) else list(getattr(obj, "files", []))
+    for k in keys:
+        for p in _MARKER_PREFIXES:
+            if isinstance(k, str) and k.startswith(p) and len(k) > len(p):
+                markers[k[len(p):]] = obj[k]
+    clean = {}
+    for name, m in markers.items():
+        if m is None:
+            continue
+        m = np.asarray(m)
+        if m.shape != (n_frames, 2):
+            raise ValueError(f"markers[{name!r}] must have shape ({n_frames}, 2), got {m.shape}")
+        clean[str(name)] = m
+    return clean
 
 
-@dataclass
-class States:
-    """A loaded states file: the :class:`~pymgran.render.raster.Record` the
-    renderer reads, plus what the file says about its run."""
-
-    record: Record
-    path: Path
-    n_bed: int
-    capture_hz: float
-    complete: bool
-    stopped_by: str
-    name: str
-    seed: int
-    scene_json: str
-
-    @property
-    def scene(self):
-        from ..scene import Scene
-
-        return Scene.from_json(self.scene_json) if self.scene_json else None
-
-    @property
-    def intruder_pos(self) -> np.ndarray:
-        """(F, k, 2) intruder beads (a view; not read until used)."""
-        return self.record.pos[:, self.n_bed:]
-
-
-def states_path(run) -> Path:
-    """The states file of a run folder (or the file itself)."""
-    p = Path(run)
-    if p.is_dir():
-        p = p / STATES_NAME
-    if not p.is_file():
-        raise FileNotFoundError(f"no states file at {p} (was the run made with --video, --montage or "
-                                f"--snapshots?)")
-    return p
-
-
-def _member_mmap(path: Path, zf: zipfile.ZipFile, name: str):
-    """Memory-map a stored (uncompressed) .npy member of an .npz, or None."""
-    info = zf.getinfo(name)
-    if info.compress_type != zipfile.ZIP_STORED:
+def _cell(obj):
+    cell = _get(obj, "cell")
+    if cell is None:
+        cell = _get(obj, "walls")  # the bed module's name for the same triple
+    if cell is None:
         return None
-    with open(path, "rb") as f:
-        f.seek(info.header_offset)
-        head = f.read(30)
-        if len(head) < 30 or head[:4] != b"PK\x03\x04":
-            return None
-        name_len, extra_len = struct.unpack("<HH", head[26:30])
-        start = info.header_offset + 30 + name_len + extra_len
-        f.seek(start)
-        version = np.lib.format.read_magic(f)
-        if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
-        elif version == (2, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
-        else:
-            return None
-        offset = f.tell()
-    if dtype.hasobject or int(np.prod(shape)) == 0:
-        return None
-    return np.memmap(path, dtype=dtype, mode="r", shape=shape, order="F" if fortran else "C", offset=offset)
+    cell = tuple(float(c) for c in np.asarray(cell, dtype=np.float64).reshape(-1))
+    if len(cell) != 3:
+        raise ValueError(f"cell must be (x_left, x_right, y_floor), got {cell}")
+    if not cell[0] < cell[1]:
+        raise ValueError(f"cell: x_left must be < x_right, got {cell}")
+    return cell
 
 
-def load_states(run, *, mmap: bool = True) -> States:
-    """Read a run's states file (a run folder or the file).
-
-    With ``mmap`` (default) ``pos`` is memory-mapped from the file, so a long
-    run is rendered frame by frame without being read into memory.
-    """
-    path = states_path(run)
-    with np.load(path, allow_pickle=False) as z:
-        files = set(z.files)
-        missing = [k for k in ("t", "pos", "radius", "kind") if k not in files]
-        if missing:
-            raise ValueError(f"{path} is not a states file: it lacks {', '.join(missing)}")
-        data = {k: z[k] for k in files if k != "pos"}
-    pos = None
-    if mmap:
-        with zipfile.ZipFile(path) as zf:
-            pos = _member_mmap(path, zf, "pos.npy")
-    if pos is None:
-        with np.load(path, allow_pickle=False) as z:
-            pos = z["pos"]
-    markers = {k[len("markers_"):]: v for k, v in data.items() if k.startswith("markers_")}
-    rec = Record(
-        t=np.asarray(data["t"], np.float64), pos=pos, radius=np.asarray(data["radius"], np.float32),
-        kind=np.asarray(data["kind"], np.uint8), markers=markers,
-        cell=tuple(float(c) for c in data["cell"]) if "cell" in data else None,
-        surface_y=float(data["surface_y"]) if "surface_y" in data else None)
-    if rec.pos.shape != (rec.n_frames, rec.n, 2):
-        raise ValueError(f"{path}: pos has shape {rec.pos.shape}, expected ({rec.n_frames}, {rec.n}, 2)")
-
-    def scalar(key, default, cast):
-        return cast(data[key][()]) if key in data else default
-
-    n_bed = scalar("n_bed", int(np.sum(rec.kind == KIND_BED)), int)
-    return States(record=rec, path=path, n_bed=n_bed, capture_hz=scalar("capture_hz", float("nan"), float),
-                  complete=scalar("complete", True, bool), stopped_by=scalar("stopped_by", "", str),
-                  name=scalar("name", path.parent.name, str), seed=scalar("seed", -1, int),
-                  scene_json=scalar("scene", "", str))
-
+def as_record(obj) -> Record:
+    """Normalise a recorded run into a :class:`Record` (arrays are not copied; see module doc)."""
+    if isinstance(obj, Record):
+        return obj
+    if isinstance(obj, (str, os.PathLike)):
+        with np.load(os.fspath(obj), allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+        return as_record(data)
+    missing = [k for k in ("t", "pos", "radius", "kind") if _get(obj, k) is None]
+    if missing:
+        raise ValueError(f"record lacks {', '.join(missing)}")
+    t = np.asarray(_get(obj, "t"), dtype=np.float64).reshape(-1)
+    pos = np.asarray(_get(obj, "pos"))
+    if pos.ndim == 2 and pos.shape[-1] == 2:
+        pos = pos[None]
+    if pos.ndim != 3 or pos.shape[2] != 2:
+        raise ValueError(f"pos must have shape (F, n, 2), got {pos.shape}")
+    if pos.shape[0] != t.shape[0]:
+        raise ValueError(f"pos has {pos.shape[0]} frames but t has {t.shape[0]}")
+    n = pos.shape[1]
+    radius = np.asarray(_get(obj, "radius"), dtype=np.float32)
+    if radius.ndim == 0:
+        radius = np.full(n, float(radius), np.float32)
+    if radius.shape != (n,):
+        raise ValueError(f"radius must have shape ({n},), got {radius.shape}")
+    kind = np.asarray(_get(obj, "kind"))
+    if kind.shape != (n,):
+        raise ValueError(f"kind must have shape ({n},), got {kind.shape}")
+    if kind.size and (kind.min() < 0 or kind.max() > 255):
+        raise ValueError("kind codes must be in 0..255")
+    kind = kind.astype(np.uint8, copy=False)
+    sy = _get(obj, "surface_y")
+    if sy is not None:
+        sy = float(np.asarray(sy).reshape(-1)[0]) if np.size(sy) else None
+    return Record(t=t, pos=pos, radius=radius, kind=kind, markers=_markers(obj, t.shape[0]), cell=_cell(obj),
+                  surface_y=sy)

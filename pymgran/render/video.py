@@ -1,29 +1,25 @@
-"""MP4 output of recorded runs (H.264, yuv420p) through imageio's ffmpeg plugin.
+"""MP4 output of recorded runs (H.264, yuv420p) and probing, through imageio's ffmpeg plugin.
 
 Frames are streamed one at a time to the ffmpeg process shipped with
-``imageio-ffmpeg``, so memory stays bounded whatever the run length.
+``imageio-ffmpeg`` (memory bounded whatever the run length); :func:`probe`
+reads a video's metadata and frame count through the same plugin's reader.
 """
 
 from __future__ import annotations
 
 import os
-import re
-import subprocess
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from .look import DEFAULT_LOOK, Look
-from .raster import View, as_record, default_view, render_frame, view_at
+from .camera import default_view
+from .raster import render_frame
+from .record import as_record
+from .view import View, view_at
 
 __all__ = ["write_mp4", "render_video", "iter_frames", "probe", "VideoInfo"]
-
-
-def _ffmpeg_exe() -> str:
-    import imageio_ffmpeg
-
-    return imageio_ffmpeg.get_ffmpeg_exe()
 
 
 def _prepare(frame, odd: str) -> np.ndarray:
@@ -167,10 +163,10 @@ def render_video(
 ) -> int:
     """Render every ``capture_every``-th recorded frame into an MP4; returns the frame count.
 
-    ``record``: anything :func:`pymgran.render.raster.as_record` accepts (a
+    ``record``: anything :func:`pymgran.render.record.as_record` accepts (a
     FrameRecord-like object, a dict, an ``.npz`` path).  ``view``: a fixed
     :class:`View`, one View per recorded frame (e.g. from
-    :func:`pymgran.render.raster.follow`), or ``None`` for the whole cell.
+    :func:`pymgran.render.camera.follow`), or ``None`` for the whole cell.
     ``overlay``: time stamp (``t - t0_s`` in ms) and 10 cm scale bar;
     ``markers``: tip/centre/tail dots when the record has them.  At 1000
     recorded frames/s, ``fps=30`` plays ~33x slower than real time.
@@ -198,48 +194,26 @@ class VideoInfo:
         return asdict(self)
 
 
-_RE_DURATION = re.compile(r"Duration:\s*(\d+):(\d+):(\d+(?:\.\d+)?)")
-_RE_VIDEO = re.compile(r"Stream #\d+:\d+\S*: Video: (\w+)([^\n]*)")
-_RE_SIZE = re.compile(r",\s*(\d{1,5})x(\d{1,5})[\s,\[]")
-_RE_FPS = re.compile(r"([\d.]+)\s*fps")
-_RE_PIXFMT = re.compile(r",\s*((?:yuv|yuvj|rgb|bgr|gray|nv|gbr)\w*)")
-_RE_FRAME = re.compile(r"frame=\s*(\d+)")
-
-
 def probe(path) -> VideoInfo:
-    """Duration, frame count, codec, size, fps and pixel format of a video file.
+    """Duration (s), frame count, codec, size (px), fps and pixel format of a video file.
 
-    Runs the ffmpeg binary of ``imageio_ffmpeg.get_ffmpeg_exe()`` (no ffprobe
-    is shipped): the stream header of ``ffmpeg -i`` gives duration, codec,
-    size, fps and pixel format; a stream copy to the null muxer (no decoding)
-    counts the frames.
+    From the ffmpeg plugin's reader: ``get_meta_data()`` (the stream header)
+    and ``count_frames()`` (ffmpeg counts the packets; nothing is decoded).
     """
+    import imageio.v2 as iio2
+
     path = os.fspath(path)
     if not os.path.isfile(path):
         raise FileNotFoundError(path)
-    cmd = [_ffmpeg_exe(), "-hide_banner", "-nostdin", "-i", path, "-map", "0:v:0", "-c", "copy", "-f", "null", "-"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, errors="replace", timeout=120)
-    err = proc.stderr
-    m = _RE_VIDEO.search(err)
-    if proc.returncode != 0 or m is None:
-        tail = "\n".join(err.strip().splitlines()[-5:])
-        raise ValueError(f"ffmpeg could not read a video stream from {path}: {tail}")
-    codec, rest = m.group(1), m.group(2)
-    duration = None
-    md = _RE_DURATION.search(err)
-    if md:
-        h, mi, se = md.groups()
-        duration = int(h) * 3600 + int(mi) * 60 + float(se)
-    width = height = None
-    ms = _RE_SIZE.search(rest + ",")
-    if ms:
-        width, height = int(ms.group(1)), int(ms.group(2))
-    fps = None
-    mf = _RE_FPS.search(rest)
-    if mf:
-        fps = float(mf.group(1))
-    mp = _RE_PIXFMT.search(rest)
-    pix_fmt = mp.group(1) if mp else None
-    frames = _RE_FRAME.findall(err)
-    n_frames = int(frames[-1]) if frames else None
-    return VideoInfo(duration, n_frames, codec, width, height, fps, pix_fmt)
+    try:
+        with iio2.get_reader(path, format="FFMPEG") as reader:
+            meta = reader.get_meta_data()
+            n_frames = reader.count_frames()
+    except (OSError, RuntimeError, ValueError, IndexError) as exc:
+        raise ValueError(f"ffmpeg could not read a video stream from {path}: {exc}") from None
+    size = meta.get("size")
+    width, height = (int(size[0]), int(size[1])) if size else (None, None)
+    pix_fmt = meta.get("pix_fmt")
+    return VideoInfo(duration_s=meta.get("duration"), n_frames=int(n_frames), codec=meta.get("codec"),
+                     width=width, height=height, fps=meta.get("fps"),
+                     pix_fmt=pix_fmt.split("(")[0] if pix_fmt else None)

@@ -68,3 +68,12 @@ def test_snapshot_strip_nearest_frames_with_stamps(tmp_path):
     assert np.array_equal(back[..., :3], strip)
     with pytest.raises(ValueError, match="uint8"):
         save_png(tmp_path / "bad.png", strip.astype(float))
+
+
+def test_threshold_drops_small_changes():
+    rec, path = moving_bead_record()
+    full = difference_accumulate(rec, VIEW)
+    thr = difference_accumulate(rec, VIEW, threshold=16.0)
+    assert (thr <= full).all() and thr.sum() < full.sum()
+    assert thr[VIEW.pixel_of(path[10])] > 50  # the rod's path stays
+    assert not difference_accumulate(rec, VIEW, threshold=256.0).any()

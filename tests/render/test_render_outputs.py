@@ -1,4 +1,4 @@
-"""End to end: `pymgran run` with rendering flags, and `pymgran render RUN_DIR`.
+"""pymgran.render.outputs end to end: `pymgran run` with rendering flags, and `pymgran render RUN_DIR`.
 
 One small run (a 5-bead rigid rod on a 8 x 6 cm bed, ~210 grains) is shared by
 the module; its MP4 is decoded and compared with track.csv.
@@ -14,14 +14,9 @@ iio = pytest.importorskip("imageio.v3")
 
 from pymgran.cli import main  # noqa: E402
 from pymgran.render import probe  # noqa: E402
-from pymgran.render.outputs import (  # noqa: E402
-    default_snapshot_times,
-    follow_views,
-    impact_view,
-    parse_times,
-    snapshot_view,
-)
-from pymgran.render.record import load_states  # noqa: E402
+from pymgran.render.camera import follow_views, impact_view, snapshot_view  # noqa: E402
+from pymgran.render.outputs import default_snapshot_times, parse_times  # noqa: E402
+from pymgran.states import load_states  # noqa: E402
 
 SMALL = ["--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "5"]
 LUMA = np.array([0.299, 0.587, 0.114])
@@ -194,3 +189,27 @@ def test_default_run_renders_into_its_folder(tmp_path, monkeypatch, capsys):
         (d / f).unlink()
     assert main(["run", *SMALL, "--t-max", "0.02", "--no-video"]) == 0
     assert sorted(p.name for p in d.iterdir()) == ["result.json", "scene.json", "track.csv", "track.npz"]
+
+
+def test_streamed_montage_is_the_standalone_one(tmp_path):
+    """render_outputs' montage taken while the video is encoded is the one
+    difference_accumulate + montage_image make on their own."""
+    from pymgran.render.montage import difference_accumulate, montage_image
+    from pymgran.render.outputs import render_outputs
+    from pymgran.render.record import as_record
+
+    d, n_f = 0.0047, 12
+    xs, ys = np.meshgrid(np.arange(0.004, 0.06, d * 1.05), np.arange(0.003, 0.03, d * 0.95))
+    bed = np.column_stack([xs.ravel(), ys.ravel()])
+    t = np.arange(n_f) * 1e-3
+    path = np.column_stack([np.full(n_f, 0.03), 0.05 - 0.03 * t / t[-1]])
+    pos = np.empty((n_f, len(bed) + 1, 2), np.float32)
+    pos[:, :-1], pos[:, -1] = bed + np.random.default_rng(0).normal(0, 3e-4, (n_f, len(bed), 2)), path
+    rec = as_record(dict(t=t, pos=pos, radius=np.full(len(bed) + 1, d / 2, np.float32),
+                         kind=np.r_[np.zeros(len(bed), np.uint8), 1], cell=(0.0, 0.064, 0.0), surface_y=0.03))
+    render_outputs(rec, video=tmp_path / "v.mp4", montage=tmp_path / "with_video.png")
+    render_outputs(rec, montage=tmp_path / "alone.png")
+    view = impact_view(rec)
+    expected = montage_image(difference_accumulate(rec, view, threshold=16.0), view)
+    for name in ("with_video.png", "alone.png"):
+        assert np.array_equal(iio.imread(tmp_path / name), expected), name

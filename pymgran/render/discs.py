@@ -1,0 +1,289 @@
+"""Drawing anti-aliased shaded discs (the beads) into a uint8 RGB image.
+
+A disc of pixel radius ``r`` at continuous pixel coordinates ``(cx, cy)`` covers
+a pixel whose centre is at distance ``d`` by ``cov = clip(r + 0.5 - d, 0, 1)``
+(times ``2 r`` when ``r < 0.5``) and is shaded with the rim weight
+``w = smoothstep((d - r (1 - rim_frac)) / (r rim_frac))``: colour ``fill + (rim -
+fill) w``, opacity ``a = (fill_alpha + (rim_alpha - fill_alpha) w) cov``,
+composited "over" the image: ``out = out (1 - a) + colour a``, rounded to uint8.
+
+Two implementations: :func:`disc_reference`, that formula in numpy, one disc at
+a time (slow, exact); and the numba kernel (``backend="numba"``, the default):
+discs up to ``SPRITE_MAX_R`` = 16 px radius are blitted from precomputed sprites
+(radius quantised to 1/``RADIUS_Q`` = 1/8 px, centre to 1/``SUB_Q`` = 1/4 px,
+so a bead is placed within 1/8 px) stored as ``1 - a`` and premultiplied
+``colour a``; larger discs are shaded per pixel by the formula.  On the sprite
+grid the two agree within 1 grey level (tests/render/test_render_discs.py).
+"""
+
+from __future__ import annotations
+
+import math
+import weakref
+
+import numba
+import numpy as np
+
+from .look import Look
+
+__all__ = ["draw_discs", "disc_reference", "BACKENDS", "SUB_Q", "RADIUS_Q", "SPRITE_MAX_R"]
+
+BACKENDS = ("numba", "numpy")
+SUB_Q = 4          # sub-pixel offset quantum: 1/4 px (position error <= 1/8 px)
+RADIUS_Q = 8       # radius quantum: 1/8 px
+SPRITE_MAX_R = 16  # px; larger discs use the analytic path
+
+
+def _shade(dx: np.ndarray, dy: np.ndarray, r: float, style_k: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Opacity (h, w) and colour (h, w, 3) of a disc at pixel offsets dx, dy."""
+    fill, rim, fa, ra, rf = style_k
+    d = np.sqrt(dy[:, None] ** 2 + dx[None, :] ** 2, dtype=np.float64)
+    cov = np.clip(r + 0.5 - d, 0.0, 1.0)
+    if r < 0.5:
+        cov *= 2.0 * r
+    rin = r * (1.0 - rf)
+    rimw = r - rin
+    if rimw > 0:
+        w = np.clip((d - rin) / rimw, 0.0, 1.0)
+        w = w * w * (3.0 - 2.0 * w)
+    else:
+        w = np.zeros_like(d)
+    a = (fa + (ra - fa) * w) * cov
+    col = fill[None, None, :] + (rim - fill)[None, None, :] * w[..., None]
+    return a, col
+
+
+def _style_k(tab: dict, k: int) -> tuple:
+    return (tab["fill"][k].astype(np.float64), tab["rim"][k].astype(np.float64),
+            float(tab["fill_alpha"][k]), float(tab["rim_alpha"][k]), float(tab["rim_frac"][k]))
+
+
+def disc_reference(img, u, v, rpx, kind, order, tab) -> None:
+    """The numpy reference: the shading formula, one disc at a time (``order``: indices to draw)."""
+    H, W = img.shape[0], img.shape[1]
+    for i in order:
+        r = float(rpx[i])
+        cx = float(u[i])
+        cy = float(v[i])
+        if not (r > 0.0) or not math.isfinite(cx) or not math.isfinite(cy):
+            continue
+        ro = r + 0.5
+        x0 = max(int(math.floor(cx - ro)), 0)
+        x1 = min(int(math.ceil(cx + ro)), W)
+        y0 = max(int(math.floor(cy - ro)), 0)
+        y1 = min(int(math.ceil(cy + ro)), H)
+        if x0 >= x1 or y0 >= y1:
+            continue
+        dx = np.arange(x0, x1) + (0.5 - cx)
+        dy = np.arange(y0, y1) + (0.5 - cy)
+        a, col = _shade(dx, dy, r, _style_k(tab, int(kind[i])))
+        patch = img[y0:y1, x0:x1].astype(np.float64)
+        a3 = a[..., None]
+        img[y0:y1, x0:x1] = (patch * (1.0 - a3) + col * a3 + 0.5).astype(np.uint8)
+
+
+class _SpriteBank:
+    """Precomputed disc sprites of one Look, grown on demand.
+
+    ``lut[kind, rq]`` is the index of the first of the SUB_Q**2 sprites of
+    kind ``kind`` and radius ``rq / RADIUS_Q`` px (-1: not built yet).  Sprite
+    ``s`` is a (P, 3P) block of the flat pools starting at ``off[s]`` with
+    ``P = side[s]`` and half-width ``half[s]``; its row ``ky`` is visible only
+    over pixel columns ``span[row_off[s] + ky]`` (start, stop); sprite ``base + qy*SUB_Q +
+    qx`` is the disc centred at ``(half + qx/SUB_Q, half + qy/SUB_Q)`` in
+    sprite pixel coordinates.
+    """
+
+    def __init__(self, look: Look) -> None:
+        self.tab = look.tables
+        self.lut = np.full((len(self.tab["defined"]), SPRITE_MAX_R * RADIUS_Q + 1), -1, np.int64)
+        self.off = np.zeros(0, np.int64)
+        self.side = np.zeros(0, np.int64)
+        self.half = np.zeros(0, np.int64)
+        self.row_off = np.zeros(0, np.int64)
+        self.span = np.zeros((0, 2), np.int64)
+        self.inv_a = np.zeros(0, np.float32)
+        self.col_a = np.zeros(0, np.float32)
+
+    def ensure(self, kinds: np.ndarray, rqs: np.ndarray) -> None:
+        need = self.lut[kinds, rqs] < 0
+        if not need.any():
+            return
+        pairs = np.unique(np.stack([kinds[need].astype(np.int64), rqs[need].astype(np.int64)], 1), axis=0)
+        offs, sides, halves, ias, cas, row_offs, spans = [], [], [], [], [], [], []
+        pos = int(self.inv_a.size)
+        n_rows = int(self.span.shape[0])
+        n_sprites = int(self.off.size)
+        for k, rq in pairs:
+            r = rq / RADIUS_Q
+            half = int(math.ceil(r + 1.0))
+            P = 2 * half + 1
+            style = _style_k(self.tab, int(k))
+            self.lut[k, rq] = n_sprites
+            for qy in range(SUB_Q):
+                for qx in range(SUB_Q):
+                    fx, fy = qx / SUB_Q, qy / SUB_Q
+                    dx = np.arange(P) - half + 0.5 - fx
+                    dy = np.arange(P) - half + 0.5 - fy
+                    a, col = _shade(dx, dy, r, style)
+                    ia = np.repeat(1.0 - a, 3, axis=1)           # (P, 3P)
+                    ca = (col * a[..., None]).reshape(P, 3 * P)  # (P, 3P)
+                    vis = a > 0.0
+                    cols = np.arange(P)
+                    lo = np.where(vis.any(1), np.where(vis, cols, P).min(1), 0)
+                    hi = np.where(vis.any(1), np.where(vis, cols + 1, 0).max(1), 0)
+                    spans.append(np.stack([lo, hi], 1))
+                    row_offs.append(n_rows)
+                    n_rows += P
+                    offs.append(pos)
+                    sides.append(P)
+                    halves.append(half)
+                    ias.append(ia.astype(np.float32).ravel())
+                    cas.append(ca.astype(np.float32).ravel())
+                    pos += 3 * P * P
+                    n_sprites += 1
+        self.off = np.concatenate([self.off, np.asarray(offs, np.int64)])
+        self.side = np.concatenate([self.side, np.asarray(sides, np.int64)])
+        self.half = np.concatenate([self.half, np.asarray(halves, np.int64)])
+        self.row_off = np.concatenate([self.row_off, np.asarray(row_offs, np.int64)])
+        self.span = np.concatenate([self.span] + [sp.astype(np.int64) for sp in spans])
+        self.inv_a = np.concatenate([self.inv_a] + ias)
+        self.col_a = np.concatenate([self.col_a] + cas)
+
+
+_BANKS: "weakref.WeakKeyDictionary[Look, _SpriteBank]" = weakref.WeakKeyDictionary()
+
+
+def _bank(look: Look) -> _SpriteBank:
+    b = _BANKS.get(look)
+    if b is None:
+        b = _SpriteBank(look)
+        _BANKS[look] = b
+    return b
+
+
+@numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
+def _analytic_disc_nb(img2, cx, cy, r, k, fill, rim, fa, ra, rf):  # pragma: no cover - jitted
+    H = img2.shape[0]
+    W = img2.shape[1] // 3
+    ro = r + 0.5
+    x0 = max(int(math.floor(cx - ro)), 0)
+    x1 = min(int(math.ceil(cx + ro)), W)
+    y0 = max(int(math.floor(cy - ro)), 0)
+    y1 = min(int(math.ceil(cy + ro)), H)
+    if x0 >= x1 or y0 >= y1:
+        return
+    ro2 = ro * ro
+    small = 2.0 * r if r < 0.5 else 1.0
+    rin = r * (1.0 - rf[k])
+    rimw = r - rin
+    inv_rimw = 1.0 / rimw if rimw > 0.0 else 0.0
+    f0, f1, f2 = fill[k, 0], fill[k, 1], fill[k, 2]
+    g0, g1, g2 = rim[k, 0] - f0, rim[k, 1] - f1, rim[k, 2] - f2
+    fak = fa[k]
+    dak = ra[k] - fak
+    for y in range(y0, y1):
+        dy = y + 0.5 - cy
+        dy2 = dy * dy
+        for x in range(x0, x1):
+            dx = x + 0.5 - cx
+            d2 = dx * dx + dy2
+            if d2 >= ro2:
+                continue
+            d = math.sqrt(d2)
+            cov = ro - d
+            if cov > 1.0:
+                cov = 1.0
+            cov *= small
+            w = (d - rin) * inv_rimw
+            if w < 0.0:
+                w = 0.0
+            elif w > 1.0:
+                w = 1.0
+            w = w * w * (3.0 - 2.0 * w)
+            a = (fak + dak * w) * cov
+            b = 1.0 - a
+            j = 3 * x
+            img2[y, j] = np.uint8(img2[y, j] * b + (f0 + g0 * w) * a + 0.5)
+            img2[y, j + 1] = np.uint8(img2[y, j + 1] * b + (f1 + g1 * w) * a + 0.5)
+            img2[y, j + 2] = np.uint8(img2[y, j + 2] * b + (f2 + g2 * w) * a + 0.5)
+
+@numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
+def _discs_nb(img2, u, v, rpx, kind, order, base, sub_q, off, side, half, row_off, span,
+              inv_a, col_a, fill, rim, fa, ra, rf):  # pragma: no cover - jitted
+    H = img2.shape[0]
+    W = img2.shape[1] // 3
+    for ii in range(order.shape[0]):
+        i = order[ii]
+        r = rpx[i]
+        cx = u[i]
+        cy = v[i]
+        if not (r > 0.0) or not (abs(cx) < 1e9) or not (abs(cy) < 1e9):
+            continue  # also skips NaN
+        b = base[i]
+        if b < 0:
+            _analytic_disc_nb(img2, cx, cy, r, kind[i], fill, rim, fa, ra, rf)
+            continue
+        ix = int(math.floor(cx))
+        iy = int(math.floor(cy))
+        qx = int((cx - ix) * sub_q + 0.5)
+        qy = int((cy - iy) * sub_q + 0.5)
+        if qx == sub_q:
+            qx = 0
+            ix += 1
+        if qy == sub_q:
+            qy = 0
+            iy += 1
+        s = b + qy * sub_q + qx
+        P = side[s]
+        hw = half[s]
+        c0 = ix - hw
+        r0 = iy - hw
+        j0 = 0 if c0 >= 0 else -c0
+        j1 = P if c0 + P <= W else W - c0
+        k0 = 0 if r0 >= 0 else -r0
+        k1 = P if r0 + P <= H else H - r0
+        if j0 >= j1 or k0 >= k1:
+            continue
+        o = off[s]
+        stride = 3 * P
+        ro = row_off[s]
+        for ky in range(k0, k1):
+            lo = span[ro + ky, 0]
+            hi = span[ro + ky, 1]
+            if lo < j0:
+                lo = j0
+            if hi > j1:
+                hi = j1
+            if lo >= hi:
+                continue
+            so = o + ky * stride
+            dst = img2[r0 + ky, 3 * (c0 + lo):3 * (c0 + hi)]
+            ia = inv_a[so + 3 * lo:so + 3 * hi]
+            ca = col_a[so + 3 * lo:so + 3 * hi]
+            for jj in range(dst.shape[0]):
+                dst[jj] = np.uint8(dst[jj] * ia[jj] + ca[jj] + np.float32(0.5))
+
+
+def draw_discs(img, u, v, rpx, kind, order, look: Look, backend: str = "numba") -> None:
+    """Composite discs ``order`` (indices) at pixel coordinates ``u``, ``v`` (float64), radii
+    ``rpx`` px, styles ``look.tables[...][kind]`` over the C-contiguous (H, W, 3) uint8 ``img``."""
+    tab = look.tables
+    if backend == "numpy":
+        disc_reference(img, u, v, rpx, kind, order, tab)
+        return
+    if backend != "numba":
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    bank = _bank(look)
+    with np.errstate(invalid="ignore"):
+        rq = np.rint(np.nan_to_num(rpx, nan=0.0, posinf=1e9) * RADIUS_Q)
+    ok = (rq <= SPRITE_MAX_R * RADIUS_Q) & (rq >= 0)
+    rq = np.where(ok, rq, 0).astype(np.int64)
+    kk = kind.astype(np.int64)
+    bank.ensure(kk[ok], rq[ok])
+    base = np.where(ok, bank.lut[kk, rq], -1)
+    rpx_draw = np.where(ok, rq / RADIUS_Q, rpx)  # the sprites are drawn at the quantised radius
+    img2 = img.reshape(img.shape[0], img.shape[1] * 3)
+    _discs_nb(img2, u, v, rpx_draw, kind, order, base, SUB_Q, bank.off, bank.side, bank.half,
+              bank.row_off, bank.span, bank.inv_a, bank.col_a, tab["fill"], tab["rim"], tab["fill_alpha"],
+              tab["rim_alpha"], tab["rim_frac"])
