@@ -1,7 +1,7 @@
 """The overlay drawn on frames: time stamp, scale bar, tracked-point markers.
 
 Text is drawn with Pillow (``ImageDraw.text``, Pillow's bundled default
-FreeType font), anti-aliased, its digits ``7 sc`` px tall for a scale ``sc``
+FreeType font; the coverage of each string is cached), anti-aliased, its digits ``7 sc`` px tall for a scale ``sc``
 (``Look.font_scale``, or ``max(1, round(H / 400))`` for an image ``H`` rows
 tall).  Layout, in px: margin ``3 sc + 2``; a box of ``look.text_box`` padded
 by ``sc + 1`` behind each text; the scale bar ``max(2, 2 sc)`` thick, its
@@ -62,21 +62,33 @@ def text_size(text: str, scale: int = 1) -> tuple[int, int]:
     return (int(math.ceil(_font(max(1, int(scale))).getlength(text))), TEXT_H * max(1, int(scale)))
 
 
-def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 1) -> np.ndarray:
-    """Draw ``text`` with its digits' top-left at pixel ``(row, col)`` (clipped); returns ``img``."""
-    scale = max(1, int(scale))
+@lru_cache(maxsize=256)
+def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
+    """Pillow's anti-aliased coverage (h, w) float32 in 0..1 of ``text``, and the offsets
+    (left, top) of its box from the start of the baseline."""
     font = _font(scale)
-    base = int(row) + TEXT_H * scale  # the baseline: digits stand on it
     x0, y0, x1, y1 = font.getbbox(text, anchor="ls")
+    mask = Image.new("L", (max(x1 - x0, 1), max(y1 - y0, 1)), 0)
+    ImageDraw.Draw(mask).text((-x0, -y0), text, fill=255, font=font, anchor="ls")
+    return np.asarray(mask, np.float32) / np.float32(255), x0, y0
+
+
+def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 1) -> np.ndarray:
+    """Draw ``text`` with its digits' top-left at pixel ``(row, col)`` (clipped); returns ``img``.
+
+    Composited "over": ``out = out (1 - a) + rgb a``, ``a`` Pillow's coverage.
+    """
+    scale = max(1, int(scale))
+    alpha, dx, dy = _text_alpha(text, scale)
+    top, left = int(row) + TEXT_H * scale + dy, int(col) + dx  # digits stand on the baseline
     H, W = img.shape[:2]
-    r0, r1 = max(base + y0, 0), min(base + y1, H)
-    c0, c1 = max(int(col) + x0, 0), min(int(col) + x1, W)
+    r0, r1 = max(top, 0), min(top + alpha.shape[0], H)
+    c0, c1 = max(left, 0), min(left + alpha.shape[1], W)
     if r0 >= r1 or c0 >= c1:
         return img
-    patch = Image.fromarray(np.ascontiguousarray(img[r0:r1, c0:c1]))
-    ImageDraw.Draw(patch).text((int(col) - c0, base - r0), text, fill=tuple(int(c) for c in rgb), font=font,
-                               anchor="ls")
-    img[r0:r1, c0:c1] = np.asarray(patch)
+    a = alpha[r0 - top:r1 - top, c0 - left:c1 - left, None]
+    sub = img[r0:r1, c0:c1]
+    sub[...] = (sub * (1 - a) + np.asarray(rgb, np.float32) * a + np.float32(0.5)).astype(np.uint8)
     return img
 
 
