@@ -57,6 +57,7 @@ def _font(scale: int) -> ImageFont.FreeTypeFont:
     return ImageFont.load_default(size=round(TEXT_H * scale * _EM_PER_PX))
 
 
+@lru_cache(maxsize=256)
 def text_size(text: str, scale: int = 1) -> tuple[int, int]:
     """``(width_px, height_px)`` of ``text`` drawn by :func:`draw_text` (the height: digits)."""
     return (int(math.ceil(_font(max(1, int(scale))).getlength(text))), TEXT_H * max(1, int(scale)))
