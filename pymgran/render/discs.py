@@ -12,7 +12,8 @@ a time (slow, exact); and the numba kernel (``backend="numba"``, the default):
 discs up to ``SPRITE_MAX_R`` = 16 px radius are blitted from precomputed sprites
 (radius quantised to 1/``RADIUS_Q`` = 1/8 px, centre to 1/``SUB_Q`` = 1/4 px,
 so a bead is placed within 1/8 px) stored as ``1 - a`` and premultiplied
-``colour a``; larger discs are shaded per pixel by the formula.  On the sprite
+``colour a``; larger discs, and the overlay's opaque marker dots
+(:func:`draw_solid_disc`), are shaded per pixel by the formula.  On the sprite
 grid the two agree within 1 grey level (tests/render/test_render_discs.py).
 """
 
@@ -26,7 +27,7 @@ import numpy as np
 
 from .look import Look
 
-__all__ = ["draw_discs", "disc_reference", "BACKENDS", "SUB_Q", "RADIUS_Q", "SPRITE_MAX_R"]
+__all__ = ["draw_discs", "draw_solid_disc", "disc_reference", "BACKENDS", "SUB_Q", "RADIUS_Q", "SPRITE_MAX_R"]
 
 BACKENDS = ("numba", "numpy")
 SUB_Q = 4          # sub-pixel offset quantum: 1/4 px (position error <= 1/8 px)
@@ -287,3 +288,12 @@ def draw_discs(img, u, v, rpx, kind, order, look: Look, backend: str = "numba") 
     _discs_nb(img2, u, v, rpx_draw, kind, order, base, SUB_Q, bank.off, bank.side, bank.half,
               bank.row_off, bank.span, bank.inv_a, bank.col_a, tab["fill"], tab["rim"], tab["fill_alpha"],
               tab["rim_alpha"], tab["rim_frac"])
+
+
+def draw_solid_disc(img, u: float, v: float, r: float, rgb) -> None:
+    """One opaque anti-aliased disc of colour ``rgb``, radius ``r`` px, at pixel coordinates
+    ``(u, v)`` (the formula with fill = rim, opacity 1), by the numba kernel's per-pixel path."""
+    c = np.asarray(rgb, np.float32).reshape(1, 3)
+    one = np.ones(1, np.float32)
+    img2 = img.reshape(img.shape[0], img.shape[1] * 3)
+    _analytic_disc_nb(img2, float(u), float(v), float(r), 0, c, c, one, one, np.zeros(1, np.float32))

@@ -19,7 +19,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from .cells import paint
-from .discs import disc_reference
+from .discs import draw_solid_disc
 from .look import DEFAULT_LOOK, Look
 from .view import View
 
@@ -126,14 +126,6 @@ def _scalebar_length(look: Look, view: View) -> float:
     return 0.0
 
 
-def _marker_disc(img, u, v, r, rgb) -> None:
-    """One anti-aliased opaque disc at continuous pixel coordinates (u, v)."""
-    c = np.asarray(rgb, np.float32)[None, :]
-    one = np.ones(1, np.float32)
-    tab = {"fill": c, "rim": c, "fill_alpha": one, "rim_alpha": one, "rim_frac": np.zeros(1, np.float32)}
-    disc_reference(img, np.array([u]), np.array([v]), np.array([r]), np.zeros(1, np.uint8), [0], tab)
-
-
 def draw_overlay(
     img: np.ndarray,
     view: View,
@@ -162,8 +154,8 @@ def draw_overlay(
             if xy.size != 2 or not np.all(np.isfinite(xy)):
                 continue
             u, v = view.to_px(xy)
-            _marker_disc(img, u, v, rad + 1.2, look.marker_ring)
-            _marker_disc(img, u, v, rad, look.marker_colour(str(name)))
+            draw_solid_disc(img, u, v, rad + 1.2, look.marker_ring)
+            draw_solid_disc(img, u, v, rad, look.marker_colour(str(name)))
     if t_s is not None:
         text = _fmt_ms(t_s)
         tw, th = text_size(text, sc)

@@ -44,3 +44,21 @@ def test_unknown_backend_is_refused():
     v = View(0.0, 0.0, 0.02, 0.02, 20, 20)
     with pytest.raises(ValueError, match="backend must be one of numba, numpy"):
         rasterize(np.array([[0.01, 0.01]]), 0.002, [0], v, backend="analytic")
+
+
+def test_solid_disc_of_the_fast_kernel_matches_the_reference():
+    """Markers: opaque discs drawn by the kernel's per-pixel path, as the numpy formula draws them."""
+    from pymgran.render.discs import disc_reference, draw_solid_disc
+
+    rng = np.random.default_rng(4)
+    a = rng.integers(0, 256, (40, 40, 3)).astype(np.uint8)
+    b, before = a.copy(), a.copy()
+    c = np.array([[30, 90, 235]], np.float32)
+    one = np.ones(1, np.float32)
+    tab = {"fill": c, "rim": c, "fill_alpha": one, "rim_alpha": one, "rim_frac": np.zeros(1, np.float32)}
+    for u, v, r in [(10.3, 12.7, 3.7), (25.0, 25.5, 2.5), (39.2, 0.4, 6.0), (20.1, 30.9, 0.4)]:
+        draw_solid_disc(a, u, v, r, (30, 90, 235))
+        disc_reference(b, np.array([u]), np.array([v]), np.array([r]), np.zeros(1, np.uint8), [0], tab)
+    assert (a != before).any(axis=2).sum() > 100  # drawn
+    assert np.abs(a.astype(int) - b).max() <= 1  # tolerance: 1 grey level (fastmath); here they are equal
+    assert tuple(a[13, 10]) == (30, 90, 235)  # the centre is the colour itself
