@@ -24,7 +24,7 @@ from pymgran.errors import SceneError, StabilityError
 from pymgran.observers.base import Observer
 from pymgran.observers.guard import (OVERLAP_LIMIT, StabilityGuard, chain_drift, pair_overlap, self_overlap,
                                      suggest_dt, wall_overlap)
-from pymgran.scene import Cell, Drop, ReferenceNumerics, RunControl, Scene
+from pymgran.scene import Cell, Drop, Glass, ReferenceNumerics, RunControl, Scene
 from pymgran.simulate import simulate
 
 MESSAGE = re.compile(r"unstable at step (\d+) \(t = ([0-9.e+-]+) s, (\w+) engine\): (intruder bead|bed grain) (\d+) "
@@ -159,9 +159,12 @@ def set_intruder_velocity(engine, vel):
 
 
 def quick_scene(engine="pymunk", t_max=0.1, **kw):
+    """A bead on a small bed under the viscous glass: it keeps an injected NaN or kick on its
+    body until the next sample (under the Janssen glass a NaN spreads through the contact
+    loads, and the guard names whichever body it reads first)."""
     sc = small_scene("jet", n=1, h0=0.05, **kw)
     run = RunControl(t_max_s=t_max, stop_at_rest=False)
-    sc = sc.replace(engine=engine, run=run)
+    sc = sc.replace(engine=engine, run=run, glass=Glass(law="none")).with_glass_calibration(Glass.law)
     if engine == "reference":
         sc = sc.replace(reference=ReferenceNumerics(dt_s=4e-6))  # 4x the default: still stable, 4x faster
     return sc

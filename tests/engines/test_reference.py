@@ -266,14 +266,19 @@ def test_bent_flexible_rod_springs_back_straight():
 
 
 # --------------------------------------------------------------------- determinism, bed
-def test_same_seed_same_numbers_and_a_frictional_bed_stays_put():
+@pytest.mark.parametrize("law, max_moved_d", [("none", 0.1), ("janssen", 1.0)])
+def test_same_seed_same_numbers_and_a_frictional_bed_stays_put(law, max_moved_d):
     """A pymunk bed (settled with friction) run by the reference with friction: after
-    the reference has relaxed pymunk's overlaps it stays put; and it is deterministic."""
+    the reference has relaxed pymunk's overlaps it stays put; and it is deterministic.
+    Under the Janssen glass (beta ~ 0) the bulk is held (median < 0.01 d) but a grain
+    that relaxing left unsupported falls freely into its gap (measured: 4 of ~290
+    grains, at most 0.85 d in 0.03 s, against 0.06 d with the viscous glass)."""
     from conftest import small_scene
     from pymgran.bed import get_bed
 
     scene = small_scene("jet", n=1, h0=0.05, seed=3)
-    scene = scene.replace(engine="reference", reference=ReferenceNumerics(friction=True))
+    scene = scene.replace(engine="reference", reference=ReferenceNumerics(friction=True),
+                          glass=Glass(law=law)).with_glass_calibration(Glass.law)
     bed = get_bed(scene)
     lay = layout_intruder(scene, bed)
     lay = dataclasses.replace(lay, pos=lay.pos + (0, 0.3), velocity=np.zeros(2))  # far above: no impact
@@ -288,5 +293,6 @@ def test_same_seed_same_numbers_and_a_frictional_bed_stays_put():
     d = 4.7e-3
     assert np.max(np.linalg.norm(start - bed.pos, axis=1)) < 0.25 * d      # relaxing moved grains a little
     moved = np.linalg.norm(runs[0].bed_pos - start, axis=1)
-    assert np.max(moved) < 0.1 * d and np.median(moved) < 0.01 * d          # and then it stays
-    assert np.max(np.abs(runs[0].bed_vel)) < 0.02
+    assert np.max(moved) < max_moved_d * d and np.median(moved) < 0.01 * d   # and then it stays
+    if law == "none":
+        assert np.max(np.abs(runs[0].bed_vel)) < 0.02
