@@ -71,7 +71,13 @@ def track_table(kind: str, t: np.ndarray, pos: np.ndarray, radius: float, surfac
 
 
 def final_numbers(kind: str, pos_final: np.ndarray, radius: float, surface_y: float) -> dict:
-    """final_depth_m (centre of mass), final_depth_max_m (deepest point), final_tilt_deg."""
+    """final_depth_m (centre of mass), final_depth_max_m (deepest point), final_tilt_deg, turn_side.
+
+    final_tilt_deg: the angle between the rod's tip-tail line and the vertical,
+    0-90 degrees (0 upright, 90 lying flat), whichever end is higher: a rod that
+    rolled a few degrees past horizontal (tip above tail, signed tilt 95 deg in
+    track.csv) has 85. turn_side: the side of the tail the tip is on (the sign
+    of the signed tilt)."""
     com_y = pos_final[:, 1].mean()
     out = {"final_depth_m": float(surface_y - com_y),
            "final_depth_max_m": float(surface_y - (pos_final[:, 1].min() - radius))}
@@ -80,7 +86,7 @@ def final_numbers(kind: str, pos_final: np.ndarray, radius: float, surface_y: fl
         out["turn_side"] = None
     else:
         tilt = float(tilt_deg(pos_final))
-        out["final_tilt_deg"] = abs(tilt)
+        out["final_tilt_deg"] = min(abs(tilt), 180.0 - abs(tilt))
         out["turn_side"] = "right" if tilt > 0 else ("left" if tilt < 0 else "none")
     return out
 

@@ -21,6 +21,19 @@ def test_tilt_convention(theta):
     assert out["final_depth_m"] == pytest.approx(5.0)
 
 
+@pytest.mark.parametrize("theta, folded, side", [(95.0, 85.0, "right"), (-94.0, 86.0, "left"), (180.0, 0.0, "none"),
+                                                 (135.0, 45.0, "right")])
+def test_final_tilt_is_an_axis_angle_in_0_90(theta, folded, side):
+    """A rod rolled past horizontal (tip above tail) reports the angle of its line from the
+    vertical, 0-90 deg, not 94-95 deg; the signed track tilt keeps the full range."""
+    assert tilt_deg(rod(theta)) == pytest.approx(theta if theta != 180.0 else 180.0)
+    out = final_numbers("rigid", rod(theta), 0.5, 0.0)
+    assert 0.0 <= out["final_tilt_deg"] <= 90.0
+    assert out["final_tilt_deg"] == pytest.approx(folded, abs=1e-9)
+    if side != "none":
+        assert out["turn_side"] == side
+
+
 def test_rod_points_and_depth():
     p = rod(0.0)
     pts = rod_points(p)
