@@ -39,6 +39,7 @@ import hashlib
 import json
 import math
 import os
+import zipfile
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -156,6 +157,7 @@ def bed_key(scene, deposition_friction: float | None = None) -> str:
 
 
 def cache_dir() -> Path:
+    """Where settled beds are cached: ``$PYMGRAN_CACHE/beds/`` (default ``~/.cache/pymgran/beds/``)."""
     env = os.environ.get(CACHE_ENV)
     base = Path(env) if env else Path.home() / ".cache" / "pymgran"
     return base / "beds"
@@ -176,6 +178,8 @@ def save_bed(path, bed: BedState) -> Path:
 def load_bed(path) -> BedState:
     """Read and check a bed npz file; any defect is a one-line SceneError."""
     path = Path(path)
+    if path.is_file() and not zipfile.is_zipfile(path):  # np.load would try it as a .npy, then a pickle
+        raise SceneError(f"bed file {path} is not an npz bed file (not a zip archive); make one with 'pymgran bed'")
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}

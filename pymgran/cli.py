@@ -311,7 +311,8 @@ def make_parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder holding states.npz (or the file)")
     _add_render_options(p, run=False)
     p.set_defaults(func=cmd_render)
-    p = sub.add_parser("bed", help="make (or take from the cache) a settled bed and write it as npz")
+    p = sub.add_parser("bed", help="make (or take from the cache, $PYMGRAN_CACHE/beds/, default "
+                       "~/.cache/pymgran/beds/) a settled bed and write it as npz")
     _add_scene_options(p)
     p.add_argument("--out", required=True, help="bed npz file to write")
     p.set_defaults(func=cmd_bed)

@@ -461,7 +461,14 @@ class Scene:
             raise SceneError(f"scene file {path}: {exc.strerror or exc}") from None
         except UnicodeDecodeError:
             raise SceneError(f"scene file {path} is not UTF-8 text") from None
-        return cls.from_json(text)
+        try:
+            data = json.loads(text)
+        except ValueError as exc:
+            raise SceneError(f"scene file {path} is not valid JSON: {exc}") from None
+        try:
+            return cls.from_dict(data)
+        except SceneError as exc:
+            raise SceneError(f"scene file {path}: {exc}") from None
 
     def replace(self, **sections) -> "Scene":
         return dataclasses.replace(self, **sections)

@@ -69,8 +69,9 @@ By default on local processes (``concurrent.futures.ProcessPoolExecutor``,
 ADDRESS`` the same tasks go to a running dask.distributed cluster; its workers
 need pymgran installed, and with ``--keep-runs`` a file system shared with the
 machine that runs the sweep. Beds are settled in the workers and cached in each
-worker's bed cache (``PYMGRAN_CACHE``). ``--keep-runs`` writes each run's
-folder (result.json, track.csv, scene.json) to ``<out stem>_runs/<scene hash>/``.
+worker's bed cache (``$PYMGRAN_CACHE/beds/``, default ``~/.cache/pymgran/beds/``).
+``--keep-runs`` writes each run's folder (result.json, track.csv, scene.json) to
+``<out stem>_runs/<scene hash>/``.
 
 Exit code: 0 when every scene has an ok row, 1 when some runs failed (see their
 ``error``), 2 for a bad spec.

@@ -1,7 +1,7 @@
 """Throughput of the reference engine in particle-steps per second, one core.
 
 A settled bed of ~5000 EPS grains (cell 0.45 m wide, bed 0.235 m deep; settled
-once by pymunk and cached, PYMGRAN_CACHE), a steel bead resting just above it,
+once by pymunk and cached in $PYMGRAN_CACHE/beds/), a steel bead resting just above it,
 dt = 5 microseconds (the study's), as the study's own simulation would run it.
 Run:  python scenarios/bench_reference.py [--steps N] [--friction]
 

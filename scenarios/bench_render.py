@@ -11,7 +11,7 @@
    MP4 + montage + snapshots from the states file, with the ms per frame of
    rasterising and of encoding and the MP4 size, for several x264 presets.
    ``--run-dir DIR`` renders an existing run folder instead of simulating one
-   (the bed comes from the cache, $PYMGRAN_CACHE).
+   (the bed comes from the cache, $PYMGRAN_CACHE/beds/).
 
     python scenarios/bench_render.py [--frames 50] [--backend numba|numpy]
     python scenarios/bench_render.py --run [--run-dir DIR] [--presets medium,veryfast]

@@ -51,8 +51,12 @@ def test_npz_round_trip_and_bad_files(beds, tmp_path):
     with pytest.raises(SceneError, match="does not exist"):
         load_bed(tmp_path / "missing.npz")
     (tmp_path / "junk.npz").write_bytes(b"this is not a zip file")
-    with pytest.raises(SceneError, match="not a valid npz"):
+    with pytest.raises(SceneError, match="not an npz bed file"):
         load_bed(tmp_path / "junk.npz")
+    (tmp_path / "notes.txt").write_text("a text file given as a bed\n")  # np.load would call it pickled data
+    with pytest.raises(SceneError, match="notes.txt is not an npz bed file") as exc:
+        load_bed(tmp_path / "notes.txt")
+    assert "pickle" not in str(exc.value)
     np.savez(tmp_path / "partial.npz", pos=b.pos)
     with pytest.raises(SceneError, match="lacks"):
         load_bed(tmp_path / "partial.npz")

@@ -47,8 +47,15 @@ def test_malformed_files(tmp_path, capsys):
     bad_bed = tmp_path / "bed.npz"
     bad_bed.write_bytes(b"\x00\x01 not an npz")
     assert main(["run", "--bed", str(bad_bed)]) == 2
+    text_bed = tmp_path / "bed.txt"
+    text_bed.write_text("not a bed\n")
+    assert main(["run", "--bed", str(text_bed)]) == 2
     errs = capsys.readouterr().err.strip().splitlines()
-    assert len(errs) == 3 and all(e.startswith("pymgran: SceneError") for e in errs)
+    assert len(errs) == 4 and all(e.startswith("pymgran: SceneError") for e in errs)
+    # the malformed scene file is named, whether its JSON or its values are wrong
+    assert str(bad_scene) in errs[0] and "intruder.n" in errs[0]
+    assert str(bad_scene) in errs[1] and "not valid JSON" in errs[1]
+    assert "not an npz bed file" in errs[3] and "pickled" not in errs[3]
 
 
 def test_fast_preset_and_overrides():
