@@ -44,7 +44,7 @@ def _add_scene_options(p):
     p.add_argument("--seed", type=int, help="bed seed (default: 0)")
     p.add_argument("--bed", help="run on exactly this bed (npz from 'pymgran bed')")
     p.add_argument("--bed-width", type=float, help="cell and bed width, m (default: 0.25)")
-    p.add_argument("--bed-depth", type=float, help="bed depth, m (default: 0.15)")
+    p.add_argument("--bed-depth", type=float, help="bed depth, m (default: 0.25)")
     p.add_argument("--phi", type=float, help="target bulk area fraction of the bed (default: none, "
                    "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88)")
     p.add_argument("--dt", type=float, help="time step, s (default pymunk: 1e-4, finer for impacts "
@@ -53,7 +53,7 @@ def _add_scene_options(p):
     p.add_argument("--fast", action="store_true", help="pymunk preview numerics (dt 2.5e-4 s, 30 iterations: "
                    "about 5x cheaper, a single bead goes ~40%% too deep)")
     p.add_argument("--glass", choices=["none", "constant", "janssen"], help="static glass friction (default: "
-                   "none): constant = F_max eps m g on EPS; janssen = F_max mu_glass tilt_sine x contact load")
+                   "janssen): none = the viscous glass alone; constant = F_max eps m g on EPS; janssen = F_max mu_glass tilt_sine x contact load")
     p.add_argument("--glass-weight-fraction", type=float, help="eps of --glass constant, F_max / (m g) (>= 0)")
     p.add_argument("--t-max", type=float, help="longest simulated time, s (default: 2)")
     p.add_argument("--sample-hz", type=float, help="track sample rate, Hz (default: 1000)")
