@@ -223,8 +223,11 @@ def _run_warnings(res: dict) -> list[str]:
 def cmd_run(args) -> int:
     from .simulate import simulate
 
+    from .naming import check_not_a_run, run_name
+
     scene = build_scene(args)
-    out = Path(args.out) if args.out else DEFAULT_RENDERS / scene.name
+    out = Path(args.out) if args.out else DEFAULT_RENDERS / (run_name(scene) + ("_noskip" if args.no_skip else ""))
+    check_not_a_run(out, args.overwrite)
     if args.no_video and args.video:
         raise SceneError("--no-video and --video contradict each other")
     # a run into the default folder (no --out) renders by default; --no-video switches that off
@@ -301,7 +304,10 @@ def make_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     p = sub.add_parser("run", help="run one scene (no options: the study's rigid rod N = 15, H0 = 0.15 m)")
     _add_scene_options(p)
-    p.add_argument("--out", help="output folder (default: renders/<scene name>)")
+    p.add_argument("--out", help="output folder (default: renders/<scene name>_<what differs from the default "
+                   "scene>, e.g. renders/rigid15_h15cm_seed0_pymunk_fast)")
+    p.add_argument("--overwrite", action="store_true", help="replace the run in an output folder that holds "
+                   "one (result.json); without it such a folder is refused")
     p.add_argument("--no-skip", action="store_true", help="turn all skipping off, for comparison: no frozen "
                    "bed, no stop at rest, a newly settled bed, frames recorded at every sample")
     _add_render_options(p, run=True)

@@ -182,13 +182,18 @@ def test_default_run_renders_into_its_folder(tmp_path, monkeypatch, capsys):
     runs = list((tmp_path / "renders").iterdir())
     assert len(runs) == 1
     d = runs[0]
-    assert (d / f"{d.name}.mp4").is_file() and (d / "montage.png").is_file() and (d / "snapshots.png").is_file()
-    info = probe(d / f"{d.name}.mp4")
+    name = load_states(d).name  # the video is named after the scene (d is that name + what differs)
+    assert d.name.startswith(name)
+    assert (d / f"{name}.mp4").is_file() and (d / "montage.png").is_file() and (d / "snapshots.png").is_file()
+    info = probe(d / f"{name}.mp4")
     assert info.codec == "h264" and abs(info.n_frames - 61) <= 1
-    for f in ("states.npz", f"{d.name}.mp4", "montage.png", "snapshots.png"):
+    for f in ("states.npz", f"{name}.mp4", "montage.png", "snapshots.png"):
         (d / f).unlink()
     assert main(["run", *SMALL, "--t-max", "0.02", "--no-video"]) == 0
-    assert sorted(p.name for p in d.iterdir()) == ["result.json", "scene.json", "track.csv", "track.npz"]
+    # another scene (t_max), so another default folder (pymgran/naming.py): the first run is kept
+    d2, = [p for p in (tmp_path / "renders").iterdir() if p != d]
+    assert sorted(p.name for p in d2.iterdir()) == ["result.json", "scene.json", "track.csv", "track.npz"]
+    assert (d / "result.json").is_file()
 
 
 def test_streamed_montage_is_the_standalone_one(tmp_path):
