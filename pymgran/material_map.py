@@ -6,8 +6,8 @@ What both engines share
 * Masses, radii, gravity, and the glass-wall friction ``beta`` (f = -beta v,
   ``Material.wall_damping_kg_s``; a bed grain's beta scales with its mass):
   the same numbers, applied the same way (exactly for any dt, see the engines).
-* The Coulomb friction coefficient of each pair (reference: only with
-  ``reference.friction = true``).
+* The Coulomb friction coefficient of each pair (reference: with
+  ``reference.friction = true``, the default; false is the study's frictionless MD).
 * The coefficient of restitution of each pair at one reference impact speed.
 
 Pair coefficients (the pymunk side)

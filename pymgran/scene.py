@@ -309,11 +309,12 @@ class ReferenceNumerics:
     engines, see material_map.py); a number: this one alpha for every pair (the
     study's fitted-constant form).
 
-    friction: optional Coulomb tangential friction (incremental tangential
-    spring capped at mu F_n, mu the pair coefficient pymunk uses) with rotation
-    of every disc. Off by default, as in the study (no rotation, no tangential
-    force); on, the reference sees the same friction as the pymunk engine and a
-    bed settled with friction stays put.
+    friction: Coulomb tangential friction (incremental tangential spring capped
+    at mu F_n, mu the pair coefficient pymunk uses) with rotation of every disc.
+    On by default, so that both engines run the same physics from one Scene (and
+    a bed settled with friction stays put); false is a deliberate difference:
+    the study's frictionless MD (no rotation, no tangential force), whose bed
+    then relaxes from the frictional packing it was settled in.
 
     skin_m: Verlet-list skin; the list is rebuilt when a particle has moved
     skin_m / 2 since the last build.
@@ -323,7 +324,7 @@ class ReferenceNumerics:
     steps_per_contact: int = 20
     alpha_kg_s: float | None = None
     restitution_speed_m_s: float = 1.0
-    friction: bool = False
+    friction: bool = True
     skin_m: float = 5e-4
 
     def __post_init__(self):

@@ -7,10 +7,11 @@ pymunk engine; it reads the same Scene and returns the same State.
   alpha v_n), k_n = (4/3) E* sqrt(R*), alpha per material pair (material_map.py).
 * Gravity; glass-wall friction -beta v (bed grains: beta scaled by the grain's
   mass) and static glass friction (glass.py), as in the pymunk engine.
-* Loose particles do not rotate and feel no tangential force, unless
-  reference.friction is on: then discs rotate (I = m r^2 / 2) and each contact
-  carries an incremental tangential spring k_t = (2/7) dF_n/d(delta) with a
-  dashpot alpha, capped at mu F_n.
+* With reference.friction on (the default, as the pymunk engine) discs rotate
+  (I = m r^2 / 2) and each contact carries an incremental tangential spring
+  k_t = (2/7) dF_n/d(delta) with a dashpot alpha, capped at mu F_n; with it off
+  (the study's frictionless MD) loose particles do not rotate and feel no
+  tangential force.
 * Rigid rod: one rigid body (moment intruder.rigid_rod_moment). Flexible rod:
   rotating beads held at their rims by stiff damped bonds (fastest mode as fast
   as the stiffest contact, 0.5 of critical damping) and bent by the rotary
