@@ -48,7 +48,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .errors import BedError, SceneError
-from .progress import progress_bar
+from .progress import LogTicker, progress_bar
 
 BED_FORMAT_VERSION = 5  # 2: pair friction (shape gets its root);
 # 3: spatial hash; 4: settled to 0.5 mm/s (at 2 mm/s a bed left alone compacted by 0.8 % in 5 s);
@@ -282,11 +282,16 @@ def _settle(scene, pos, radius, mass, friction, vel, max_s, label):
     ring = [batch.get(pb.BodyFields.POSITION).copy()]
     settled = False
     speed = math.inf
+    ticker = LogTicker()
     with progress_bar(total=steps, desc=label, unit="step") as bar:
         for k in range(0, steps, check):
             for _ in range(check):
                 space.step(SETTLE_DT_S)
             bar.update(check)
+            if ticker.due():  # in a log (stderr not a terminal): a line every few seconds
+                ticker.write(f"{label}: {len(bodies)} grains, {(k + check) * SETTLE_DT_S:.2f} s of at most "
+                             f"{max_s:g} s settled, fastest grain {speed * 1000:.1f} mm/s (rest below "
+                             f"{SETTLE_REST_SPEED_M_S * 1000:g}), {ticker.wall_s:.1f} s wall")
             p = batch.get(pb.BodyFields.POSITION).copy()
             if not np.all(np.isfinite(p)):
                 raise BedError(f"bed settling went unstable (NaN positions) after {(k + check) * SETTLE_DT_S:.2f} s")

@@ -81,7 +81,7 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
     if reach is not None:
         obs.append(reach)
     if progress:
-        obs.append(ProgressObserver(rc.t_max_s, scene.name))
+        obs.append(ProgressObserver(rc.t_max_s, scene.name, rest=rest, surface_y=bed.surface_y))
     capture = None
     if capture_hz is not None:
         capture = FrameCapture(None if out is None else out / "states.npz", bed, capture_hz)

@@ -585,9 +585,34 @@ class Summary:
         return self.ok + self.errors
 
 
+def limit_words(row: dict) -> list[str]:
+    """Short words for a result the cell limited or that did not end at rest (a row or result.json)."""
+    words = []
+    if row.get("reached_floor"):
+        words.append("floor-limited")
+    if row.get("reached_wall"):
+        words.append("wall-limited")
+    if row.get("at_rest") is False:
+        words.append(f"never came to rest (stopped on {row.get('stop_reason')})")
+    return words
+
+
+def row_line(row: dict, done: int, total: int) -> str:
+    """The line a sweep prints when a scene finishes: name, y_F, wall time, n done of N, limits."""
+    head = f"sweep: {done}/{total} {row.get('scene_name')}"
+    if row.get("status") != "ok":
+        return f"{head}: error: {row.get(ERROR_COLUMN)}"
+    depth, wall = row.get("final_depth_m"), row.get("wall_time_s")
+    text = f"{head}: y_F {depth * 100:.2f} cm, {wall:.1f} s wall"
+    words = limit_words(row)
+    return text + (f"; {', '.join(words)}" if words else "")
+
+
 def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int | None = None,
-              keep_runs: bool = False, progress: bool = True) -> Summary:
-    """Run every task of the sweep that has no ok row in ``out`` yet; rows stream into it."""
+              keep_runs: bool = False, progress: bool = True, on_row=None) -> Summary:
+    """Run every task of the sweep that has no ok row in ``out`` yet; rows stream into it.
+
+    on_row(row, done, total): called as each run finishes (``pymgran sweep`` prints row_line)."""
     from .progress import progress_bar
 
     out = Path(out)
@@ -613,6 +638,8 @@ def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int |
                     else:
                         summary.errors += 1
                     bar.update(1)
+                    if on_row is not None:
+                        on_row(row, summary.ran, len(todo))
                     bar.set_postfix_str(f"{summary.errors} failed" if summary.errors else "", refresh=False)
             finally:
                 rows.close()
@@ -686,7 +713,14 @@ def _raise_interrupt(signum, frame):
 def _sweep(args, sweep, out) -> int:
     where = args.scheduler or f"{min(args.workers or os.cpu_count() or 1, max(len(sweep.tasks), 1))} local processes"
     print(f"sweep: {len(sweep.tasks)} scenes from {args.spec} -> {out} on {where}", flush=True)
-    s = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs)
+    from tqdm.auto import tqdm
+
+    def say(row, done, total):  # one line per finished scene (through tqdm: the bar stays whole)
+        tqdm.write(row_line(row, done, total), file=sys.stdout)
+        sys.stdout.flush()
+
+    s = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs,
+                  on_row=say)
     print(f"sweep: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done; "
           f"{s.wall_s:.1f} s; wrote {out}")
     if s.errors:

@@ -7,6 +7,8 @@ second each on a warm worker. The time step is 1e-4 s rather than the default
 (a row with status error), and these tests want to know which rows fail."""
 
 import argparse
+import contextlib
+import io
 import json
 import os
 import signal
@@ -222,8 +224,34 @@ def local_sweep(tmp_path_factory):
     d = tmp_path_factory.mktemp("local")
     spec = write(d / "s.toml", MIXED_SPEC)
     out = d / "results.csv"
-    code = main([str(spec), "--out", str(out), "--workers", "2", "--keep-runs"])
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main([str(spec), "--out", str(out), "--workers", "2", "--keep-runs"])
+    (d / "stdout.txt").write_text(printed.getvalue())
     return spec, out, code
+
+
+def test_a_line_per_finished_scene(local_sweep):
+    """name, y_F, wall time, n done of N, and the limits in words; errors say so."""
+    spec, out, code = local_sweep
+    lines = [ln for ln in (out.parent / "stdout.txt").read_text().splitlines() if ln.startswith("sweep: ")
+             and "/6 " in ln]
+    assert len(lines) == 6
+    assert [ln.split()[1] for ln in lines] == [f"{i}/6" for i in range(1, 7)]
+    names = {r["scene_name"] for r in read_rows(out)}
+    assert {ln.split()[2].rstrip(":") for ln in lines} == names
+    assert sum(": error: SceneError: bed file" in ln for ln in lines) == 1
+    assert sum(" y_F " in ln and " s wall" in ln for ln in lines) == 5
+
+
+def test_row_line_says_the_limits_in_words():
+    from pymgran.sweep import row_line
+
+    ok = {"status": "ok", "scene_name": "rigid3", "final_depth_m": 0.0412, "wall_time_s": 3.21,
+          "reached_floor": False, "reached_wall": False, "at_rest": True, "stop_reason": "rest"}
+    assert row_line(ok, 2, 5) == "sweep: 2/5 rigid3: y_F 4.12 cm, 3.2 s wall"
+    bad = {**ok, "reached_floor": True, "reached_wall": True, "at_rest": False, "stop_reason": "t_max"}
+    assert row_line(bad, 5, 5).endswith("; floor-limited, wall-limited, never came to rest (stopped on t_max)")
 
 
 def test_failing_scene_is_recorded_and_the_others_finish(local_sweep, capsys):

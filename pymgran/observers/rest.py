@@ -38,6 +38,19 @@ class RestDetector(Observer):
         """displacement_max_m / window_s, m/s (None: no full window yet)."""
         return None if self.displacement_max_m is None else self.displacement_max_m / self.window_s
 
+    def quiet_time_s(self) -> float:
+        """How long, up to the window, no bead of the intruder has been farther than
+        displacement_m from where it is at the last sample, s (the window: at rest)."""
+        n = min(self._count, self.window)
+        if n < 2:
+            return 0.0
+        last = (self._count - 1) % self.window
+        order = [(last - j) % self.window for j in range(n)]  # newest first
+        dev = np.max(np.linalg.norm(self._ring[order] - self._ring[last], axis=-1), axis=-1)
+        moved = np.flatnonzero(dev >= self.displacement_m)
+        oldest_quiet = order[n - 1] if not len(moved) else order[moved[0] - 1] if moved[0] > 0 else last
+        return float(self._times[last] - self._times[oldest_quiet])
+
     def observe(self, state):
         p = state.intruder_pos
         if self._ring is None:
