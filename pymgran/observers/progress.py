@@ -100,5 +100,8 @@ class ProgressObserver(Observer):
                 f"{100 * self.fraction:.0f} % to rest, {self.ticker.wall_s:.1f} s wall")
 
     def finish(self, state):
+        if self.rest is not None and self.rest.stop and self.rest.rest_time_s is not None:
+            self.fraction = 1.0  # stopped at rest (between two of this observer's samples)
         if self.bar is not None:
+            self.bar.update(int(round(1000 * self.fraction)) - self._shown)
             self.bar.close()
