@@ -25,8 +25,8 @@ def test_progress_reaches_rest_long_before_t_max_and_logs_lines(monkeypatch, cap
 
     class Spy(ProgressObserver):
         def finish(self, state):
-            seen.append((self.fraction, state.t))
             super().finish(state)
+            seen.append((self.fraction, state.t))
 
     monkeypatch.setattr("pymgran.simulate.ProgressObserver", Spy)
     scene = small_scene(n=1, h0=0.05)
