@@ -1,0 +1,135 @@
+"""The Python API: build a scene, run it, read its numbers and track, render it.
+
+    from pymgran import api
+    scene = api.scene(intruder={"kind": "flexible", "n": 10}, bed={"depth_m": 0.1})
+    run = api.run(scene, out="renders/my_run", frames=True)
+    run.result["final_depth_m"], run.track["depth_m"]        # a dict, numpy arrays
+    api.render(run.out, video="renders/my_run/run.mp4")
+
+(docs/python_api.md has a complete example; the package's own ``pymgran.scene``
+and ``pymgran.render`` are modules, hence ``from pymgran import api``.)
+Everything is SI; bad values raise :class:`pymgran.errors.SceneError` naming the
+field and its allowed range, as on the command line.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import SceneError
+
+__all__ = ["scene", "run", "render", "Run"]
+
+
+def _merge(d: dict, key: str, value, where: str) -> None:
+    if key not in d:
+        raise SceneError(f"{where} has no field {key!r}; fields: {', '.join(d)}")
+    if isinstance(d[key], dict):
+        if not isinstance(value, dict):
+            raise SceneError(f"{where}.{key} is a section: give a dict of its fields, got {value!r}")
+        for k, v in value.items():
+            _merge(d[key], k, v, f"{where}.{key}")
+    else:
+        d[key] = value
+
+
+def scene(paths: dict | None = None, /, base=None, **sections):
+    """A validated Scene: ``base`` (default: the default Scene) with overrides.
+
+    sections: a dict per Scene section (``intruder={"kind": "jet", "rows": 25,
+    "columns": 5}``, ``bed={"depth_m": 0.1}``, ``glass={"law": "none"}``,
+    ``pymunk={"dt_s": 2.5e-4}``) or a plain value (``engine="reference"``);
+    paths: the same as dotted keys, ``{"bed.depth_m": 0.1, "drop.h0_m": 0.1}``.
+    A new intruder kind without a material takes that kind's default material."""
+    from .scene import Scene
+
+    d = copy.deepcopy((Scene() if base is None else base).to_dict())
+    old_kind = d["intruder"]["kind"]
+    nested: dict = {}
+    for path, value in (paths or {}).items():
+        node = nested
+        *heads, last = path.split(".")
+        for h in heads:
+            node = node.setdefault(h, {})
+        node[last] = value
+    for key, value in [*nested.items(), *sections.items()]:
+        _merge(d, key, value, "scene")
+    intr = d["intruder"]
+    given = {**nested.get("intruder", {}), **sections.get("intruder", {})}
+    if intr["kind"] != old_kind and "material" not in given:
+        intr["material"] = None
+    if intr["kind"] == "jet" and old_kind != "jet" and "rows" not in given and "columns" not in given:
+        intr["rows"], intr["columns"] = None, None  # n beads in one column
+    if intr["kind"] != "jet":
+        if "rows" not in given and "columns" not in given:
+            intr["rows"] = intr["columns"] = None
+    return Scene.from_dict(d)
+
+
+@dataclass
+class Run:
+    """What a run gave: ``result`` (the dict of result.json), ``track`` (track.csv's
+    columns as numpy arrays, e.g. ``t_s``, ``depth_m``, ``tilt_deg``), ``pos`` (every
+    intruder bead at every sample, (samples, beads, 2) m) and ``out`` (its folder, or None)."""
+
+    result: dict
+    track: dict
+    pos: np.ndarray
+    out: Path | None
+
+
+def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = None,
+        overwrite: bool = False, progress: bool = True) -> Run:
+    """Run a Scene; returns a :class:`Run`.
+
+    out: a folder for result.json, track.csv, scene.json (and states.npz with
+    frames); None keeps everything in memory. An existing run folder (one holding
+    result.json) is refused unless ``overwrite``. frames: record frames for
+    rendering at capture_hz (default 1000 Hz, the study's camera, at most the
+    sample rate) into out/states.npz (needs out)."""
+    from .analysis import track_table
+    from .naming import check_not_a_run
+    from .observers import TrackRecorder
+    from .observers.frames import DEFAULT_CAPTURE_HZ
+    from .simulate import simulate
+
+    if frames and out is None:
+        raise SceneError("frames=True needs an out folder (the frames go to out/states.npz)")
+    if capture_hz is not None and not frames:
+        raise SceneError("capture_hz is for frames=True")
+    if out is not None:
+        out = Path(out)
+        check_not_a_run(out, overwrite)
+    hz = None
+    if frames:
+        hz = min(DEFAULT_CAPTURE_HZ, scene.run.sample_hz) if capture_hz is None else capture_hz
+    track = TrackRecorder()
+    res = simulate(scene, out, observers=[track], progress=progress, capture_hz=hz)
+    radius = scene.intruder_material.radius_m
+    cols = track_table(scene.intruder.kind, track.t, track.pos, radius, res["surface_y_m"])
+    return Run(result=res, track={k: np.asarray(v) for k, v in cols.items()}, pos=track.pos, out=out)
+
+
+def render(run_dir, *, video=None, montage=None, snapshots=None, **options):
+    """Render a run folder's recorded frames (``api.run(..., frames=True)``).
+
+    video, montage, snapshots: output paths (None: not written; all None: the
+    three defaults, <scene name>.mp4, montage.png, snapshots.png in run_dir).
+    options: pymgran.render.outputs.RenderOptions fields (view="follow",
+    px_per_mm=..., fps=..., markers=False, ...). Returns the RenderReport."""
+    from .render.outputs import RenderOptions, render_outputs
+    from .render.record import load_states
+
+    states = load_states(run_dir)
+    if video is None and montage is None and snapshots is None:
+        d = states.path.parent
+        video, montage, snapshots = d / f"{states.name or d.name}.mp4", d / "montage.png", d / "snapshots.png"
+    try:
+        opt = RenderOptions(**options)
+    except (TypeError, ValueError) as exc:
+        raise SceneError(f"render options: {exc}") from None
+    return render_outputs(states, video=video, montage=montage, snapshots=snapshots, options=opt)
