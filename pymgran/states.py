@@ -2,16 +2,31 @@
 
 Frame capture (:mod:`pymgran.observers.frames`) writes it and rendering
 (:mod:`pymgran.render`) reads it; both import this module only, so the format
-is defined here and nowhere else.  A plain, *uncompressed* numpy ``.npz``
-(readable with ``np.load``; :func:`load_states` memory-maps ``pos``).  Keys:
+is defined here and nowhere else.  A compressed numpy ``.npz`` (``np.load``
+reads it). Format 2 stores the bead positions compactly, losslessly to 0.5
+micrometre: ``pos_delta_um`` holds them in whole micrometres, frame 0 as is and
+every later frame as its change from the frame before (a resting grain: zeros,
+which the compression all but removes); :func:`decode_positions` (np.cumsum x
+1e-6) gives ``pos`` back, in memory (F x n x 2 float32: 29 MB for 2000 frames
+of 1800 beads). Measured on a 25 x 5 jet on a 12 x 8 cm bed (560 beads, ~840
+frames at 1000 Hz): 4.5 kB per frame in format 1 (float32, uncompressed; 3.77
+MB), 0.77 kB in format 2 (0.65 MB, the full-rate intruder included). Format 1
+files (a plain float32 ``pos``, memory-mapped when read) are still read. Keys:
 
 ==================  ==================  =========================================
 key                 shape / dtype        meaning
 ==================  ==================  =========================================
 ``t``               (F,) float64         time of each frame, s (t = 0: impact start)
-``pos``             (F, n, 2) float32    bead centres, m, y up; the ``n_bed`` bed
-                                         grains first, then the intruder's beads
-                                         (bead ``n_bed`` = a rod's tip)
+``pos_delta_um``    (F, n, 2) int32      bead centres, um, y up, frame 0 absolute,
+                                         then frame-to-frame changes (format 1:
+                                         ``pos`` (F, n, 2) float32, m); the
+                                         ``n_bed`` bed grains first, then the
+                                         intruder's beads (bead ``n_bed`` = a
+                                         rod's tip)
+``intruder_t``,     (S,) float64,        the intruder alone at every sample of the
+``intruder_delta_`` (S, k, 2) int32      run (sample_hz, the full rate), s, and
+``um``                                   um as pos_delta_um; the frames above
+                                         are at capture_hz
 ``radius``          (n,) float32         bead radii, m
 ``kind``            (n,) uint8           :data:`KIND_CODES`: 0 bed (EPS), 1 rigid
                                          rod, 2 flexible rod, 3 jet bead
@@ -31,8 +46,9 @@ key                 shape / dtype        meaning
 ==================  ==================  =========================================
 
 :class:`StatesWriter` streams frames in chunks of :data:`CHUNK_FRAMES` to a raw
-``states.npz.pos.part`` file and wraps it into ``states.npz`` on ``close()``
-(written to ``.part`` and renamed: never a half-written file under the name).
+``states.npz.pos.part`` file and on ``close()`` encodes it
+(:func:`encode_positions`) into ``states.npz`` (written to ``.part`` and
+renamed: never a half-written file under the name).
 """
 
 from __future__ import annotations
@@ -46,9 +62,11 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["FORMAT_VERSION", "KIND_BED", "KIND_RIGID", "KIND_FLEXIBLE", "KIND_JET", "KIND_CODES", "STATES_NAME",
-           "CHUNK_FRAMES", "Record", "StatesWriter", "StatesBuffer", "States", "load_states", "states_path", "intruder_markers"]
+           "CHUNK_FRAMES", "encode_positions", "decode_positions", "Record", "StatesWriter", "StatesBuffer", "States", "load_states", "states_path", "intruder_markers"]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: the unit of pos_delta_um and intruder_delta_um, m
+POSITION_UNIT_M = 1e-6
 STATES_NAME = "states.npz"
 KIND_BED = 0
 KIND_RIGID = 1
@@ -107,6 +125,26 @@ def intruder_markers(kind: str, ipos: np.ndarray) -> dict[str, np.ndarray]:
     return {"tip": ipos[:, 0].astype(POS_DTYPE), "centre": centre, "tail": ipos[:, -1].astype(POS_DTYPE)}
 
 
+def encode_positions(pos, chunk: int = 256) -> np.ndarray:
+    """(F, n, 2) positions, m -> int32 micrometres, frame 0 absolute, then frame-to-frame
+    changes (see the module doc); rounding error at most 0.5 um. Reads pos in chunks
+    of frames (it may be a memmap)."""
+    F = len(pos)
+    out = np.empty(np.shape(pos), np.int32)
+    prev = None
+    for a in range(0, F, chunk):
+        q = np.rint(np.asarray(pos[a:a + chunk], np.float64) / POSITION_UNIT_M).astype(np.int64)
+        out[a:a + chunk] = np.diff(q, axis=0, prepend=q[:1] * 0 if prev is None else prev[None])
+        prev = q[-1]
+    return out
+
+
+def decode_positions(delta_um) -> np.ndarray:
+    """The inverse of :func:`encode_positions`: (F, n, 2) float32 positions, m."""
+    q = np.cumsum(np.asarray(delta_um), axis=0, dtype=np.int64)
+    return (q * POSITION_UNIT_M).astype(POS_DTYPE)
+
+
 class StatesWriter:
     """Streams captured frames to ``path`` (a states.npz; see the module doc).
 
@@ -131,6 +169,8 @@ class StatesWriter:
         self._chunk = np.empty((CHUNK_FRAMES, self.n, 2), POS_DTYPE)
         self._fill = 0
         self._t: list[float] = []
+        self._it: list[float] = []
+        self._ipos: list[np.ndarray] = []
         self.closed = False
 
     @property
@@ -145,6 +185,11 @@ class StatesWriter:
         self._fill += 1
         if self._fill == CHUNK_FRAMES:
             self._flush()
+
+    def append_intruder(self, t: float, intruder_pos) -> None:
+        """Add one sample of the intruder alone (every sample of the run: intruder_t / _delta_um)."""
+        self._it.append(float(t))
+        self._ipos.append(np.asarray(intruder_pos, np.float32).copy())
 
     def _flush(self) -> None:
         if self._fill:
@@ -164,12 +209,16 @@ class StatesWriter:
                 return None
             pos = np.memmap(self.raw_path, dtype=POS_DTYPE, mode="r", shape=(F, self.n, 2))
             markers = intruder_markers(self.intruder_kind, pos[:, self.n_bed:])
-            arrays = dict(t=np.asarray(self._t, np.float64), pos=pos, radius=self.radius, kind=self.kind,
+            k = self.n - self.n_bed
+            ipos = np.stack(self._ipos) if self._ipos else np.zeros((0, k, 2), np.float32)
+            arrays = dict(t=np.asarray(self._t, np.float64), pos_delta_um=encode_positions(pos),
+                          radius=self.radius, kind=self.kind,
                           **{f"markers_{k}": v for k, v in markers.items()}, **self.meta,
+                          intruder_t=np.asarray(self._it, np.float64), intruder_delta_um=encode_positions(ipos),
                           complete=np.bool_(complete), stopped_by=np.str_(stopped_by))
             tmp = self.path.with_name(self.path.name + ".part")
             with open(tmp, "wb") as f:
-                np.savez(f, **arrays)
+                np.savez_compressed(f, **arrays)
             del pos
             os.replace(tmp, self.path)
             return self.path
@@ -194,6 +243,9 @@ class StatesBuffer:
         self._t: list[float] = []
         self._pos: list[np.ndarray] = []
 
+    def append_intruder(self, t: float, intruder_pos) -> None:
+        """The file's full-rate intruder; not kept in memory (the track has it)."""
+
     @property
     def n_frames(self) -> int:
         return len(self._t)
@@ -206,8 +258,10 @@ class StatesBuffer:
         if not self._t:
             raise RuntimeError("no frame was captured yet")
         pos = np.stack(self._pos)
+        markers = intruder_markers(self.intruder_kind, pos[:, self.n_bed:])  # as the writer: before rounding
+        pos = decode_positions(encode_positions(pos))  # the file's micrometres
         return Record(t=np.asarray(self._t), pos=pos, radius=self.radius, kind=self.kind,
-                      markers=intruder_markers(self.intruder_kind, pos[:, self.n_bed:]),
+                      markers=markers,
                       cell=self.cell, surface_y=self.surface_y)
 
 
@@ -282,18 +336,20 @@ def _member_mmap(path: Path, zf: zipfile.ZipFile, name: str):
 def load_states(run, *, mmap: bool = True) -> States:
     """Read a run's states file (a run folder or the file).
 
-    With ``mmap`` (default) ``pos`` is memory-mapped from the file, so a long
-    run is rendered frame by frame without being read into memory.
+    Format 2: ``pos`` is decoded into memory. Format 1 with ``mmap`` (default):
+    ``pos`` is memory-mapped from the file.
     """
     path = states_path(run)
     with np.load(path, allow_pickle=False) as z:
         files = set(z.files)
-        missing = [k for k in ("t", "pos", "radius", "kind") if k not in files]
+        missing = [k for k in ("t", "radius", "kind") if k not in files]
+        if "pos" not in files and "pos_delta_um" not in files:
+            missing.append("pos")
         if missing:
             raise ValueError(f"{path} is not a states file: it lacks {', '.join(missing)}")
-        data = {k: z[k] for k in files if k != "pos"}
-    pos = None
-    if mmap:
+        data = {k: z[k] for k in files if k not in ("pos", "pos_delta_um")}
+        pos = decode_positions(z["pos_delta_um"]) if "pos_delta_um" in files else None  # format 2
+    if mmap and pos is None:
         with zipfile.ZipFile(path) as zf:
             pos = _member_mmap(path, zf, "pos.npy")
     if pos is None:

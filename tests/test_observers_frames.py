@@ -8,7 +8,7 @@ from pymgran.cli import main
 from pymgran.errors import SceneError, StabilityError
 from pymgran.observers import FrameCapture, Observer
 from pymgran.observers.frames import capture_interval
-from pymgran.states import load_states
+from pymgran.states import decode_positions, load_states
 from pymgran.simulate import simulate
 
 
@@ -58,10 +58,9 @@ def test_states_file_matches_track(tmp_path, attached):
     scene = short(small_scene(), 0.04)
     res = simulate(scene, tmp_path, progress=False, capture_hz=500)
     cap = [o for o in attached[-1] if isinstance(o, FrameCapture)]
-    assert len(cap) == 1 and cap[0].needs_bed and cap[0].interval == 2
+    assert len(cap) == 1 and cap[0].interval == 1 and cap[0].frame_every == 2
     st = load_states(tmp_path)
     rec = st.record
-    assert isinstance(rec.pos, np.memmap)  # read lazily, frame by frame
     assert st.complete and st.stopped_by == "" and st.capture_hz == 500
     assert st.name == scene.name and st.seed == scene.bed.seed and st.scene == scene
     track = np.load(tmp_path / "track.npz")
@@ -69,7 +68,17 @@ def test_states_file_matches_track(tmp_path, attached):
     assert res["frames"]["count"] == rec.n_frames == len(track["t"][::2])
     k = track["pos"].shape[1]
     assert rec.pos.shape == (rec.n_frames, st.n_bed + k, 2) and rec.pos.dtype == np.float32
-    assert np.allclose(st.intruder_pos, track["pos"][::2], atol=1e-7)
+    um = 0.5e-6 + 1e-7  # positions are stored to the micrometre (float32 rounding on top)
+    assert np.allclose(st.intruder_pos, track["pos"][::2], rtol=0, atol=um)
+    with np.load(tmp_path / "states.npz") as z:  # the intruder alone at every sample (the full rate)
+        assert np.allclose(z["intruder_t"], track["t"])
+        assert np.allclose(decode_positions(z["intruder_delta_um"]), track["pos"], rtol=0, atol=um)
+    # compact: frame-to-frame changes in um, compressed (a bed at rest: zeros)
+    import zipfile
+
+    raw = rec.n_frames * rec.n * 2 * 4  # format 1: float32, uncompressed
+    with zipfile.ZipFile(tmp_path / "states.npz") as zf:
+        assert zf.getinfo("pos_delta_um.npy").compress_size < raw / 1.6  # 2.1x right at impact
     assert (rec.kind[: st.n_bed] == 0).all() and (rec.kind[st.n_bed:] == 1).all()
     assert np.allclose(rec.markers["tip"], track["pos"][::2, 0], atol=1e-7)
     assert np.allclose(rec.markers["centre"], track["pos"][::2].mean(axis=1), atol=1e-7)

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from pymgran.states import CHUNK_FRAMES, KIND_CODES, StatesBuffer, StatesWriter, load_states
+from pymgran.states import CHUNK_FRAMES, KIND_CODES, StatesBuffer, StatesWriter, decode_positions, load_states
 
 
 def static(n_bed, k):
@@ -21,11 +21,14 @@ def test_writer_streams_in_chunks(tmp_path):
         assert w.raw_path.stat().st_size == (i + 1) // CHUNK_FRAMES * CHUNK_FRAMES * (n_bed + k) * 8
     path = w.close()
     st = load_states(path)
-    assert np.array_equal(np.asarray(st.record.pos), frames) and not w.raw_path.exists()
+    um = 0.5e-6 + 1e-8  # stored to the micrometre
+    assert np.allclose(np.asarray(st.record.pos), frames, rtol=0, atol=um) and not w.raw_path.exists()
     assert st.record.kind.tolist() == [0] * n_bed + [2] * k
-    assert np.array_equal(load_states(path, mmap=False).record.pos, frames)
+    assert np.allclose(load_states(path, mmap=False).record.pos, frames, rtol=0, atol=um)
     with np.load(path) as z:  # a plain npz for anyone else
-        assert z["pos"].shape == (F, n_bed + k, 2)
+        assert z["pos_delta_um"].shape == (F, n_bed + k, 2) and z["pos_delta_um"].dtype == np.int32
+        assert np.array_equal(decode_positions(z["pos_delta_um"]), st.record.pos)
+        assert np.array_equal(z["pos_delta_um"][0], np.rint(frames[0].astype(float) * 1e6))
 
 
 def test_buffer_gives_the_record_the_file_loads_as(tmp_path):

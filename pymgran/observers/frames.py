@@ -3,8 +3,13 @@
 Attached only when a video, montage or snapshots are asked for. Each frame is
 the bead positions, streamed to ``RUN_DIR/states.npz`` (format, writer and
 reader: :mod:`pymgran.states`); memory is one chunk of frames however long the
-run. The capture rate is ``sample_hz / round(sample_hz / capture_hz)``, a whole
-fraction of the run's sample clock (``scene.run.sample_hz``). A run stopped by
+run, plus the full-rate intruder (8 bytes per bead and sample: 2 MB for a
+125-bead jet over 2 s at 1000 Hz). The capture rate is ``sample_hz /
+round(sample_hz / capture_hz)``, a whole fraction of the run's sample clock
+(``scene.run.sample_hz``): a frame (bed and intruder) every that many samples,
+the intruder alone at every sample (``intruder_t`` / ``intruder_delta_um``).
+The observer is due at every sample and asks for the bed only at frame samples
+(``needs_bed``). A run stopped by
 an error or an interrupt still writes its frames, marked ``complete = False``.
 """
 
@@ -40,14 +45,14 @@ class FrameCapture(Observer):
     bed: the run's BedState (grain radii, walls, free surface).
     """
 
-    needs_bed = True
-
     def __init__(self, path, bed, capture_hz: float = DEFAULT_CAPTURE_HZ):
         self.path = path
         self.bed = bed
         self.capture_hz = float(capture_hz)
         capture_interval(self.capture_hz, self.capture_hz)  # validates > 0
         self.interval = 1
+        self.frame_every = 1
+        self._calls = 0
         self.effective_hz = self.capture_hz
         self.writer = None
         self.wall_s = 0.0
@@ -55,8 +60,8 @@ class FrameCapture(Observer):
 
     def start(self, engine, scene, layout):
         sample_hz = scene.run.sample_hz
-        self.interval = capture_interval(sample_hz, self.capture_hz)
-        self.effective_hz = sample_hz / self.interval
+        self.frame_every = capture_interval(sample_hz, self.capture_hz)
+        self.effective_hz = sample_hz / self.frame_every
         n_bed = len(self.bed)
         radius = np.concatenate([np.asarray(self.bed.radius, np.float32), np.asarray(layout.radius, np.float32)])
         kind = np.concatenate([np.full(n_bed, KIND_CODES["bed"], np.uint8),
@@ -67,8 +72,19 @@ class FrameCapture(Observer):
                       scene_json=scene.to_json())
         self.writer = StatesBuffer(**static) if self.path is None else StatesWriter(self.path, **static)
 
+    @property
+    def needs_bed(self) -> bool:
+        """The bed is read only for frames (the runner asks before each observe)."""
+        return self._calls % self.frame_every == 0
+
     def observe(self, state):
         t0 = time.perf_counter()
+        frame = self._calls % self.frame_every == 0
+        self._calls += 1
+        self.writer.append_intruder(state.t, state.intruder_pos)
+        if not frame:
+            self.wall_s += time.perf_counter() - t0
+            return None
         bed_pos = state.bed_pos if state.bed_pos is not None else np.zeros((0, 2))
         self.writer.append(state.t, bed_pos, state.intruder_pos)
         self.wall_s += time.perf_counter() - t0
