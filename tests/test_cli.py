@@ -113,3 +113,16 @@ def test_glass_options_reach_the_scene():
 
     viscous = build_scene(make_parser().parse_args(["run", "--glass", "none"]))
     assert viscous.materials.steel.wall_damping_kg_s > 10 * Scene().materials.steel.wall_damping_kg_s
+
+
+def test_run_summary_says_the_limits_in_words(tmp_path, capsys):
+    """`pymgran run` prints, in words, what result.json flags: floor- or wall-limited, not at rest."""
+    out = tmp_path / "run"
+    argv = ["run", "--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "3", "--t-max", "0.03",
+            "--no-video", "--out", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    res = json.loads((out / "result.json").read_text())
+    assert not res["at_rest"] and "never came to rest" in printed and "ended on t_max" in printed
+    assert ("floor-limited" in printed) == res["reached_floor"]
+    assert ("wall-limited" in printed) == res["reached_wall"]
