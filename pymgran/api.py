@@ -44,11 +44,13 @@ def scene(paths: dict | None = None, /, base=None, **sections):
     "columns": 5}``, ``bed={"depth_m": 0.1}``, ``glass={"law": "none"}``,
     ``pymunk={"dt_s": 2.5e-4}``) or a plain value (``engine="reference"``);
     paths: the same as dotted keys, ``{"bed.depth_m": 0.1, "drop.h0_m": 0.1}``.
-    A new intruder kind without a material takes that kind's default material."""
+    A new intruder kind without a material takes that kind's default material; a
+    new glass law without materials takes that law's calibrated betas (as
+    ``pymgran run --glass`` and sweeps do)."""
     from .scene import Scene
 
     d = copy.deepcopy((Scene() if base is None else base).to_dict())
-    old_kind = d["intruder"]["kind"]
+    old_kind, old_law = d["intruder"]["kind"], d["glass"]["law"]
     nested: dict = {}
     for path, value in (paths or {}).items():
         node = nested
@@ -67,7 +69,10 @@ def scene(paths: dict | None = None, /, base=None, **sections):
     if intr["kind"] != "jet":
         if "rows" not in given and "columns" not in given:
             intr["rows"] = intr["columns"] = None
-    return Scene.from_dict(d)
+    out = Scene.from_dict(d)
+    if "materials" not in nested and "materials" not in sections:
+        out = out.with_glass_calibration(old_law)
+    return out
 
 
 @dataclass

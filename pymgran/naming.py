@@ -34,14 +34,18 @@ def _num(value: float, scale: float = 1.0) -> tuple[str, bool]:
 
 
 def default_for(scene):
-    """The default Scene with this scene's intruder shape, drop height, bed seed and engine."""
+    """The default Scene with this scene's intruder shape, drop height, bed seed and engine,
+    and the materials calibrated for this scene's glass law (``--glass none`` picks that
+    law's beta: the word glass-none says it)."""
     from .scene import Intruder, Scene
 
     it = scene.intruder
     base = Scene()
     intr = Intruder(kind=it.kind, n=it.n, rows=it.rows, columns=it.columns)
+    law = base.replace(glass=dataclasses.replace(base.glass, law=scene.glass.law))
     return base.replace(intruder=intr, drop=dataclasses.replace(base.drop, h0_m=scene.drop.h0_m),
-                        bed=dataclasses.replace(base.bed, seed=scene.bed.seed), engine=scene.engine)
+                        bed=dataclasses.replace(base.bed, seed=scene.bed.seed), engine=scene.engine,
+                        materials=law.with_glass_calibration(base.glass.law).materials)
 
 
 def run_name(scene) -> str:

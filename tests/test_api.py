@@ -55,3 +55,12 @@ def test_run_in_memory_gives_arrays_and_writes_nothing(tmp_path, monkeypatch):
     assert r.track["depth_m"][-1] == pytest.approx(r.result["final_depth_m"])
     with pytest.raises(SceneError, match="needs an out folder"):
         api.run(s, frames=True)
+
+
+def test_a_new_glass_law_takes_its_calibrated_beta_like_the_cli():
+    from pymgran.cli import build_scene, make_parser
+
+    cli = build_scene(make_parser().parse_args(["run", "--glass", "none"]))
+    assert api.scene(glass={"law": "none"}) == cli
+    own = api.scene(glass={"law": "none"}, materials={"steel": {"wall_damping_kg_s": 2e-5}})
+    assert own.materials.steel.wall_damping_kg_s == 2e-5

@@ -69,3 +69,12 @@ def test_out_onto_a_run_needs_overwrite(tmp_path, capsys):
     # a folder without a run in it (no result.json) is simply used
     (tmp_path / "empty").mkdir()
     assert main(["run", *TINY, "--out", str(tmp_path / "empty")]) == 0
+
+
+def test_glass_law_word_covers_its_calibrated_beta():
+    """--glass none picks that law's beta: the word says it, no hash; a beta of one's own adds the hash."""
+    assert name_of("--glass", "none") == "rigid15_h15cm_seed0_pymunk_glass-none"
+    s = build_scene(make_parser().parse_args(["run", "--glass", "none"]))
+    own = s.replace(materials=dataclasses.replace(s.materials, steel=dataclasses.replace(
+        s.materials.steel, wall_damping_kg_s=3e-3)))
+    assert run_name(own) == "rigid15_h15cm_seed0_pymunk_glass-none_" + own.hash()[:8]
