@@ -56,7 +56,9 @@ def test_rod_tilt_grows_from_zero(runs, kind):
     track = np.genfromtxt(d / "track.csv", delimiter=",", names=True)
     assert track["tilt_deg"][0] == pytest.approx(0.0, abs=1e-6)
     assert res["final_tilt_deg"] > 1.0
-    assert res["final_tilt_deg"] == pytest.approx(abs(track["tilt_deg"][-1]), abs=1e-6)
+    last = abs(track["tilt_deg"][-1])  # signed tip-to-tail tilt, (-180, 180]; the final one is its line's, 0-90
+    assert 0.0 <= res["final_tilt_deg"] <= 90.0
+    assert res["final_tilt_deg"] == pytest.approx(min(last, 180.0 - last), abs=1e-6)
     assert res["turn_side"] in ("left", "right")
 
 
