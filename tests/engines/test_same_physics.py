@@ -9,7 +9,8 @@ import pytest
 from conftest import small_scene
 from pymgran.bed import get_bed
 from pymgran.engines.chipmunk import PymunkEngine
-from pymgran.engines.reference import _G_COEFF, _G_CONST, _GC, _GK, ReferenceEngine
+from pymgran.engines.reference import ReferenceEngine
+from pymgran.engines.reference_kernel import RB_GLASS_CONST, RB_GLASS_PER_LOAD
 from pymgran.intruder import layout_intruder
 from pymgran.scene import Glass, ReferenceNumerics
 
@@ -61,20 +62,21 @@ def test_both_engines_resolve_the_same_contact_physics(kind, glass):
         assert p.restitution == pytest.approx(e, rel=1e-12), name
         assert p.restitution_at(scene.reference.restitution_speed_m_s) == pytest.approx(e, abs=2e-3), name
     # the reference's contact tables are those pairs
-    m_tab, muw = ref._p["m_tab"], ref._p["muw"]
+    m_tab, muw = ref.tables.mu, ref.walls.mu
     assert m_tab[0, 0] == ref.pairs["eps-eps"].mu and m_tab[0, 1] == ref.pairs["intruder-eps"].mu
     assert np.all(muw[:nb] == ref.pairs["eps-wall"].mu) and np.all(muw[nb:] == ref.pairs["intruder-wall"].mu)
     # glass: the same law, the same static limits per body (const N, coeff N/N)
     pc, pk = _pymunk_glass(pm, len(pm.bed_bodies) + len(pm.intruder_bodies))
-    g = ref._p["glass"]
-    assert np.allclose(g[:nb, _G_CONST], pc[:nb], rtol=1e-12, atol=0)
-    assert np.allclose(g[:nb, _G_COEFF], pk[:nb], rtol=1e-12, atol=0)
+    gc, gk = ref.particles.glass_const, ref.particles.glass_per_load
+    assert np.allclose(gc[:nb], pc[:nb], rtol=1e-12, atol=0)
+    assert np.allclose(gk[:nb], pk[:nb], rtol=1e-12, atol=0)
     if kind == "rigid":  # one body in both engines
-        assert ref._p["rb"][_GC] == pytest.approx(pc[nb]) and ref._p["rb"][_GK] == pytest.approx(pk[nb])
+        rb = ref.rigid.body
+        assert rb[RB_GLASS_CONST] == pytest.approx(pc[nb]) and rb[RB_GLASS_PER_LOAD] == pytest.approx(pk[nb])
     else:
-        assert np.allclose(g[nb:, _G_CONST], pc[nb:]) and np.allclose(g[nb:, _G_COEFF], pk[nb:])
+        assert np.allclose(gc[nb:], pc[nb:]) and np.allclose(gk[nb:], pk[nb:])
     if glass.law == "none":
-        assert not pc.any() and not pk.any() and not g[:, :2].any()
+        assert not pc.any() and not pk.any() and not gc.any() and not gk.any()
     elif glass.law == "janssen":
         assert pk[:nb] == pytest.approx(scene.materials.eps.glass_friction * glass.tilt_sine)
     else:
