@@ -127,7 +127,7 @@ def render(run_dir, *, video=None, montage=None, snapshots=None, **options):
     options: pymgran.render.outputs.RenderOptions fields (view="follow",
     px_per_mm=..., fps=..., markers=False, ...). Returns the RenderReport."""
     from .render.outputs import RenderOptions, render_outputs
-    from .render.record import load_states
+    from .states import load_states
 
     states = load_states(run_dir)
     if video is None and montage is None and snapshots is None:
