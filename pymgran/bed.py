@@ -256,13 +256,13 @@ def _settle(scene, pos, radius, mass, friction, vel, max_s, label):
     rest, rest speed). Rest speed: max over grains of |x(t) - x(t - W)| / W, m/s, with
     W = SETTLE_REST_WINDOW_S (inf before a window has passed); at rest below
     SETTLE_REST_SPEED_M_S, judged from 0.2 s on."""
-    from types import SimpleNamespace
+    import dataclasses
 
-    from .engines.chipmunk import BodyBatch, add_discs, add_walls, make_space, use_spatial_hash
     import pymunk.batch as pb
 
-    numerics = SimpleNamespace(iterations=SETTLE_ITERATIONS, collision_slop_m=scene.pymunk.collision_slop_m,
-                               collision_bias=scene.pymunk.collision_bias)
+    from .engines.chipmunk import BodyBatch, add_discs, add_walls, make_space, use_spatial_hash
+
+    numerics = dataclasses.replace(scene.pymunk, iterations=SETTLE_ITERATIONS)  # the scene's slop and bias
     space = make_space(numerics, scene.drop.gravity_m_s2)
     space.damping = 0.5  # preparation only: a mild global drag speeds up settling
     add_walls(space, scene.cell, 2 * float(np.median(radius)))

@@ -43,19 +43,20 @@ README.md (plot, tables, the recommended setting).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import math
 import os
 import statistics
-import sys
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
+
+from .bench_report import plot, write_readme
+from .bench_stats import attach_errors, failed_configs, recommend, skip_table, summarise
+from .tables import write_csv
 
 SCENES = {
     "bead": dict(kind="jet", rows=1, columns=1),
@@ -145,21 +146,8 @@ def make_scene(label, seed, width_m, depth_m, *, engine="pymunk", numerics=None,
                  skip=Skipping(freeze_bed=freeze), **kw)
 
 
-def no_skip(scene):
-    """``pymgran run --no-skip``: the scene with every skip switched off, and a newly settled bed.
-
-    Off: the frozen far bed, stop at rest (the run goes to t_max), the bed cache.
-    The analytic free fall is not a Scene switch (intruder.layout_intruder always
-    skips the fall); the benchmark measures it with ``run_scene(freefall=False)``."""
-    from .bed import get_bed
-
-    scene = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=False),
-                          run=dataclasses.replace(scene.run, stop_at_rest=False))
-    return scene, get_bed(scene, use_cache=False)
-
-
 def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=True) -> dict:
-    """One run as ``simulate`` does it (guard, freezer, track, rest), with the benchmark's switches.
+    """One run assembled as ``simulate`` does it (simulate.build_run), with the benchmark's switches.
 
     freefall=False: the intruder starts at rest at its release height and falls
     through the empty cell in the engine (time is then counted from the moment the
@@ -167,10 +155,9 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
     whole bed at every sample, in memory. Returns scalars plus the centre track."""
     from .analysis import final_numbers
     from .bed import get_bed
-    from .engines import make_engine
     from .intruder import layout_intruder
-    from .observers import BedFreezer, FrameCapture, RestDetector, StabilityGuard, TrackRecorder
     from .runner import run
+    from .simulate import build_run
 
     t0 = time.perf_counter()
     if bed is None:
@@ -183,34 +170,22 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
         rail = layout.pos + np.array([0.0, layout.fall_height_m]) if layout.release_pos is None else layout.release_pos
         layout = dataclasses.replace(layout, pos=rail, release_pos=None,
                                      velocity=np.zeros(2), fall_time_s=0.0, fall_height_m=0.0)
+    rc = scene.run
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the reference's dt-above-bound warning: flagged below
-        engine = make_engine(scene, bed, layout)
-    rc = scene.run
-    obs = [StabilityGuard(scene, bed), TrackRecorder()]
-    track = obs[1]
-    freezer = None
-    if scene.skip.freeze_bed and len(bed) and engine.supports_freezing:
-        freezer = BedFreezer(scene)
-        obs.insert(1, freezer)
-    rest = None
-    if rc.stop_at_rest:
-        rest = RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz)
-        obs.append(rest)
-    if record_all:
-        obs.append(FrameCapture(None, bed, rc.sample_hz))
-    outcome = run(engine, obs, t_max_s=rc.t_max_s + t_shift, sample_hz=rc.sample_hz, scene=scene, layout=layout)
+        engine, obs = build_run(scene, bed, layout=layout, capture_hz=rc.sample_hz if record_all else None)
+    outcome = run(engine, list(obs), t_max_s=rc.t_max_s + t_shift, sample_hz=rc.sample_hz, scene=scene, layout=layout)
     t2, c2 = time.perf_counter(), time.process_time()
     radius = float(layout.radius[0])
     final = final_numbers(layout.kind, outcome.state.intruder_pos, radius, bed.surface_y)
     at_rest = outcome.reason == "rest"
     return dict(final_depth_m=final["final_depth_m"], wall_s=t2 - t1, cpu_s=c2 - c1, loop_s=outcome.wall_time_s, bed_s=t1 - t0,
                 steps=outcome.steps, dt_s=engine.dt, stop_reason=outcome.reason,
-                stop_time_s=(rest.rest_time_s if at_rest else outcome.state.t) - t_shift,
+                stop_time_s=(obs.rest.rest_time_s if at_rest else outcome.state.t) - t_shift,
                 reached_floor=bool(outcome.state.intruder_pos[:, 1].min() - radius < bed.walls[2] + radius),
                 above_bound=bool(engine.dt > engine.stability_bound),
-                frozen_fraction=None if freezer is None else freezer.mean_frozen_fraction,
-                bed_particles=len(bed), t=track.t - t_shift, centre=track.pos.mean(axis=1))
+                frozen_fraction=None if obs.freezer is None else obs.freezer.mean_frozen_fraction,
+                bed_particles=len(bed), t=obs.track.t - t_shift, centre=obs.track.pos.mean(axis=1))
 
 
 # -- jobs --------------------------------------------------------------------------------
@@ -311,21 +286,23 @@ def _prepare_bed(args):
 
 
 def run_jobs(jobs, workers: int, log=print, partial=None) -> list[dict]:
-    """Settle the beds once (in the pool), then run every job; rows in job order.
+    """Settle the beds once (on the executor), then run every job; rows in job order.
 
     partial: a path; the rows done so far (with their tracks) are pickled there after
     every run, so that an interrupted benchmark can still be summarised (``finish``)."""
+    from .executor import map_tasks, run_tasks
+
     beds = sorted({(DEFAULT_SCENE, j["seed"], j["width_m"], j["depth_m"]) for j in jobs})
     rows = [None] * len(jobs)
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        for _ in ex.map(_prepare_bed, beds):
-            pass
-        log(f"beds ready ({len(beds)}) after {time.perf_counter() - t0:.0f} s")
-        futures = {ex.submit(run_job, j): i for i, j in enumerate(jobs)}
-        for k, fut in enumerate(as_completed(futures), 1):
-            i = futures[fut]
-            r = rows[i] = fut.result()
+    map_tasks(_prepare_bed, beds, workers=workers)
+    log(f"beds ready ({len(beds)}) after {time.perf_counter() - t0:.0f} s")
+    results = run_tasks(run_job, jobs, workers=workers)
+    try:
+        for k, (i, r, exc) in enumerate(results, 1):
+            if exc is not None:  # run_job turns a failed run into a row: this is a lost worker
+                raise exc
+            rows[i] = r
             what = r["variant"] or (f"dt {r['dt_s']:.3g} it {r['iterations']}" if r["engine"] == "pymunk"
                                     else f"dt {r['dt_s']:.3g}")
             depth = f"{r['final_depth_m'] * 100:5.2f} cm" if r["status"] == "ok" else r.get("error", "")
@@ -333,6 +310,8 @@ def run_jobs(jobs, workers: int, log=print, partial=None) -> list[dict]:
                 f"{what} seed {r['seed']}: {depth} in {r.get('wall_s') or 0:.2f} s")
             if partial is not None:
                 _dump(partial, [x for x in rows if x is not None])
+    finally:
+        results.close()
     return rows
 
 
@@ -343,199 +322,6 @@ def _dump(path, rows) -> None:
     with open(tmp, "wb") as f:
         pickle.dump(rows, f)
     os.replace(tmp, path)
-
-
-# -- errors against the converged reference ------------------------------------------------
-def track_rms(t_a, c_a, t_b, c_b) -> float:
-    """RMS distance between two centre tracks over the time both cover (1 ms grid)."""
-    t_end = min(t_a[-1], t_b[-1])
-    if t_end <= 0:
-        return float("nan")
-    t = np.linspace(0.0, t_end, max(2, int(t_end / 1e-3) + 1))
-    a = np.column_stack([np.interp(t, t_a, c_a[:, i]) for i in range(2)])
-    b = np.column_stack([np.interp(t, t_b, c_b[:, i]) for i in range(2)])
-    return float(np.sqrt(np.mean(np.sum((a - b) ** 2, axis=1))))
-
-
-def attach_errors(rows: list[dict], ref_dt: float) -> None:
-    """error_rel, y_conv_m, track_rms_m of every grid row against the reference at ref_dt (same scene, seed)."""
-    conv = {(r["scene"], r["seed"]): r for r in rows
-            if r["group"] == "grid" and r["engine"] == "reference" and r["status"] == "ok"
-            and abs(r["dt_s"] - ref_dt) < 1e-12}
-    for r in rows:
-        if r["group"] != "grid" or r["status"] != "ok":
-            continue
-        c = conv.get((r["scene"], r["seed"]))
-        if c is None:
-            continue
-        r["y_conv_m"] = c["final_depth_m"]
-        r["error_rel"] = abs(r["final_depth_m"] - c["final_depth_m"]) / c["final_depth_m"]
-        r["track_rms_m"] = track_rms(r["_t"], r["_c"], c["_t"], c["_c"])
-
-
-def config_key(r):
-    return (r["scene"], r["engine"], r["dt_s"], r["iterations"], r["collision_slop_m"], r["collision_bias"])
-
-
-def pareto_mask(x, y) -> np.ndarray:
-    """True for points no other point beats in both x and y (lower is better)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    keep = np.ones(len(x), bool)
-    for i in range(len(x)):
-        keep[i] = not np.any((x <= x[i]) & (y <= y[i]) & ((x < x[i]) | (y < y[i])))
-    return keep
-
-
-def summarise(rows: list[dict]) -> list[dict]:
-    groups: dict = {}
-    failed: dict = {}
-    for r in rows:
-        if r["group"] == "grid" and r["status"] == "ok" and r.get("y_conv_m") is not None:
-            groups.setdefault(config_key(r), []).append(r)
-        elif r["group"] == "grid" and r["status"] != "ok":
-            failed[config_key(r)] = failed.get(config_key(r), 0) + 1
-    ref5 = {}
-    out = []
-    for key, rs in groups.items():
-        y = np.array([r["final_depth_m"] for r in rs])
-        yc = np.array([r["y_conv_m"] for r in rs])
-        s = dict(zip(("scene", "engine", "dt_s", "iterations", "collision_slop_m", "collision_bias"), key))
-        s.update(seeds=len(rs), failed=failed.get(key, 0), wall_s_median=float(np.median([r["wall_s"] for r in rs])),
-                 cpu_s_median=float(np.median([r["cpu_s"] for r in rs])),
-                 y_mean_m=float(y.mean()), y_sem_m=float(y.std(ddof=1) / math.sqrt(len(y))) if len(y) > 1 else None,
-                 y_conv_mean_m=float(yc.mean()), error_mean_rel=float(abs(y.mean() - yc.mean()) / yc.mean()),
-                 # how well the seeds resolve that error: the two means' standard errors combined
-                 # (chaos makes a run and its converged twin independent draws)
-                 error_sem_rel=(float(math.hypot(y.std(ddof=1), yc.std(ddof=1)) / math.sqrt(len(y)) / yc.mean())
-                                if len(y) > 1 and not np.array_equal(y, yc) else None),   # None: converged itself
-                 error_rel_mean=float(np.mean([r["error_rel"] for r in rs])),
-                 track_rms_m_mean=float(np.nanmean([r["track_rms_m"] for r in rs])))
-        if s["engine"] == "reference" and abs(s["dt_s"] - 5e-6) < 1e-12:
-            ref5[s["scene"]] = s["cpu_s_median"]
-        out.append(s)
-    for s in out:
-        s["speedup_vs_ref5us"] = ref5[s["scene"]] / s["cpu_s_median"] if s["scene"] in ref5 else None
-    for scene in {s["scene"] for s in out}:
-        for s in out:
-            s.setdefault("pareto", False)  # a configuration with a failed run is never on the front
-        mine = [s for s in out if s["scene"] == scene and not s["failed"]]
-        mask = pareto_mask([s["cpu_s_median"] for s in mine], [max(s["error_mean_rel"], 1e-4) for s in mine])
-        for s, m in zip(mine, mask):
-            s["pareto"] = bool(m)
-    out.sort(key=lambda s: (s["scene"], s["engine"], s["cpu_s_median"]))
-    return out
-
-
-# -- outputs --------------------------------------------------------------------------------
-def _fmt(v):
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v) if math.isfinite(v) else ""
-    return str(v)
-
-
-def write_csv(path: Path, rows, columns) -> None:
-    tmp = path.with_name(path.name + ".part")
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(columns)
-        for r in rows:
-            w.writerow([_fmt(r.get(c)) for c in columns])
-    os.replace(tmp, path)
-
-
-def cfg_label(s) -> str:
-    if s["engine"] == "reference":
-        return f"ref {s['dt_s'] * 1e6:g}us"
-    lab = f"1/{round(1 / s['dt_s'])} it{s['iterations']}"
-    if s["collision_slop_m"] is not None and abs(s["collision_slop_m"] - 2e-5) > 1e-12:
-        lab += f" slop{s['collision_slop_m']:g}"
-    if s["collision_bias"] is not None and abs(s["collision_bias"] - 1e-3) > 1e-12:
-        lab += f" bias{s['collision_bias']:g}"
-    return lab
-
-
-def plot(summary, path: Path, floor=1e-3) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    scenes = sorted({s["scene"] for s in summary}, key=list(SCENES).index)
-    ncol = min(2, len(scenes))
-    nrow = math.ceil(len(scenes) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(6.2 * ncol, 4.6 * nrow), squeeze=False)
-    colours = {"pymunk": "tab:blue", "reference": "tab:red"}
-    for ax, scene in zip(axes.flat, scenes):
-        mine = [s for s in summary if s["scene"] == scene]
-        for eng in ("pymunk", "reference"):
-            pts = [s for s in mine if s["engine"] == eng]
-            if not pts:
-                continue
-            ok = [s for s in pts if not s["failed"]]
-            bad = [s for s in pts if s["failed"]]
-            # up to error + 2 standard errors: how far off the setting may be, given the seeds' scatter
-            for i, s in enumerate(p for p in ok if p.get("error_sem_rel")):
-                y0 = max(s["error_mean_rel"], floor)
-                ax.plot([s["cpu_s_median"]] * 2, [y0, y0 + 2 * s["error_sem_rel"]], c=colours[eng], alpha=0.3,
-                        lw=2, zorder=1, label=f"{eng}: error + 2 sem" if i == 0 else None)
-            ax.scatter([s["cpu_s_median"] for s in ok], [max(s["error_mean_rel"], floor) for s in ok],
-                       c=colours[eng], label=eng, s=30, zorder=3)
-            if bad:
-                ax.scatter([s["cpu_s_median"] for s in bad], [max(s["error_mean_rel"], floor) for s in bad],
-                           c=colours[eng], marker="x", s=30, zorder=3, label=f"{eng}: some seeds unstable")
-            for s in pts:
-                ax.annotate(cfg_label(s) + (f" ({s['failed']} failed)" if s["failed"] else ""),
-                            (s["cpu_s_median"], max(s["error_mean_rel"], floor)), fontsize=6.5,
-                            xytext=(3, 2), textcoords="offset points")
-        front = sorted([s for s in mine if s.get("pareto")], key=lambda s: s["cpu_s_median"])
-        ax.step([s["cpu_s_median"] for s in front], [max(s["error_mean_rel"], floor) for s in front], where="post",
-                c="k", lw=1, alpha=0.6, label="Pareto front", zorder=2)
-        ax.scatter([s["cpu_s_median"] for s in front], [max(s["error_mean_rel"], floor) for s in front],
-                   facecolors="none", edgecolors="k", s=90, zorder=4)
-        ax.axhline(0.05, c="tab:green", ls="--", lw=0.8, label="5 % target")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("run time per run, s (process CPU = wall time on an idle core; median over seeds)")
-        ax.set_ylabel("|<y_F> - <y_F,conv>| / <y_F,conv>")
-        ax.set_title(f"{scene} (seed means; floor {floor:g} = converged itself)", fontsize=9)
-        ax.grid(True, which="both", alpha=0.25)
-        ax.legend(fontsize=7, loc="best")
-    for ax in list(axes.flat)[len(scenes):]:
-        ax.axis("off")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def skip_table(rows) -> list[dict]:
-    """Per skip variant: median wall time, speed-up of all_on over it, y_F change against all_on per seed."""
-    sk = [r for r in rows if r["group"] in ("skip", "width") and r["status"] == "ok"]
-    by = {}
-    for r in sk:
-        by.setdefault((r["group"], r["variant"]), {})[r["seed"]] = r
-    on = by.get(("skip", "all_on"), {})
-    out = []
-    for (group, variant), seeds in by.items():
-        ref = on if group == "skip" else by.get(("width", "x1_" + variant.split("_", 1)[1]), {})
-        common = sorted(set(seeds) & set(ref))
-        dy = [seeds[s]["final_depth_m"] - ref[s]["final_depth_m"] for s in common]
-        rel = [abs(d) / ref[s]["final_depth_m"] for d, s in zip(dy, common)]
-        wall = float(np.median([r["cpu_s"] for r in seeds.values()]))
-        wall_ref = float(np.median([ref[s]["cpu_s"] for s in common])) if common else float("nan")
-        out.append(dict(group=group, variant=variant, seeds=len(seeds), cpu_s_median=wall,
-                        wall_s_median=float(np.median([r["wall_s"] for r in seeds.values()])),
-                        time_ratio=wall / wall_ref if wall_ref else None,
-                        y_mean_m=float(np.mean([r["final_depth_m"] for r in seeds.values()])),
-                        dy_max_cm=100 * max(map(abs, dy)) if dy else None,
-                        dy_mean_cm=100 * float(np.mean(dy)) if dy else None,
-                        rel_change_max=max(rel) if rel else None,
-                        frozen_fraction=np.mean([r["frozen_fraction"] or 0 for r in seeds.values()])))
-    out.sort(key=lambda d: (d["group"], d["variant"]))
-    return out
 
 
 # -- overhead -------------------------------------------------------------------------------
@@ -550,7 +336,7 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
        does) against ``PymunkEngine.step`` alone over the same ``run_steps`` steps
        from the same start (deterministic: the same trajectory), CPU time."""
     from .bed import get_bed
-    from .engines.chipmunk import PymunkEngine
+    from .engines import make_engine
     from .intruder import layout_intruder
     from .runner import steps_per_sample
 
@@ -559,7 +345,7 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
         bed = get_bed(scene)
     else:
         scene = scene.replace(cell=dataclasses.replace(scene.cell, width_m=float(bed.walls[1])))
-    eng = PymunkEngine(scene, bed, layout_intruder(scene, bed))
+    eng = make_engine(scene, bed, layout_intruder(scene, bed))  # pymunk: make_scene's default
     space, dt = eng.space, eng.dt
     eng.step(20)
     bare, wrapped = [], []
@@ -577,7 +363,7 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
     corr = (time.perf_counter() - t) / steps
     # runner against engine.step on the same trajectory
     sc = scene.replace(run=dataclasses.replace(scene.run, t_max_s=run_steps * dt, stop_at_rest=False))
-    e2 = PymunkEngine(sc, bed, layout_intruder(sc, bed))
+    e2 = make_engine(sc, bed, layout_intruder(sc, bed))
     k = steps_per_sample(dt, sc.run.sample_hz)
     c0 = time.process_time()
     for _ in range(run_steps // k):
@@ -596,100 +382,6 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
 
 
 # -- the whole benchmark -----------------------------------------------------------------------
-def recommend(summary, max_error=0.05):
-    """The fastest pymunk configuration whose seed-mean error is <= max_error on every scene it ran."""
-    by = {}
-    scenes = {s["scene"] for s in summary}
-    for s in summary:
-        if s["engine"] == "pymunk":
-            by.setdefault(config_key(s)[2:], []).append(s)
-    cands = []
-    for cfg, ss in by.items():
-        if {s["scene"] for s in ss} != scenes:
-            continue
-        worst = max(s["error_mean_rel"] if not s["failed"] else math.inf for s in ss)
-        wall = sum(s["cpu_s_median"] for s in ss)
-        cands.append((worst <= max_error, -wall if worst <= max_error else -worst, cfg, worst, wall, ss))
-    if not cands:
-        return None
-    cands.sort(key=lambda c: (c[0], c[1] if math.isfinite(c[1]) else -1e300), reverse=True)
-    ok, _, cfg, worst, wall, ss = cands[0]
-    # error + 2 standard errors: how far off the setting may be, given the seeds' scatter
-    upper = {s["scene"]: s["error_mean_rel"] + 2 * (s.get("error_sem_rel") or math.inf) for s in ss}
-    return dict(meets_target=ok, dt_s=cfg[0], iterations=cfg[1], collision_slop_m=cfg[2], collision_bias=cfg[3],
-                worst_error_mean_rel=worst, total_wall_s=wall, worst_error_upper_rel=max(upper.values()),
-                worst_upper_scene=max(upper, key=upper.get),
-                min_speedup_vs_ref5us=min((s["speedup_vs_ref5us"] for s in ss if s["speedup_vs_ref5us"]), default=None),
-                per_scene={s["scene"]: dict(error_mean_rel=s["error_mean_rel"], cpu_s=s["cpu_s_median"],
-                                            speedup_vs_ref5us=s["speedup_vs_ref5us"]) for s in ss})
-
-
-def failed_configs(rows) -> list[str]:
-    """Grid configurations of which every run failed (no summary row), with the first error."""
-    ok = {config_key(r) for r in rows if r["group"] == "grid" and r["status"] == "ok"}
-    out = {}
-    for r in rows:
-        if r["group"] == "grid" and r["status"] != "ok" and config_key(r) not in ok:
-            out.setdefault(config_key(r), r.get("error", ""))
-    return [f"{k[0]} {cfg_label(dict(zip(('scene', 'engine', 'dt_s', 'iterations', 'collision_slop_m', 'collision_bias'), k)))}"
-            f": all seeds failed ({e[:160]})" for k, e in out.items()]
-
-
-def write_readme(out: Path, plan, summary, skips, overhead, rec, elapsed, ref_dt, failures=()) -> None:
-    L = [f"# Run time against error ({'quick' if plan.width_m < 0.2 else 'full'} benchmark)", "",
-         f"Bed {plan.width_m:g} x {plan.depth_m:g} m, seeds {list(plan.seeds)}, H0 = {H0_M} m; converged = the "
-         f"reference (friction on) at dt = {ref_dt * 1e6:g} us, same bed seed. Error = |<y_F> - <y_F,conv>| / "
-         f"<y_F,conv> on seed means (the runs are chaotic: per-seed errors, column error_rel_mean, are dominated "
-         f"by path scatter). Wall time = engine construction + loop, bed from the cache, median over seeds. "
-         + (f"Total benchmark time {elapsed:.0f} s." if elapsed is not None else
-            "Summarised again from rows.pkl (the runs' times are in the table).")
-         + " error +/- sem: the seed-mean error and the standard error of the two means combined.",
-         "", "![time vs error](time_vs_error.png)", "",
-         "| scene | engine | setting | failed | CPU s | wall s | speed-up vs ref 5 us | <y_F> cm | +/- sem | <y_F,conv> cm | "
-         "error (means) +/- sem | error (per seed, mean) | track RMS mm | front |",
-         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    for s in summary:
-        L.append(f"| {s['scene']} | {s['engine']} | {cfg_label(s)} | {s['failed']} | {s['cpu_s_median']:.2f} | "
-                 f"{s['wall_s_median']:.2f} | "
-                 f"{(s['speedup_vs_ref5us'] or float('nan')):.2f} | {s['y_mean_m'] * 100:.2f} | "
-                 f"{(s['y_sem_m'] or 0) * 100:.2f} | {s['y_conv_mean_m'] * 100:.2f} | {s['error_mean_rel'] * 100:.1f} "
-                 f"+/- {(s.get('error_sem_rel') or math.nan) * 100:.1f} % | "
-                 f"{s['error_rel_mean'] * 100:.1f} % | {s['track_rms_m_mean'] * 1e3:.1f} | "
-                 f"{'*' if s['pareto'] else ''} |")
-    if failures:
-        L += ["", "Configurations with no successful run:", ""] + [f"- {f}" for f in failures]
-    if skips:
-        L += ["", "## Skipping (default scene rigid15, pymunk defaults; change of y_F against all skips on, same seeds)",
-              "", "| group | variant | CPU s | wall s | time / all_on (CPU) | <y_F> cm | max abs dy_F cm | mean dy_F cm | "
-              "max rel change | frozen fraction |", "|---|---|---|---|---|---|---|---|---|---|"]
-        for d in skips:
-            L.append(f"| {d['group']} | {d['variant']} | {d['cpu_s_median']:.2f} | {d['wall_s_median']:.2f} | {(d['time_ratio'] or 0):.2f} | "
-                     f"{d['y_mean_m'] * 100:.2f} | {(d['dy_max_cm'] or 0):.2f} | {(d['dy_mean_cm'] or 0):+.2f} | "
-                     f"{(d['rel_change_max'] or 0) * 100:.1f} % | {d['frozen_fraction']:.2f} |")
-    if overhead:
-        o = overhead
-        L += ["", "## Overhead (pymunk loop, default scene)", "",
-              f"bed {o['bed_particles']} grains, {o['iterations']} iterations, dt {o['dt_s']:g} s: bare space.step "
-              f"{o['bare_ms_per_step']:.3f} ms/step, PymunkEngine.step {o['engine_ms_per_step']:.3f} ms/step "
-              f"(median of {o['repeats']} x {o['steps_per_repeat']} steps, alternated on the same space; ratio "
-              f"{o['engine_ratio']:.3f}); the damping correction alone (batch read, numpy, batch write) "
-              f"{o['damping_ms_per_step']:.3f} ms/step. Runner loop with guard, track and rest detector against "
-              f"PymunkEngine.step alone on the same {o['run_steps']} steps: {o['runner_loop_cpu_ms_per_step']:.3f} vs "
-              f"{o['engine_loop_cpu_ms_per_step']:.3f} ms/step CPU (ratio {o['runner_over_engine']:.3f}; "
-              f"{o['runner_over_bare']:.3f} to bare space.step)."]
-    if rec:
-        L += ["", "## Recommended pymunk setting", "",
-              f"dt = 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations, slop {rec['collision_slop_m']:g} m, "
-              f"bias {rec['collision_bias']:g}: worst seed-mean error {rec['worst_error_mean_rel'] * 100:.1f} % "
-              f"({'meets' if rec['meets_target'] else 'does NOT meet'} the 5 % target), smallest speed-up against the "
-              f"reference at 5 us {rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x (CPU time). With the seeds' "
-              f"scatter, error + 2 standard errors reaches {rec['worst_error_upper_rel'] * 100:.0f} % "
-              f"({rec['worst_upper_scene']}): "
-              + ("the 5 % is resolved on every scene." if rec["worst_error_upper_rel"] <= 0.05 else
-                 "these seeds do not resolve a 5 % error there; more seeds would.")]
-    (out / "README.md").write_text("\n".join(L) + "\n")
-
-
 def run_benchmark(plan: Plan, out, workers: int = 2, log=print) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -713,14 +405,14 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
             rows = pickle.load(f)
     ref_dt = min(plan.ref_dts)
     attach_errors(rows, ref_dt)
-    write_csv(out / "time_vs_error.csv", rows, COLUMNS)
+    write_csv(out / "time_vs_error.csv", rows, COLUMNS, nonfinite="")
     summary = summarise(rows)
-    write_csv(out / "time_vs_error_summary.csv", summary, SUMMARY_COLUMNS)
+    write_csv(out / "time_vs_error_summary.csv", summary, SUMMARY_COLUMNS, nonfinite="")
     skips = skip_table(rows)
     if skips:
-        write_csv(out / "skip_summary.csv", skips, tuple(skips[0]))
+        write_csv(out / "skip_summary.csv", skips, tuple(skips[0]), nonfinite="")
     if summary:
-        plot(summary, out / "time_vs_error.png")
+        plot(summary, out / "time_vs_error.png", tuple(SCENES))
     overhead = None
     if not plan.overhead and (out / "overhead.json").exists():   # measured before: kept
         overhead = json.loads((out / "overhead.json").read_text())
@@ -736,61 +428,8 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
             f"engine.step {overhead['runner_over_engine']:.3f}, runner loop / bare {overhead['runner_over_bare']:.3f}")
     rec = recommend(summary) if summary else None
     elapsed = time.perf_counter() - t0
-    write_readme(out, plan, summary, skips, overhead, rec, None if again else elapsed, ref_dt, failed_configs(rows))
+    write_readme(out, plan, summary, skips, overhead, rec, None if again else elapsed, ref_dt, failed_configs(rows), H0_M)
     log(f"wrote {out / 'time_vs_error.csv'}, {out / 'time_vs_error.png'}, {out / 'README.md'} in {elapsed:.0f} s")
     return dict(rows=rows, summary=summary, skips=skips, overhead=overhead, recommended=rec, elapsed_s=elapsed)
 
 
-# -- command line ---------------------------------------------------------------------------------
-def add_bench_command(subparsers):
-    """Register ``bench`` on an argparse subparsers object (cli.make_parser)."""
-    p = subparsers.add_parser("bench", help="run time against error: pymunk settings against a converged "
-                              "reference; skipping on/off; loop overhead",
-                              description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="small beds (0.10 x 0.08 m), a reduced grid (~5 min on 2 cores)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--workers", type=int, default=2, help="processes (default: 2)")
-    p.add_argument("--seeds", type=int, default=3, help="bed seeds 0..N-1 (default: 3)")
-    p.add_argument("--repeats", type=int, default=1, help="timing repeats per run, median (default: 1)")
-    p.add_argument("--scenes", help=f"comma-separated subset of {','.join(SCENES)} (full default: bead,rigid15)")
-    p.add_argument("--no-skip-study", action="store_true", help="leave out the skip and width groups")
-    p.add_argument("--no-overhead", action="store_true", help="leave out the overhead measurement")
-    p.set_defaults(func=cmd_bench)
-    return p
-
-
-def cmd_bench(args) -> int:
-    from .errors import SceneError
-
-    if args.workers < 1 or args.seeds < 1 or args.repeats < 1:
-        raise SceneError("--workers, --seeds and --repeats must be at least 1")
-    scenes = None
-    if args.scenes:
-        scenes = tuple(s.strip() for s in args.scenes.split(",") if s.strip())
-        bad = [s for s in scenes if s not in SCENES]
-        if bad:
-            raise SceneError(f"--scenes: unknown {', '.join(bad)}; known: {', '.join(SCENES)}")
-    plan = quick_plan(args.seeds) if args.quick else full_plan(args.seeds, scenes or ("bead", "rigid15"))
-    if scenes:
-        plan.scenes = scenes
-    plan.repeats = args.repeats
-    plan.skip_study = plan.width_study = not args.no_skip_study
-    plan.overhead = not args.no_overhead
-    os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
-    res = run_benchmark(plan, args.out, args.workers, log=lambda m: print(m, file=sys.stderr, flush=True))
-    rec = res["recommended"]
-    if rec:
-        print(f"recommended: dt 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations: worst error "
-              f"{rec['worst_error_mean_rel'] * 100:.1f} %, min speed-up vs reference 5 us "
-              f"{rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x")
-    return 0
-
-
-def main(argv=None) -> int:
-    import argparse
-
-    ap = argparse.ArgumentParser(prog="bench_time_vs_error")
-    sub = ap.add_subparsers(dest="command")
-    add_bench_command(sub)
-    args = ap.parse_args(["bench", *(sys.argv[1:] if argv is None else argv)])
-    return args.func(args)

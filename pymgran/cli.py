@@ -9,7 +9,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from .errors import PymgranError, SceneError
@@ -240,8 +243,8 @@ def cmd_run(args) -> int:
     elif args.capture_hz is not None:
         raise SceneError("--capture-hz needs --video, --montage or --snapshots (or a run without --out)")
     bed = None
-    if args.no_skip:  # every skip off, for comparison (see bench.no_skip); frames at every sample
-        from .bench import no_skip
+    if args.no_skip:  # every skip off, for comparison (see simulate.no_skip); frames at every sample
+        from .simulate import no_skip
 
         scene, bed = no_skip(scene)
         capture_hz = scene.run.sample_hz if capture_hz is None else capture_hz
@@ -295,6 +298,111 @@ def cmd_bed(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from .sweep import load_sweep, read_rows
+
+    if args.workers is not None and args.workers < 1:
+        raise SceneError(f"--workers must be at least 1, got {args.workers}")
+    sweep = load_sweep(args.spec)
+    out = Path(args.out)
+    if args.dry_run:
+        done = {r.get("scene_hash") for r in read_rows(out) if r.get("status") == "ok"} if out.exists() else set()
+        for t in sweep.tasks:
+            print(f"{t.hash}  {'done' if t.hash in done else 'todo'}  {t.name}  "
+                  + " ".join(f"{k}={v}" for k, v in t.params.items()))
+        print(f"{len(sweep.tasks)} scenes, {sum(t.hash in done for t in sweep.tasks)} done")
+        return 0
+    # a polite kill (SIGTERM) stops the runs in flight like Ctrl-C does, instead of orphaning them
+    old_term = None
+    if threading.current_thread() is threading.main_thread():
+        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        return _sweep(args, sweep, out)
+    finally:
+        if old_term is not None:
+            signal.signal(signal.SIGTERM, old_term)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _sweep(args, sweep, out) -> int:
+    from .sweep import run_sweep
+
+    where = args.scheduler or f"{min(args.workers or os.cpu_count() or 1, max(len(sweep.tasks), 1))} local processes"
+    print(f"sweep: {len(sweep.tasks)} scenes from {args.spec} -> {out} on {where}", flush=True)
+    s = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs)
+    print(f"sweep: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done; "
+          f"{s.wall_s:.1f} s; wrote {out}")
+    if s.errors:
+        sys.stderr.write(f"pymgran: {s.errors} run(s) failed: see the error column of {out} "
+                         f"(a rerun retries them)\n")
+        return 1
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from . import bench
+
+    if args.workers < 1 or args.seeds < 1 or args.repeats < 1:
+        raise SceneError("--workers, --seeds and --repeats must be at least 1")
+    scenes = None
+    if args.scenes:
+        scenes = tuple(s.strip() for s in args.scenes.split(",") if s.strip())
+        bad = [s for s in scenes if s not in bench.SCENES]
+        if bad:
+            raise SceneError(f"--scenes: unknown {', '.join(bad)}; known: {', '.join(bench.SCENES)}")
+    plan = bench.quick_plan(args.seeds) if args.quick else bench.full_plan(args.seeds, scenes or ("bead", "rigid15"))
+    if scenes:
+        plan.scenes = scenes
+    plan.repeats = args.repeats
+    plan.skip_study = plan.width_study = not args.no_skip_study
+    plan.overhead = not args.no_overhead
+    os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
+    res = bench.run_benchmark(plan, args.out, args.workers, log=lambda m: print(m, file=sys.stderr, flush=True))
+    rec = res["recommended"]
+    if rec:
+        print(f"recommended: dt 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations: worst error "
+              f"{rec['worst_error_mean_rel'] * 100:.1f} %, min speed-up vs reference 5 us "
+              f"{rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x")
+    return 0
+
+
+def _add_sweep_command(sub) -> None:
+    p = sub.add_parser(
+        "sweep", help="run a grid of scenes in parallel into one CSV (resumable)",
+        description="Run every scene of a sweep spec (TOML: [base], [grid], [[cases]]; see "
+                    "scenarios/sweep_example.toml) and append one CSV row per run as runs finish. "
+                    "Running it again skips the scenes that have an ok row and retries failed ones.")
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
+    p.add_argument("--out", required=True, metavar="CSV", help="results table (created, or resumed)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=int, metavar="N", help="local processes (default: the number of CPUs)")
+    g.add_argument("--scheduler", metavar="ADDRESS", help="run on this dask.distributed scheduler, e.g. "
+                   "tcp://HOST:8786, instead of local processes")
+    p.add_argument("--keep-runs", action="store_true", help="also write each run's folder "
+                   "(result.json, track.csv, scene.json) to <out stem>_runs/<scene hash>/")
+    p.add_argument("--dry-run", action="store_true", help="list the scenes (and which are done) and stop")
+    p.set_defaults(func=cmd_sweep)
+
+
+def _add_bench_command(sub) -> None:
+    from . import bench
+
+    p = sub.add_parser("bench", help="run time against error: pymunk settings against a converged "
+                       "reference; skipping on/off; loop overhead", description=bench.__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="small beds (0.10 x 0.08 m), a reduced grid (~5 min on 2 cores)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--workers", type=int, default=2, help="processes (default: 2)")
+    p.add_argument("--seeds", type=int, default=3, help="bed seeds 0..N-1 (default: 3)")
+    p.add_argument("--repeats", type=int, default=1, help="timing repeats per run, median (default: 1)")
+    p.add_argument("--scenes", help=f"comma-separated subset of {','.join(bench.SCENES)} (full default: bead,rigid15)")
+    p.add_argument("--no-skip-study", action="store_true", help="leave out the skip and width groups")
+    p.add_argument("--no-overhead", action="store_true", help="leave out the overhead measurement")
+    p.set_defaults(func=cmd_bench)
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pymgran", description="Rods and granular jets penetrating a light granular "
                      "bed (2D Hele-Shaw cell, SI units).")
@@ -315,11 +423,8 @@ def make_parser() -> argparse.ArgumentParser:
     _add_scene_options(p)
     p.add_argument("--out", required=True, help="bed npz file to write")
     p.set_defaults(func=cmd_bed)
-    from .sweep import add_sweep_command
-
-    add_sweep_command(sub)
-    from .bench import add_bench_command
-    add_bench_command(sub)
+    _add_sweep_command(sub)
+    _add_bench_command(sub)
     return parser
 
 

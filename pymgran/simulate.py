@@ -2,6 +2,8 @@
 -> result.json, track.csv (and track.npz with every bead), scene.json, and with
 frame capture on (``capture_hz``) states.npz, the record that rendering reads.
 
+``build_run`` is the one place where a run is assembled (engine + observers):
+``pymgran run``, sweeps, the benchmark and the scenario scripts all use it.
 The scene is written first, so a run that fails midway still leaves what is
 needed to repeat it; a run stopped by the stability guard writes its partial
 track and re-raises; frame capture writes the frames it has in any case
@@ -10,9 +12,10 @@ track and re-raises; frame capture writes the frames it has in any case
 
 from __future__ import annotations
 
-import csv
+import dataclasses
 import json
 import os
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +30,7 @@ from .observers import BedFreezer, BedReach, FrameCapture, ProgressObserver, Res
 from .observers.frames import capture_interval
 from .runner import run
 from .scene import Scene
+from .tables import write_csv
 
 
 def write_json(path: Path, data) -> None:
@@ -36,16 +40,66 @@ def write_json(path: Path, data) -> None:
 
 
 def write_track(out: Path, kind: str, t, pos, radius, surface_y) -> None:
+    """track.csv (analysis.track_table's columns, 9 significant digits) and track.npz (every bead)."""
     cols = track_table(kind, t, pos, radius, surface_y)
     names = list(cols)
-    tmp = out / "track.csv.part"
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(names)
-        for row in zip(*(cols[n] for n in names)):
-            w.writerow([f"{v:.9g}" for v in row])
-    os.replace(tmp, out / "track.csv")
+    write_csv(out / "track.csv", ({n: f"{v:.9g}" for n, v in zip(names, row)} for row in zip(*(cols[n] for n in names))),
+              names)
     np.savez_compressed(out / "track.npz", t=t, pos=pos, radius=radius, surface_y=surface_y)
+
+
+@dataclass
+class RunObservers:
+    """The observers of one run, by role; iterating gives them in the runner's order:
+    guard first (nothing records an exploded state), the bed freezer, the track, the
+    rest detector, bed reach, progress, frame capture, then any extra ones."""
+
+    guard: object
+    track: object
+    rest: object
+    freezer: object = None
+    reach: object = None
+    progress: object = None
+    capture: object = None
+    extra: list = field(default_factory=list)
+
+    def __iter__(self):
+        core = (self.guard, self.freezer, self.track, self.rest, self.reach, self.progress, self.capture)
+        return iter([o for o in core if o is not None] + list(self.extra))
+
+
+def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture_hz: float | None = None,
+              states_path=None, observers=()) -> tuple:
+    """(engine, RunObservers) for a scene on a bed: the one assembly of a run.
+
+    layout: the intruder's (default: ``layout_intruder(scene, bed)``; the engine
+    keeps it as ``engine.layout``). The rest detector measures in every run and
+    stops it only with ``scene.run.stop_at_rest``; the far bed is frozen with
+    ``scene.skip.freeze_bed`` when the engine can freeze; capture_hz: frames for
+    rendering, into states_path (None: in memory); observers: extra, run last."""
+    layout = layout_intruder(scene, bed) if layout is None else layout
+    engine = make_engine(scene, bed, layout)
+    rc = scene.run
+    obs = RunObservers(
+        guard=StabilityGuard(scene, bed), track=TrackRecorder(),
+        rest=RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz, stop=rc.stop_at_rest),
+        freezer=BedFreezer(scene) if scene.skip.freeze_bed and len(bed) and engine.supports_freezing else None,
+        reach=BedReach(bed) if len(bed) else None,
+        progress=ProgressObserver(rc.t_max_s, scene.name) if progress else None,
+        capture=None if capture_hz is None else FrameCapture(states_path, bed, capture_hz),
+        extra=list(observers))
+    return engine, obs
+
+
+def no_skip(scene: Scene) -> tuple:
+    """``pymgran run --no-skip``: (the scene with every skip off, a newly settled bed).
+
+    Off: the frozen far bed, stop at rest (the run goes to t_max), the bed cache.
+    The analytic free fall is not a Scene switch (intruder.layout_intruder always
+    skips the fall); the benchmark measures it with ``bench.run_scene(freefall=False)``."""
+    scene = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=False),
+                          run=dataclasses.replace(scene.run, stop_at_rest=False))
+    return scene, get_bed(scene, use_cache=False)
 
 
 def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bool = True,
@@ -65,31 +119,13 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
     if capture_hz is not None:
         capture_interval(scene.run.sample_hz, capture_hz)  # a bad rate fails before the bed is made
     bed = get_bed(scene) if bed is None else bed
-    layout = layout_intruder(scene, bed)
-    engine = make_engine(scene, bed, layout)
-    rc = scene.run
-    guard, track = StabilityGuard(scene, bed), TrackRecorder()
-    obs = [guard, track]
-    freezer = None
-    if scene.skip.freeze_bed and len(bed) and engine.supports_freezing:
-        freezer = BedFreezer(scene)
-        obs.insert(1, freezer)  # after the guard, before anything records
-    # measures the intruder's speed over the last window in every run; stops the run only with stop_at_rest
-    rest = RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz, stop=rc.stop_at_rest)
-    obs.append(rest)
-    reach = BedReach(bed) if len(bed) else None
-    if reach is not None:
-        obs.append(reach)
-    if progress:
-        obs.append(ProgressObserver(rc.t_max_s, scene.name))
-    capture = None
-    if capture_hz is not None:
-        capture = FrameCapture(None if out is None else out / "states.npz", bed, capture_hz)
-        obs.append(capture)
-    obs.extend(observers)
+    engine, obs = build_run(scene, bed, progress=progress, capture_hz=capture_hz,
+                            states_path=None if out is None else out / "states.npz", observers=observers)
+    layout, rc = engine.layout, scene.run
+    guard, track, rest, reach, freezer, capture = obs.guard, obs.track, obs.rest, obs.reach, obs.freezer, obs.capture
     radius = float(layout.radius[0])
     try:
-        outcome = run(engine, obs, t_max_s=rc.t_max_s, sample_hz=rc.sample_hz, scene=scene, layout=layout)
+        outcome = run(engine, list(obs), t_max_s=rc.t_max_s, sample_hz=rc.sample_hz, scene=scene, layout=layout)
     except StabilityError as exc:
         # nothing is lost: the last state that passed the guard and the track up to it
         if out is not None:

@@ -64,8 +64,8 @@ table.
 
 Where runs go
 -------------
-By default on local processes (``concurrent.futures.ProcessPoolExecutor``,
-``--workers`` processes, default ``os.cpu_count()``). With ``--scheduler
+Through pymgran/executor.py: by default on ``--workers`` local processes
+(default ``os.cpu_count()``; 1: in the sweep's own process). With ``--scheduler
 ADDRESS`` the same tasks go to a running dask.distributed cluster; its workers
 need pymgran installed, and with ``--keep-runs`` a file system shared with the
 machine that runs the sweep. Beds are settled in the workers and cached in each
@@ -78,33 +78,17 @@ Exit code: 0 when every scene has an ok row, 1 when some runs failed (see their
 
 from __future__ import annotations
 
-import argparse
-import csv
-import io
 import itertools
 import json
 import os
-import signal
-import sys
-import threading
 import time
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import PymgranError, SceneError
-
-try:  # POSIX: a lock keeps two sweeps from writing one table
-    import fcntl
-except ImportError:  # pragma: no cover - Windows
-    fcntl = None
-
-
-class SweepError(PymgranError):
-    """A sweep that cannot go on: an unreadable results table, an unreachable scheduler."""
-
-    exit_code = 1
-
+from .errors import SceneError
+from .executor import run_tasks
+from .tables import ResultsTable, SweepError, read_rows  # noqa: F401 - the sweep's table, re-exported
 
 #: the scalars of result.json (pymgran/simulate.py), in their order there; the
 #: scene itself is in the scene_hash column, frames are never captured in a sweep.
@@ -350,225 +334,6 @@ def _payload(task: Task, runs_dir) -> dict:
             "run_dir": None if runs_dir is None else str(Path(runs_dir) / task.hash)}
 
 
-# -- the table -----------------------------------------------------------------
-
-def _cell(value) -> str:
-    if value is None:
-        return ""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        return repr(value)
-    return " ".join(str(value).split())  # one line, whatever it held
-
-
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - platforms without directory fds
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # pragma: no cover
-        pass
-    finally:
-        os.close(fd)
-
-
-class ResultsTable:
-    """The sweep's CSV: resumed on open, one fsync'ed line per appended row.
-
-    Use as a context manager; ``done`` holds the hashes that have an ok row."""
-
-    def __init__(self, path, columns, retry=()):
-        self.path = Path(path)
-        self.columns = tuple(columns)
-        self.retry = set(retry)
-        self.done: set = set()
-        self.kept_errors = 0
-        self.dropped = 0  # partial or superseded lines removed on resume
-        self._file = None
-        self._lock = None
-
-    # resume ---------------------------------------------------------------
-    def _line(self, values) -> str:
-        buf = io.StringIO()
-        csv.writer(buf, lineterminator="\n").writerow(values)
-        return buf.getvalue()
-
-    def _read(self) -> list | None:
-        """The rows to keep (lists of strings), or None for an empty / headless file."""
-        data = self.path.read_bytes()
-        cut = data.rfind(b"\n")
-        complete = data[:cut + 1]
-        if cut + 1 < len(data):
-            self.dropped += 1  # a line cut short by a kill
-        try:
-            text = complete.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            raise SweepError(f"{self.path} is not a pymgran sweep table (not UTF-8: {exc})") from None
-        lines = list(csv.reader(io.StringIO(text)))
-        if not lines:
-            return None
-        header = tuple(lines[0])
-        if header != self.columns:
-            raise SweepError(f"{self.path} has other columns than this sweep writes (another spec?); "
-                             f"use another --out file. Has: {', '.join(header)}; wants: {', '.join(self.columns)}")
-        i_hash, i_status = self.columns.index("scene_hash"), self.columns.index("status")
-        by_hash: dict = {}
-        order = []
-        for row in lines[1:]:
-            if len(row) != len(self.columns) or row[i_status] not in ("ok", "error"):
-                self.dropped += 1
-                continue
-            h = row[i_hash]
-            old = by_hash.get(h)
-            if old is None:
-                order.append(h)
-                by_hash[h] = row
-            else:
-                self.dropped += 1
-                if old[i_status] != "ok" and row[i_status] == "ok":
-                    by_hash[h] = row
-        keep = []
-        for h in order:
-            row = by_hash[h]
-            if row[i_status] == "ok":
-                self.done.add(h)
-            elif h in self.retry:
-                self.dropped += 1
-                continue
-            else:
-                self.kept_errors += 1
-            keep.append(row)
-        return keep
-
-    def _rewrite(self, rows) -> None:
-        tmp = self.path.with_name(f".{self.path.name}.part")
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            f.write(self._line(self.columns))
-            for row in rows:
-                f.write(self._line(row))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, self.path)
-        _fsync_dir(self.path.parent)
-
-    def __enter__(self):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        if fcntl is not None:
-            self._lock = open(self.path.with_name(f".{self.path.name}.lock"), "a")
-            try:
-                fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
-                self._lock.close()
-                self._lock = None
-                raise SweepError(f"another sweep is writing {self.path}") from None
-        try:
-            rows = self._read() if self.path.exists() else None
-            if rows is None:
-                self._rewrite([])
-            elif self.dropped:
-                self._rewrite(rows)
-            self._file = open(self.path, "a", encoding="utf-8", newline="")
-        except BaseException:
-            self._unlock()
-            raise
-        return self
-
-    def append(self, row: dict) -> None:
-        """Write one row (a dict by column; missing keys are empty) as one line, durably."""
-        self._file.write(self._line([_cell(row.get(c)) for c in self.columns]))
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        if row.get("status") == "ok":
-            self.done.add(row.get("scene_hash"))
-
-    def _unlock(self):
-        if self._lock is not None:
-            self._lock.close()  # closing the file releases the lock
-            self._lock = None
-
-    def __exit__(self, *exc):
-        if self._file is not None:
-            self._file.close()
-            self._file = None
-        self._unlock()
-        return False
-
-
-def read_rows(path) -> list[dict]:
-    """The complete rows of a sweep table as dicts of strings (a partial last line is left out)."""
-    data = Path(path).read_bytes()
-    text = data[:data.rfind(b"\n") + 1].decode("utf-8")
-    return list(csv.DictReader(io.StringIO(text)))
-
-
-# -- executors -----------------------------------------------------------------
-
-def _quiet_worker():
-    """Process-pool workers: Ctrl-C is for the parent, which stops them; no bars."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    os.environ["PYMGRAN_NO_PROGRESS"] = "1"
-
-
-def _local_rows(payloads, workers):
-    """Rows as runs finish, on local processes."""
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_quiet_worker)
-    clean = False
-    try:
-        futures = {ex.submit(run_task, p): p for p in payloads}
-        for fut in as_completed(futures):
-            try:
-                yield fut.result()
-            except Exception as exc:  # the worker process died (BrokenProcessPool) and the like
-                yield error_row(futures[fut], exc)
-        clean = True
-    finally:
-        if clean:
-            ex.shutdown(wait=True)
-        elif hasattr(ex, "terminate_workers"):  # interrupted (Python >= 3.14)
-            ex.terminate_workers()
-        else:  # interrupted: stop the runs in flight rather than wait for them
-            procs = list((getattr(ex, "_processes", None) or {}).values())  # shutdown forgets them
-            ex.shutdown(wait=False, cancel_futures=True)
-            for proc in procs:
-                proc.terminate()
-            for proc in procs:
-                proc.join(timeout=2)
-
-
-def _dask_rows(payloads, address):
-    """Rows as runs finish, on a dask.distributed cluster."""
-    try:
-        from dask.distributed import Client, as_completed
-    except ImportError as exc:
-        raise SweepError(f"--scheduler needs dask[distributed] ({exc})") from None
-    try:
-        client = Client(address, timeout="20s")
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise SweepError(f"cannot reach the dask scheduler at {address}: {_one_line(exc)}") from None
-    futures = {}
-    try:
-        for p in payloads:
-            fut = client.submit(run_task, p, key=f"pymgran-sweep-{p['hash']}", retries=0)
-            futures[fut] = p
-        for fut in as_completed(list(futures)):
-            try:
-                yield fut.result()
-            except Exception as exc:  # a worker died (KilledWorker), a lost task
-                yield error_row(futures[fut], exc)
-    finally:
-        try:
-            client.cancel(list(futures))
-        finally:
-            client.close()
-
-
 # -- the sweep -----------------------------------------------------------------
 
 @dataclass
@@ -598,10 +363,9 @@ def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int |
         if not todo:
             return summary
         payloads = [_payload(t, runs_dir) for t in todo]
-        if scheduler:
-            rows = _dask_rows(payloads, scheduler)
-        else:
-            rows = _local_rows(payloads, min(workers or os.cpu_count() or 1, len(payloads)))
+        results = run_tasks(run_task, payloads, workers=workers, scheduler=scheduler,
+                            keys=[f"pymgran-sweep-{p['hash']}" for p in payloads])
+        rows = (res if exc is None else error_row(payloads[i], exc) for i, res, exc in results)
         bar = progress_bar(total=len(todo), desc="sweep", unit="run") if progress else _NoBar()
         with bar:
             try:
@@ -614,7 +378,7 @@ def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int |
                     bar.update(1)
                     bar.set_postfix_str(f"{summary.errors} failed" if summary.errors else "", refresh=False)
             finally:
-                rows.close()
+                results.close()
     summary.wall_s = time.perf_counter() - t0
     return summary
 
@@ -631,80 +395,3 @@ class _NoBar:
 
     def set_postfix_str(self, *a, **k):
         pass
-
-
-# -- command line --------------------------------------------------------------
-
-def add_sweep_command(subparsers) -> argparse.ArgumentParser:
-    """Register ``sweep`` on an argparse subparsers object (cli.make_parser)."""
-    p = subparsers.add_parser(
-        "sweep", help="run a grid of scenes in parallel into one CSV (resumable)",
-        description="Run every scene of a sweep spec (TOML: [base], [grid], [[cases]]; see "
-                    "scenarios/sweep_example.toml) and append one CSV row per run as runs finish. "
-                    "Running it again skips the scenes that have an ok row and retries failed ones.")
-    p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
-    p.add_argument("--out", required=True, metavar="CSV", help="results table (created, or resumed)")
-    g = p.add_mutually_exclusive_group()
-    g.add_argument("--workers", type=int, metavar="N", help="local processes (default: the number of CPUs)")
-    g.add_argument("--scheduler", metavar="ADDRESS", help="run on this dask.distributed scheduler, e.g. "
-                   "tcp://HOST:8786, instead of local processes")
-    p.add_argument("--keep-runs", action="store_true", help="also write each run's folder "
-                   "(result.json, track.csv, scene.json) to <out stem>_runs/<scene hash>/")
-    p.add_argument("--dry-run", action="store_true", help="list the scenes (and which are done) and stop")
-    p.set_defaults(func=cmd_sweep)
-    return p
-
-
-def cmd_sweep(args) -> int:
-    if args.workers is not None and args.workers < 1:
-        raise SceneError(f"--workers must be at least 1, got {args.workers}")
-    sweep = load_sweep(args.spec)
-    out = Path(args.out)
-    if args.dry_run:
-        done = {r.get("scene_hash") for r in read_rows(out) if r.get("status") == "ok"} if out.exists() else set()
-        for t in sweep.tasks:
-            print(f"{t.hash}  {'done' if t.hash in done else 'todo'}  {t.name}  "
-                  + " ".join(f"{k}={v}" for k, v in t.params.items()))
-        print(f"{len(sweep.tasks)} scenes, {sum(t.hash in done for t in sweep.tasks)} done")
-        return 0
-    # a polite kill (SIGTERM) stops the runs in flight like Ctrl-C does, instead of orphaning them
-    old_term = None
-    if threading.current_thread() is threading.main_thread():
-        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
-    try:
-        return _sweep(args, sweep, out)
-    finally:
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
-def _sweep(args, sweep, out) -> int:
-    where = args.scheduler or f"{min(args.workers or os.cpu_count() or 1, max(len(sweep.tasks), 1))} local processes"
-    print(f"sweep: {len(sweep.tasks)} scenes from {args.spec} -> {out} on {where}", flush=True)
-    s = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs)
-    print(f"sweep: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done; "
-          f"{s.wall_s:.1f} s; wrote {out}")
-    if s.errors:
-        sys.stderr.write(f"pymgran: {s.errors} run(s) failed: see the error column of {out} "
-                         f"(a rerun retries them)\n")
-        return 1
-    return 0
-
-
-def main(argv=None) -> int:
-    """``python -m pymgran.sweep SPEC --out CSV ...``: the same as ``pymgran sweep``."""
-    from .cli import main as cli_main
-
-    return cli_main(["sweep", *(sys.argv[1:] if argv is None else argv)])
-
-
-if __name__ == "__main__":
-    # run the imported module's main, not this __main__ copy's: the functions
-    # sent to worker processes and Dask workers must be pymgran.sweep's own
-    from pymgran.sweep import main as _main
-
-    raise SystemExit(_main())

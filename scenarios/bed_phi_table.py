@@ -9,16 +9,15 @@ Prints one line per (friction, seed) and the table; about 2-4 minutes on 2 cores
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
 from datetime import date
 from pathlib import Path
 
 import numpy as np
 
 from pymgran.bed import generate_bed
+from pymgran.executor import map_tasks
 from pymgran.scene import Bed, Cell, Scene
 
 FRICTIONS = [0.0, 0.1, 0.25, 0.5, 1.0, 2.0]
@@ -41,11 +40,13 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args()
     jobs = [(mu, s, a.width, a.depth) for mu in FRICTIONS for s in range(a.seeds)]
+    def report(_, res):
+        mu, seed, phi, n, wall = res
+        print(f"friction {mu:5.2f} seed {seed}: phi {phi:.4f} ({n} grains, {wall:.1f} s)", flush=True)
+
     rows = {}
-    with ProcessPoolExecutor(a.workers) as ex:
-        for mu, seed, phi, n, wall in ex.map(one, jobs):
-            print(f"friction {mu:5.2f} seed {seed}: phi {phi:.4f} ({n} grains, {wall:.1f} s)", flush=True)
-            rows.setdefault(mu, []).append(phi)
+    for mu, seed, phi, n, wall in map_tasks(one, jobs, workers=a.workers, each=report):  # in job order
+        rows.setdefault(mu, []).append(phi)
     table = {"comment": "bulk phi of beds poured with each deposition friction (scenarios/bed_phi_table.py)",
              "date": date.today().isoformat(), "width_m": a.width, "depth_m": a.depth, "seeds": a.seeds,
              "rows": [{"deposition_friction": mu, "phi_mean": float(np.mean(v)), "phi_std": float(np.std(v))}

@@ -21,9 +21,8 @@ import time
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
 from pymgran.bed import get_bed  # noqa: E402
-from pymgran.engines.reference import ReferenceEngine  # noqa: E402
-from pymgran.intruder import layout_intruder  # noqa: E402
 from pymgran.scene import Bed, Cell, Drop, Intruder, ReferenceNumerics, Scene  # noqa: E402
+from pymgran.simulate import build_run  # noqa: E402
 
 
 def cpu_name() -> str:
@@ -55,7 +54,7 @@ def main(argv=None) -> int:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # dt = 5 us is above the steel-wall bound; the bead stays in the middle
-        eng = ReferenceEngine(scene, bed, layout_intruder(scene, bed))
+        eng, _ = build_run(scene, bed)  # the engine alone is timed, without observers
     eng.step(10)  # compile / load the kernel
     n = eng.bed_count + eng.layout.count
     best = 0.0

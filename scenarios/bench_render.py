@@ -75,13 +75,12 @@ def bench_capture(scene, samples: int = 200) -> dict:
     import tempfile
 
     from pymgran.bed import get_bed
-    from pymgran.engines import make_engine
-    from pymgran.intruder import layout_intruder
     from pymgran.render.record import StatesWriter
+    from pymgran.simulate import build_run
 
     bed = get_bed(scene)
-    layout = layout_intruder(scene, bed)
-    engine = make_engine(scene, bed, layout)
+    engine, _ = build_run(scene, bed)
+    layout = engine.layout
     n = len(bed) + layout.count
     with tempfile.TemporaryDirectory() as tmp:
         w = StatesWriter(os.path.join(tmp, "states.npz"), radius=np.zeros(n), kind=np.zeros(n), n_bed=len(bed),

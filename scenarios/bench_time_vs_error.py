@@ -13,7 +13,7 @@ import sys
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-from pymgran.bench import main  # noqa: E402
+from pymgran.cli import main  # noqa: E402
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(["bench", *sys.argv[1:]]))

@@ -31,7 +31,6 @@ import json
 import math
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from datetime import date
 
 import numpy as np
@@ -69,14 +68,18 @@ def run_one(args):
 
 
 def depths(engine, betas, seeds, workers, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS, glass=None):
+    from pymgran.executor import map_tasks
+
+    def report(_, res):
+        beta, seed, yf, stop, wall, at_rest = res
+        flag = "" if at_rest else "  (not at rest at t_max)"
+        print(f"beta {beta:.3g} kg/s seed {seed}: y_F = {yf * 100:.2f} cm, stop {stop * 1000:.0f} ms, "
+              f"{wall:.1f} s wall{flag}", flush=True)
+
     jobs = [(engine, b, s, dt, iterations, glass) for b in betas for s in seeds]
     table = {b: {} for b in betas}
-    with ProcessPoolExecutor(workers) as ex:
-        for beta, seed, yf, stop, wall, at_rest in ex.map(run_one, jobs):
-            table[beta][seed] = yf
-            flag = "" if at_rest else "  (not at rest at t_max)"
-            print(f"beta {beta:.3g} kg/s seed {seed}: y_F = {yf * 100:.2f} cm, stop {stop * 1000:.0f} ms, "
-                  f"{wall:.1f} s wall{flag}", flush=True)
+    for beta, seed, yf, *_ in map_tasks(run_one, jobs, workers=workers, each=report):  # in job order
+        table[beta][seed] = yf
     return table
 
 

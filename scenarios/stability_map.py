@@ -47,7 +47,6 @@ import os
 import sys
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -59,6 +58,8 @@ from pymgran.observers.base import Observer  # noqa: E402
 from pymgran.observers.guard import (DRIFT_LIMIT, OVERLAP_LIMIT, StabilityGuard, chain_drift, first_nonfinite,  # noqa: E402
                                      first_outside, pair_overlap, self_overlap, wall_overlap)
 from pymgran import energy  # noqa: E402
+from pymgran.executor import run_tasks  # noqa: E402
+from pymgran.tables import cell, csv_line  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RENDERS = ROOT / "renders"
@@ -243,9 +244,9 @@ def run_one(params: dict) -> dict:
     """One map run (in a worker process); returns its CSV row."""
     from pymgran.analysis import final_numbers
     from pymgran.bed import get_bed
-    from pymgran.engines import make_engine
     from pymgran.intruder import layout_intruder
     from pymgran.runner import run
+    from pymgran.simulate import build_run
 
     engine_name, intruder, h0, dt, iters = (params[k] for k in ("engine", "intruder", "h0_m", "dt_s", "iterations"))
     scene = map_scene(engine_name, intruder, h0, dt, iters)
@@ -260,7 +261,7 @@ def run_one(params: dict) -> dict:
                iterations="" if iters is None else iters, sample_hz=round(sample_hz, 1), bed_particles=len(bed))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        engine = make_engine(scene, bed, layout)
+        engine, _ = build_run(scene, bed, layout=layout)  # the map runs its probe alone, not the run's observers
     from pymgran.scene import PymunkNumerics
 
     # the default a run of this scene would use (pymunk's depends on the impact speed)
@@ -309,12 +310,10 @@ def engine_works(name: str) -> str | None:
     """None when the engine builds and steps a tiny scene, else why not."""
     try:
         from pymgran.bed import get_bed
-        from pymgran.engines import make_engine
-        from pymgran.intruder import layout_intruder
+        from pymgran.simulate import build_run
 
         scene = map_scene(name, "bead", 0.15, GRID[name]["dt"][1], GRID[name]["iterations"][-1] or None)
-        bed = get_bed(scene)
-        eng = make_engine(scene, bed, layout_intruder(scene, bed))
+        eng, _ = build_run(scene, get_bed(scene))
         eng.step(10)
         s = eng.state(bed=True)
         if not np.all(np.isfinite(s.intruder_pos)):
@@ -342,24 +341,24 @@ def run_map(engine: str, workers: int = 2, quick: bool = False, out_dir: Path = 
     kept = [r for r in read_rows(path) if r["intruder"] not in intruders] if path.exists() else []
     t0 = time.perf_counter()
     rows = []
-    with open(tmp, "w", newline="") as f, ProcessPoolExecutor(max_workers=workers) as pool:
-        w = csv.DictWriter(f, COLUMNS)
-        w.writeheader()
-        w.writerows(kept)
-        futs = {pool.submit(run_one, j): j for j in jobs}
-        for k, fut in enumerate(as_completed(futs), 1):
-            j = futs[fut]
-            try:
-                row = fut.result()
-            except Exception as exc:
-                row = {**j, "status": "nan", "failures": "nan", "first_failure": "nan",
-                       "first_failure_what": f"worker error {type(exc).__name__}: {exc}"[:200]}
-            rows.append(row)
-            w.writerow(row)
-            f.flush()
-            print(f"[{k}/{len(jobs)} {time.perf_counter() - t0:6.0f} s] {engine} {row['intruder']:>10} "
-                  f"H0={row['h0_m']:<4} dt={row['dt_s']:.2g} it={row.get('iterations', '')}: {row['status']}"
-                  f" ({row.get('failures', '')}) {row.get('wall_time_s', '')} s", flush=True)
+    results = run_tasks(run_one, jobs, workers=workers)
+    with open(tmp, "w", newline="", encoding="utf-8") as f:
+        f.write(csv_line(COLUMNS))
+        for row in kept:
+            f.write(csv_line([cell(row.get(c)) for c in COLUMNS]))
+        try:
+            for k, (i, row, exc) in enumerate(results, 1):
+                if exc is not None:
+                    row = {**jobs[i], "status": "nan", "failures": "nan", "first_failure": "nan",
+                           "first_failure_what": f"worker error {type(exc).__name__}: {exc}"[:200]}
+                rows.append(row)
+                f.write(csv_line([cell(row.get(c)) for c in COLUMNS]))
+                f.flush()
+                print(f"[{k}/{len(jobs)} {time.perf_counter() - t0:6.0f} s] {engine} {row['intruder']:>10} "
+                      f"H0={row['h0_m']:<4} dt={row['dt_s']:.2g} it={row.get('iterations', '')}: {row['status']}"
+                      f" ({row.get('failures', '')}) {row.get('wall_time_s', '')} s", flush=True)
+        finally:
+            results.close()
     os.replace(tmp, path)
     print(f"{engine}: {len(jobs)} runs in {time.perf_counter() - t0:.0f} s wall -> {path}")
     return path
@@ -416,8 +415,8 @@ def summary(engine: str, rows: list[dict]) -> list[str]:
                          f"{'none in the grid' if best is None else f'{best:.3g} s'}{margin}; not counting joint "
                          f"drift: {nd} (per intruder: {pers})")
     caught = [r for r in rows if r["status"] != "stable"]
-    n_caught = sum(1 for r in caught if str(r.get("guard_caught")) == "True")
-    false = sum(1 for r in rows if r["status"] == "stable" and str(r.get("guard_caught")) == "True")
+    n_caught = sum(1 for r in caught if str(r.get("guard_caught")).lower() == "true")
+    false = sum(1 for r in rows if r["status"] == "stable" and str(r.get("guard_caught")).lower() == "true")
     lines.append(f"- {engine}: the run guard caught {n_caught} of {len(caught)} failed runs; "
                  f"it stopped {false} of {len(rows) - len(caught)} stable runs")
     return lines
@@ -447,7 +446,7 @@ def plot(engine: str, rows: list[dict], path: Path) -> Path:
                     img[h0s.index(r["h0_m"]), dts.index(r["dt_s"])] = KINDS.index(r["status"])
             ax.imshow(np.ma.masked_invalid(img), origin="lower", cmap=cmap, norm=norm, aspect="auto")
             for r in rows:  # the guard's verdict: x where it stopped the run
-                if r["intruder"] == intr and r["iterations"] == it and str(r.get("guard_caught")) == "True":
+                if r["intruder"] == intr and r["iterations"] == it and str(r.get("guard_caught")).lower() == "true":
                     ax.text(dts.index(r["dt_s"]), h0s.index(r["h0_m"]), "x", ha="center", va="center",
                             color="white", fontsize=8)
             # the default dt (pymunk: one value; reference: per scene, nearly constant)

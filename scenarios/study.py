@@ -25,7 +25,6 @@ import argparse
 import csv
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import matplotlib
@@ -119,13 +118,12 @@ def _simulate_job(job):
 
 
 def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
-    """simulate() each (scene, run_dir) with frame capture, on ``workers`` processes;
-    results in the given order."""
+    """simulate() each (scene, run_dir) with frame capture, on ``workers`` processes
+    (pymgran's executor); results in the given order."""
+    from pymgran.executor import map_tasks
+
     jobs = [(s.to_dict(), str(d), capture_hz) for s, d in scenes_and_dirs]
-    if workers <= 1 or len(jobs) == 1:
-        return [_simulate_job(j) for j in jobs]
-    with ProcessPoolExecutor(min(workers, len(jobs))) as ex:
-        return list(ex.map(_simulate_job, jobs))
+    return map_tasks(_simulate_job, jobs, workers=workers)
 
 
 # -- sweeps ----------------------------------------------------------------------
@@ -171,12 +169,10 @@ def read_result(run_dir) -> dict:
 
 
 def write_csv(path, rows, columns) -> Path:
-    path = Path(path)
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    return path
+    """rows (dicts; keys not in columns left out) as a CSV table (pymgran.tables' cells)."""
+    from pymgran.tables import write_csv as write_table
+
+    return write_table(path, rows, list(columns))
 
 
 def add_size_options(ap, what: str, ns, quick_ns, n_seeds: int, quick_seeds: int) -> None:

@@ -6,15 +6,15 @@ import csv
 import numpy as np
 import pytest
 
-from pymgran import bench
+from pymgran import bench, bench_stats
 
 
 def test_pareto_mask_and_track_rms():
-    m = bench.pareto_mask([1, 2, 3, 4], [0.5, 0.1, 0.2, 0.05])
+    m = bench_stats.pareto_mask([1, 2, 3, 4], [0.5, 0.1, 0.2, 0.05])
     assert m.tolist() == [True, True, False, True]
     t = np.linspace(0, 1, 11)
     a = np.column_stack([t, t])
-    assert bench.track_rms(t, a, t, a + [0.003, 0.004]) == pytest.approx(0.005)
+    assert bench_stats.track_rms(t, a, t, a + [0.003, 0.004]) == pytest.approx(0.005)
 
 
 def test_tiny_benchmark(tmp_path):

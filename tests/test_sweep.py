@@ -6,7 +6,6 @@ second each on a warm worker. The time step is 1e-4 s rather than the default
 2.5e-4 s: on a bed this small the stability guard may stop a default-step run
 (a row with status error), and these tests want to know which rows fail."""
 
-import argparse
 import json
 import os
 import signal
@@ -18,11 +17,14 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from pymgran import cli
 from pymgran.errors import SceneError
-from pymgran.sweep import (
-    RESULT_COLUMNS, ResultsTable, SweepError, add_sweep_command, cmd_sweep, columns_for, expand,
-    load_sweep, main, read_rows, run_sweep,
-)
+from pymgran.sweep import RESULT_COLUMNS, ResultsTable, SweepError, columns_for, expand, load_sweep, read_rows, run_sweep
+
+
+def main(argv):
+    """``pymgran sweep ARGS``."""
+    return cli.main(["sweep", *argv])
 
 TINY_BASE = """
 [base.cell]
@@ -142,13 +144,11 @@ def test_bad_spec_is_one_line_exit_2(tmp_path, capsys):
     assert ex.value.code == 2
 
 
-def test_add_sweep_command_registers_the_subcommand(tmp_path, capsys):
-    parser = argparse.ArgumentParser(prog="pymgran")
-    sub = parser.add_subparsers(dest="command")
-    add_sweep_command(sub)
+def test_cli_registers_the_sweep_subcommand(tmp_path, capsys):
+    parser = cli.make_parser()
     spec = write(tmp_path / "s.toml", MIXED_SPEC)
     args = parser.parse_args(["sweep", str(spec), "--out", str(tmp_path / "r.csv"), "--dry-run"])
-    assert args.func is cmd_sweep and args.workers is None and args.scheduler is None
+    assert args.func is cli.cmd_sweep and args.workers is None and args.scheduler is None
     assert args.func(args) == 0
     out = capsys.readouterr().out
     assert "6 scenes, 0 done" in out and out.count("todo") == 6
@@ -274,7 +274,7 @@ def test_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
     spec = write(tmp_path / "kill.toml", KILL_SPEC)
     out = tmp_path / "results.csv"
     expected = {t.hash for t in load_sweep(spec).tasks}
-    argv = [sys.executable, "-m", "pymgran.sweep", str(spec), "--out", str(out), "--workers", "2"]
+    argv = [sys.executable, "-m", "pymgran.cli", "sweep", str(spec), "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.monotonic() + 60
@@ -309,7 +309,7 @@ def test_interrupted_sweep_stops_its_workers_and_keeps_its_rows(tmp_path):
     """Ctrl-C (SIGINT) or SIGTERM: exit 130 at once, no worker left running, rows intact."""
     spec = write(tmp_path / "kill.toml", KILL_SPEC)
     out = tmp_path / "results.csv"
-    argv = [sys.executable, "-m", "pymgran.sweep", str(spec), "--out", str(out), "--workers", "2"]
+    argv = [sys.executable, "-m", "pymgran.cli", "sweep", str(spec), "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
