@@ -242,9 +242,25 @@ def test_garbage_scene_file_is_a_scene_error(tmp_path_factory, raw):
     p = tmp_path_factory.mktemp("scene") / "scene.json"
     p.write_bytes(raw)
     try:
-        Scene.load(p)
-    except SceneError:
-        pass
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except ValueError:
+        data = _NOT_JSON
+    try:
+        scene = Scene.load(p)
+    except SceneError as exc:
+        msg = str(exc)
+        assert "\n" not in msg
+        if data is _NOT_JSON:
+            assert "not valid JSON" in msg, msg
+        elif not isinstance(data, dict):
+            assert "must be a JSON object" in msg, msg
+        return
+    # loaded: then the file was a scene's JSON object, and it is that scene
+    assert data is not _NOT_JSON and isinstance(data, dict), raw
+    assert Scene.from_dict(data) == scene
+
+
+_NOT_JSON = object()
 
 
 def _is_utf8(raw: bytes) -> bool:
@@ -351,12 +367,20 @@ def test_damaged_bed_file(tmp_path_factory, cut, flip):
     raw = raw[: max(1, len(raw) - cut)] if cut else raw
     if flip < len(raw):
         raw[flip] ^= 0xFF
+    damaged = raw != good.read_bytes()
     p = d / "bad.npz"
     p.write_bytes(bytes(raw))
     try:
-        load_bed(p)
-    except SceneError:
-        pass
+        bed = load_bed(p)
+    except SceneError as exc:
+        assert damaged and "bed file" in str(exc) and "\n" not in str(exc), str(exc)
+        return
+    # loaded: then no byte that holds data was hit (the zip's checksums guard them), only
+    # metadata such as a time stamp: it is the good bed, exactly
+    want = _valid_bed_arrays()
+    assert np.array_equal(bed.pos, want["pos"]) and np.array_equal(bed.radius, want["radius"])
+    assert np.array_equal(bed.mass, want["mass"]) and bed.walls == tuple(want["walls"])
+    assert (bed.surface_y, bed.phi, bed.seed) == (want["surface_y"], want["phi"], want["seed"])
 
 
 def test_bed_file_that_is_a_plain_npy_or_a_zip_of_junk(tmp_path):
