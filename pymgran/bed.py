@@ -1,36 +1,17 @@
 """Making, measuring, saving and caching settled beds of EPS spheres.
 
-Preparation (deposition): EPS discs of diameter d (1 + dispersity * N(0, 1),
-clipped at 3 sigma) start on a loose jittered lattice with random velocities
-in a column above the floor, fall under gravity with Coulomb friction
-``bed.deposition_friction`` and no restitution, and settle until at rest; the
-grains above the requested depth are then removed and the rest settles again,
-so every seed gives the same flat free-surface level with a new random packing
-(the study turns its cell over between runs to the same effect).
-
-Rest, at any depth: a bed is at rest when the largest displacement of any grain
-over the last ``SETTLE_REST_WINDOW_S`` divided by that window (its mean speed) is
-below ``SETTLE_REST_SPEED_M_S``. The instantaneous speed is no measure: a grain
-that is free for one step (a rattler) moves at g dt = 4.9 mm/s, and the more
-grains, the more such grains; their window-mean speed stays near zero. The
-settle limits grow with depth: the pour runs up to SETTLE_MAX_S plus the free
-fall of the column's top, the final settle up to SETTLE_FINAL_MAX_S x
-max(1, depth / SETTLE_REF_DEPTH_M) (a deep column consolidates slowly). A bed
-still faster than SETTLE_ACCEPT_SPEED_M_S at the end is a one-line BedError.
-
-Why friction: equal frictionless discs crystallise into a hexagonal packing
-(phi ~ 0.89), which is neither the study's disordered bed nor able to tilt a
-rod at random. Friction during deposition freezes grains where they land and
-gives a loose, disordered packing; more friction, looser bed. The reachable
-area fractions of a 2D monolayer of frictional discs without rolling
-resistance are roughly 0.79 - 0.88 (see data/bed_phi.json, measured by
-scenarios/bed_phi_table.py). The study's phi ~ 0.66 is measured from images
-of 3D spheres in a 5 mm gap, not a 2D area fraction of touching discs, and lies
-below that range: a target below it is refused, not faked. The default is the
-EPS friction coefficient (0.5), giving phi ~ 0.82.
-
-phi is measured in the bulk: three diameters away from the walls and the floor
-and three below the free surface, by sampling 160 000 random points (error ~0.001).
+Deposition: discs of diameter d (1 + dispersity x N(0, 1), clipped at 3 sigma)
+fall from a jittered lattice with random velocities, Coulomb friction
+``bed.deposition_friction``, no restitution, and settle; the grains above the
+requested depth are removed and the rest settles again (one flat surface level
+per depth, a new packing per seed).
+Rest: max over grains of |x(t) - x(t - W)| / W < SETTLE_REST_SPEED_M_S (m/s),
+W = SETTLE_REST_WINDOW_S; the final settle runs up to SETTLE_FINAL_MAX_S x
+max(1, depth / SETTLE_REF_DEPTH_M), and a bed still faster than
+SETTLE_ACCEPT_SPEED_M_S then is a BedError.
+phi: bulk area fraction, 3 diameters from the walls, floor and surface, from
+160 000 random points (error ~0.001); reachable 0.79-0.88 (data/bed_phi.json).
+Why friction, why the window speed, measured settling times: docs/performance.md.
 """
 
 from __future__ import annotations
@@ -49,9 +30,9 @@ from scipy.spatial import cKDTree
 from .errors import BedError, SceneError
 from .progress import progress_bar
 
-BED_FORMAT_VERSION = 5  # 2: pair friction (shape gets its root);
-# 3: spatial hash; 4: settled to 0.5 mm/s (at 2 mm/s a bed left alone compacted by 0.8 % in 5 s);
-# 5: rest by the window-mean speed, settle limits that grow with depth
+#: bump when a bed made from the same scene would change (the cache key holds it; history:
+#: docs/performance.md)
+BED_FORMAT_VERSION = 5
 SETTLE_DT_S = 5e-4
 SETTLE_ITERATIONS = 20
 SETTLE_MAX_S = 4.0

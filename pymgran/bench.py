@@ -18,10 +18,9 @@ What is measured
 * Error: per row ``error_rel`` = |y_F - y_F,conv| / y_F,conv against the converged
   reference run of the *same scene and bed seed*, and per configuration
   ``error_mean_rel`` = |<y_F> - <y_F,conv>| / <y_F,conv> of the means over seeds.
-  The dynamics are chaotic: any change of numerics (even the reference's own dt)
-  sends a run down another path on the same bed, so per-seed differences are
-  dominated by that scatter (~ +/-10 % for a single bead); only seed means can be
-  compared, and they carry a standard error of spread / sqrt(seeds).
+  The dynamics are chaotic (any change of numerics sends a run down another path
+  on the same bed; docs/performance.md), so only seed means are compared, with a
+  standard error of spread / sqrt(seeds).
   ``track_rms_m``: RMS distance between the intruder's centre track and the
   converged one, over the time both runs have in common.
 * Cost: wall time of the run (engine construction + the loop; the bed comes from
@@ -38,7 +37,9 @@ What is measured
 Outputs in DIR: time_vs_error.csv (one row per run), time_vs_error_summary.csv
 (one row per scene and configuration), skip.csv-like rows in the same table
 (column ``group``), time_vs_error.png (log-log Pareto plot), overhead.json,
-README.md (plot, tables, the recommended setting).
+README.md (plot, tables, the recommended setting). The runs are assembled by
+simulate.build_run and go through pymgran/executor.py; statistics in
+bench_stats.py, plot and README in bench_report.py.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Calibrate the glass-wall friction beta to the study's one calibration point, for one glass law.
 
-A single steel bead dropped from H0 = 0.15 m stops at y_F ~ 5.0 cm (PAPER.md).
+A single steel bead dropped from H0 = 0.15 m stops at y_F ~ 5.0 cm (the study).
 One beta (kg/s) is used for every 4.7 mm sphere, EPS, steel and magnet alike:
 the drag of the glass and the air film on a sphere in the 5 mm gap depends on
 the sphere's size and the gap, not on its density. Everything else (EPS

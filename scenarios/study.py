@@ -7,13 +7,8 @@ t_max 2 s with stop at rest. Nothing here is tuned to any figure.
 
 ``--quick`` is a smoke test of a script, not a result: a 0.10 m x 0.08 m bed,
 cheap pymunk numerics (dt 2.5e-4 s, 60 iterations), t_max 0.5 s, fewer seeds
-and parameter values. Not the --fast preview itself (PymunkNumerics.fast():
-2.5e-4 s, 30 iterations): a flexible rod's pivot joints need the solver
-iterations, and with 30 of them (at 2.5e-4 s, and even at 1e-4 s) a flexible
-N = 15 rod on some quick beds trips the stability guard (bead spacing drifts
-6-7 %, limit 5 %); a smoke test must not fail by chance. fast()'s time step
-with the default 60 iterations ran every quick scene and costs about the same
-as 1e-4 s with 30 iterations.
+and parameter values (why 60 iterations and not the --fast preview's 30:
+docs/stability.md). Many runs go through pymgran's sweep and executor.
 
 The scripts run as ``python scenarios/NAME.py``, so this folder is on sys.path
 and ``import study`` works; they write into renders/NAME/ unless --out is given.

@@ -48,14 +48,9 @@ from .. import energy
 from ..errors import SceneError, StabilityError
 from .base import Observer
 
-#: overlap allowed before a pair counts as tunnelling, as a fraction of the smaller radius.
-#: 1.0: the centres are closer than one radius (a wall: the centre is past its
-#: surface), so the particle is more than half way through the other. Not 0.5:
-#: Chipmunk resolves a heavy bead on light grains softly, and at the default dt
-#: and iterations a rod or jet at 1-1.5 m/s presses up to ~0.85 of a radius into
-#: an EPS grain for a few ms, and settled bed grains overlap up to ~0.5 of a
-#: radius (measured on the small test beds); Hertz overlaps of the reference
-#: engine stay below ~0.05. Tunnelling through a grain goes on to ~2.
+#: overlap allowed before a pair counts as tunnelling, as a fraction of the smaller radius:
+#: 1.0, the centres closer than one radius (a wall: the centre past its surface); the
+#: overlaps measured in sound runs and why not 0.5: docs/stability.md
 OVERLAP_LIMIT = 1.0
 #: joint drift: a flexible rod's pivot anchors farther apart than this fraction of a
 #: bead diameter is counted as drift by the stability map (scenarios/stability_map.py,
