@@ -28,7 +28,6 @@ from __future__ import annotations
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
@@ -48,20 +47,14 @@ H0_M = 0.15
 TOL_MEAN_M = 0.0075
 #: t_max of these runs (with the calibrated beta the intruders come to rest within ~0.2-1.2 s)
 T_MAX_S = 2.0
-#: the default: 20 steps per Hertz contact of the stiffest pair. (10 halves the run
-#: time but moved the single bead's mean depth by -0.4 to -0.8 cm in a trial: not used.)
+#: the reference's default: 20 steps per Hertz contact of the stiffest pair (why not 10:
+#: docs/performance.md)
 STEPS_PER_CONTACT = 20
 
 
-#: pymunk at a converged setting. At its default (30 iterations, dt 2.5e-4 s) the
-#: single bead went 1.8 cm deeper than the reference on the mean of these beds: a
-#: 0.44 g bead driving 1.7 mg grains is the heavy-on-light case that an impulse
-#: solver under-resolves. Measured on these beds (single bead, mean of seeds
-#: 0-2): 6.49 cm at (30, 2.5e-4 s), 5.12 at (100, 2.5e-4), 4.91 at (30, 1e-4),
-#: 4.49 at (60, 1e-4), 4.40 at (100, 1e-4) against the reference's ~4.4 cm:
-#: the step, more than the iterations, closes the gap. The cross-check compares
-#: the two physics at convergence; what the default costs in accuracy is the
-#: benchmark's business (scenarios/bench_time_vs_error.py).
+#: pymunk at a converged setting: the cross-check compares the two physics at convergence
+#: (the measurements that chose it: docs/performance.md; what the default costs in
+#: accuracy is the benchmark's business, scenarios/bench_time_vs_error.py)
 PYMUNK_DT_S = 1e-4
 PYMUNK_ITERATIONS = 60
 
@@ -106,9 +99,10 @@ def run_matrix(workers=2, glass="none"):
 
     for seed in SEEDS:  # settle the beds once, before the workers share the cache
         get_bed(scene_for("bead (jet 1x1)", seed, "pymunk"))
+    from pymgran.executor import map_tasks
+
     jobs = [(label, seed, eng, glass) for label in SCENES for seed in SEEDS for eng in ("reference", "pymunk")]
-    with ProcessPoolExecutor(max_workers=workers) as ex:
-        rows = list(ex.map(run_one, jobs))
+    rows = map_tasks(run_one, jobs, workers=workers)
     table = {}
     for r in rows:
         table.setdefault((r["label"], r["seed"]), {})[r["engine"]] = r
@@ -120,6 +114,7 @@ def matrix(request):
     return run_matrix(glass=request.param)
 
 
+@pytest.mark.slow
 def test_final_depths_agree(matrix):
     lines, failures = [], []
     for label in SCENES:

@@ -3,18 +3,11 @@
 1. A settled small bed left alone for 5 s (an engine always holds an intruder:
    here one EPS grain set down on the surface, h0 = 0, i.e. one more bed grain)
    stays put: no explosion (the guard watches the whole run), the bulk packing
-   fraction is constant within 0.5 %, and the residual creep dies out. Measured:
-   the beds bed.py settles (declared at rest at 2 mm/s) keep consolidating a
-   little, median grain displacement 0.05 d over 5 s, phi up by 0.50 % with 30
-   iterations (0.24 % with 100): the 0.5 % bound holds with no margin.
-2. A steel bead set down on a bed deep enough to hold it (6 cm wide, 10 cm deep;
-   on the 6 cm deep test bed it goes through to the floor) comes to rest at
-   ~6 cm depth within ~0.7 s, and then sinks only slowly. Measured (pymunk, dt
-   2.5e-4 s): 0.7 mm = 0.15 d from 1 s to 3 s with 30 iterations, and at the same
-   rate or faster with 10 or 100 iterations, so this residual sinking is not the
-   iterative solver's heavy-on-light creep but the bed yielding slowly under a
-   bead 260 times heavier than a grain (viscous wall friction holds nothing
-   statically). The test bounds it at 0.25 d over those 2 s.
+   fraction is constant within 0.5 %, and the residual creep dies out.
+2. A steel bead set down on a bed deep enough to hold it (6 cm wide, 10 cm deep)
+   comes to rest at ~6 cm depth within ~0.7 s, and then sinks by less than
+   0.25 d from 1 s to 3 s.
+The measurements behind both bounds: docs/stability.md.
 """
 
 import numpy as np
@@ -25,6 +18,8 @@ from pymgran.bed import bulk_phi, free_surface, get_bed
 from pymgran.observers.base import Observer
 from pymgran.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
 from pymgran.simulate import simulate
+
+pytestmark = pytest.mark.slow
 
 T_RUN_S = 5.0
 

@@ -15,6 +15,9 @@ from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
+import pytest
+
+pytestmark = pytest.mark.slow
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
