@@ -1,6 +1,6 @@
 """Plain functions on recorded arrays: tracks, depths, tilt. No engine imports.
 
-Conventions (DESIGN.md): y up; depth measured downward from the bed's initial
+Conventions: y up; depth measured downward from the bed's initial
 free surface; tilt is the angle of the rod's tip-to-tail axis from the vertical,
 0 as released, 90 degrees horizontal, signed positive when the tip is to the
 right of the tail.

@@ -17,6 +17,7 @@ def test_pareto_mask_and_track_rms():
     assert bench_stats.track_rms(t, a, t, a + [0.003, 0.004]) == pytest.approx(0.005)
 
 
+@pytest.mark.slow
 def test_tiny_benchmark(tmp_path):
     plan = bench.Plan(width_m=0.06, depth_m=0.05, seeds=(0,), scenes=("bead",), pymunk=[(1 / 2000, 10, None, None)],
                       ref_dts=(5e-6,), t_max_s=0.6, skip_study=False, width_study=False, overhead=False)

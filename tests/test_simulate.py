@@ -68,6 +68,7 @@ def test_track_csv_matches_the_result(runs):
     assert np.allclose(np.diff(track["t_s"]), 1.0 / scene.run.sample_hz)
 
 
+@pytest.mark.slow
 def test_same_seed_same_numbers(runs):
     scene, res, _ = runs["rigid"]
     again = simulate(scene, None, progress=False)
@@ -75,6 +76,7 @@ def test_same_seed_same_numbers(runs):
         assert again[key] == res[key]
 
 
+@pytest.mark.slow
 def test_different_seed_different_run(runs):
     scene, res, _ = runs["rigid"]
     other = simulate(small_scene("rigid", n=5, h0=0.10, seed=1), None, progress=False)
@@ -99,3 +101,39 @@ def test_the_cli_summary_says_when_a_run_is_limited_or_not_at_rest():
     notes = _run_warnings(bad)
     assert len(notes) == 3 and "floor-limited" in notes[0] and "wall-limited" in notes[1]
     assert "never came to rest (last 0.5 s: 0.300 mm/s)" in notes[2] and "t_max" in notes[2]
+
+
+def test_build_run_is_the_one_assembly():
+    import dataclasses
+
+    from pymgran.bed import get_bed
+    from pymgran.observers import BedFreezer, BedReach, FrameCapture, RestDetector, StabilityGuard, TrackRecorder
+    from pymgran.simulate import build_run
+
+    scene = small_scene("rigid", n=3)
+    bed = get_bed(scene)
+    engine, obs = build_run(scene, bed)
+    assert [type(o) for o in obs] == [StabilityGuard, TrackRecorder, RestDetector, BedReach]
+    assert obs.rest.stop == scene.run.stop_at_rest and engine.layout.count == 3 and engine.name == scene.engine
+    frozen = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=True),
+                           run=dataclasses.replace(scene.run, stop_at_rest=False))
+    extra = TrackRecorder()
+    engine, obs = build_run(frozen, bed, capture_hz=500.0, observers=[extra])
+    assert [type(o) for o in obs] == [StabilityGuard, BedFreezer, TrackRecorder, RestDetector, BedReach,
+                                      FrameCapture, TrackRecorder]
+    assert list(obs)[-1] is extra and not obs.rest.stop
+
+
+def test_no_skip_turns_every_skip_off_and_settles_a_new_bed():
+    import dataclasses
+
+    from pymgran.bed import get_bed
+    from pymgran.simulate import no_skip
+
+    scene = small_scene("rigid", n=3, width=0.06, depth=0.05)
+    scene = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=True))
+    cached = get_bed(scene)
+    off, bed = no_skip(scene)
+    assert not off.skip.freeze_bed and not off.run.stop_at_rest
+    assert off.replace(skip=scene.skip, run=scene.run) == scene  # nothing else changed
+    assert bed is not cached and np.array_equal(bed.pos, cached.pos)  # settled anew: the same bed

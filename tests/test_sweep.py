@@ -226,6 +226,7 @@ def local_sweep(tmp_path_factory):
     return spec, out, code
 
 
+@pytest.mark.slow
 def test_failing_scene_is_recorded_and_the_others_finish(local_sweep, capsys):
     spec, out, code = local_sweep
     assert code == 1  # some run failed
@@ -242,6 +243,7 @@ def test_failing_scene_is_recorded_and_the_others_finish(local_sweep, capsys):
     assert (jet["rows"], jet["columns"], jet["n"], jet["final_tilt_deg"]) == ("2", "2", "4", "")
 
 
+@pytest.mark.slow
 def test_every_scalar_of_result_json_is_a_column(local_sweep):
     spec, out, _ = local_sweep
     rows = [r for r in read_rows(out) if r["status"] == "ok"]
@@ -257,6 +259,7 @@ def test_every_scalar_of_result_json_is_a_column(local_sweep):
     assert json.loads((run_dir / "scene.json").read_text()) == result["scene"]
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_same_rows_as_local_processes(local_sweep, tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     spec, local_out, _ = local_sweep
@@ -270,6 +273,18 @@ def test_dask_cluster_gives_the_same_rows_as_local_processes(local_sweep, tmp_pa
     assert comparable(read_rows(out)) == comparable(read_rows(local_out))
 
 
+def test_one_worker_runs_in_this_process_and_a_rerun_skips_it(tmp_path):
+    spec = write(tmp_path / "one.toml", TINY_BASE + '[grid]\n"intruder.n" = [2]\n')
+    out = tmp_path / "r.csv"
+    s = run_sweep(load_sweep(spec), out, workers=1, progress=False)
+    assert (s.scenes, s.ok, s.errors, s.skipped) == (1, 1, 0, 0)
+    rows = read_rows(out)
+    assert len(rows) == 1 and rows[0]["status"] == "ok" and float(rows[0]["final_depth_m"]) != 0
+    again = run_sweep(load_sweep(spec), out, workers=1, progress=False)
+    assert (again.ran, again.skipped) == (0, 1) and read_rows(out) == rows
+
+
+@pytest.mark.slow
 def test_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
     spec = write(tmp_path / "kill.toml", KILL_SPEC)
     out = tmp_path / "results.csv"
@@ -305,6 +320,7 @@ def test_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
     assert main([str(spec), "--out", str(out)]) == 0 and out.read_text() == after
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_stops_its_workers_and_keeps_its_rows(tmp_path):
     """Ctrl-C (SIGINT) or SIGTERM: exit 130 at once, no worker left running, rows intact."""
     spec = write(tmp_path / "kill.toml", KILL_SPEC)

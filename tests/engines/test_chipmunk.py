@@ -128,6 +128,7 @@ def test_jet_beads_touch_and_are_loose():
     assert dist.min() == pytest.approx(4.7e-3, rel=1e-5) and dist.min() >= 4.7e-3
 
 
+@pytest.mark.slow
 def test_a_resting_steel_bead_does_not_creep_into_the_bed():
     """The 260:1 heavy-on-light case. A steel bead set down on the bed first sinks
     a few centimetres (the bed is very light: ~6 Pa of lithostatic pressure at

@@ -228,6 +228,7 @@ def test_joint_drift_of_a_flexible_rod_stops_the_run(tmp_path):
     assert (tmp_path / "last_good_state.npz").exists() and (tmp_path / "track.csv").exists()
 
 
+@pytest.mark.slow
 def test_a_sound_flexible_rod_run_does_not_trip_the_drift_check():
     sc = small_scene("flexible", n=5, h0=0.05)
     res = simulate(sc, None, progress=False)
