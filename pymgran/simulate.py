@@ -50,10 +50,12 @@ def write_track(out: Path, kind: str, t, pos, radius, surface_y) -> None:
 
 @dataclass
 class RunObservers:
-    """The observers of one run, by role; iterating gives them in the runner's order:
-    guard first (nothing records an exploded state), the bed freezer, the track, the
-    rest detector, bed reach, progress, frame capture, then any extra ones."""
+    """The observers of one run, by role, and the intruder layout the engine was built
+    with; iterating gives the observers in the runner's order: guard first (nothing
+    records an exploded state), the bed freezer, the track, the rest detector, bed
+    reach, progress, frame capture, then any extra ones."""
 
+    layout: object
     guard: object
     track: object
     rest: object
@@ -72,8 +74,8 @@ def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture
               states_path=None, observers=()) -> tuple:
     """(engine, RunObservers) for a scene on a bed: the one assembly of a run.
 
-    layout: the intruder's (default: ``layout_intruder(scene, bed)``; the engine
-    keeps it as ``engine.layout``). The rest detector measures in every run and
+    layout: the intruder's (default: ``layout_intruder(scene, bed)``; returned as
+    ``observers.layout``). The rest detector measures in every run and
     stops it only with ``scene.run.stop_at_rest``; the far bed is frozen with
     ``scene.skip.freeze_bed`` when the engine can freeze; capture_hz: frames for
     rendering, into states_path (None: in memory); observers: extra, run last."""
@@ -81,7 +83,7 @@ def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture
     engine = make_engine(scene, bed, layout)
     rc = scene.run
     obs = RunObservers(
-        guard=StabilityGuard(scene, bed), track=TrackRecorder(),
+        layout=layout, guard=StabilityGuard(scene, bed), track=TrackRecorder(),
         rest=RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz, stop=rc.stop_at_rest),
         freezer=BedFreezer(scene) if scene.skip.freeze_bed and len(bed) and engine.supports_freezing else None,
         reach=BedReach(bed) if len(bed) else None,
@@ -121,7 +123,7 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
     bed = get_bed(scene) if bed is None else bed
     engine, obs = build_run(scene, bed, progress=progress, capture_hz=capture_hz,
                             states_path=None if out is None else out / "states.npz", observers=observers)
-    layout, rc = engine.layout, scene.run
+    layout, rc = obs.layout, scene.run
     guard, track, rest, reach, freezer, capture = obs.guard, obs.track, obs.rest, obs.reach, obs.freezer, obs.capture
     radius = float(layout.radius[0])
     try:

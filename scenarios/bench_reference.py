@@ -54,9 +54,9 @@ def main(argv=None) -> int:
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # dt = 5 us is above the steel-wall bound; the bead stays in the middle
-        eng, _ = build_run(scene, bed)  # the engine alone is timed, without observers
+        eng, run_obs = build_run(scene, bed)  # the engine alone is timed, without observers
     eng.step(10)  # compile / load the kernel
-    n = eng.bed_count + eng.layout.count
+    n = eng.bed_count + run_obs.layout.count
     best = 0.0
     for _ in range(args.repeats):
         r0 = eng.rebuilds

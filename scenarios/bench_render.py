@@ -79,8 +79,8 @@ def bench_capture(scene, samples: int = 200) -> dict:
     from pymgran.simulate import build_run
 
     bed = get_bed(scene)
-    engine, _ = build_run(scene, bed)
-    layout = engine.layout
+    engine, obs = build_run(scene, bed)
+    layout = obs.layout
     n = len(bed) + layout.count
     with tempfile.TemporaryDirectory() as tmp:
         w = StatesWriter(os.path.join(tmp, "states.npz"), radius=np.zeros(n), kind=np.zeros(n), n_bed=len(bed),

@@ -114,7 +114,7 @@ def test_build_run_is_the_one_assembly():
     bed = get_bed(scene)
     engine, obs = build_run(scene, bed)
     assert [type(o) for o in obs] == [StabilityGuard, TrackRecorder, RestDetector, BedReach]
-    assert obs.rest.stop == scene.run.stop_at_rest and engine.layout.count == 3 and engine.name == scene.engine
+    assert obs.rest.stop == scene.run.stop_at_rest and obs.layout.count == 3 and engine.name == scene.engine
     frozen = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=True),
                            run=dataclasses.replace(scene.run, stop_at_rest=False))
     extra = TrackRecorder()
