@@ -7,13 +7,8 @@ t_max 2 s with stop at rest. Nothing here is tuned to any figure.
 
 ``--quick`` is a smoke test of a script, not a result: a 0.10 m x 0.08 m bed,
 cheap pymunk numerics (dt 2.5e-4 s, 60 iterations), t_max 0.5 s, fewer seeds
-and parameter values. Not the --fast preview itself (PymunkNumerics.fast():
-2.5e-4 s, 30 iterations): a flexible rod's pivot joints need the solver
-iterations, and with 30 of them (at 2.5e-4 s, and even at 1e-4 s) a flexible
-N = 15 rod on some quick beds trips the stability guard (bead spacing drifts
-6-7 %, limit 5 %); a smoke test must not fail by chance. fast()'s time step
-with the default 60 iterations ran every quick scene and costs about the same
-as 1e-4 s with 30 iterations.
+and parameter values (why 60 iterations and not the --fast preview's 30:
+docs/stability.md). Many runs go through pymgran's sweep and executor.
 
 The scripts run as ``python scenarios/NAME.py``, so this folder is on sys.path
 and ``import study`` works; they write into renders/NAME/ unless --out is given.
@@ -25,7 +20,6 @@ import argparse
 import csv
 import json
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import matplotlib
@@ -119,13 +113,12 @@ def _simulate_job(job):
 
 
 def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
-    """simulate() each (scene, run_dir) with frame capture, on ``workers`` processes;
-    results in the given order."""
+    """simulate() each (scene, run_dir) with frame capture, on ``workers`` processes
+    (pymgran's executor); results in the given order."""
+    from pymgran.executor import map_tasks
+
     jobs = [(s.to_dict(), str(d), capture_hz) for s, d in scenes_and_dirs]
-    if workers <= 1 or len(jobs) == 1:
-        return [_simulate_job(j) for j in jobs]
-    with ProcessPoolExecutor(min(workers, len(jobs))) as ex:
-        return list(ex.map(_simulate_job, jobs))
+    return map_tasks(_simulate_job, jobs, workers=workers)
 
 
 # -- sweeps ----------------------------------------------------------------------
@@ -171,12 +164,10 @@ def read_result(run_dir) -> dict:
 
 
 def write_csv(path, rows, columns) -> Path:
-    path = Path(path)
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(columns), extrasaction="ignore")
-        w.writeheader()
-        w.writerows(rows)
-    return path
+    """rows (dicts; keys not in columns left out) as a CSV table (pymgran.tables' cells)."""
+    from pymgran.tables import write_csv as write_table
+
+    return write_table(path, rows, list(columns))
 
 
 def add_size_options(ap, what: str, ns, quick_ns, n_seeds: int, quick_seeds: int) -> None:

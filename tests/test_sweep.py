@@ -6,7 +6,6 @@ second each on a warm worker. The time step is 1e-4 s rather than the default
 2.5e-4 s: on a bed this small the stability guard may stop a default-step run
 (a row with status error), and these tests want to know which rows fail."""
 
-import argparse
 import contextlib
 import io
 import json
@@ -20,11 +19,14 @@ from pathlib import Path
 import pytest
 from hypothesis import given, settings, strategies as st
 
+from pymgran import cli
 from pymgran.errors import SceneError
-from pymgran.sweep import (
-    RESULT_COLUMNS, ResultsTable, SweepError, add_sweep_command, cmd_sweep, columns_for, expand,
-    load_sweep, main, read_rows, run_sweep,
-)
+from pymgran.sweep import RESULT_COLUMNS, ResultsTable, SweepError, columns_for, expand, load_sweep, read_rows, run_sweep
+
+
+def main(argv):
+    """``pymgran sweep ARGS``."""
+    return cli.main(["sweep", *argv])
 
 TINY_BASE = """
 [base.cell]
@@ -144,13 +146,11 @@ def test_bad_spec_is_one_line_exit_2(tmp_path, capsys):
     assert ex.value.code == 2
 
 
-def test_add_sweep_command_registers_the_subcommand(tmp_path, capsys):
-    parser = argparse.ArgumentParser(prog="pymgran")
-    sub = parser.add_subparsers(dest="command")
-    add_sweep_command(sub)
+def test_cli_registers_the_sweep_subcommand(tmp_path, capsys):
+    parser = cli.make_parser()
     spec = write(tmp_path / "s.toml", MIXED_SPEC)
     args = parser.parse_args(["sweep", str(spec), "--out", str(tmp_path / "r.csv"), "--dry-run"])
-    assert args.func is cmd_sweep and args.workers is None and args.scheduler is None
+    assert args.func is cli.cmd_sweep and args.workers is None and args.scheduler is None
     assert args.func(args) == 0
     out = capsys.readouterr().out
     assert "6 scenes, 0 done" in out and out.count("todo") == 6
@@ -231,6 +231,7 @@ def local_sweep(tmp_path_factory):
     return spec, out, code
 
 
+@pytest.mark.slow
 def test_a_line_per_finished_scene(local_sweep):
     """name, y_F, wall time, n done of N, and the limits in words; errors say so."""
     spec, out, code = local_sweep
@@ -254,6 +255,7 @@ def test_row_line_says_the_limits_in_words():
     assert row_line(bad, 5, 5).endswith("; floor-limited, wall-limited, never came to rest (stopped on t_max)")
 
 
+@pytest.mark.slow
 def test_failing_scene_is_recorded_and_the_others_finish(local_sweep, capsys):
     spec, out, code = local_sweep
     assert code == 1  # some run failed
@@ -270,6 +272,7 @@ def test_failing_scene_is_recorded_and_the_others_finish(local_sweep, capsys):
     assert (jet["rows"], jet["columns"], jet["n"], jet["final_tilt_deg"]) == ("2", "2", "4", "")
 
 
+@pytest.mark.slow
 def test_every_scalar_of_result_json_is_a_column(local_sweep):
     spec, out, _ = local_sweep
     rows = [r for r in read_rows(out) if r["status"] == "ok"]
@@ -285,6 +288,7 @@ def test_every_scalar_of_result_json_is_a_column(local_sweep):
     assert json.loads((run_dir / "scene.json").read_text()) == result["scene"]
 
 
+@pytest.mark.slow
 def test_dask_cluster_gives_the_same_rows_as_local_processes(local_sweep, tmp_path):
     distributed = pytest.importorskip("dask.distributed")
     spec, local_out, _ = local_sweep
@@ -298,11 +302,23 @@ def test_dask_cluster_gives_the_same_rows_as_local_processes(local_sweep, tmp_pa
     assert comparable(read_rows(out)) == comparable(read_rows(local_out))
 
 
+def test_one_worker_runs_in_this_process_and_a_rerun_skips_it(tmp_path):
+    spec = write(tmp_path / "one.toml", TINY_BASE + '[grid]\n"intruder.n" = [2]\n')
+    out = tmp_path / "r.csv"
+    s = run_sweep(load_sweep(spec), out, workers=1, progress=False)
+    assert (s.scenes, s.ok, s.errors, s.skipped) == (1, 1, 0, 0)
+    rows = read_rows(out)
+    assert len(rows) == 1 and rows[0]["status"] == "ok" and float(rows[0]["final_depth_m"]) != 0
+    again = run_sweep(load_sweep(spec), out, workers=1, progress=False)
+    assert (again.ran, again.skipped) == (0, 1) and read_rows(out) == rows
+
+
+@pytest.mark.slow
 def test_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
     spec = write(tmp_path / "kill.toml", KILL_SPEC)
     out = tmp_path / "results.csv"
     expected = {t.hash for t in load_sweep(spec).tasks}
-    argv = [sys.executable, "-m", "pymgran.sweep", str(spec), "--out", str(out), "--workers", "2"]
+    argv = [sys.executable, "-m", "pymgran.cli", "sweep", str(spec), "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         deadline = time.monotonic() + 60
@@ -333,11 +349,12 @@ def test_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
     assert main([str(spec), "--out", str(out)]) == 0 and out.read_text() == after
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_stops_its_workers_and_keeps_its_rows(tmp_path):
     """Ctrl-C (SIGINT) or SIGTERM: exit 130 at once, no worker left running, rows intact."""
     spec = write(tmp_path / "kill.toml", KILL_SPEC)
     out = tmp_path / "results.csv"
-    argv = [sys.executable, "-m", "pymgran.sweep", str(spec), "--out", str(out), "--workers", "2"]
+    argv = [sys.executable, "-m", "pymgran.cli", "sweep", str(spec), "--out", str(out), "--workers", "2"]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
