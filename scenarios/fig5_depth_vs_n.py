@@ -1,9 +1,10 @@
 """Figure 5: final depth y_F against N for rigid rods, flexible rods and granular jets (H0 = 0.15 m).
 
     python scenarios/fig5_depth_vs_n.py [--quick] [--out DIR] [--ns 1,2,3,5,7,10,15,20,30] [--seeds 5]
-                                        [--h0 0.15] [--workers 2] [--dt S]
+                                        [--h0 0.15] [--workers 2] [--dt S] [--from-csv CSV]
 
-Runs through pymgran's sweep (kind x N x bed seeds; interrupted, it resumes):
+Runs through pymgran's sweep (kind x N x bed seeds; interrupted, it resumes);
+``--from-csv`` summarises and draws the ok rows of a sweep table already made instead:
 rods of N beads, and jets of N loose beads in one column (N x 1), each point
 the mean and standard deviation over the seeds (the study's five runs). Each
 kind is fitted with y_F = A (1 - exp(-N / N*)) by scipy's curve_fit on the
@@ -66,8 +67,9 @@ def summarise(rows):
         floor = np.array([r["reached_floor"] == "true" for r in mine])
         wall = np.array([r.get("reached_wall") == "true" for r in mine])
         rest = np.array([r["at_rest"] == "true" for r in mine])
-        tilt = np.array([float(r["final_tilt_deg"]) if r["final_tilt_deg"] not in ("", None) else np.nan
-                         for r in mine])
+        # the line's angle from the vertical, 0-90 (older tables held |signed tilt|, 0-180)
+        tilt = np.array([min(float(r["final_tilt_deg"]), 180 - float(r["final_tilt_deg"]))
+                         if r["final_tilt_deg"] not in ("", None) else np.nan for r in mine])
         creep = np.array([float(r["rest_speed_m_s"]) if r.get("rest_speed_m_s") else np.nan for r in mine])
         for k in sorted(set(n.tolist())):
             sel = n == k
@@ -107,15 +109,23 @@ def draw(ax, summary, fits, kinds, n_max, *, label=True):
 
 def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True)
+    ap.add_argument("--from-csv", metavar="CSV", help="summarise and draw this sweep table's ok rows; run nothing")
     study.add_size_options(ap, "sizes N", NS, QUICK_NS, 5, 1)
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
     ns, n_seeds = study.sizes_and_seed_count(a)
     seeds = study.seeds(n_seeds)
-    grid, cases = sweep_spec(ns, seeds, a.h0)
-    rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases,
-                                       dt_s=a.dt)
+    if a.from_csv:
+        from pymgran.sweep import read_rows
+
+        rows, failed = [r for r in read_rows(a.from_csv) if r["status"] == "ok"], 0
+        ns = sorted({size_of(r) for r in rows}) or ns
+        seeds = sorted({r["seed"] for r in rows})
+    else:
+        grid, cases = sweep_spec(ns, seeds, a.h0)
+        rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases,
+                                          dt_s=a.dt)
     summary, fits = summarise(rows)
 
     # the jets also on their own scale, beside the main panel (the study's inset)
@@ -144,7 +154,7 @@ def main(argv=None) -> int:
     for f in fits:
         print(f"  {f['kind']:8s} A = {100 * f['a_m']:.2f} +- {100 * f['a_err_m']:.2f} cm, "
               f"N* = {f['n_star']:.2f} +- {f['n_star_err']:.2f} ({f['runs']} runs, {f['reached_floor']} at the floor)")
-    study.done(__file__, t0, [out / "fig5_depth_vs_n.csv", summary_csv, fits_csv, out / "fig5.png"])
+    study.done(__file__, t0, ([] if a.from_csv else [out / "fig5_depth_vs_n.csv"]) + [summary_csv, fits_csv, out / "fig5.png"])
     return 1 if failed else 0
 
 

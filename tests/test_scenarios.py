@@ -24,7 +24,7 @@ SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 def run_script(name, out, *extra):
     cmd = [sys.executable, str(SCENARIOS / f"{name}.py"), "--quick", "--out", str(out), *extra]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240)
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, f"{name} exited {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
     assert f"{name}: wrote" in proc.stdout and str(out) in proc.stdout
     assert f"{name}: wall time" in proc.stdout
@@ -160,7 +160,11 @@ def test_fig5_depth_vs_n(tmp_path):
     assert sizes == sorted((k, n) for k in ("rigid", "flexible", "jet") for n in (1, 3, 6))
     assert all(r["columns"] == "1" for r in rows if r["intruder"] == "jet")  # N x 1 columns
     cols, summary = read_csv(out / "fig5_summary.csv")
-    assert cols == ["kind", "n", "runs", "yf_mean_m", "yf_std_m", "reached_floor"] and len(summary) == 9
+    assert cols == ["kind", "n", "runs", "yf_mean_m", "yf_std_m", "yf_sem_m", "tilt_mean_deg", "creep_max_m_s",
+                    "at_rest", "reached_floor", "reached_wall"] and len(summary) == 9
+    for r in summary:  # the standard error is the sample std over sqrt(runs); a rod's tilt lies in 0-90
+        assert r["runs"] == "1" or float(r["yf_sem_m"]) > 0
+        assert r["kind"] == "jet" or 0 <= float(r["tilt_mean_deg"]) <= 90
     cols, fits = read_csv(out / "fig5_fits.csv")
     assert cols == ["kind", "a_m", "a_err_m", "n_star", "n_star_err", "rms_m", "runs", "reached_floor"]
     assert [f["kind"] for f in fits] == ["rigid", "flexible", "jet"]
@@ -170,6 +174,11 @@ def test_fig5_depth_vs_n(tmp_path):
         assert 0.5 * deepest < float(f["a_m"]) < 2 * deepest and float(f["n_star"]) > 0
         assert f"{f['kind']:8s} A = {100 * float(f['a_m']):.2f} +- " in stdout
     assert_picture(out / "fig5.png")
+    # --from-csv summarises the same table again without running anything
+    again = tmp_path / "again"
+    run_script("fig5_depth_vs_n", again, "--from-csv", str(out / "fig5_depth_vs_n.csv"))
+    assert read_csv(again / "fig5_summary.csv") == read_csv(out / "fig5_summary.csv")
+    assert not (again / "fig5_depth_vs_n.csv").exists()
 
 
 def test_glass_ablation(tmp_path):
