@@ -2,9 +2,9 @@
 
 Both engines read the same Scene; the only engine-specific parts are the
 clearly named ``pymunk`` and ``reference`` numerics sections. SI units in every
-field name. Defaults are the study's values (../shared/PAPER.md), except the bed
-size, which is smaller than the study's 1 m cell so that a run takes seconds:
-the intruders never reach further than ~10 cm from the impact point.
+field name. Defaults are the study's values, except the bed size (0.25 x
+0.25 m, smaller than the study's 1 m cell so that a run takes minutes). The
+numerics sections live in numerics.py.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import SceneError, check_int, check_range
+from .numerics import PYMUNK_DT_MAX_S, PymunkNumerics, ReferenceNumerics, Skipping  # noqa: F401 (re-exported)
 from .materials import Material, Materials, default_materials, load_calibration
 
 INTRUDER_KINDS = ("rigid", "flexible", "jet")
@@ -141,7 +142,7 @@ class Intruder:
     jet_release: str = "touching"
     #: gapped: relative spread s of the per-bead glass damping, beta_i = beta (1 + s xi_i),
     #: xi_i ~ N(0, 1) clipped at 3 sigma; source: 0.1 mm diameter tolerance / 0.3 mm glass
-    #: clearance (PAPER.md), beta taken inversely proportional to the clearance (an assumption)
+    #: clearance (the study), beta taken inversely proportional to the clearance (an assumption)
     jet_beta_spread: float = 0.33
     #: gapped: full width of each bead's lateral jitter, uniform in +-jitter/2, m; source: the
     #: cell's 0.3 mm clearance (5.0 mm gap - 4.7 mm beads) taken as the rail's play (an assumption)
@@ -226,154 +227,6 @@ class RunControl:
         check_range("run.rest_displacement_m", self.rest_displacement_m, 0.0, 1.0)
         if not isinstance(self.stop_at_rest, bool):
             raise SceneError(f"run.stop_at_rest must be true or false, got {self.stop_at_rest!r}")
-
-
-@dataclass(frozen=True)
-class PymunkNumerics:
-    """Chipmunk settings, scaled to a world of millimetre beads in metres.
-
-    Chipmunk's defaults were made for pixel worlds: collision_slop = 0.1 would
-    be 20 bead radii here. The slop is set to a small fraction of the bead
-    radius.
-
-    dt and iterations: a 0.44 g bead driving 1.7 mg grains (260:1) is what an
-    impulse solver under-resolves. Against the reference engine on the
-    cross-check beds (single bead, mean of 3 seeds, tests/test_crosscheck.py):
-    (30 iterations, 2.5e-4 s) goes 1.8 cm (40 %) too deep, (30, 1e-4 s) 0.5 cm,
-    (60, 1e-4 s) 0.1-0.2 cm. The default is the last, the accurate one;
-    ``PymunkNumerics.fast()`` (``pymgran run --fast``) is the first, for
-    previews, about 5x cheaper.
-
-    dt_s = None (default): 1e-4 s, or finer for fast impacts, so that the intruder
-    moves at most ``step_travel`` (7.5 %) of its bead radius per step at its
-    impact speed: dt = min(1e-4 s, step_travel x R / v_impact). 7.5 % is what
-    1e-4 s gives at the study's H0 = 0.15 m (1.72 m/s), the resolution the
-    cross-check measured as accurate; a fixed 1e-4 s left a stability margin of
-    only x1.4 at H0 = 2 m (scenarios/stability_map.py).
-    """
-
-    dt_s: float | None = None
-    step_travel: float = 0.075
-    iterations: int = 60
-    collision_slop_m: float = 2e-5
-    #: fraction of overlap left uncorrected after one second (Chipmunk's collision_bias)
-    collision_bias: float = 1e-3
-    #: fraction of a flexible rod's joint error left after one second (Chipmunk's
-    #: error_bias). Its default 0.0018 lets a pivot's two anchors open to 3.6 % of a
-    #: bead diameter in a 2 m drop at 1e-4 s; 1e-150 (the error corrected as fast as
-    #: Chipmunk allows): 2.0 % (map bed, guard.chain_drift at every step)
-    joint_error_bias: float = 1e-150
-    #: broad phase: Chipmunk's spatial hash (faster for many equal discs) or its AABB tree
-    spatial_hash: bool = True
-
-    def __post_init__(self):
-        if self.dt_s is not None:
-            check_range("pymunk.dt_s", self.dt_s, 0.0, 0.01)
-        check_range("pymunk.step_travel", self.step_travel, 0.0, 1.0)
-        check_int("pymunk.iterations", self.iterations, 1, 10000)
-        check_range("pymunk.collision_slop_m", self.collision_slop_m, 0.0, 1e-3, lo_open=False)
-        check_range("pymunk.collision_bias", self.collision_bias, 0.0, 1.0, hi_open=True)
-        check_range("pymunk.joint_error_bias", self.joint_error_bias, 0.0, 1.0, hi_open=True)
-        if not isinstance(self.spatial_hash, bool):
-            raise SceneError(f"pymunk.spatial_hash must be true or false, got {self.spatial_hash!r}")
-
-    @classmethod
-    def fast(cls) -> "PymunkNumerics":
-        """The preview setting: 2.5e-4 s, 30 iterations (about 5x cheaper; a single
-        bead goes ~40 % deeper than the converged answer)."""
-        return cls(dt_s=2.5e-4, iterations=30)
-
-    def resolved_dt(self, bead_radius_m: float, impact_speed_m_s: float) -> float:
-        """The time step a run uses (see the class docstring for dt_s = None)."""
-        if self.dt_s is not None:
-            return float(self.dt_s)
-        v = abs(float(impact_speed_m_s))
-        return PYMUNK_DT_MAX_S if v == 0 else min(PYMUNK_DT_MAX_S, self.step_travel * bead_radius_m / v)
-
-
-#: the longest pymunk step of the automatic choice (PymunkNumerics.dt_s = None)
-PYMUNK_DT_MAX_S = 1e-4
-
-
-@dataclass(frozen=True)
-class ReferenceNumerics:
-    """Hertz / velocity-Verlet settings (engines/reference.py, material_map.py).
-
-    dt_s = None picks dt from the stiffest contact pair the scene can produce
-    (its Hertz contact time at the largest expected impact speed /
-    steps_per_contact); a dt_s above the stability bound is run with a warning.
-
-    alpha_kg_s = None: the normal dashpot of each material pair is chosen so that
-    a head-on binary collision at ``restitution_speed_m_s`` has the restitution
-    the pymunk engine uses for that pair (one material description for both
-    engines, see material_map.py); a number: this one alpha for every pair (the
-    study's fitted-constant form).
-
-    friction: Coulomb tangential friction (incremental tangential spring capped
-    at mu F_n, mu the pair coefficient pymunk uses) with rotation of every disc.
-    On by default, so that both engines run the same physics from one Scene (and
-    a bed settled with friction stays put); false is a deliberate difference:
-    the study's frictionless MD (no rotation, no tangential force), whose bed
-    then relaxes from the frictional packing it was settled in.
-
-    skin_m: Verlet-list skin; the list is rebuilt when a particle has moved
-    skin_m / 2 since the last build.
-    """
-
-    dt_s: float | None = None
-    steps_per_contact: int = 20
-    alpha_kg_s: float | None = None
-    restitution_speed_m_s: float = 1.0
-    friction: bool = True
-    skin_m: float = 5e-4
-
-    def __post_init__(self):
-        if self.dt_s is not None:
-            check_range("reference.dt_s", self.dt_s, 0.0, 0.01)
-        check_int("reference.steps_per_contact", self.steps_per_contact, 5, 10000)
-        if self.alpha_kg_s is not None:
-            check_range("reference.alpha_kg_s", self.alpha_kg_s, 0.0, 100.0, lo_open=False)
-        check_range("reference.restitution_speed_m_s", self.restitution_speed_m_s, 0.0, 100.0)
-        if not isinstance(self.friction, bool):
-            raise SceneError(f"reference.friction must be true or false, got {self.friction!r}")
-        check_range("reference.skin_m", self.skin_m, 0.0, 0.01)
-
-
-@dataclass(frozen=True)
-class Skipping:
-    """Work a scene does not need, skipped (``pymgran run --no-skip`` turns it off).
-
-    freeze_bed: bed grains farther than ``active_radius_m`` x 1.25 from every
-    intruder bead and slower than ``rest_speed_m_s`` are frozen (made static:
-    no integration, no contacts among themselves); a frozen grain is woken when
-    an intruder bead comes within ``active_radius_m`` of it or a moving grain
-    touches it. Checked every ``check_interval_s``.
-
-    Off by default, because it changes the answer. Measured on the default bed
-    (single steel bead, H0 = 0.15 m, bed seeds 0-7, default numerics; mean y_F):
-    off 4.70 cm; frozen beyond 1.25 x 5 cm 4.32 cm (-8 %), beyond 1.25 x 8 cm
-    4.15 cm (-12 %), and 4.09 cm (-13 %) with an extra wake of frozen grains by
-    the contact load the moving bed put on them (tried and removed). The bias
-    does not shrink with the active radius: a frozen grain is static (infinitely
-    heavy), so the far bed, which in the full run gives way by micrometres and
-    carries momentum away, reflects the impact instead. Rigid N = 15 rods (seeds 0-2)
-    ended tilted 25/35/17 deg frozen at 5 cm, 20/36/67 at 8 cm, 28/68/70 unfrozen. At
-    5 cm it ran 2-5x faster. Single seeds cannot show such a bias: moving one
-    far grain by 1e-7 m changes one bead's y_F by 0.5 cm (chaos), so compare
-    means over many seeds.
-    """
-
-    freeze_bed: bool = False
-    active_radius_m: float = 0.05
-    rest_speed_m_s: float = 0.005
-    check_interval_s: float = 0.005
-
-    def __post_init__(self):
-        if not isinstance(self.freeze_bed, bool):
-            raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
-        check_range("skip.active_radius_m", self.active_radius_m, 0.0, 10.0)
-        check_range("skip.rest_speed_m_s", self.rest_speed_m_s, 0.0, 10.0, lo_open=False)
-        check_range("skip.check_interval_s", self.check_interval_s, 0.0, 1.0)
 
 
 ENGINES = ("pymunk", "reference")

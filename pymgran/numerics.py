@@ -1,0 +1,138 @@
+"""How the engines step a Scene: pymunk's and the reference's numerics, and the
+work a scene skips. Engine settings only: what is simulated is in scene.py."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .errors import SceneError, check_int, check_range
+
+
+@dataclass(frozen=True)
+class PymunkNumerics:
+    """Chipmunk settings, scaled to a world of millimetre beads in metres.
+
+    Chipmunk's defaults were made for pixel worlds: collision_slop = 0.1 would
+    be 20 bead radii here. The slop is set to a small fraction of the bead
+    radius.
+
+    dt and iterations: the default (60, 1e-4 s) is the accurate setting for a
+    0.44 g bead driving 1.7 mg grains; ``fast()`` (30, 2.5e-4 s) is for previews
+    (docs/model.md has the measurements).
+
+    dt_s = None (default): dt = min(1e-4 s, step_travel x R / v_impact), so that the
+    intruder moves at most ``step_travel`` (7.5 %) of its bead radius per step.
+    """
+
+    dt_s: float | None = None
+    step_travel: float = 0.075
+    iterations: int = 60
+    collision_slop_m: float = 2e-5
+    #: fraction of overlap left uncorrected after one second (Chipmunk's collision_bias)
+    collision_bias: float = 1e-3
+    #: fraction of a flexible rod's joint error left after one second (Chipmunk's
+    #: error_bias). Its default 0.0018 lets a pivot's two anchors open to 3.6 % of a
+    #: bead diameter in a 2 m drop at 1e-4 s; 1e-150 (the error corrected as fast as
+    #: Chipmunk allows): 2.0 % (map bed, guard.chain_drift at every step)
+    joint_error_bias: float = 1e-150
+    #: broad phase: Chipmunk's spatial hash (faster for many equal discs) or its AABB tree
+    spatial_hash: bool = True
+
+    def __post_init__(self):
+        if self.dt_s is not None:
+            check_range("pymunk.dt_s", self.dt_s, 0.0, 0.01)
+        check_range("pymunk.step_travel", self.step_travel, 0.0, 1.0)
+        check_int("pymunk.iterations", self.iterations, 1, 10000)
+        check_range("pymunk.collision_slop_m", self.collision_slop_m, 0.0, 1e-3, lo_open=False)
+        check_range("pymunk.collision_bias", self.collision_bias, 0.0, 1.0, hi_open=True)
+        check_range("pymunk.joint_error_bias", self.joint_error_bias, 0.0, 1.0, hi_open=True)
+        if not isinstance(self.spatial_hash, bool):
+            raise SceneError(f"pymunk.spatial_hash must be true or false, got {self.spatial_hash!r}")
+
+    @classmethod
+    def fast(cls) -> "PymunkNumerics":
+        """The preview setting: 2.5e-4 s, 30 iterations (about 5x cheaper; a single
+        bead goes ~40 % deeper than the converged answer)."""
+        return cls(dt_s=2.5e-4, iterations=30)
+
+    def resolved_dt(self, bead_radius_m: float, impact_speed_m_s: float) -> float:
+        """The time step a run uses (see the class docstring for dt_s = None)."""
+        if self.dt_s is not None:
+            return float(self.dt_s)
+        v = abs(float(impact_speed_m_s))
+        return PYMUNK_DT_MAX_S if v == 0 else min(PYMUNK_DT_MAX_S, self.step_travel * bead_radius_m / v)
+
+
+#: the longest pymunk step of the automatic choice (PymunkNumerics.dt_s = None)
+PYMUNK_DT_MAX_S = 1e-4
+
+
+@dataclass(frozen=True)
+class ReferenceNumerics:
+    """Hertz / velocity-Verlet settings (engines/reference.py, material_map.py).
+
+    dt_s = None picks dt from the stiffest contact pair the scene can produce
+    (its Hertz contact time at the largest expected impact speed /
+    steps_per_contact); a dt_s above the stability bound is run with a warning.
+
+    alpha_kg_s = None: the normal dashpot of each material pair is chosen so that
+    a head-on binary collision at ``restitution_speed_m_s`` has the restitution
+    the pymunk engine uses for that pair (one material description for both
+    engines, see material_map.py); a number: this one alpha for every pair (the
+    study's fitted-constant form).
+
+    friction: Coulomb tangential friction (incremental tangential spring capped
+    at mu F_n, mu the pair coefficient pymunk uses) with rotation of every disc.
+    On by default, so that both engines run the same physics from one Scene (and
+    a bed settled with friction stays put); false is a deliberate difference:
+    the study's frictionless MD (no rotation, no tangential force), whose bed
+    then relaxes from the frictional packing it was settled in.
+
+    skin_m: Verlet-list skin; the list is rebuilt when a particle has moved
+    skin_m / 2 since the last build.
+    """
+
+    dt_s: float | None = None
+    steps_per_contact: int = 20
+    alpha_kg_s: float | None = None
+    restitution_speed_m_s: float = 1.0
+    friction: bool = True
+    skin_m: float = 5e-4
+
+    def __post_init__(self):
+        if self.dt_s is not None:
+            check_range("reference.dt_s", self.dt_s, 0.0, 0.01)
+        check_int("reference.steps_per_contact", self.steps_per_contact, 5, 10000)
+        if self.alpha_kg_s is not None:
+            check_range("reference.alpha_kg_s", self.alpha_kg_s, 0.0, 100.0, lo_open=False)
+        check_range("reference.restitution_speed_m_s", self.restitution_speed_m_s, 0.0, 100.0)
+        if not isinstance(self.friction, bool):
+            raise SceneError(f"reference.friction must be true or false, got {self.friction!r}")
+        check_range("reference.skin_m", self.skin_m, 0.0, 0.01)
+
+
+@dataclass(frozen=True)
+class Skipping:
+    """Work a scene does not need, skipped (``pymgran run --no-skip`` turns it off).
+
+    freeze_bed: bed grains farther than ``active_radius_m`` x 1.25 from every
+    intruder bead and slower than ``rest_speed_m_s`` are frozen (made static:
+    no integration, no contacts among themselves); a frozen grain is woken when
+    an intruder bead comes within ``active_radius_m`` of it or a moving grain
+    touches it. Checked every ``check_interval_s``.
+
+    Off by default: it biases a single bead by 8-12 % under the viscous glass (a
+    frozen grain is infinitely heavy; docs/model.md has the measurements).
+    """
+
+    freeze_bed: bool = False
+    active_radius_m: float = 0.05
+    rest_speed_m_s: float = 0.005
+    check_interval_s: float = 0.005
+
+    def __post_init__(self):
+        if not isinstance(self.freeze_bed, bool):
+            raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
+        check_range("skip.active_radius_m", self.active_radius_m, 0.0, 10.0)
+        check_range("skip.rest_speed_m_s", self.rest_speed_m_s, 0.0, 10.0, lo_open=False)
+        check_range("skip.check_interval_s", self.check_interval_s, 0.0, 1.0)
