@@ -64,3 +64,9 @@ def test_a_new_glass_law_takes_its_calibrated_beta_like_the_cli():
     assert api.scene(glass={"law": "none"}) == cli
     own = api.scene(glass={"law": "none"}, materials={"steel": {"wall_damping_kg_s": 2e-5}})
     assert own.materials.steel.wall_damping_kg_s == 2e-5
+
+
+def test_the_readme_shows_the_documented_example():
+    """The README's Python example is docs/python_api.md's, which the test above runs."""
+    readme = (DOC.parents[1] / "README.md").read_text()
+    assert re.findall(r"```python\n(.*?)```", readme, re.S) == [example_code()]
