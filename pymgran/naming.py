@@ -48,6 +48,18 @@ def default_for(scene):
                         materials=law.with_glass_calibration(base.glass.law).materials)
 
 
+#: single Scene fields and the word each adds to a run name: (dotted path, word(scene, num))
+_ONE_FIELD_WORDS = (
+    ("intruder.jet_release", lambda s, num: s.intruder.jet_release),
+    ("intruder.tilt_deg", lambda s, num: f"tilt{num(s.intruder.tilt_deg)}deg"),
+    ("intruder.offset_m", lambda s, num: f"offset{num(s.intruder.offset_m, 1000)}mm"),
+    ("run.t_max_s", lambda s, num: f"tmax{num(s.run.t_max_s)}s"),
+    ("run.sample_hz", lambda s, num: f"{num(s.run.sample_hz)}Hz"),
+    ("run.stop_at_rest", lambda s, num: "norest"),
+    ("skip.freeze_bed", lambda s, num: "frozen" if s.skip.freeze_bed else "unfrozen"),
+)
+
+
 def run_name(scene) -> str:
     """The default run folder name of a scene (see the module doc)."""
     from .scene import PymunkNumerics
@@ -88,27 +100,10 @@ def run_name(scene) -> str:
         g = scene.glass
         words.append(f"glass-{g.law}" + (num(g.weight_fraction) if g.law == "constant" else ""))
         diff -= {"glass.law", "glass.weight_fraction"}
-    if "intruder.jet_release" in diff:
-        words.append(scene.intruder.jet_release)
-        diff.discard("intruder.jet_release")
-    if "intruder.tilt_deg" in diff:
-        words.append(f"tilt{num(scene.intruder.tilt_deg)}deg")
-        diff.discard("intruder.tilt_deg")
-    if "intruder.offset_m" in diff:
-        words.append(f"offset{num(scene.intruder.offset_m, 1000)}mm")
-        diff.discard("intruder.offset_m")
-    if "run.t_max_s" in diff:
-        words.append(f"tmax{num(scene.run.t_max_s)}s")
-        diff.discard("run.t_max_s")
-    if "run.sample_hz" in diff:
-        words.append(f"{num(scene.run.sample_hz)}Hz")
-        diff.discard("run.sample_hz")
-    if "run.stop_at_rest" in diff:
-        words.append("norest")
-        diff.discard("run.stop_at_rest")
-    if "skip.freeze_bed" in diff:
-        words.append("frozen" if scene.skip.freeze_bed else "unfrozen")
-        diff.discard("skip.freeze_bed")
+    for path, word in _ONE_FIELD_WORDS:
+        if path in diff:
+            words.append(word(scene, num))
+            diff.discard(path)
     if diff or not exact:
         words.append(scene.hash()[:8])
     return "_".join([scene.name, *words])
