@@ -20,7 +20,9 @@ jet's scattering hang on single grain contacts), and on the format-5 beds the
 per-seed differences scatter by ~1.1 cm, up to 2.6 cm. Measured numbers:
 docs/crosscheck.md.
 
-Run ``python tests/test_crosscheck.py [none|janssen]`` for the table of measured differences.
+Run ``python tests/test_crosscheck.py [none|janssen]`` for the table of measured differences;
+``--help`` lists the variants the measurements of docs/glass_friction.md used (bed depth,
+EPS stiffness, pymunk's step, one engine only).
 """
 
 from __future__ import annotations
@@ -67,26 +69,35 @@ PYMUNK_ITERATIONS = 60
 GLASS_LAWS = ("none",)
 
 
-def scene_for(label, seed, engine, glass="none"):
+def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_factor=1.0, pymunk_dt=PYMUNK_DT_S):
+    """The cross-check scene; depth (m), EPS Young's modulus x eps_youngs_factor (the
+    reference's contact stiffness; pymunk's contacts are rigid) and pymunk's dt (s) are
+    the measurement variants of docs/glass_friction.md (the asserted test uses the defaults)."""
+    import dataclasses
+
     from pymgran.scene import Glass, PymunkNumerics, ReferenceNumerics, RunControl
 
-    sc = small_scene(seed=seed, depth=DEPTH_M, h0=H0_M, **SCENES[label])
+    sc = small_scene(seed=seed, depth=depth, h0=H0_M, **SCENES[label])
+    if eps_youngs_factor != 1.0:
+        m = sc.materials
+        sc = sc.replace(materials=dataclasses.replace(
+            m, eps=dataclasses.replace(m.eps, youngs_pa=m.eps.youngs_pa * eps_youngs_factor)))
     # the rest these tolerances were measured with (the pre-issue-12 default, 0.5 mm over 0.1 s): under
     # today's 1e-4 m/s over 0.5 s the jet 5x1 on seed 3 still creeps at t_max (both engines' beds creep)
     # each glass law with its own calibrated beta (data/calibration.json)
     return sc.replace(engine=engine, run=RunControl(t_max_s=T_MAX_S, rest_window_s=0.1, rest_displacement_m=5e-4),
                       glass=Glass(law=glass),
-                      pymunk=PymunkNumerics(dt_s=PYMUNK_DT_S, iterations=PYMUNK_ITERATIONS),
+                      pymunk=PymunkNumerics(dt_s=pymunk_dt, iterations=PYMUNK_ITERATIONS),
                       reference=ReferenceNumerics(friction=True, steps_per_contact=STEPS_PER_CONTACT)
                       ).with_glass_calibration(sc.glass.law)
 
 
 def run_one(args):
-    label, seed, engine, glass = args
+    label, seed, engine, glass, *variant = args
     from pymgran.bed import get_bed
     from pymgran.simulate import simulate
 
-    sc = scene_for(label, seed, engine, glass)
+    sc = scene_for(label, seed, engine, glass, **dict(variant))
     t = time.perf_counter()
     res = simulate(sc, None, bed=get_bed(sc), progress=False)
     return dict(label=label, seed=seed, engine=engine, depth=res["final_depth_m"],
@@ -94,14 +105,15 @@ def run_one(args):
                 stop=res["stop_time_s"], wall=time.perf_counter() - t, steps=res["steps"], dt=res["dt_s"])
 
 
-def run_matrix(workers=2, glass="none"):
+def run_matrix(workers=2, glass="none", scenes=tuple(SCENES), seeds=SEEDS, engines=("reference", "pymunk"),
+               **variant):
     from pymgran.bed import get_bed
 
-    for seed in SEEDS:  # settle the beds once, before the workers share the cache
-        get_bed(scene_for("bead (jet 1x1)", seed, "pymunk"))
+    for seed in seeds:  # settle the beds once, before the workers share the cache
+        get_bed(scene_for("bead (jet 1x1)", seed, "pymunk", depth=variant.get("depth", DEPTH_M)))
     from pymgran.executor import map_tasks
 
-    jobs = [(label, seed, eng, glass) for label in SCENES for seed in SEEDS for eng in ("reference", "pymunk")]
+    jobs = [(label, seed, eng, glass, *variant.items()) for label in scenes for seed in seeds for eng in engines]
     rows = map_tasks(run_one, jobs, workers=workers)
     table = {}
     for r in rows:
@@ -132,14 +144,37 @@ def test_final_depths_agree(matrix):
     assert not failures, "\n".join(failures)
 
 
-if __name__ == "__main__":
-    os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
-    t0 = time.perf_counter()
-    table = run_matrix(glass=sys.argv[1] if len(sys.argv) > 1 else "none")
+def _print_table(table, engines):
+    diffs = {}
     for (label, seed), r in table.items():
-        a, b = r["reference"], r["pymunk"]
-        print(f"{label:15s} seed {seed}: ref {a['depth'] * 100:5.2f} cm (max {a['depth_max'] * 100:5.2f}, tilt "
-              f"{a['tilt']}, stop {a['stop']:.3f} s, {a['wall']:.1f} s wall, dt {a['dt']:.3g}) | pymunk "
-              f"{b['depth'] * 100:5.2f} cm (max {b['depth_max'] * 100:5.2f}, tilt {b['tilt']}, stop {b['stop']:.3f} s)"
-              f" | diff {(a['depth'] - b['depth']) * 100:+.2f} cm")
+        line = " | ".join(f"{e} {r[e]['depth'] * 100:5.2f} cm (max {r[e]['depth_max'] * 100:5.2f}, tilt {r[e]['tilt']}, "
+                          f"stop {r[e]['stop']:.3f} s, {r[e]['wall']:.1f} s wall, dt {r[e]['dt']:.3g})" for e in engines)
+        if len(engines) == 2:
+            d = r[engines[0]]["depth"] - r[engines[1]]["depth"]
+            diffs.setdefault(label, []).append(d)
+            line += f" | diff {d * 100:+.2f} cm"
+        print(f"{label:15s} seed {seed}: {line}")
+    for label, d in diffs.items():
+        print(f"{label:15s} mean {engines[0]} - {engines[1]}: {np.mean(d) * 100:+.2f} +- "
+              f"{np.std(d, ddof=1) / np.sqrt(len(d)) * 100:.2f} cm over {len(d)} seeds")
+
+
+if __name__ == "__main__":
+    import argparse
+
+    os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
+    ap = argparse.ArgumentParser(description="The engine cross-check's table (docs/crosscheck.md).")
+    ap.add_argument("glass", nargs="?", default="none", choices=("none", "constant", "janssen"))
+    ap.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated, of: {', '.join(SCENES)}")
+    ap.add_argument("--seeds", type=int, default=len(SEEDS), help="bed seeds 0..n-1")
+    ap.add_argument("--engines", default="reference,pymunk")
+    ap.add_argument("--depth", type=float, default=DEPTH_M, help="bed depth, m")
+    ap.add_argument("--eps-youngs-factor", type=float, default=1.0, help="EPS Young's modulus x this")
+    ap.add_argument("--pymunk-dt", type=float, default=PYMUNK_DT_S, help="pymunk's step, s")
+    a = ap.parse_args()
+    engines = tuple(a.engines.split(","))
+    t0 = time.perf_counter()
+    table = run_matrix(glass=a.glass, scenes=a.scenes.split(","), seeds=tuple(range(a.seeds)), engines=engines,
+                       depth=a.depth, eps_youngs_factor=a.eps_youngs_factor, pymunk_dt=a.pymunk_dt)
+    _print_table(table, engines)
     print(f"total {time.perf_counter() - t0:.1f} s")
