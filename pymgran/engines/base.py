@@ -30,12 +30,48 @@ class State:
     intruder_angle: np.ndarray | None = None
 
 
+@dataclass(frozen=True)
+class IntruderForces:
+    """The forces on the intruder's beads (bead 0 = a rod's tip), each the mean over the
+    ``elapsed_s`` since the last read (total impulse / elapsed time), N.
+
+    contact: (k, 2) N, what the bed grains, the walls and the other beads of a jet push
+      each bead with (normal + tangential); a flexible rod's bonds are internal, not in it.
+    contact_moment: (k,) N m, the moment of those contact forces about each bead's centre
+      (tangential friction at its rim); a rod's torque about its centre of mass is
+      sum_i (x_i - x_c) x contact_i + sum_i contact_moment_i (forces.torque_about).
+    glass_viscous: (k, 2) N, the viscous glass friction -beta_i <v_i>, <v_i> the bead's mean
+      velocity over the interval (its displacement / elapsed_s).
+    glass_static: (k, 2) N, the static (Coulomb) glass friction. A rigid rod feels it as one
+      body (a force and a torque, glass.py); they are shared over its beads as a rigid
+      body's (forces.rigid_share): the beads' sum is the force, their torque the torque.
+    With elapsed_s = 0 (no step since the last read) every array is NaN.
+    """
+
+    elapsed_s: float
+    contact: np.ndarray
+    contact_moment: np.ndarray
+    glass_viscous: np.ndarray
+    glass_static: np.ndarray
+
+    @classmethod
+    def from_impulses(cls, elapsed_s: float, contact_j, moment_j, static_j, beta, displacement) -> "IntruderForces":
+        """From the impulses summed since the last read (N s, N m s), the beads' glass damping
+        beta (k,) kg/s and their displacements (k, 2) m over the same time."""
+        e = float(elapsed_s) if elapsed_s > 0 else math.nan
+        return cls(float(elapsed_s), np.asarray(contact_j, float) / e, np.asarray(moment_j, float) / e,
+                   -np.asarray(beta, float)[:, None] * np.asarray(displacement, float) / e,
+                   np.asarray(static_j, float) / e)
+
+
 class Engine:
     """What every engine offers; the optional parts are declared here, off by default.
 
     Required: name, dt (s), time (s), steps, bed_count, step(n), state(bed).
     Optional: freezing bed grains (supports_freezing, set_frozen); a known
-    stability bound of dt (stability_bound, s; inf when the engine knows none)."""
+    stability bound of dt (stability_bound, s; inf when the engine knows none);
+    the forces on the intruder (supports_forces, record_forces, read_forces: off
+    until record_forces(True), then summed every step, costless when off)."""
 
     name: str = "engine"
     dt: float
@@ -46,6 +82,8 @@ class Engine:
     supports_freezing: bool = False
     #: largest stable dt, s (the reference engine's Hertz / bond bound; inf: none known)
     stability_bound: float = math.inf
+    #: True if record_forces / read_forces are implemented (the ForceRecorder observer needs it)
+    supports_forces: bool = False
 
     def step(self, n: int = 1) -> None:
         """Advance n fixed steps of dt."""
@@ -58,3 +96,11 @@ class Engine:
     def set_frozen(self, mask: np.ndarray) -> None:
         """Freeze the bed grains where mask (bed_count,) is True, wake the others."""
         raise NotImplementedError(f"the {self.name} engine cannot freeze bed grains (supports_freezing is False)")
+
+    def record_forces(self, on: bool = True) -> None:
+        """Start (on, from zero and the current time) or stop summing the intruder's forces every step."""
+        raise NotImplementedError(f"the {self.name} engine cannot record forces (supports_forces is False)")
+
+    def read_forces(self) -> IntruderForces:
+        """The intruder's mean forces since the last read (or since record_forces(True)); restarts the sums."""
+        raise NotImplementedError(f"the {self.name} engine cannot record forces (supports_forces is False)")

@@ -39,16 +39,18 @@ import pymunk
 import pymunk.batch as pb
 from pymunk._chipmunk_cffi import lib as _cp
 
+from ..forces import rigid_share
 from ..freefall import relax_factor
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
-from .base import Engine, State
+from .base import Engine, IntruderForces, State
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 _FORCE = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
 _PAIR = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 _PAIR_IMPULSE = _PAIR | pb.ArbiterFields.TOTAL_IMPULSE
+_ARB_FORCE = _PAIR_IMPULSE | pb.ArbiterFields.POINT_A_1 | pb.ArbiterFields.POINT_B_1
 _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 
 
@@ -190,9 +192,125 @@ class BodyBatch:
         pb.set_space_bodies(self.space, fields, self._out)
 
 
+class ForceTally:
+    """The intruder's impulses summed step by step (PymunkEngine.record_forces): one batch
+    read of the arbiters and one of the bodies after each step, no per-arbiter Python.
+
+    contact: each arbiter's total impulse J (on its body A; -J on B) at its contact point
+    p, given to the intruder bead nearest p (a rigid rod's shapes share one body), with
+    its moment (p - x_bead) x J. static: Chipmunk's velocity update is
+    m (v1 - v0) = (m g + F) dt + sum J_contact + J_glass (F the damping force set before
+    the step), so a body's glass impulse is that balance's remainder (exact for jet beads
+    and a rigid rod, the torque likewise). A flexible rod's beads also carry its joints, so
+    there J_glass is read from each bead's glass pivot, |J| (cpConstraintGetImpulse) along
+    -v1: exact while the bead slides (the pivot sits at the centre, its clamped impulse
+    opposes the final velocity), of no work when it sticks (v1 ~ 0, direction undefined)."""
+
+    def __init__(self, engine: "PymunkEngine"):
+        self.e = engine
+        k = engine.layout.count
+        nb = engine.bed_count
+        ids = engine.batch.ids[nb:]
+        self._order = np.argsort(ids)
+        self._sorted = ids[self._order]
+        self.buf = pb.Buffer()
+        m = np.array([b.mass for b in engine.intruder_bodies])
+        self._m = np.column_stack([m, m, [b.moment for b in engine.intruder_bodies]])
+        self._g = np.array([0.0, -engine.scene.drop.gravity_m_s2, 0.0])
+        glass_slot = {int(i) - nb: j for j, i in enumerate(engine._glass_idx) if i >= nb}
+        self._slots = [glass_slot.get(b) for b in range(len(engine.intruder_bodies))]
+        self._pivots = [None if q is None else engine._glass_ptrs[q] for q in self._slots]
+        self.reset()
+        self.v0 = self._pose()[:, 3:6]
+        self.f_applied = np.zeros((len(engine.intruder_bodies), 3))
+        self.k = k
+
+    def reset(self) -> None:
+        k = self.e.layout.count
+        self.contact = np.zeros((k, 2))
+        self.moment = np.zeros(k)
+        self.static = np.zeros((k, 2))
+        self.steps = 0
+        self.pos0 = self.e.state().intruder_pos
+
+    def _pose(self) -> np.ndarray:
+        return self.e.batch.get(_POSE)[self.e.bed_count:]   # (bodies, 6): angle, x, y, vx, vy, w
+
+    def step(self) -> None:
+        e, buf = self.e, self.buf
+        buf.clear()
+        pb.get_space_arbiters(e.space, _ARB_FORCE, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 2)
+        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)   # J, point on A, point on B
+        body, j, p = [], [], []
+        for side, sign in ((0, 1.0), (1, -1.0)):
+            kk = np.minimum(np.searchsorted(self._sorted, ids[:, side]), len(self._sorted) - 1)
+            hit = self._sorted[kk] == ids[:, side]
+            body.append(self._order[kk[hit]])
+            j.append(sign * rec[hit, 0:2])
+            p.append(rec[hit, 2 + 2 * side:4 + 2 * side])
+        body, j, p = np.concatenate(body), np.concatenate(j), np.concatenate(p)
+        pose = self._pose()
+        rigid = e.layout.kind == "rigid"
+        if rigid:
+            beads = e.bead_centres(pose[0])
+            bead = np.argmin(((p[:, None, :] - beads[None]) ** 2).sum(axis=2), axis=1) if len(p) else body
+        else:
+            beads = pose[:, 1:3]
+            bead = body
+        r = p - beads[bead]
+        mom = r[:, 0] * j[:, 1] - r[:, 1] * j[:, 0]
+        order = np.lexsort((j[:, 0], bead))   # the arbiters' order follows memory addresses: sum in a fixed one
+        bead, j, mom = bead[order], j[order], mom[order]
+        k = self.k
+        cj = np.column_stack([np.bincount(bead, j[:, 0], k), np.bincount(bead, j[:, 1], k)])
+        cm = np.bincount(bead, mom, k)
+        self.contact += cj
+        self.moment += cm
+        v1 = pose[:, 3:6]
+        dt = e.dt
+        rest = self._m * (v1 - self.v0) - (self._m * self._g + self.f_applied) * dt
+        if e.layout.kind == "flexible":
+            self.static += self._chain_static(rest[:, :2].sum(axis=0) - cj.sum(axis=0), v1[:, :2])
+        else:
+            if rigid:
+                rc = beads - pose[0, 1:3]
+                torque = (rc[:, 0] * cj[:, 1] - rc[:, 1] * cj[:, 0]).sum() + cm.sum()
+                self.static += rigid_share(rest[0, :2] - cj.sum(axis=0), rest[0, 2] - torque, rc)
+            else:
+                self.static += rest[:, :2] - cj
+        self.v0 = v1.copy()
+        self.f_applied[:] = 0.0
+        self.steps += 1
+
+    def _chain_static(self, total: np.ndarray, v1: np.ndarray) -> np.ndarray:
+        """A flexible rod's glass impulses per bead (k, 2) N s: a bead whose pivot is at its
+        limit slides, its impulse |J| opposes its velocity; the stuck beads share the rest
+        of the rod's total (the balance remainder, the joints being internal) by |J|."""
+        e = self.e
+        imp = np.array([0.0 if q is None else _cp.cpConstraintGetImpulse(q) for q in self._pivots])
+        limit = np.array([0.0 if q is None else e._glass_limit[q] for q in self._slots]) * e.dt
+        speed = np.hypot(v1[:, 0], v1[:, 1])
+        slides = (imp >= (1.0 - 1e-6) * limit) & (imp > 0) & (speed > 0)
+        out = np.zeros_like(v1)
+        out[slides] = -(imp[slides] / speed[slides])[:, None] * v1[slides]
+        stuck = ~slides & (imp > 0)
+        if stuck.any():
+            out[stuck] = (total - out.sum(axis=0)) * (imp[stuck] / imp[stuck].sum())[:, None]
+        return out
+
+    def read(self) -> IntruderForces:
+        pos = self.e.state().intruder_pos
+        out = IntruderForces.from_impulses(self.steps * self.e.dt, self.contact, self.moment, self.static,
+                                           self.e.layout.bead_beta, pos - self.pos0)
+        self.reset()
+        return out
+
+
 class PymunkEngine(Engine):
     name = "pymunk"
     supports_freezing = True
+    supports_forces = True
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -314,6 +432,7 @@ class PymunkEngine(Engine):
         """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), through
         Chipmunk's own setter (pymunk's property costs 3x more per call; pymunk < 8)."""
         set_max = _cp.cpConstraintSetMaxForce
+        self._glass_limit = limits     # N, per glass body (the force tally reads the intruder's)
         for ptr, f in zip(self._glass_ptrs, limits.tolist()):
             set_max(ptr, f)
         for k, ptr in self._gear_ptrs:
@@ -327,10 +446,13 @@ class PymunkEngine(Engine):
     def step(self, n: int = 1) -> None:
         space, dt = self.space, self.dt
         before = self.damped or self.janssen
+        tally = self._tally
         for _ in range(n):
             if before:
                 self.apply_wall_damping()
             space.step(dt)
+            if tally is not None:
+                tally.step()
         self.steps += n
         self.time = self.steps * dt
 
@@ -349,6 +471,25 @@ class PymunkEngine(Engine):
         f = self._inertia * (g - v * self._lose)
         f[self._still] = 0.0
         self.batch.set(_FORCE, f)
+        if self._tally is not None:
+            self._tally.f_applied[:] = f[self.bed_count:]
+
+    # -- forces on the intruder ----------------------------------------------
+    _tally: ForceTally | None = None
+
+    def record_forces(self, on: bool = True) -> None:
+        self._tally = ForceTally(self) if on else None
+
+    def read_forces(self) -> IntruderForces:
+        if self._tally is None:
+            raise RuntimeError("read_forces needs record_forces(True) first")
+        return self._tally.read()
+
+    def bead_centres(self, pose) -> np.ndarray:
+        """A rigid rod's bead centres (k, 2) m from its body pose (angle, x, y, ...)."""
+        ang, x, y = pose[0], pose[1], pose[2]
+        c, s = math.cos(ang), math.sin(ang)
+        return self._rod_offsets @ np.array([[c, s], [-s, c]]) + (x, y)
 
     def set_frozen(self, mask: np.ndarray) -> None:
         """Freeze (make static) the bed grains where mask is True, wake the others.
@@ -389,9 +530,8 @@ class PymunkEngine(Engine):
         intr = a[nb:]
         if self.layout.kind == "rigid":
             ang, x, y, vx, vy, w = intr[0]
-            c, s = math.cos(ang), math.sin(ang)
-            off = self._rod_offsets @ np.array([[c, s], [-s, c]])
-            pos = off + (x, y)
+            pos = self.bead_centres(intr[0])
+            off = pos - (x, y)
             vel = np.column_stack([vx - w * off[:, 1], vy + w * off[:, 0]])
             angle = np.full(len(pos), ang)
         else:

@@ -37,12 +37,13 @@ from ..freefall import relax_factor
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from ..material_map import pair_models
-from .base import Engine, State
+from ..forces import rigid_share
+from .base import Engine, IntruderForces, State
 from .neighbours import PairTables, build_verlet_list, empty_pair_list
 from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
                                RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA,
                                RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
-                               Walls, forces, place_rigid, run)
+                               Tally, Walls, forces, place_rigid, run)
 
 #: damping ratio of the fastest mode of a flexible rod's bonds
 BOND_DAMPING_RATIO = 0.5
@@ -58,6 +59,11 @@ def _half_kick_factors(k, h):
     """(D, h phi) of the half kick over h (s) at damping rate k (1/s)."""
     k = np.asarray(k, dtype=float)
     return np.exp(-k * h), h * relax_factor(k, h)
+
+
+def _tally(k: int) -> Tally:
+    """A force tally for k intruder beads, zeroed (k = 0: recording off)."""
+    return Tally(np.zeros((k, 3)), np.zeros((k + 1 if k else 0, 3)))
 
 
 def _no_rod():
@@ -88,7 +94,8 @@ def relax_bed(pos, radius, mass, pairs, width, g, friction, skin):
     pl = build_verlet_list(x, radius, p.group, p.material, skin, tables, empty_pair_list())
     rigid, chain = _no_rod()
     forces(p, walls, pl, rigid, chain, bool(friction), 0.0)
-    run(int(round(RELAX_S / dt)), p, walls, pl, tables, rigid, chain, Numerics(dt, g, bool(friction), float(skin)))
+    run(int(round(RELAX_S / dt)), p, walls, pl, tables, rigid, chain, Numerics(dt, g, bool(friction), float(skin)),
+        _tally(0))
     return x
 
 
@@ -100,6 +107,7 @@ class ReferenceEngine(Engine):
     """
 
     name = "reference"
+    supports_forces = True
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -241,16 +249,44 @@ class ReferenceEngine(Engine):
         self._list = build_verlet_list(x, rad, group, matid, self.skin, tables, empty_pair_list())
         self.particles.pos_at_build[:] = x
         forces(self.particles, walls, self._list, rigid, chain, self.friction, 0.0)
+        self._tally = _tally(0)
+        self._tally_since = None   # (steps, bead positions) at the last read; None: not recording
 
     # -- running ------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         if n <= 0:
             return
         self._list, rebuilds = run(int(n), self.particles, self.walls, self._list, self.tables, self.rigid,
-                                   self.chain, self.numerics)
+                                   self.chain, self.numerics, self._tally)
         self.rebuilds += int(rebuilds)
         self.steps += n
         self.time = self.steps * self.dt
+
+    # -- forces on the intruder ----------------------------------------------
+    def record_forces(self, on: bool = True) -> None:
+        """Sum the intruder's impulses in the kernel every step (Tally): the contact part of
+        the force kernel (before the bonds) and the static glass's velocity projections."""
+        self._tally = _tally(self.layout.count if on else 0)
+        self._tally_since = (self.steps, self._intruder()[0]) if on else None
+
+    def read_forces(self) -> IntruderForces:
+        if self._tally_since is None:
+            raise RuntimeError("read_forces needs record_forces(True) first")
+        steps0, pos0 = self._tally_since
+        pos = self._intruder()[0]
+        c, st = self._tally.contact, self._tally.static
+        k = self.layout.count
+        if self.kind == "rigid":
+            r = pos - self.rigid.body[[RB_X, RB_Y]]
+            static = rigid_share(st[k, :2], st[k, 2], r)
+        else:
+            static = st[:k, :2]
+        out = IntruderForces.from_impulses((self.steps - steps0) * self.dt, c[:, :2], c[:, 2], static,
+                                           self.layout.bead_beta, pos - pos0)
+        c[:] = 0.0
+        st[:] = 0.0
+        self._tally_since = (self.steps, pos)
+        return out
 
     def _intruder(self):
         p, nb = self.particles, self.bed_count

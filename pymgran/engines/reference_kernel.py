@@ -48,6 +48,11 @@ Chain = namedtuple("Chain", "bonds k_bond c_bond k_rot c_rot anchor")
 #: dt (s), gravity g (m/s^2, pointing down), friction (tangential contact forces on),
 #: skin of the Verlet list (m)
 Numerics = namedtuple("Numerics", "dt g friction skin")
+#: the intruder's impulses summed over the steps while forces are recorded (zero rows: off):
+#: contact (k, 3) per bead, the contact forces' impulse x, y (N s) and their moment about
+#: the bead's centre (N m s), bonds excluded; static (k + 1, 3) the static glass friction's
+#: impulse x, y and angular impulse per bead, row k the rigid rod's body (its beads' rows stay 0)
+Tally = namedtuple("Tally", "contact static")
 
 # the rigid body record: pose, velocities, summed force and torque, inverse mass and
 # moment, half-kick factors of translation and rotation, glass friction's constant part
@@ -88,7 +93,29 @@ def forces(p, walls, pl, rigid, chain, friction, dt_t):
     """Contact, wall and bond forces at (pos, vel) into p.force / p.torque; updates the
     tangential history by dt_t (s) and each particle's contact load p.load = sum_c |f_c|
     (bonds excluded)."""
-    x, v, th, w, f, tq, rad, load_ = p.pos, p.vel, p.angle, p.omega, p.force, p.torque, p.radius, p.load
+    _contacts(p, walls, pl, friction, dt_t)
+    _bonds(p, chain)
+    _sum_rigid(p, rigid)
+
+
+@njit(cache=True)
+def forces_tallied(p, walls, pl, rigid, chain, friction, dt_t, tally):
+    """forces, adding the intruder's contact impulses of this step (dt_t) to tally.contact."""
+    _contacts(p, walls, pl, friction, dt_t)
+    c = tally.contact
+    first = p.pos.shape[0] - c.shape[0]
+    for q in range(c.shape[0]):
+        c[q, 0] += p.force[first + q, 0] * dt_t
+        c[q, 1] += p.force[first + q, 1] * dt_t
+        c[q, 2] += p.torque[first + q] * dt_t
+    _bonds(p, chain)
+    _sum_rigid(p, rigid)
+
+
+@njit(cache=True, inline="always")
+def _contacts(p, walls, pl, friction, dt_t):
+    """Wall and pair contact forces into p.force / p.torque / p.load (assigned, not added)."""
+    x, v, w, f, tq, rad, load_ = p.pos, p.vel, p.omega, p.force, p.torque, p.radius, p.load
     n = x.shape[0]
     width = walls.width
     # -- walls: left (n = -x), right (n = +x), floor (n = -y); t = (-n_y, n_x)
@@ -188,7 +215,12 @@ def forces(p, walls, pl, rigid, chain, friction, dt_t):
             load_[j] += fm
         f[i, 0] += fxi
         f[i, 1] += fyi
-    # -- flexible rod: anchor bonds and rotary springs between beads i and i + 1
+
+
+@njit(cache=True, inline="always")
+def _bonds(p, chain):
+    """A flexible rod's anchor bonds and rotary springs between beads i and i + 1, added."""
+    x, v, th, w, f, tq = p.pos, p.vel, p.angle, p.omega, p.force, p.torque
     kb, cb, kr, cr, ra = chain.k_bond, chain.c_bond, chain.k_rot, chain.c_rot, chain.anchor
     for q in range(chain.bonds.shape[0]):
         i = chain.bonds[q]
@@ -213,7 +245,12 @@ def forces(p, walls, pl, rigid, chain, friction, dt_t):
         t = -kr * (th[j] - th[i]) - cr * (w[j] - w[i])
         tq[j] += t
         tq[i] -= t
-    # -- rigid rod: sum forces and torques of its beads about the centre of mass
+
+
+@njit(cache=True, inline="always")
+def _sum_rigid(p, rigid):
+    """A rigid rod: its beads' forces and torques summed about the centre of mass."""
+    x, f, tq, load_ = p.pos, p.force, p.torque, p.load
     if rigid.first >= 0:
         rb = rigid.body
         fx = 0.0
@@ -241,36 +278,61 @@ def _kick_one(p, g, i):
     vx = v[i, 0] * dh[i] + f[i, 0] * inv_m[i] * ph[i]
     vy = v[i, 1] * dh[i] + (f[i, 1] * inv_m[i] - g) * ph[i]
     fmax = p.glass_const[i] + p.glass_per_load[i] * p.load[i]
+    sx = 0.0
+    sy = 0.0
     if fmax > 0.0:
-        vx, vy = _coulomb(vx, vy, fmax * inv_m[i] * ph[i])
+        ux, uy = _coulomb(vx, vy, fmax * inv_m[i] * ph[i])
+        sx = ux - vx
+        sy = uy - vy
+        vx = ux
+        vy = uy
     v[i, 0] = vx
     v[i, 1] = vy
+    return sx, sy
 
 
 @njit(cache=True, inline="always")
-def _kick_rigid(rb, g):
+def _tally_static(p, static, first, i, sx, sy):
+    """Add particle i's static glass impulse (its velocity change sx, sy) to the tally."""
+    if i >= first:
+        static[i - first, 0] += sx / p.inv_mass[i]
+        static[i - first, 1] += sy / p.inv_mass[i]
+
+
+@njit(cache=True, inline="always")
+def _kick_rigid(rb, g, static):
+    """The rigid rod's half kick; its static glass impulse goes to static's last row if it has rows."""
     vx = rb[RB_VX] * rb[RB_DECAY_V] + rb[RB_FX] * rb[RB_INV_MASS] * rb[RB_KICK_V]
     vy = rb[RB_VY] * rb[RB_DECAY_V] + (rb[RB_FY] * rb[RB_INV_MASS] - g) * rb[RB_KICK_V]
     w = rb[RB_OMEGA] * rb[RB_DECAY_W] + rb[RB_TORQUE] * rb[RB_INV_INERTIA] * rb[RB_KICK_W]
     if rb[RB_GLASS_FMAX] > 0.0:
-        vx, vy = _coulomb(vx, vy, rb[RB_GLASS_FMAX] * rb[RB_INV_MASS] * rb[RB_KICK_V])
-        w, _ = _coulomb(w, 0.0, rb[RB_GLASS_FMAX] * rb[RB_LEVER] * rb[RB_INV_INERTIA] * rb[RB_KICK_W])
+        ux, uy = _coulomb(vx, vy, rb[RB_GLASS_FMAX] * rb[RB_INV_MASS] * rb[RB_KICK_V])
+        uw, _ = _coulomb(w, 0.0, rb[RB_GLASS_FMAX] * rb[RB_LEVER] * rb[RB_INV_INERTIA] * rb[RB_KICK_W])
+        q = static.shape[0] - 1
+        if q >= 0:
+            static[q, 0] += (ux - vx) / rb[RB_INV_MASS]
+            static[q, 1] += (uy - vy) / rb[RB_INV_MASS]
+            static[q, 2] += (uw - w) / rb[RB_INV_INERTIA]
+        vx, vy, w = ux, uy, uw
     rb[RB_VX] = vx
     rb[RB_VY] = vy
     rb[RB_OMEGA] = w
 
 
 @njit(cache=True)
-def _kick(p, rigid, g, h):
+def _kick(p, rigid, g, h, static):
     """Half kick: the exact solution of dv/dt = g - k v + F/m over h with F constant,
-    then static glass friction (_coulomb)."""
+    then static glass friction (_coulomb), its intruder impulses into static (tally)."""
     w, tq, inv_I = p.omega, p.torque, p.inv_inertia
-    for i in range(p.pos.shape[0]):
+    n = p.pos.shape[0]
+    first = n - static.shape[0] + 1 if static.shape[0] > 0 else n
+    for i in range(n):
         if p.moves[i]:
-            _kick_one(p, g, i)
+            sx, sy = _kick_one(p, g, i)
+            _tally_static(p, static, first, i, sx, sy)
             w[i] += tq[i] * inv_I[i] * h
     if rigid.first >= 0:
-        _kick_rigid(rigid.body, g)
+        _kick_rigid(rigid.body, g, static)
 
 
 @njit(cache=True)
@@ -291,20 +353,25 @@ def place_rigid(p, rigid):
 
 
 @njit(cache=True)
-def run(nsteps, p, walls, pl, tables, rigid, chain, num):
-    """nsteps of velocity Verlet; returns the (possibly rebuilt) PairList and the number of rebuilds."""
+def run(nsteps, p, walls, pl, tables, rigid, chain, num, tally):
+    """nsteps of velocity Verlet; returns the (possibly rebuilt) PairList and the number of
+    rebuilds. tally (Tally): the intruder's impulses are added to it if it has rows."""
     dt, g = num.dt, num.g
+    static = tally.static
+    tallying = tally.contact.shape[0] > 0
     x, v, w, th, xb, inv_I, tq = p.pos, p.vel, p.omega, p.angle, p.pos_at_build, p.inv_inertia, p.torque
     h = 0.5 * dt
     n = x.shape[0]
     lim2 = 0.25 * num.skin * num.skin
     rebuilds = 0
+    first = n - tally.contact.shape[0] if tallying else n
     for _ in range(nsteps):
         # first half kick and drift, fused (one pass over the particles)
         dmax = 0.0
         for i in range(n):
             if p.moves[i]:
-                _kick_one(p, g, i)
+                sx, sy = _kick_one(p, g, i)
+                _tally_static(p, static, first, i, sx, sy)
                 x[i, 0] += v[i, 0] * dt
                 x[i, 1] += v[i, 1] * dt
                 if inv_I[i] != 0.0:
@@ -317,7 +384,7 @@ def run(nsteps, p, walls, pl, tables, rigid, chain, num):
                     dmax = d2
         if rigid.first >= 0:
             rb = rigid.body
-            _kick_rigid(rb, g)
+            _kick_rigid(rb, g, static)
             rb[RB_X] += rb[RB_VX] * dt
             rb[RB_Y] += rb[RB_VY] * dt
             rb[RB_ANGLE] += rb[RB_OMEGA] * dt
@@ -334,6 +401,9 @@ def run(nsteps, p, walls, pl, tables, rigid, chain, num):
                 xb[i, 0] = x[i, 0]
                 xb[i, 1] = x[i, 1]
             rebuilds += 1
-        forces(p, walls, pl, rigid, chain, num.friction, dt)
-        _kick(p, rigid, g, h)
+        if tallying:
+            forces_tallied(p, walls, pl, rigid, chain, num.friction, dt, tally)
+        else:
+            forces(p, walls, pl, rigid, chain, num.friction, dt)
+        _kick(p, rigid, g, h, static)
     return pl, rebuilds
