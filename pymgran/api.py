@@ -79,24 +79,29 @@ def scene(paths: dict | None = None, /, base=None, **sections):
 class Run:
     """What a run gave: ``result`` (the dict of result.json), ``track`` (track.csv's
     columns as numpy arrays, e.g. ``t_s``, ``depth_m``, ``tilt_deg``), ``pos`` (every
-    intruder bead at every sample, (samples, beads, 2) m) and ``out`` (its folder, or None)."""
+    intruder bead at every sample, (samples, beads, 2) m), ``out`` (its folder, or None)
+    and, with forces=True, ``forces`` (track.npz's force arrays, observers/forces.py; the
+    track then has the force columns too)."""
 
     result: dict
     track: dict
     pos: np.ndarray
     out: Path | None
+    forces: dict | None = None
 
 
 def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = None,
-        overwrite: bool = False, progress: bool = True) -> Run:
+        overwrite: bool = False, progress: bool = True, forces: bool = False) -> Run:
     """Run a Scene; returns a :class:`Run`.
 
     out: a folder for result.json, track.csv, scene.json (and states.npz with
     frames); None keeps everything in memory. An existing run folder (one holding
     result.json) is refused unless ``overwrite``. frames: record frames for
     rendering at capture_hz (default 1000 Hz, the study's camera, at most the
-    sample rate) into out/states.npz (needs out)."""
+    sample rate) into out/states.npz (needs out). forces: record the forces on the
+    intruder at every sample (pymgran.forces; off by default)."""
     from .analysis import track_table
+    from .forces import force_table
     from .naming import check_not_a_run
     from .observers import TrackRecorder
     from .observers.frames import DEFAULT_CAPTURE_HZ
@@ -113,10 +118,14 @@ def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = Non
     if frames:
         hz = min(DEFAULT_CAPTURE_HZ, scene.run.sample_hz) if capture_hz is None else capture_hz
     track = TrackRecorder()
-    res = simulate(scene, out, observers=[track], progress=progress, capture_hz=hz)
+    res = simulate(scene, out, observers=[track], progress=progress, capture_hz=hz, forces=forces)
     radius = scene.intruder_material.radius_m
-    cols = track_table(scene.intruder.kind, track.t, track.pos, radius, res["surface_y_m"])
-    return Run(result=res, track={k: np.asarray(v) for k, v in cols.items()}, pos=track.pos, out=out)
+    kind = scene.intruder.kind
+    cols = track_table(kind, track.t, track.pos, radius, res["surface_y_m"])
+    f = res.pop("forces", None)
+    if f is not None:
+        cols.update(force_table(kind, track.pos, f["contact"], f["contact_moment"]))
+    return Run(result=res, track={k: np.asarray(v) for k, v in cols.items()}, pos=track.pos, out=out, forces=f)
 
 
 def render(run_dir, *, video=None, montage=None, snapshots=None, **options):

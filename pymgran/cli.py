@@ -251,7 +251,8 @@ def cmd_run(args) -> int:
 
         scene, bed = no_skip(scene)
         capture_hz = scene.run.sample_hz if capture_hz is None else capture_hz
-    res = simulate(scene, out, bed=bed, progress=True, capture_hz=capture_hz)
+    forces = bool(args.forces or args.forces_plot)
+    res = simulate(scene, out, bed=bed, progress=True, capture_hz=capture_hz, forces=forces)
     tilt = "-" if res["final_tilt_deg"] is None else f"{res['final_tilt_deg']:.1f} deg ({res['turn_side']})"
     print(f"{scene.name}: final depth {res['final_depth_m'] * 100:.2f} cm (deepest point "
           f"{res['final_depth_max_m'] * 100:.2f} cm), tilt {tilt}, stopped at {res['stop_time_s'] * 1000:.0f} ms "
@@ -264,6 +265,15 @@ def cmd_run(args) -> int:
         fr = res["frames"]
         wrote.append(out / fr["file"])
         print(f"captured {fr['count']} frames at {fr['capture_hz']:g} Hz in {fr['capture_wall_s']:.2f} s wall")
+    if args.forces_plot:
+        from .forces_plot import plot_run
+
+        num = plot_run(out / "track.npz", args.forces_plot, kind=scene.intruder.kind, title=scene.name)
+        wrote.append(Path(args.forces_plot))
+        if num is not None:
+            print(f"forces: |F1| > |F2| in {num['f1_gt_f2']:.0%} of {num['samples']} tilted moving samples; "
+                  f"torque with the rotation in {num['torque_with_rotation']:.0%}, tilting further in "
+                  f"{num['torque_tilts']:.0%}; torque leads the tilt rate by {num['lead_s'] * 1e3:.0f} ms")
     print("wrote " + ", ".join(str(p) for p in wrote))
     if outputs:
         _render(out, outputs, args)
@@ -426,6 +436,12 @@ def make_parser() -> argparse.ArgumentParser:
                    "one (result.json); without it such a folder is refused")
     p.add_argument("--no-skip", action="store_true", help="turn all skipping off, for comparison: no frozen "
                    "bed, no stop at rest, a newly settled bed, frames recorded at every sample")
+    g = p.add_argument_group("forces on the intruder (off by default)")
+    g.add_argument("--forces", action="store_true", help="record the contact and glass forces on every intruder "
+                   "bead at every sample into track.npz, their resultant, torque and rod thirds into track.csv "
+                   "(costs a few %% of the run time)")
+    g.add_argument("--forces-plot", metavar="PATH", help="also draw the forces (rods: tilt, normal force on the tip "
+                   "and tail halves, torque against the tilt rate) into this PNG; implies --forces")
     _add_render_options(p, run=True)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("render", help="render a saved run again from its states file, without simulating "

@@ -1,6 +1,7 @@
 """One run from a Scene to its outputs: bed -> intruder layout -> engine -> runner
 -> result.json, track.csv (and track.npz with every bead), scene.json, and with
-frame capture on (``capture_hz``) states.npz, the record that rendering reads.
+frame capture on (``capture_hz``) states.npz, the record that rendering reads;
+with ``forces`` on, the forces on the intruder in both track files.
 
 ``build_run`` is the one place where a run is assembled (engine + observers):
 ``pymgran run``, sweeps, the benchmark and the scenario scripts all use it.
@@ -25,8 +26,10 @@ from .analysis import final_numbers, track_table
 from .bed import get_bed
 from .engines import make_engine
 from .errors import StabilityError
+from .forces import force_table
 from .intruder import layout_intruder
-from .observers import BedFreezer, BedReach, FrameCapture, ProgressObserver, RestDetector, StabilityGuard, TrackRecorder
+from .observers import (BedFreezer, BedReach, ForceRecorder, FrameCapture, ProgressObserver, RestDetector,
+                        StabilityGuard, TrackRecorder)
 from .observers.frames import capture_interval
 from .runner import run
 from .scene import Scene
@@ -39,21 +42,26 @@ def write_json(path: Path, data) -> None:
     os.replace(tmp, path)
 
 
-def write_track(out: Path, kind: str, t, pos, radius, surface_y) -> None:
-    """track.csv (analysis.track_table's columns, 9 significant digits) and track.npz (every bead)."""
+def write_track(out: Path, kind: str, t, pos, radius, surface_y, forces: dict | None = None) -> None:
+    """track.csv (analysis.track_table's columns, then forces.force_table's if forces are
+    given; 9 significant digits) and track.npz (every bead; forces: ForceRecorder.arrays(),
+    each (samples, k, ...), the means over the interval ending at each sample, NaN at t = 0)."""
     cols = track_table(kind, t, pos, radius, surface_y)
+    forces = {} if forces is None else {name: a[:len(t)] for name, a in forces.items()}
+    if forces:
+        cols.update(force_table(kind, pos, forces["contact"], forces["contact_moment"]))
     names = list(cols)
     write_csv(out / "track.csv", ({n: f"{v:.9g}" for n, v in zip(names, row)} for row in zip(*(cols[n] for n in names))),
               names)
-    np.savez_compressed(out / "track.npz", t=t, pos=pos, radius=radius, surface_y=surface_y)
+    np.savez_compressed(out / "track.npz", t=t, pos=pos, radius=radius, surface_y=surface_y, **forces)
 
 
 @dataclass
 class RunObservers:
     """The observers of one run, by role, and the intruder layout the engine was built
     with; iterating gives the observers in the runner's order: guard first (nothing
-    records an exploded state), the bed freezer, the track, the rest detector, bed
-    reach, progress, frame capture, then any extra ones."""
+    records an exploded state), the bed freezer, the track, the forces, the rest
+    detector, bed reach, progress, frame capture, then any extra ones."""
 
     layout: object
     guard: object
@@ -63,22 +71,25 @@ class RunObservers:
     reach: object = None
     progress: object = None
     capture: object = None
+    forces: object = None
     extra: list = field(default_factory=list)
 
     def __iter__(self):
-        core = (self.guard, self.freezer, self.track, self.rest, self.reach, self.progress, self.capture)
+        core = (self.guard, self.freezer, self.track, self.forces, self.rest, self.reach, self.progress, self.capture)
         return iter([o for o in core if o is not None] + list(self.extra))
 
 
 def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture_hz: float | None = None,
-              states_path=None, observers=()) -> tuple:
+              states_path=None, forces: bool = False, observers=()) -> tuple:
     """(engine, RunObservers) for a scene on a bed: the one assembly of a run.
 
     layout: the intruder's (default: ``layout_intruder(scene, bed)``; returned as
     ``observers.layout``). The rest detector measures in every run and
     stops it only with ``scene.run.stop_at_rest``; the far bed is frozen with
     ``scene.skip.freeze_bed`` when the engine can freeze; capture_hz: frames for
-    rendering, into states_path (None: in memory); observers: extra, run last."""
+    rendering, into states_path (None: in memory); forces: record the forces on the
+    intruder at every sample (observers.forces; costs a little per step, nothing when
+    off); observers: extra, run last."""
     layout = layout_intruder(scene, bed) if layout is None else layout
     engine = make_engine(scene, bed, layout)
     rc = scene.run
@@ -89,8 +100,13 @@ def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture
         reach=BedReach(bed) if len(bed) else None,
         progress=ProgressObserver(rc.t_max_s, scene.name, rest=rest, surface_y=bed.surface_y) if progress else None,
         capture=None if capture_hz is None else FrameCapture(states_path, bed, capture_hz),
-        extra=list(observers))
+        forces=ForceRecorder() if forces else None, extra=list(observers))
     return engine, obs
+
+
+def _forces(obs: RunObservers) -> dict | None:
+    """The recorded force arrays, or None when forces are off."""
+    return None if obs.forces is None or not len(obs.forces) else obs.forces.arrays()
 
 
 def no_skip(scene: Scene) -> tuple:
@@ -105,14 +121,16 @@ def no_skip(scene: Scene) -> tuple:
 
 
 def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bool = True,
-             capture_hz: float | None = None) -> dict:
+             capture_hz: float | None = None, forces: bool = False) -> dict:
     """Run a scene; return the result dict (what result.json holds).
 
     observers: extra observers, run after the built-in ones.
     capture_hz: record frames for rendering at this rate (Hz of simulated time)
     into out_dir/states.npz (in memory when out_dir is None: the result's
     "frames" entry then holds the FrameCapture). None (default): no frame
-    capture is attached, no bed state is recorded."""
+    capture is attached, no bed state is recorded.
+    forces: record the forces on the intruder into track.npz / track.csv; the returned
+    dict's "forces" entry (not in result.json) holds ForceRecorder.arrays()."""
     out = None
     if out_dir is not None:
         out = Path(out_dir)
@@ -122,7 +140,8 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
         capture_interval(scene.run.sample_hz, capture_hz)  # a bad rate fails before the bed is made
     bed = get_bed(scene) if bed is None else bed
     engine, obs = build_run(scene, bed, progress=progress, capture_hz=capture_hz,
-                            states_path=None if out is None else out / "states.npz", observers=observers)
+                            states_path=None if out is None else out / "states.npz", forces=forces,
+                            observers=observers)
     layout, rc = obs.layout, scene.run
     guard, track, rest, reach, freezer, capture = obs.guard, obs.track, obs.rest, obs.reach, obs.freezer, obs.capture
     radius = float(layout.radius[0])
@@ -136,7 +155,7 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
                 if guard.save_last_good(out / "last_good_state.npz", str(exc)) is not None:
                     saved.append("last_good_state.npz")
                 if len(track.t):
-                    write_track(out, layout.kind, track.t, track.pos, radius, bed.surface_y)
+                    write_track(out, layout.kind, track.t, track.pos, radius, bed.surface_y, _forces(obs))
                     saved.append("track.csv (partial)")
             except OSError as oserr:
                 saved.append(f"(saving failed: {oserr})")
@@ -198,8 +217,10 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
                             "capture_wall_s": capture.wall_s,
                             "file": None if capture.states_file is None else capture.states_file.name}
     if out is not None:
-        write_track(out, layout.kind, track.t, track.pos, radius, bed.surface_y)
+        write_track(out, layout.kind, track.t, track.pos, radius, bed.surface_y, _forces(obs))
         write_json(out / "result.json", result)
+    if obs.forces is not None:
+        result["forces"] = _forces(obs)  # not in result.json: the arrays of track.npz
     if capture is not None and out is None:
         result["frames"]["capture"] = capture  # not JSON: the in-memory frames
     return result

@@ -5,6 +5,7 @@ bed; the runner reads the state once per sample for every observer that is due.
 """
 
 from .base import Observer
+from .forces import ForceRecorder
 from .freeze import BedFreezer
 from .frames import FrameCapture
 from .guard import StabilityGuard
@@ -13,4 +14,4 @@ from .reach import BedReach
 from .rest import RestDetector
 from .track import TrackRecorder
 
-__all__ = ["BedFreezer", "BedReach", "Observer", "FrameCapture", "StabilityGuard", "ProgressObserver", "RestDetector", "TrackRecorder"]
+__all__ = ["BedFreezer", "BedReach", "ForceRecorder", "Observer", "FrameCapture", "StabilityGuard", "ProgressObserver", "RestDetector", "TrackRecorder"]
