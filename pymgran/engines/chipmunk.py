@@ -221,7 +221,7 @@ class ForceTally:
         self._slots = [glass_slot.get(b) for b in range(len(engine.intruder_bodies))]
         self._pivots = [None if q is None else engine._glass_ptrs[q] for q in self._slots]
         self.reset()
-        self.v0 = self._pose()[:, 3:6]
+        self.pose0 = self._pose()
         self.f_applied = np.zeros((len(engine.intruder_bodies), 3))
         self.k = k
 
@@ -234,7 +234,7 @@ class ForceTally:
         self.pos0 = self.e.state().intruder_pos
 
     def _pose(self) -> np.ndarray:
-        return self.e.batch.get(_POSE)[self.e.bed_count:]   # (bodies, 6): angle, x, y, vx, vy, w
+        return self.e.batch.get(_POSE)[self.e.bed_count:].copy()   # (bodies, 6): angle, x, y, vx, vy, w
 
     def step(self) -> None:
         e, buf = self.e, self.buf
@@ -250,7 +250,8 @@ class ForceTally:
             j.append(sign * rec[hit, 0:2])
             p.append(rec[hit, 2 + 2 * side:4 + 2 * side])
         body, j, p = np.concatenate(body), np.concatenate(j), np.concatenate(p)
-        pose = self._pose()
+        # Chipmunk moves the bodies first, then finds the contacts: the points are at the new positions
+        pose, pose0 = self._pose(), self.pose0
         rigid = e.layout.kind == "rigid"
         if rigid:
             beads = e.bead_centres(pose[0])
@@ -269,7 +270,7 @@ class ForceTally:
         self.moment += cm
         v1 = pose[:, 3:6]
         dt = e.dt
-        rest = self._m * (v1 - self.v0) - (self._m * self._g + self.f_applied) * dt
+        rest = self._m * (v1 - pose0[:, 3:6]) - (self._m * self._g + self.f_applied) * dt
         if e.layout.kind == "flexible":
             self.static += self._chain_static(rest[:, :2].sum(axis=0) - cj.sum(axis=0), v1[:, :2])
         else:
@@ -279,7 +280,7 @@ class ForceTally:
                 self.static += rigid_share(rest[0, :2] - cj.sum(axis=0), rest[0, 2] - torque, rc)
             else:
                 self.static += rest[:, :2] - cj
-        self.v0 = v1.copy()
+        self.pose0 = pose
         self.f_applied[:] = 0.0
         self.steps += 1
 
