@@ -76,15 +76,15 @@ def series(t, pos, contact, moment=None, smooth_s: float = SMOOTH_S) -> dict:
 
 
 def lead_lag_s(a: np.ndarray, b: np.ndarray, dt: float, max_lag_s: float = MAX_LAG_S) -> float:
-    """The lag (s) at which a, shifted later, best correlates with b: > 0 when a leads b.
-    NaN if either is constant or too short."""
+    """The lag (s, within +- max_lag_s) at which a, shifted later, best correlates with b
+    (Pearson, over the overlap): > 0 when a leads b. NaN if either is constant or too short."""
     a, b = np.asarray(a, float), np.asarray(b, float)
     m = int(round(max_lag_s / dt))
     if len(a) < 2 * m + 3 or a.std() == 0 or b.std() == 0:
         return float("nan")
-    a, b = (a - a.mean()) / a.std(), (b - b.mean()) / b.std()
     lags = np.arange(-m, m + 1)
-    corr = [np.mean(a[: len(a) - L] * b[L:]) if L >= 0 else np.mean(a[-L:] * b[: len(b) + L]) for L in lags]
+    pairs = [(a[: len(a) - L], b[L:]) if L >= 0 else (a[-L:], b[: len(b) + L]) for L in lags]
+    corr = [np.corrcoef(x, y)[0, 1] if x.std() > 0 and y.std() > 0 else -np.inf for x, y in pairs]
     return float(lags[int(np.argmax(corr))] * dt)
 
 

@@ -90,6 +90,22 @@ def test_reads_are_nan_without_a_step_and_need_recording(engine):
     assert np.all(f.contact == 0) and np.abs(f.glass_static).max() < 1e-12 * weight   # (rounding)
 
 
+@pytest.mark.parametrize("engine", ENGINES)
+@pytest.mark.parametrize("what", ["rigid", "flexible", "column"])
+def test_recording_changes_nothing(engine, what):
+    """Bit for bit: a tilted intruder falling on the floor and settling, recorded or not."""
+    intr = dict(RESTING[what].__dict__)
+    intr["tilt_deg"] = 30.0 if what != "column" else 0.0
+    runs = []
+    for rec in (False, True):
+        _, eng = build(engine, Intruder(**intr), Glass(law="janssen"), 2e-3, v0=(0.1, -0.5))
+        eng.record_forces(rec)
+        eng.step(int(round(0.03 / eng.dt)))
+        runs.append(eng.state())
+    assert np.array_equal(runs[0].intruder_pos, runs[1].intruder_pos)
+    assert np.array_equal(runs[0].intruder_vel, runs[1].intruder_vel)
+
+
 def _omega(state) -> float:
     """A rigid rod's angular velocity from its beads' velocities (rad/s)."""
     r = state.intruder_pos - state.intruder_pos.mean(axis=0)
