@@ -108,11 +108,12 @@ def add_discs(space, pos, radius, mass, friction, elasticity, group: int = 0):
 _STRIDES: dict = {}
 
 
-def _stride(fields) -> int:
-    """Floats per body record of these fields (pymunk builds a layout object per call)."""
-    if fields not in _STRIDES:
-        _STRIDES[fields] = pb.get_body_layout(fields).float_stride
-    return _STRIDES[fields]
+def _stride(fields, arbiters: bool = False) -> int:
+    """Floats per body (or arbiter) record of these fields (pymunk builds a layout object per call)."""
+    key = (arbiters, fields.value)
+    if key not in _STRIDES:
+        _STRIDES[key] = (pb.get_arbiter_layout if arbiters else pb.get_body_layout)(fields).float_stride
+    return _STRIDES[key]
 
 
 class BodyBatch:
@@ -127,6 +128,7 @@ class BodyBatch:
     def __init__(self, space: pymunk.Space, bodies: list[pymunk.Body]):
         self.space = space
         self.buf = pb.Buffer()
+        self.arb_buf = pb.Buffer()
         self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
         # body ids are handles (pointer-sized, not a counter): map them by a sorted search
         self._order = np.argsort(self.ids)
@@ -158,18 +160,30 @@ class BodyBatch:
         """Which of our bodies had a contact (an arbiter) in the last step."""
         return self.contacts()[0]
 
-    def contacts(self, impulses: bool = False):
+    def arbiters(self, fields) -> tuple:
+        """One batch read of the last step's arbiters: (idx, ours, rec): ours (2m,) marks the
+        arbiters' body ids (A, B, A, B, ...) that are our bodies, idx our index of each of
+        those, rec (m, floats) the fields' floats per arbiter (None if it has none). Valid
+        until the next space.step or refresh (its own buffer: body reads leave it alone)."""
+        buf = self.arb_buf
+        buf.clear()
+        pb.get_space_arbiters(self.space, fields, buf)
+        idx, ours = self._ours(np.frombuffer(buf.int_buf(), dtype=np.uintp))
+        stride = _stride(fields, arbiters=True)
+        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, stride) if stride else None
+        return idx, ours, rec
+
+    def contacts(self, impulses: bool = False, read: tuple | None = None):
         """(touching, impulse) of our bodies in the last step, from one arbiter read:
         which had a contact, and (if asked, else None) the sum of |total impulse| of
-        their contacts, N s."""
-        self.buf.clear()
-        pb.get_space_arbiters(self.space, _PAIR_IMPULSE if impulses else _PAIR, self.buf)
-        idx, ours = self._ours(np.frombuffer(self.buf.int_buf(), dtype=np.uintp))
+        their contacts, N s. read: that step's arbiters() with TOTAL_IMPULSE first among
+        its floats, if already read (the force tally's), else they are read here."""
+        idx, ours, rec = self.arbiters(_PAIR_IMPULSE if impulses else _PAIR) if read is None else read
         out = np.zeros(len(self.ids), dtype=bool)
         out[idx] = True
         if not impulses:
             return out, None
-        j = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        j = rec[:, 0:2]
         mag = np.repeat(np.hypot(j[:, 0], j[:, 1]), 2)[ours]   # each arbiter loads both its bodies
         # Chipmunk lists the arbiters in its hash set's order, which follows the shapes' memory
         # addresses: sum in a sorted order so that a run repeats bit for bit
@@ -194,7 +208,8 @@ class BodyBatch:
 
 class ForceTally:
     """The intruder's impulses summed step by step (PymunkEngine.record_forces): one batch
-    read of the arbiters and one of the bodies after each step, no per-arbiter Python.
+    read of the arbiters (with their contact points; the glass update of the next step
+    reuses it) and one of the bodies after each step, no per-arbiter Python.
 
     contact: each arbiter's total impulse J (on its body A; -J on B) at its contact point
     p, given to the intruder bead nearest p (a rigid rod's shapes share one body), with
@@ -210,10 +225,6 @@ class ForceTally:
         self.e = engine
         k = engine.layout.count
         nb = engine.bed_count
-        ids = engine.batch.ids[nb:]
-        self._order = np.argsort(ids)
-        self._sorted = ids[self._order]
-        self.buf = pb.Buffer()
         m = np.array([b.mass for b in engine.intruder_bodies])
         self._m = np.column_stack([m, m, [b.moment for b in engine.intruder_bodies]])
         self._g = np.array([0.0, -engine.scene.drop.gravity_m_s2, 0.0])
@@ -236,20 +247,18 @@ class ForceTally:
     def _pose(self) -> np.ndarray:
         return self.e.batch.get(_POSE)[self.e.bed_count:].copy()   # (bodies, 6): angle, x, y, vx, vy, w
 
-    def step(self) -> None:
-        e, buf = self.e, self.buf
-        buf.clear()
-        pb.get_space_arbiters(e.space, _ARB_FORCE, buf)
-        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 2)
-        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)   # J, point on A, point on B
-        body, j, p = [], [], []
-        for side, sign in ((0, 1.0), (1, -1.0)):
-            kk = np.minimum(np.searchsorted(self._sorted, ids[:, side]), len(self._sorted) - 1)
-            hit = self._sorted[kk] == ids[:, side]
-            body.append(self._order[kk[hit]])
-            j.append(sign * rec[hit, 0:2])
-            p.append(rec[hit, 2 + 2 * side:4 + 2 * side])
-        body, j, p = np.concatenate(body), np.concatenate(j), np.concatenate(p)
+    def step(self) -> tuple:
+        """Add the step just taken; returns its arbiter read (BodyBatch.arbiters), which the
+        next step's glass update reuses."""
+        e = self.e
+        read = e.batch.arbiters(_ARB_FORCE)
+        idx, ours, rec = read                          # rec: J, point on A, point on B
+        flat = np.flatnonzero(ours)
+        mine = idx >= e.bed_count
+        row, side = np.divmod(flat[mine], 2)           # the arbiter, and whether our bead is its A or B
+        body = idx[mine] - e.bed_count
+        j = rec[row, 0:2] * (1.0 - 2.0 * side)[:, None]
+        p = np.where(side[:, None] == 0, rec[row, 2:4], rec[row, 4:6])
         # Chipmunk moves the bodies first, then finds the contacts: the points are at the new positions
         pose, pose0 = self._pose(), self.pose0
         rigid = e.layout.kind == "rigid"
@@ -283,6 +292,7 @@ class ForceTally:
         self.pose0 = pose
         self.f_applied[:] = 0.0
         self.steps += 1
+        return read
 
     def _chain_static(self, total: np.ndarray, v1: np.ndarray) -> np.ndarray:
         """A flexible rod's glass impulses per bead (k, 2) N s: a bead whose pivot is at its
@@ -448,21 +458,23 @@ class PymunkEngine(Engine):
         space, dt = self.space, self.dt
         before = self.damped or self.janssen
         tally = self._tally
+        read = None     # the tally's arbiter read of the last step, reused by the glass update
         for _ in range(n):
             if before:
-                self.apply_wall_damping()
+                self.apply_wall_damping(read)
             space.step(dt)
             if tally is not None:
-                tally.step()
+                read = tally.step()
         self.steps += n
         self.time = self.steps * dt
 
-    def apply_wall_damping(self) -> None:
+    def apply_wall_damping(self, read: tuple | None = None) -> None:
         """Set every body's force for the coming step to the exact glass-wall friction
         (see the module docstring), and with the Janssen glass law each joint's limit
         from the last step's contact impulses: the engine's only per-step work besides
-        space.step (one batch read of velocities and arbiters, one batch write)."""
-        touching, impulse = self.batch.contacts(self.janssen)
+        space.step (one batch read of velocities and arbiters, one batch write). read: the
+        last step's arbiters if already read (BodyBatch.contacts)."""
+        touching, impulse = self.batch.contacts(self.janssen, read)
         if self.janssen:
             self._set_glass_limits(self.glass_limits(impulse / self.dt) * self._glass_phi)
         if not self.damped:
