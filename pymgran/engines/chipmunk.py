@@ -498,11 +498,14 @@ class PymunkEngine(Engine):
             raise RuntimeError("read_forces needs record_forces(True) first")
         return self._tally.read()
 
+    def rod_offsets_at(self, angle: float) -> np.ndarray:
+        """A rigid rod's bead offsets from its centre (k, 2) m at this body angle (rad)."""
+        c, s = math.cos(angle), math.sin(angle)
+        return self._rod_offsets @ np.array([[c, s], [-s, c]])
+
     def bead_centres(self, pose) -> np.ndarray:
         """A rigid rod's bead centres (k, 2) m from its body pose (angle, x, y, ...)."""
-        ang, x, y = pose[0], pose[1], pose[2]
-        c, s = math.cos(ang), math.sin(ang)
-        return self._rod_offsets @ np.array([[c, s], [-s, c]]) + (x, y)
+        return self.rod_offsets_at(pose[0]) + (pose[1], pose[2])
 
     def set_frozen(self, mask: np.ndarray) -> None:
         """Freeze (make static) the bed grains where mask is True, wake the others.
@@ -543,8 +546,8 @@ class PymunkEngine(Engine):
         intr = a[nb:]
         if self.layout.kind == "rigid":
             ang, x, y, vx, vy, w = intr[0]
-            pos = self.bead_centres(intr[0])
-            off = pos - (x, y)
+            off = self.rod_offsets_at(ang)
+            pos = off + (x, y)
             vel = np.column_stack([vx - w * off[:, 1], vy + w * off[:, 0]])
             angle = np.full(len(pos), ang)
         else:

@@ -112,7 +112,7 @@ def forces_tallied(p, walls, pl, rigid, chain, friction, dt_t, tally):
     _sum_rigid(p, rigid)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _contacts(p, walls, pl, friction, dt_t):
     """Wall and pair contact forces into p.force / p.torque / p.load (assigned, not added)."""
     x, v, w, f, tq, rad, load_ = p.pos, p.vel, p.omega, p.force, p.torque, p.radius, p.load
@@ -217,7 +217,7 @@ def _contacts(p, walls, pl, friction, dt_t):
         f[i, 1] += fyi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _bonds(p, chain):
     """A flexible rod's anchor bonds and rotary springs between beads i and i + 1, added."""
     x, v, th, w, f, tq = p.pos, p.vel, p.angle, p.omega, p.force, p.torque
@@ -247,7 +247,7 @@ def _bonds(p, chain):
         tq[i] -= t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _sum_rigid(p, rigid):
     """A rigid rod: its beads' forces and torques summed about the centre of mass."""
     x, f, tq, load_ = p.pos, p.force, p.torque, p.load
@@ -293,10 +293,25 @@ def _kick_one(p, g, i):
 
 @njit(cache=True, inline="always")
 def _tally_static(p, static, first, i, sx, sy):
-    """Add particle i's static glass impulse (its velocity change sx, sy) to the tally."""
-    if i >= first:
-        static[i - first, 0] += sx / p.inv_mass[i]
-        static[i - first, 1] += sy / p.inv_mass[i]
+    """Add particle i (>= first) its static glass impulse (its velocity change sx, sy) to the tally."""
+    static[i - first, 0] += sx / p.inv_mass[i]
+    static[i - first, 1] += sy / p.inv_mass[i]
+
+
+@njit(cache=True, inline="always")
+def _kick_drift(p, g, i, dt, h):
+    """First half kick and drift of particle i; returns (its squared move since the
+    neighbour list's build, m^2, and the static glass's velocity change sx, sy)."""
+    x, v, w, th, xb, inv_I, tq = p.pos, p.vel, p.omega, p.angle, p.pos_at_build, p.inv_inertia, p.torque
+    sx, sy = _kick_one(p, g, i)
+    x[i, 0] += v[i, 0] * dt
+    x[i, 1] += v[i, 1] * dt
+    if inv_I[i] != 0.0:
+        w[i] += tq[i] * inv_I[i] * h
+        th[i] += w[i] * dt
+    ddx = x[i, 0] - xb[i, 0]
+    ddy = x[i, 1] - xb[i, 1]
+    return ddx * ddx + ddy * ddy, sx, sy
 
 
 @njit(cache=True, inline="always")
@@ -325,8 +340,13 @@ def _kick(p, rigid, g, h, static):
     then static glass friction (_coulomb), its intruder impulses into static (tally)."""
     w, tq, inv_I = p.omega, p.torque, p.inv_inertia
     n = p.pos.shape[0]
+    # the tallied beads in a loop of their own: the tally's writes in the bed's loop cost it 5x
     first = n - static.shape[0] + 1 if static.shape[0] > 0 else n
-    for i in range(n):
+    for i in range(first):
+        if p.moves[i]:
+            _kick_one(p, g, i)
+            w[i] += tq[i] * inv_I[i] * h
+    for i in range(first, n):
         if p.moves[i]:
             sx, sy = _kick_one(p, g, i)
             _tally_static(p, static, first, i, sx, sy)
@@ -367,11 +387,12 @@ def run(nsteps, p, walls, pl, tables, rigid, chain, num, tally):
     first = n - tally.contact.shape[0] if tallying else n
     for _ in range(nsteps):
         # first half kick and drift, fused (one pass over the particles)
+        # the tallied beads in a loop of their own, as in _kick; the bed's loop spells out what
+        # _kick_drift does: through the inlined helper (a tuple returned) it ran 1.6x slower
         dmax = 0.0
-        for i in range(n):
+        for i in range(first):
             if p.moves[i]:
-                sx, sy = _kick_one(p, g, i)
-                _tally_static(p, static, first, i, sx, sy)
+                _kick_one(p, g, i)
                 x[i, 0] += v[i, 0] * dt
                 x[i, 1] += v[i, 1] * dt
                 if inv_I[i] != 0.0:
@@ -380,6 +401,12 @@ def run(nsteps, p, walls, pl, tables, rigid, chain, num, tally):
                 ddx = x[i, 0] - xb[i, 0]
                 ddy = x[i, 1] - xb[i, 1]
                 d2 = ddx * ddx + ddy * ddy
+                if d2 > dmax or d2 != d2:
+                    dmax = d2
+        for i in range(first, n):
+            if p.moves[i]:
+                d2, sx, sy = _kick_drift(p, g, i, dt, h)
+                _tally_static(p, static, first, i, sx, sy)
                 if d2 > dmax or d2 != d2:
                     dmax = d2
         if rigid.first >= 0:
