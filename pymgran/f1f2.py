@@ -91,7 +91,8 @@ def lead_lag_s(a: np.ndarray, b: np.ndarray, dt: float, max_lag_s: float = MAX_L
 def analyse(t, pos, contact, moment=None, *, smooth_s: float = SMOOTH_S, tilt_min_deg: float = TILT_MIN_DEG,
             moving_m_s: float = MOVING_M_S, max_lag_s: float = MAX_LAG_S) -> dict:
     """The F1 / F2 test on one rod track; keys (fractions of the tilted, moving samples):
-    samples (how many), f1_gt_f2 (|F1| > |F2|), first_s / last_s (the first and last time it
+    samples (how many), f1_gt_f2 (|F1| > |F2|), f1_gt_f2_early / _late (the same in the
+    first and the second half of those samples in time), first_s / last_s (the first and last time it
     holds), tilt_deg_when (the median |tilt| where it holds), torque_with_rotation
     (sign tau = sign omega: the torque drives the rotation under way), torque_tilts
     (tau turns the rod away from the vertical: sign theta, or -sign theta once it has rolled
@@ -105,7 +106,7 @@ def analyse(t, pos, contact, moment=None, *, smooth_s: float = SMOOTH_S, tilt_mi
            & np.isfinite(s["f1_n"]) & np.isfinite(s["f2_n"]) & np.isfinite(s["torque_n_m"]))
     n = int(sel.sum())
     nan = float("nan")
-    out = {"samples": n, "f1_gt_f2": nan, "first_s": nan, "last_s": nan, "tilt_deg_when": nan,
+    out = {"samples": n, "f1_gt_f2": nan, "f1_gt_f2_early": nan, "f1_gt_f2_late": nan, "first_s": nan, "last_s": nan, "tilt_deg_when": nan,
            "torque_with_rotation": nan, "torque_tilts": nan, "lead_s": nan}
     if n == 0:
         return out
@@ -113,7 +114,9 @@ def analyse(t, pos, contact, moment=None, *, smooth_s: float = SMOOTH_S, tilt_mi
     # the sense of rotation that takes the rod away from the vertical: +theta below 90 deg, -theta past it
     away = np.sign(th) * np.where(np.abs(th) <= 90.0, 1.0, -1.0)
     tau, om = s["torque_n_m"][sel], s["omega_rad_s"][sel]
-    out.update(f1_gt_f2=float(holds[sel].mean()),
+    h = holds[sel]
+    out.update(f1_gt_f2=float(h.mean()), f1_gt_f2_early=float(h[: (n + 1) // 2].mean()),
+               f1_gt_f2_late=float(h[(n + 1) // 2:].mean()) if n > 1 else nan,
                torque_with_rotation=float(np.mean(np.sign(tau) == np.sign(om))),
                torque_tilts=float(np.mean(np.sign(tau) == away[sel])))
     when = sel & holds

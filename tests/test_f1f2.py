@@ -45,6 +45,17 @@ def test_f1_above_f2_and_a_torque_that_tilts_the_rod():
     assert out["samples"] > 150
     assert out["f1_gt_f2"] == 1.0 and out["torque_with_rotation"] == 1.0 and out["torque_tilts"] == 1.0
     assert out["first_s"] == pytest.approx(t[0], abs=2e-3) and 10 < out["tilt_deg_when"] < 60
+    assert out["f1_gt_f2_early"] == out["f1_gt_f2_late"] == 1.0
+
+
+def test_early_and_late_halves():
+    """F1 wins in the first 60 ms only: early 1, late 0 of the halves of the tilted samples."""
+    t = np.arange(0, 0.12, 1e-3)
+    pos = rod_track(20 + 100 * t, -0.5 * t)
+    f = np.where((t < 0.06)[:, None, None], normal_load(pos, 2e-3, 1e-3), normal_load(pos, 1e-3, 2e-3))
+    out = analyse(t, pos, f, smooth_s=0.0)
+    assert out["f1_gt_f2_early"] == 1.0 and out["f1_gt_f2_late"] == 0.0
+    assert out["last_s"] == pytest.approx(0.059, abs=1e-9)
 
 
 def test_f2_above_f1_turns_the_rod_back():

@@ -1,4 +1,4 @@
-"""The study's figure scripts (scenarios/fig*.py, rotation_stats.py) end to end in --quick mode.
+"""The study's figure scripts (scenarios/fig*.py, rotation_stats.py, forces_f1f2.py) end to end in --quick mode.
 
 Each script runs as a user runs it (``python scenarios/NAME.py --quick --out DIR``,
 one worker) on the session's fresh bed cache; the tests check the exit code,
@@ -201,3 +201,21 @@ def test_glass_ablation(tmp_path):
         assert positive(r["y_f_cm"]) and r["runs"] == "1" and positive(r["beta_kg_s"])
         assert math.isfinite(float(r["creep_mm_s"])) and float(r["creep_mm_s"]) >= 0
     assert_picture(out / "screen.png")
+
+
+def test_forces_f1f2(tmp_path):
+    out = tmp_path / "f1f2"
+    stdout = run_script("forces_f1f2", out, "--workers", "1")
+    cols, rows = read_csv(out / "forces_f1f2_runs.csv")
+    assert cols[:5] == ["kind", "n", "seed", "final_depth_m", "final_tilt_deg"] and "f1_gt_f2" in cols
+    assert [(r["kind"], r["n"]) for r in rows] == [("rigid", "5"), ("flexible", "5")]
+    for r in rows:
+        assert int(r["samples"]) > 0 and 0 <= float(r["f1_gt_f2"]) <= 1 and 0 <= float(r["torque_tilts"]) <= 1
+        assert abs(float(r["lead_s"])) <= 0.02
+    cols, summary = read_csv(out / "forces_f1f2_summary.csv")
+    assert len(summary) == 2 and "f1_gt_f2_mean" in cols and "|F1| > |F2| in" in stdout
+    assert_picture(out / "forces_f1f2.png")
+    npz = np.load(next((out / "runs").glob("rigid5*")) / "track.npz")
+    assert npz["contact"].shape[1:] == (5, 2)
+    # run again: every run is found done and only the analysis is repeated
+    assert "done rigid" in run_script("forces_f1f2", out, "--workers", "1")
