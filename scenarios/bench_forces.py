@@ -26,10 +26,10 @@ from pymgran.scene import Bed, Cell, Intruder, PymunkNumerics, Scene  # noqa: E4
 from pymgran.simulate import build_run  # noqa: E402
 
 
-def scene_for(engine: str, kind: str, n: int, quick: bool, dt: float | None) -> Scene:
+def scene_for(engine: str, kind: str, n: int, quick: bool, dt: float | None, reference_bed: str) -> Scene:
     intr = Intruder(kind="jet", rows=n, columns=1) if kind == "jet" else Intruder(kind=kind, n=n)
     sc = Scene(intruder=intr, engine=engine)
-    if quick or engine == "reference":   # the reference's microsecond steps: the cross-check's small bed
+    if quick or (engine == "reference" and reference_bed == "small"):   # microsecond steps: the cross-check's bed
         sc = sc.replace(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08))
     if dt is not None and engine == "pymunk":
         sc = sc.replace(pymunk=PymunkNumerics(dt_s=dt, iterations=sc.pymunk.iterations))
@@ -61,11 +61,13 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-ms", type=float, default=30.0, help="ms stepped past the impact before timing")
     ap.add_argument("--blocks", type=int, default=40, help="timed blocks of each kind (default: 40)")
     ap.add_argument("--quick", action="store_true", help="the 8 x 8 cm bed for pymunk too")
+    ap.add_argument("--reference-bed", choices=["small", "default"], default="small",
+                    help="the reference engine's bed: the 8 x 8 cm cross-check bed, or the default 0.25 x 0.25 m")
     args = ap.parse_args(argv)
     print("engine     kind      grains  dt_s      steps/block  off_ms  on_ms   on/off")
     for engine in args.engines.split(","):
         for kind in args.kinds.split(","):
-            scene = scene_for(engine, kind, args.n, args.quick, args.dt)
+            scene = scene_for(engine, kind, args.n, args.quick, args.dt, args.reference_bed)
             bed = get_bed(scene)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
