@@ -39,16 +39,18 @@ import pymunk
 import pymunk.batch as pb
 from pymunk._chipmunk_cffi import lib as _cp
 
+from ..forces import rigid_share
 from ..freefall import relax_factor
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
-from .base import Engine, State
+from .base import Engine, IntruderForces, State
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 _FORCE = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
 _PAIR = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 _PAIR_IMPULSE = _PAIR | pb.ArbiterFields.TOTAL_IMPULSE
+_ARB_FORCE = _PAIR_IMPULSE | pb.ArbiterFields.POINT_A_1 | pb.ArbiterFields.POINT_B_1
 _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE | pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
 
 
@@ -106,11 +108,12 @@ def add_discs(space, pos, radius, mass, friction, elasticity, group: int = 0):
 _STRIDES: dict = {}
 
 
-def _stride(fields) -> int:
-    """Floats per body record of these fields (pymunk builds a layout object per call)."""
-    if fields not in _STRIDES:
-        _STRIDES[fields] = pb.get_body_layout(fields).float_stride
-    return _STRIDES[fields]
+def _stride(fields, arbiters: bool = False) -> int:
+    """Floats per body (or arbiter) record of these fields (pymunk builds a layout object per call)."""
+    key = (arbiters, fields.value)
+    if key not in _STRIDES:
+        _STRIDES[key] = (pb.get_arbiter_layout if arbiters else pb.get_body_layout)(fields).float_stride
+    return _STRIDES[key]
 
 
 class BodyBatch:
@@ -125,6 +128,7 @@ class BodyBatch:
     def __init__(self, space: pymunk.Space, bodies: list[pymunk.Body]):
         self.space = space
         self.buf = pb.Buffer()
+        self.arb_buf = pb.Buffer()
         self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
         # body ids are handles (pointer-sized, not a counter): map them by a sorted search
         self._order = np.argsort(self.ids)
@@ -156,18 +160,30 @@ class BodyBatch:
         """Which of our bodies had a contact (an arbiter) in the last step."""
         return self.contacts()[0]
 
-    def contacts(self, impulses: bool = False):
+    def arbiters(self, fields) -> tuple:
+        """One batch read of the last step's arbiters: (idx, ours, rec): ours (2m,) marks the
+        arbiters' body ids (A, B, A, B, ...) that are our bodies, idx our index of each of
+        those, rec (m, floats) the fields' floats per arbiter (None if it has none). Valid
+        until the next space.step or refresh (its own buffer: body reads leave it alone)."""
+        buf = self.arb_buf
+        buf.clear()
+        pb.get_space_arbiters(self.space, fields, buf)
+        idx, ours = self._ours(np.frombuffer(buf.int_buf(), dtype=np.uintp))
+        stride = _stride(fields, arbiters=True)
+        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, stride) if stride else None
+        return idx, ours, rec
+
+    def contacts(self, impulses: bool = False, read: tuple | None = None):
         """(touching, impulse) of our bodies in the last step, from one arbiter read:
         which had a contact, and (if asked, else None) the sum of |total impulse| of
-        their contacts, N s."""
-        self.buf.clear()
-        pb.get_space_arbiters(self.space, _PAIR_IMPULSE if impulses else _PAIR, self.buf)
-        idx, ours = self._ours(np.frombuffer(self.buf.int_buf(), dtype=np.uintp))
+        their contacts, N s. read: that step's arbiters() with TOTAL_IMPULSE first among
+        its floats, if already read (the force tally's), else they are read here."""
+        idx, ours, rec = self.arbiters(_PAIR_IMPULSE if impulses else _PAIR) if read is None else read
         out = np.zeros(len(self.ids), dtype=bool)
         out[idx] = True
         if not impulses:
             return out, None
-        j = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, 2)
+        j = rec[:, 0:2]
         mag = np.repeat(np.hypot(j[:, 0], j[:, 1]), 2)[ours]   # each arbiter loads both its bodies
         # Chipmunk lists the arbiters in its hash set's order, which follows the shapes' memory
         # addresses: sum in a sorted order so that a run repeats bit for bit
@@ -190,9 +206,122 @@ class BodyBatch:
         pb.set_space_bodies(self.space, fields, self._out)
 
 
+class ForceTally:
+    """The intruder's impulses summed step by step (PymunkEngine.record_forces): one batch
+    read of the arbiters (with their contact points; the glass update of the next step
+    reuses it) and one of the bodies after each step, no per-arbiter Python.
+
+    contact: each arbiter's total impulse J (on its body A; -J on B) at its contact point
+    p, given to the intruder bead nearest p (a rigid rod's shapes share one body), with
+    its moment (p - x_bead) x J. static: Chipmunk's velocity update is
+    m (v1 - v0) = (m g + F) dt + sum J_contact + J_glass (F the damping force set before
+    the step), so a body's glass impulse is that balance's remainder (exact for jet beads
+    and a rigid rod, the torque likewise). A flexible rod's beads also carry its joints, so
+    there J_glass is read from each bead's glass pivot, |J| (cpConstraintGetImpulse) along
+    -v1: exact while the bead slides (the pivot sits at the centre, its clamped impulse
+    opposes the final velocity), of no work when it sticks (v1 ~ 0, direction undefined)."""
+
+    def __init__(self, engine: "PymunkEngine"):
+        self.e = engine
+        k = engine.layout.count
+        nb = engine.bed_count
+        m = np.array([b.mass for b in engine.intruder_bodies])
+        self._m = np.column_stack([m, m, [b.moment for b in engine.intruder_bodies]])
+        self._g = np.array([0.0, -engine.scene.drop.gravity_m_s2, 0.0])
+        glass_slot = {int(i) - nb: j for j, i in enumerate(engine._glass_idx) if i >= nb}
+        self._slots = [glass_slot.get(b) for b in range(len(engine.intruder_bodies))]
+        self._pivots = [None if q is None else engine._glass_ptrs[q] for q in self._slots]
+        self.reset()
+        self.pose0 = self._pose()
+        self.f_applied = np.zeros((len(engine.intruder_bodies), 3))
+        self.k = k
+
+    def reset(self) -> None:
+        k = self.e.layout.count
+        self.contact = np.zeros((k, 2))
+        self.moment = np.zeros(k)
+        self.static = np.zeros((k, 2))
+        self.steps = 0
+        self.pos0 = self.e.state().intruder_pos
+
+    def _pose(self) -> np.ndarray:
+        return self.e.batch.get(_POSE)[self.e.bed_count:].copy()   # (bodies, 6): angle, x, y, vx, vy, w
+
+    def step(self) -> tuple:
+        """Add the step just taken; returns its arbiter read (BodyBatch.arbiters), which the
+        next step's glass update reuses."""
+        e = self.e
+        read = e.batch.arbiters(_ARB_FORCE)
+        idx, ours, rec = read                          # rec: J, point on A, point on B
+        flat = np.flatnonzero(ours)
+        mine = idx >= e.bed_count
+        row, side = np.divmod(flat[mine], 2)           # the arbiter, and whether our bead is its A or B
+        body = idx[mine] - e.bed_count
+        j = rec[row, 0:2] * (1.0 - 2.0 * side)[:, None]
+        p = np.where(side[:, None] == 0, rec[row, 2:4], rec[row, 4:6])
+        # Chipmunk moves the bodies first, then finds the contacts: the points are at the new positions
+        pose, pose0 = self._pose(), self.pose0
+        rigid = e.layout.kind == "rigid"
+        if rigid:
+            beads = e.bead_centres(pose[0])
+            bead = np.argmin(((p[:, None, :] - beads[None]) ** 2).sum(axis=2), axis=1) if len(p) else body
+        else:
+            beads = pose[:, 1:3]
+            bead = body
+        r = p - beads[bead]
+        mom = r[:, 0] * j[:, 1] - r[:, 1] * j[:, 0]
+        order = np.lexsort((j[:, 0], bead))   # the arbiters' order follows memory addresses: sum in a fixed one
+        bead, j, mom = bead[order], j[order], mom[order]
+        k = self.k
+        cj = np.column_stack([np.bincount(bead, j[:, 0], k), np.bincount(bead, j[:, 1], k)])
+        cm = np.bincount(bead, mom, k)
+        self.contact += cj
+        self.moment += cm
+        v1 = pose[:, 3:6]
+        dt = e.dt
+        rest = self._m * (v1 - pose0[:, 3:6]) - (self._m * self._g + self.f_applied) * dt
+        if e.layout.kind == "flexible":
+            self.static += self._chain_static(rest[:, :2].sum(axis=0) - cj.sum(axis=0), v1[:, :2])
+        else:
+            if rigid:
+                rc = beads - pose[0, 1:3]
+                torque = (rc[:, 0] * cj[:, 1] - rc[:, 1] * cj[:, 0]).sum() + cm.sum()
+                self.static += rigid_share(rest[0, :2] - cj.sum(axis=0), rest[0, 2] - torque, rc)
+            else:
+                self.static += rest[:, :2] - cj
+        self.pose0 = pose
+        self.f_applied[:] = 0.0
+        self.steps += 1
+        return read
+
+    def _chain_static(self, total: np.ndarray, v1: np.ndarray) -> np.ndarray:
+        """A flexible rod's glass impulses per bead (k, 2) N s: a bead whose pivot is at its
+        limit slides, its impulse |J| opposes its velocity; the stuck beads share the rest
+        of the rod's total (the balance remainder, the joints being internal) by |J|."""
+        e = self.e
+        imp = np.array([0.0 if q is None else _cp.cpConstraintGetImpulse(q) for q in self._pivots])
+        limit = np.array([0.0 if q is None else e._glass_limit[q] for q in self._slots]) * e.dt
+        speed = np.hypot(v1[:, 0], v1[:, 1])
+        slides = (imp >= (1.0 - 1e-6) * limit) & (imp > 0) & (speed > 0)
+        out = np.zeros_like(v1)
+        out[slides] = -(imp[slides] / speed[slides])[:, None] * v1[slides]
+        stuck = ~slides & (imp > 0)
+        if stuck.any():
+            out[stuck] = (total - out.sum(axis=0)) * (imp[stuck] / imp[stuck].sum())[:, None]
+        return out
+
+    def read(self) -> IntruderForces:
+        pos = self.e.state().intruder_pos
+        out = IntruderForces.from_impulses(self.steps * self.e.dt, self.contact, self.moment, self.static,
+                                           self.e.layout.bead_beta, pos - self.pos0)
+        self.reset()
+        return out
+
+
 class PymunkEngine(Engine):
     name = "pymunk"
     supports_freezing = True
+    supports_forces = True
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -314,6 +443,7 @@ class PymunkEngine(Engine):
         """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), through
         Chipmunk's own setter (pymunk's property costs 3x more per call; pymunk < 8)."""
         set_max = _cp.cpConstraintSetMaxForce
+        self._glass_limit = limits     # N, per glass body (the force tally reads the intruder's)
         for ptr, f in zip(self._glass_ptrs, limits.tolist()):
             set_max(ptr, f)
         for k, ptr in self._gear_ptrs:
@@ -327,19 +457,24 @@ class PymunkEngine(Engine):
     def step(self, n: int = 1) -> None:
         space, dt = self.space, self.dt
         before = self.damped or self.janssen
+        tally = self._tally
+        read = None     # the tally's arbiter read of the last step, reused by the glass update
         for _ in range(n):
             if before:
-                self.apply_wall_damping()
+                self.apply_wall_damping(read)
             space.step(dt)
+            if tally is not None:
+                read = tally.step()
         self.steps += n
         self.time = self.steps * dt
 
-    def apply_wall_damping(self) -> None:
+    def apply_wall_damping(self, read: tuple | None = None) -> None:
         """Set every body's force for the coming step to the exact glass-wall friction
         (see the module docstring), and with the Janssen glass law each joint's limit
         from the last step's contact impulses: the engine's only per-step work besides
-        space.step (one batch read of velocities and arbiters, one batch write)."""
-        touching, impulse = self.batch.contacts(self.janssen)
+        space.step (one batch read of velocities and arbiters, one batch write). read: the
+        last step's arbiters if already read (BodyBatch.contacts)."""
+        touching, impulse = self.batch.contacts(self.janssen, read)
         if self.janssen:
             self._set_glass_limits(self.glass_limits(impulse / self.dt) * self._glass_phi)
         if not self.damped:
@@ -349,6 +484,28 @@ class PymunkEngine(Engine):
         f = self._inertia * (g - v * self._lose)
         f[self._still] = 0.0
         self.batch.set(_FORCE, f)
+        if self._tally is not None:
+            self._tally.f_applied[:] = f[self.bed_count:]
+
+    # -- forces on the intruder ----------------------------------------------
+    _tally: ForceTally | None = None
+
+    def record_forces(self, on: bool = True) -> None:
+        self._tally = ForceTally(self) if on else None
+
+    def read_forces(self) -> IntruderForces:
+        if self._tally is None:
+            raise RuntimeError("read_forces needs record_forces(True) first")
+        return self._tally.read()
+
+    def rod_offsets_at(self, angle: float) -> np.ndarray:
+        """A rigid rod's bead offsets from its centre (k, 2) m at this body angle (rad)."""
+        c, s = math.cos(angle), math.sin(angle)
+        return self._rod_offsets @ np.array([[c, s], [-s, c]])
+
+    def bead_centres(self, pose) -> np.ndarray:
+        """A rigid rod's bead centres (k, 2) m from its body pose (angle, x, y, ...)."""
+        return self.rod_offsets_at(pose[0]) + (pose[1], pose[2])
 
     def set_frozen(self, mask: np.ndarray) -> None:
         """Freeze (make static) the bed grains where mask is True, wake the others.
@@ -389,8 +546,7 @@ class PymunkEngine(Engine):
         intr = a[nb:]
         if self.layout.kind == "rigid":
             ang, x, y, vx, vy, w = intr[0]
-            c, s = math.cos(ang), math.sin(ang)
-            off = self._rod_offsets @ np.array([[c, s], [-s, c]])
+            off = self.rod_offsets_at(ang)
             pos = off + (x, y)
             vel = np.column_stack([vx - w * off[:, 1], vy + w * off[:, 0]])
             angle = np.full(len(pos), ang)
