@@ -223,6 +223,19 @@ def _run_warnings(res: dict) -> list[str]:
     return notes
 
 
+def drag_fit_line(fit: dict) -> str:
+    """The run summary's line for result.json's drag_fit."""
+    kd, po = fit["katsuragi_durian"], fit["poncelet"]
+    if kd is None:
+        return "drag fit: too few samples in the penetration"
+    p, e = kd["params"], kd["errors"]
+    q, f = po["params"], po["errors"]
+    return (f"drag fit over {fit['fit_t0_s'] * 1e3:.0f}-{fit['fit_t1_s'] * 1e3:.0f} ms: kappa {p['kappa_n_m']:.3g} +- "
+            f"{e['kappa_n_m']:.2g} N/m, eta {p['eta_kg_m']:.3g} +- {e['eta_kg_m']:.2g} kg/m (R^2 {kd['r2']:.3f}); "
+            f"Poncelet f0 {q['f0_n']:.3g} +- {f['f0_n']:.2g} N, eta {q['eta_kg_m']:.3g} +- {f['eta_kg_m']:.2g} kg/m "
+            f"(R^2 {po['r2']:.3f})")
+
+
 def cmd_run(args) -> int:
     from .simulate import simulate
 
@@ -251,7 +264,8 @@ def cmd_run(args) -> int:
 
         scene, bed = no_skip(scene)
         capture_hz = scene.run.sample_hz if capture_hz is None else capture_hz
-    res = simulate(scene, out, bed=bed, progress=True, capture_hz=capture_hz)
+    res = simulate(scene, out, bed=bed, progress=True, capture_hz=capture_hz, drag_fit=args.drag_fit,
+                   energy=args.energy)
     tilt = "-" if res["final_tilt_deg"] is None else f"{res['final_tilt_deg']:.1f} deg ({res['turn_side']})"
     print(f"{scene.name}: final depth {res['final_depth_m'] * 100:.2f} cm (deepest point "
           f"{res['final_depth_max_m'] * 100:.2f} cm), tilt {tilt}, stopped at {res['stop_time_s'] * 1000:.0f} ms "
@@ -259,7 +273,13 @@ def cmd_run(args) -> int:
           f"bed {res['bed_particles']} grains, phi {res['phi']:.3f}")
     for note in _run_warnings(res):
         print(f"{scene.name}: {note}")
-    wrote = [out / "result.json", out / "track.csv", out / "scene.json"]
+    if "drag_fit" in res:
+        print(f"{scene.name}: {drag_fit_line(res['drag_fit'])}")
+    if "energy" in res:
+        from .observers.ledger import summary_line
+
+        print(f"{scene.name}: {summary_line(res['energy'])}")
+    wrote = [out / "result.json", out / "track.csv", out / "scene.json"] + ([out / "energy.csv"] if "energy" in res else [])
     if "frames" in res:
         fr = res["frames"]
         wrote.append(out / fr["file"])
@@ -426,6 +446,12 @@ def make_parser() -> argparse.ArgumentParser:
                    "one (result.json); without it such a folder is refused")
     p.add_argument("--no-skip", action="store_true", help="turn all skipping off, for comparison: no frozen "
                    "bed, no stop at rest, a newly settled bed, frames recorded at every sample")
+    p.add_argument("--drag-fit", action="store_true", help="fit F = kappa z + eta v^2 (Katsuragi-Durian) and "
+                   "F = f0 + eta v^2 (Poncelet) to m (g - a) of the centre-of-mass track, with standard errors, "
+                   "into result.json's drag_fit (off: nothing computed)")
+    p.add_argument("--energy", action="store_true", help="keep the energy ledger (kinetic energy in, gravity's "
+                   "work, glass and contact dissipation, what the bed carries away, the residual) into "
+                   "result.json's energy and energy.csv (off: nothing computed)")
     _add_render_options(p, run=True)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("render", help="render a saved run again from its states file, without simulating "

@@ -105,10 +105,13 @@ def no_skip(scene: Scene) -> tuple:
 
 
 def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bool = True,
-             capture_hz: float | None = None) -> dict:
+             capture_hz: float | None = None, drag_fit: bool = False, energy: bool = False) -> dict:
     """Run a scene; return the result dict (what result.json holds).
 
     observers: extra observers, run after the built-in ones.
+    drag_fit: fit the drag laws of dragfit.py to the centre-of-mass track (result
+    "drag_fit"). energy: keep the energy ledger (observers/ledger.py; result
+    "energy", and energy.csv over time). Both off: nothing is computed.
     capture_hz: record frames for rendering at this rate (Hz of simulated time)
     into out_dir/states.npz (in memory when out_dir is None: the result's
     "frames" entry then holds the FrameCapture). None (default): no frame
@@ -121,6 +124,12 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
     if capture_hz is not None:
         capture_interval(scene.run.sample_hz, capture_hz)  # a bad rate fails before the bed is made
     bed = get_bed(scene) if bed is None else bed
+    ledger = None
+    if energy:
+        from .observers.ledger import EnergyLedger
+
+        ledger = EnergyLedger(bed)
+        observers = (*observers, ledger)
     engine, obs = build_run(scene, bed, progress=progress, capture_hz=capture_hz,
                             states_path=None if out is None else out / "states.npz", observers=observers)
     layout, rc = obs.layout, scene.run
@@ -193,6 +202,15 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
         "scene_hash": scene.hash(),
         "scene": scene.to_dict(),
     }
+    if drag_fit:
+        from .dragfit import com_depth, fit_track
+
+        result["drag_fit"] = fit_track(track.t, com_depth(track.pos, bed.surface_y), layout.total_mass,
+                                       scene.drop.gravity_m_s2)
+    if ledger is not None:
+        result["energy"] = ledger.summary()
+        if out is not None:
+            ledger.write_csv(out / "energy.csv")
     if capture is not None:
         result["frames"] = {"capture_hz": capture.effective_hz, "count": capture.n_frames,
                             "capture_wall_s": capture.wall_s,
