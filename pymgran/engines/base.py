@@ -71,7 +71,10 @@ class Engine:
     Optional: freezing bed grains (supports_freezing, set_frozen); a known
     stability bound of dt (stability_bound, s; inf when the engine knows none);
     the forces on the intruder (supports_forces, record_forces, read_forces: off
-    until record_forces(True), then summed every step, costless when off)."""
+    until record_forces(True), then summed every step, costless when off);
+    the energy ledger (supports_energy_ledger, enable_energy_ledger, energy_ledger:
+    off until enabled, then each step also books the energy the glass and the
+    contacts remove)."""
 
     name: str = "engine"
     dt: float
@@ -84,6 +87,8 @@ class Engine:
     stability_bound: float = math.inf
     #: True if record_forces / read_forces are implemented (the ForceRecorder observer needs it)
     supports_forces: bool = False
+    #: True if enable_energy_ledger / energy_ledger are implemented (observers/ledger.py)
+    supports_energy_ledger: bool = False
 
     def step(self, n: int = 1) -> None:
         """Advance n fixed steps of dt."""
@@ -104,3 +109,16 @@ class Engine:
     def read_forces(self) -> IntruderForces:
         """The intruder's mean forces since the last read (or since record_forces(True)); restarts the sums."""
         raise NotImplementedError(f"the {self.name} engine cannot record forces (supports_forces is False)")
+
+    def enable_energy_ledger(self) -> None:
+        """From the next step on, book per step the energy the glass removes (viscous and
+        static, bed and intruder apart) and what the contacts dissipate (costs nothing before)."""
+        raise NotImplementedError(f"the {self.name} engine keeps no energy ledger (supports_energy_ledger is False)")
+
+    def energy_ledger(self) -> dict:
+        """The ledger since enable_energy_ledger, J: the sums glass_viscous_bed,
+        glass_viscous_intruder, glass_static_bed, glass_static_intruder, contacts (dissipated);
+        and at this instant spin_bed, spin_intruder (rotational kinetic energy that State's
+        bead velocities do not carry) and elastic (energy stored in contacts and bonds; None
+        where the engine has none to count)."""
+        raise NotImplementedError(f"the {self.name} engine keeps no energy ledger (supports_energy_ledger is False)")

@@ -307,10 +307,70 @@ class ForceTally:
         return out
 
 
+class PymunkLedger:
+    """The energy the glass and the contacts remove, booked per step (PymunkEngine's
+    energy ledger; one more batch read of the bodies and one of the arbiters per step
+    while on, nothing when off), J:
+      glass viscous: the damping force F set before the step (module docstring) does
+        -F . (v0 + v1) / 2 dt (torque likewise), v0, v1 the velocities before and after;
+      glass static: each glass joint at its limit F_max phi slides the body by |v1| dt
+        (Chipmunk moves a body by v1 dt): F_max phi |v1| dt, the gear's torque limit x |w1| dt;
+        a held body (v1 = 0) does no work;
+      contacts: Chipmunk's own estimate of what each arbiter's impulses took
+        (cpArbiterTotalKE: (1 - e)/(1 + e) jn^2 / m_n + jt^2 / m_t per contact point);
+        not the exact loss of an impulse solver, whose position correction (the bias
+        velocities) also moves energy: the ledger's residual says how far it closes."""
+
+    def __init__(self, engine: "PymunkEngine"):
+        self.e = engine
+        self.book = dict.fromkeys(("glass_viscous_bed", "glass_viscous_intruder", "glass_static_bed",
+                                   "glass_static_intruder", "contacts"), 0.0)
+        self.buf = pb.Buffer()
+        self._v0 = self._f = None
+        nb = engine.bed_count
+        self._bed = np.arange(len(engine.batch.ids)) < nb
+        self._glass_bed = engine._glass_idx < nb
+        self._arm = engine._glass_torque_arm
+
+    def before(self, v0: np.ndarray, f: np.ndarray) -> None:
+        self._v0, self._f = v0, f
+
+    def after(self) -> None:
+        e, dt, b = self.e, self.e.dt, self.book
+        v1 = e.batch.get(_VEL)
+        if self._f is not None:
+            loss = -(self._f * (self._v0 + v1)).sum(axis=1) * (0.5 * dt)
+            b["glass_viscous_bed"] += float(np.sort(loss[self._bed]).sum())
+            b["glass_viscous_intruder"] += float(loss[~self._bed].sum())
+            self._f = None
+        idx = e._glass_idx
+        if len(idx):
+            w = v1[idx]
+            loss = e._glass_limit * (np.hypot(w[:, 0], w[:, 1]) + self._arm * np.abs(w[:, 2])) * dt
+            b["glass_static_bed"] += float(np.sort(loss[self._glass_bed]).sum())
+            b["glass_static_intruder"] += float(loss[~self._glass_bed].sum())
+        self.buf.clear()
+        pb.get_space_arbiters(e.space, pb.ArbiterFields.TOTAL_KE, self.buf)
+        b["contacts"] += float(np.sort(np.frombuffer(self.buf.float_buf(), dtype=np.float64)).sum())
+
+    def spins(self) -> tuple[float, float]:
+        """(bed, intruder) rotational kinetic energy that State's bead velocities do not carry, J."""
+        e = self.e
+        w = e.batch.get(_VEL)[:, 2]
+        ke = 0.5 * e._inertia[:, 2] * w ** 2
+        nb = e.bed_count
+        intr = float(ke[nb:].sum())
+        if e.layout.kind == "rigid":   # State's bead velocities carry sum m r^2 of the rod's moment
+            r2 = float((e.layout.bead_mass * (e._rod_offsets ** 2).sum(axis=1)).sum())
+            intr -= 0.5 * r2 * w[nb] ** 2
+        return float(ke[:nb].sum()), intr
+
+
 class PymunkEngine(Engine):
     name = "pymunk"
     supports_freezing = True
     supports_forces = True
+    supports_energy_ledger = True
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -446,13 +506,15 @@ class PymunkEngine(Engine):
     def step(self, n: int = 1) -> None:
         space, dt = self.space, self.dt
         before = self.damped or self.janssen
-        tally = self._tally
+        tally, ledger = self._tally, self._ledger
         for _ in range(n):
             if before:
                 self.apply_wall_damping()
             space.step(dt)
             if tally is not None:
                 tally.step()
+            if ledger is not None:
+                ledger.after()
         self.steps += n
         self.time = self.steps * dt
 
@@ -473,6 +535,21 @@ class PymunkEngine(Engine):
         self.batch.set(_FORCE, f)
         if self._tally is not None:
             self._tally.f_applied[:] = f[self.bed_count:]
+        if self._ledger is not None:
+            self._ledger.before(v, f)
+
+    # -- the energy ledger -----------------------------------------------------
+    _ledger: PymunkLedger | None = None
+
+    def enable_energy_ledger(self) -> None:
+        self._ledger = PymunkLedger(self)
+
+    def energy_ledger(self) -> dict:
+        if self._ledger is None:
+            raise RuntimeError("energy_ledger needs enable_energy_ledger() first")
+        spin_bed, spin_intr = self._ledger.spins()
+        return {**self._ledger.book, "contacts_normal": None, "bonds": None, "spin_bed": spin_bed,
+                "spin_intruder": spin_intr, "elastic": None}
 
     # -- forces on the intruder ----------------------------------------------
     _tally: ForceTally | None = None

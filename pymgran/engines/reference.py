@@ -40,6 +40,8 @@ from ..material_map import pair_models
 from ..forces import rigid_share
 from .base import Engine, IntruderForces, State
 from .neighbours import PairTables, build_verlet_list, empty_pair_list
+from .reference_ledger import (BOOK_SIZE, BONDS, NORMAL, STATIC_BED, STATIC_INTR, TANGENTIAL, VISC_BED, VISC_INTR,
+                               run_booked, spin, stored)
 from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
                                RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA,
                                RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
@@ -251,16 +253,50 @@ class ReferenceEngine(Engine):
         forces(self.particles, walls, self._list, rigid, chain, self.friction, 0.0)
         self._tally = _tally(0)
         self._tally_since = None   # (steps, bead positions) at the last read; None: not recording
+        self._book = None          # the energy ledger's sums (reference_ledger.py); None: off
 
     # -- running ------------------------------------------------------------
     def step(self, n: int = 1) -> None:
         if n <= 0:
             return
-        self._list, rebuilds = run(int(n), self.particles, self.walls, self._list, self.tables, self.rigid,
-                                   self.chain, self.numerics, self._tally)
+        if self._book is None:
+            self._list, rebuilds = run(int(n), self.particles, self.walls, self._list, self.tables, self.rigid,
+                                       self.chain, self.numerics, self._tally)
+        else:
+            self._list, rebuilds = run_booked(int(n), self.particles, self.walls, self._list, self.tables,
+                                              self.rigid, self.chain, self.numerics, self._tally, self._book,
+                                              self.bed_count, self._book_scratch)
         self.rebuilds += int(rebuilds)
         self.steps += n
         self.time = self.steps * self.dt
+
+    # -- the energy ledger (reference_ledger.py) -------------------------------
+    supports_energy_ledger = True
+
+    def enable_energy_ledger(self) -> None:
+        self._book = np.zeros(BOOK_SIZE)
+        self._book_scratch = np.zeros((len(self.particles.radius), 8))
+        self._tangential0 = self._stored()[1]
+
+    def _stored(self):
+        return stored(self.particles, self.walls, self._list, self.chain, self.friction)
+
+    def energy_ledger(self) -> dict:
+        if self._book is None:
+            raise RuntimeError("energy_ledger needs enable_energy_ledger() first")
+        b, p, nb = self._book, self.particles, self.bed_count
+        u_n, u_t, u_b = self._stored()
+        sp = spin(p.inv_inertia, p.omega, p.moves)
+        spin_intr = float(sp[nb:].sum())
+        if self.kind == "rigid":   # the beads' own spin about their centres: I - sum m r^2
+            rb = self.rigid.body
+            r2 = float((self.layout.bead_mass * (self.rigid.offsets ** 2).sum(axis=1)).sum())
+            spin_intr += 0.5 * (self.rod_moment - r2) * rb[RB_OMEGA] ** 2
+        return {"glass_viscous_bed": float(b[VISC_BED]), "glass_viscous_intruder": float(b[VISC_INTR]),
+                "glass_static_bed": float(b[STATIC_BED]), "glass_static_intruder": float(b[STATIC_INTR]),
+                "contacts": float(b[NORMAL] + b[TANGENTIAL] - (u_t - self._tangential0)),
+                "contacts_normal": float(b[NORMAL]), "bonds": float(b[BONDS]),
+                "spin_bed": float(sp[:nb].sum()), "spin_intruder": spin_intr, "elastic": float(u_n + u_t + u_b)}
 
     # -- forces on the intruder ----------------------------------------------
     def record_forces(self, on: bool = True) -> None:

@@ -1,0 +1,276 @@
+"""The reference engine's energy ledger (numba): the kernel's steps, one at a time, booked.
+
+``run_booked`` advances the kernel by ``run(1, ...)`` per step and books, from the
+state before and after (nothing in the kernel changes; without the ledger this
+module is never called), per step of dt:
+  * the glass: each half kick v_b -> v_a is recomputed with the kernel's own
+    factors, v_t = v_b D + (g + F/m) h phi then the Coulomb projection v_t -> v_a;
+    viscous loss = -m dv_visc . (v_b + v_t) / 2 with dv_visc = v_b (D - 1) +
+    (g + F/m) h (phi - 1) (the exact share of the kick's kinetic-energy change),
+    static loss = m (|v_t|^2 - |v_a|^2) / 2 (exact: the projection only shortens v);
+    a rigid rod likewise for V and omega. Bed grains and intruder apart.
+  * the contacts: with the force F^(n+1) the kernel computed at x^(n+1) and the
+    half-step velocity, and v^(n+1) the velocity about which that force's two half
+    kicks are centred (second order in dt): normal dashpot loss f_d v_n dt,
+    f_d = F_n - k_n delta^1.5 (the dashpot and the clamp, contact.normal_force);
+    tangential: the energy the particles give the tangential forces, -F_t v_t dt,
+    of which the springs keep F_s^2 / (2 k_t) (``stored``); bonds of a flexible
+    rod: c_b gv_h . gv dt and c_r dw_h dw dt.
+``stored`` gives the elastic energy at an instant: (2/5) k_n delta^2.5 per contact,
+F_s^2 / (2 k_t) per tangential spring, k_b |gap|^2 / 2 per bond, k_r dtheta^2 / 2 per
+rotary spring. Limits: a k_t that changes with the overlap at a fixed spring force
+changes F_s^2 / (2 k_t) without work (the incremental tangential model is not
+conservative): that, and velocity Verlet's own energy error, is the ledger's residual.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..contact import normal_force
+from .reference_kernel import (KT_RATIO, RB_DECAY_V, RB_DECAY_W, RB_FX, RB_FY, RB_GLASS_FMAX, RB_INV_INERTIA,
+                               RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_TORQUE, RB_VX, RB_VY,
+                               RB_X, RB_Y, _coulomb, run)
+
+#: the book's slots, J: glass viscous (bed, intruder), glass static (bed, intruder), normal
+#: dashpots, energy given to tangential forces, bond and rotary dashpots
+(VISC_BED, VISC_INTR, STATIC_BED, STATIC_INTR, NORMAL, TANGENTIAL, BONDS) = range(7)
+BOOK_SIZE = 7
+
+
+@njit(cache=True, inline="always")
+def _half_kick(vx, vy, fx, fy, im, g, d, hp, h, fmax):
+    """(v_a x, v_a y, viscous loss * 2 / m, static loss * 2 / m) of one half kick from v_b = (vx, vy)."""
+    tx = vx * d + fx * im * hp
+    ty = vy * d + (fy * im - g) * hp
+    dvx = tx - (vx + fx * im * h)
+    dvy = ty - (vy + (fy * im - g) * h)
+    visc = -(dvx * (vx + tx) + dvy * (vy + ty))
+    ax, ay = tx, ty
+    if fmax > 0.0:
+        ax, ay = _coulomb(tx, ty, fmax * im * hp)
+    return ax, ay, visc, (tx * tx + ty * ty) - (ax * ax + ay * ay)
+
+
+@njit(cache=True)
+def run_booked(nsteps, p, walls, pl, tables, rigid, chain, num, tally, book, nb, save):
+    """run() step by step, booking into book (BOOK_SIZE,) J; nb: bed grains (the first nb
+    particles); save: scratch (n, 8) floats. Returns (PairList, rebuilds)."""
+    dt, g = num.dt, num.g
+    h = 0.5 * dt
+    n = p.pos.shape[0]
+    rebuilds = 0
+    rb = rigid.body
+    rb0 = rb.copy()
+    for _ in range(nsteps):
+        for i in range(n):
+            save[i, 0] = p.vel[i, 0]
+            save[i, 1] = p.vel[i, 1]
+            save[i, 2] = p.force[i, 0]
+            save[i, 3] = p.force[i, 1]
+            save[i, 4] = p.glass_const[i] + p.glass_per_load[i] * p.load[i]
+            save[i, 5] = p.omega[i]
+            save[i, 6] = p.torque[i]
+        rb0[:] = rb
+        pl, r = run(1, p, walls, pl, tables, rigid, chain, num, tally)
+        rebuilds += r
+        # the glass, from the two half kicks; save[:, 0:2] becomes v_h, save[:, 5] omega_h
+        for i in range(n):
+            if not p.moves[i]:
+                continue
+            m = 1.0 / p.inv_mass[i]
+            ax, ay, v1, s1 = _half_kick(save[i, 0], save[i, 1], save[i, 2], save[i, 3], p.inv_mass[i], g,
+                                        p.decay[i], p.kick[i], h, save[i, 4])
+            fmax = p.glass_const[i] + p.glass_per_load[i] * p.load[i]
+            _, _, v2, s2 = _half_kick(ax, ay, p.force[i, 0], p.force[i, 1], p.inv_mass[i], g, p.decay[i],
+                                      p.kick[i], h, fmax)
+            q = 0 if i < nb else 1
+            book[VISC_BED + q] += 0.5 * m * (v1 + v2)
+            book[STATIC_BED + q] += 0.5 * m * (s1 + s2)
+            save[i, 0] = ax
+            save[i, 1] = ay
+            save[i, 5] = save[i, 5] + save[i, 6] * p.inv_inertia[i] * h
+        if rigid.first >= 0:
+            _book_rigid(rb0, rb, g, h, book)
+            # the rod's beads: v_h and omega_h as the kernel placed them (after the first kick)
+            for q in range(rigid.offsets.shape[0]):
+                i = rigid.first + q
+                save[i, 0] = p.vel[i, 0]
+                save[i, 1] = p.vel[i, 1]
+                save[i, 5] = p.omega[i]
+        _book_contacts(p, walls, pl, chain, rigid, num.friction, save, dt, book)
+    return pl, rebuilds
+
+
+@njit(cache=True, inline="always")
+def _rigid_kick(vx, vy, w, fx, fy, tq, rb, g, h, fmax):
+    im, ii = rb[RB_INV_MASS], rb[RB_INV_INERTIA]
+    ax, ay, visc, stat = _half_kick(vx, vy, fx, fy, im, g, rb[RB_DECAY_V], rb[RB_KICK_V], h, fmax)
+    tw = w * rb[RB_DECAY_W] + tq * ii * rb[RB_KICK_W]
+    dw = tw - (w + tq * ii * h)
+    aw = tw
+    if fmax > 0.0:
+        aw, _ = _coulomb(tw, 0.0, fmax * rb[RB_LEVER] * ii * rb[RB_KICK_W])
+    return ax, ay, aw, 0.5 / im * visc - 0.5 / ii * dw * (w + tw), 0.5 / im * stat + 0.5 / ii * (tw * tw - aw * aw)
+
+
+@njit(cache=True)
+def _book_rigid(rb0, rb, g, h, book):
+    """The rigid rod's two half kicks: rb0 before the step, rb after."""
+    ax, ay, aw, visc1, stat1 = _rigid_kick(rb0[RB_VX], rb0[RB_VY], rb0[RB_OMEGA], rb0[RB_FX], rb0[RB_FY],
+                                              rb0[RB_TORQUE], rb0, g, h, rb0[RB_GLASS_FMAX])
+    _, _, _, visc2, stat2 = _rigid_kick(ax, ay, aw, rb[RB_FX], rb[RB_FY], rb[RB_TORQUE], rb, g, h,
+                                           rb[RB_GLASS_FMAX])
+    book[VISC_INTR] += visc1 + visc2
+    book[STATIC_INTR] += stat1 + stat2
+
+
+@njit(cache=True, inline="always")
+def _end_velocity(p, rigid, i):
+    """(vx, vy, omega) of particle i at the end of the step (a rigid rod's bead from its body)."""
+    if p.moves[i] or rigid.first < 0:
+        return p.vel[i, 0], p.vel[i, 1], p.omega[i]
+    rb = rigid.body
+    rx = p.pos[i, 0] - rb[RB_X]
+    ry = p.pos[i, 1] - rb[RB_Y]
+    return rb[RB_VX] - rb[RB_OMEGA] * ry, rb[RB_VY] + rb[RB_OMEGA] * rx, rb[RB_OMEGA]
+
+
+@njit(cache=True, inline="always")
+def _tangential_force(fe, vt_h, gam, lim):
+    """The kernel's total tangential force from its updated spring force fe (_tangential):
+    a spring at its cap slides (no dashpot), else spring + dashpot, capped."""
+    if abs(fe) >= lim:
+        return fe
+    tot = fe - gam * vt_h
+    if abs(tot) > lim:
+        tot = math.copysign(lim, tot)
+    return tot
+
+
+@njit(cache=True)
+def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
+    x, rad = p.pos, p.radius
+    n = x.shape[0]
+    width = walls.width
+    dn = 0.0
+    dtan = 0.0
+    for i in range(n):
+        r = rad[i]
+        if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:
+            continue
+        vx, vy, w = _end_velocity(p, rigid, i)
+        for s in range(3):
+            if s == 0:
+                delta, nx, ny = r - x[i, 0], -1.0, 0.0
+            elif s == 1:
+                delta, nx, ny = x[i, 0] + r - width, 1.0, 0.0
+            else:
+                delta, nx, ny = r - x[i, 1], 0.0, -1.0
+            if delta <= 0.0:
+                continue
+            vn_h = save[i, 0] * nx + save[i, 1] * ny
+            fn = normal_force(walls.k_n[i], walls.alpha[i], delta, vn_h)
+            dn += (fn - walls.k_n[i] * delta * math.sqrt(delta)) * (vx * nx + vy * ny) * dt
+            if friction:
+                vt_h = -save[i, 0] * ny + save[i, 1] * nx + save[i, 5] * r
+                tot = _tangential_force(walls.ft[i, s], vt_h, walls.alpha[i], walls.mu[i] * fn)
+                dtan -= tot * (-vx * ny + vy * nx + w * r) * dt
+    start, nbr, kn, al, mu, ft = pl.start, pl.nbr, pl.k_n, pl.alpha, pl.mu, pl.ft
+    for i in range(n):
+        vix, viy, wi = _end_velocity(p, rigid, i)
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[j, 0] - x[i, 0]
+            dy = x[j, 1] - x[i, 1]
+            rr = rad[i] + rad[j]
+            d2 = dx * dx + dy * dy
+            if d2 >= rr * rr:
+                continue
+            d = math.sqrt(d2)
+            nx, ny = dx / d, dy / d
+            delta = rr - d
+            vjx, vjy, wj = _end_velocity(p, rigid, j)
+            vrx_h = save[i, 0] - save[j, 0]
+            vry_h = save[i, 1] - save[j, 1]
+            fn = normal_force(kn[k], al[k], delta, vrx_h * nx + vry_h * ny)
+            dn += (fn - kn[k] * delta * math.sqrt(delta)) * ((vix - vjx) * nx + (viy - vjy) * ny) * dt
+            if friction:
+                vt_h = -vrx_h * ny + vry_h * nx + save[i, 5] * rad[i] + save[j, 5] * rad[j]
+                tot = _tangential_force(ft[k], vt_h, al[k], mu[k] * fn)
+                dtan -= tot * (-(vix - vjx) * ny + (viy - vjy) * nx + wi * rad[i] + wj * rad[j]) * dt
+    book[NORMAL] += dn
+    book[TANGENTIAL] += dtan
+    # flexible rod: the bonds' and rotary springs' dashpots
+    cb, cr, ra = chain.c_bond, chain.c_rot, chain.anchor
+    db = 0.0
+    th = p.angle
+    for q in range(chain.bonds.shape[0]):
+        i = chain.bonds[q]
+        j = i + 1
+        uix, uiy = -math.sin(th[i]), math.cos(th[i])
+        ujx, ujy = -math.sin(th[j]), math.cos(th[j])
+        ghx = save[i, 0] - save[i, 5] * ra * uiy - save[j, 0] - save[j, 5] * ra * ujy
+        ghy = save[i, 1] + save[i, 5] * ra * uix - save[j, 1] - save[j, 5] * ra * ujx
+        g1x = p.vel[i, 0] - p.omega[i] * ra * uiy - p.vel[j, 0] - p.omega[j] * ra * ujy
+        g1y = p.vel[i, 1] + p.omega[i] * ra * uix - p.vel[j, 1] - p.omega[j] * ra * ujx
+        db += (cb * (ghx * g1x + ghy * g1y) + cr * (save[j, 5] - save[i, 5]) * (p.omega[j] - p.omega[i])) * dt
+    book[BONDS] += db
+
+
+@njit(cache=True)
+def stored(p, walls, pl, chain, friction):
+    """Elastic energy at this instant, J: (Hertz contacts, tangential springs, bonds and rotary springs)."""
+    x, rad = p.pos, p.radius
+    n = x.shape[0]
+    width = walls.width
+    u = 0.0
+    ut = 0.0
+    for i in range(n):
+        r = rad[i]
+        if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:
+            continue
+        for s in range(3):
+            delta = r - x[i, 0] if s == 0 else (x[i, 0] + r - width if s == 1 else r - x[i, 1])
+            if delta <= 0.0:
+                continue
+            u += 0.4 * walls.k_n[i] * delta * delta * math.sqrt(delta)
+            if friction:
+                kt = KT_RATIO * 1.5 * walls.k_n[i] * math.sqrt(delta)
+                ut += walls.ft[i, s] ** 2 / (2.0 * kt)
+    start, nbr, kn, ft = pl.start, pl.nbr, pl.k_n, pl.ft
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[j, 0] - x[i, 0]
+            dy = x[j, 1] - x[i, 1]
+            rr = rad[i] + rad[j]
+            d2 = dx * dx + dy * dy
+            if d2 >= rr * rr:
+                continue
+            delta = rr - math.sqrt(d2)
+            u += 0.4 * kn[k] * delta * delta * math.sqrt(delta)
+            if friction:
+                kt = KT_RATIO * 1.5 * kn[k] * math.sqrt(delta)
+                ut += ft[k] ** 2 / (2.0 * kt)
+    ub = 0.0
+    th = p.angle
+    ra = chain.anchor
+    for q in range(chain.bonds.shape[0]):
+        i = chain.bonds[q]
+        j = i + 1
+        gx = x[i, 0] - ra * math.sin(th[i]) - x[j, 0] - ra * math.sin(th[j])
+        gy = x[i, 1] + ra * math.cos(th[i]) - x[j, 1] + ra * math.cos(th[j])
+        ub += 0.5 * chain.k_bond * (gx * gx + gy * gy) + 0.5 * chain.k_rot * (th[j] - th[i]) ** 2
+    return u, ut, ub
+
+
+def spin(inv_inertia: np.ndarray, omega: np.ndarray, moves: np.ndarray) -> np.ndarray:
+    """Rotational kinetic energy I w^2 / 2 of each particle that rotates on its own, J."""
+    on = moves & (inv_inertia > 0)
+    out = np.zeros(len(omega))
+    out[on] = 0.5 * omega[on] ** 2 / inv_inertia[on]
+    return out
