@@ -1,16 +1,16 @@
 """Drag laws of the penetration: Katsuragi-Durian and Poncelet fits per intruder kind and N, over seeds.
 
     python scenarios/drag_law.py [--quick] [--out DIR] [--kinds jet,rigid,flexible] [--ns 1,5,15]
-                                 [--seeds 3] [--h0 0.15] [--dt 2.5e-4] [--workers 2]
+                                 [--seeds 3] [--h0 0.15] [--dt 2.5e-4] [--forces] [--workers 2]
 
 Each (kind, N, seed) is one run on the figure bed (scenarios/study.py), simulated
 with ``drag_fit`` on (pymgran/dragfit.py): the resisting force F = m (g - a) of
 the centre of mass, a from a Savitzky-Golay filter of the 1000 Hz track, fitted
 over the penetration to F = kappa z + eta v^2 and to F = f0 + eta v^2, with
-standard errors. When the run's track holds the measured forces on the intruder
-(``track.npz`` keys ``contact_force`` and ``glass_force``, per bead, from the
-force recorder), the fit's prediction is compared with the measured vertical
-force: rms(F_fit - F_measured) / mean(F_measured) over the fit window.
+standard errors. With ``--forces`` the runs also record the forces on the
+intruder (observers/forces.py: track.npz's contact, glass_viscous, glass_static
+per bead), and the fit's prediction is compared with the measured vertical force:
+rms(F_fit - F_measured) / mean(F_measured) over the fit window.
 Runs go through pymgran's executor (map_tasks); a run folder that holds a
 result.json is reused (an interrupted script goes on). Writes into
 renders/drag_law/ (or --out):
@@ -64,17 +64,17 @@ def scene_for(quick: bool, kind: str, n: int, seed: int, h0: float, dt_s: float)
 
 
 def measured_vertical_force(run_dir: Path, t: np.ndarray):
-    """The measured upward force on the intruder (contacts + glass, summed over beads, N) at the
-    track's samples, or None when the track holds no forces."""
-    path = run_dir / "track.npz"
-    with np.load(path) as z:
-        if "contact_force" not in z.files:
+    """The measured upward force on the intruder (contacts + viscous + static glass, summed over
+    its beads, N) at the track's samples, or None when the track holds no forces. Each recorded
+    force is the mean over the interval before its sample: it is placed at the interval's middle."""
+    with np.load(run_dir / "track.npz") as z:
+        if "contact" not in z.files:
             return None
-        f = z["contact_force"][..., 1].sum(axis=-1)
-        if "glass_force" in z.files:
-            f = f + z["glass_force"][..., 1].sum(axis=-1)
-        tf = z["force_t"] if "force_t" in z.files else z["t"]
-    return np.interp(t, tf, f)
+        f = sum(z[name][..., 1].sum(axis=-1) for name in ("contact", "glass_viscous", "glass_static"))
+        tf = z["t"]
+    ok = np.isfinite(f)
+    mid = tf - 0.5 * np.median(np.diff(tf))
+    return np.interp(t, mid[ok], f[ok])
 
 
 def _job(job) -> dict:
@@ -83,13 +83,13 @@ def _job(job) -> dict:
     from pymgran.scene import Scene
     from pymgran.simulate import simulate
 
-    scene_dict, run_dir, kind, n, seed = job
+    scene_dict, run_dir, kind, n, seed, forces = job
     run_dir = Path(run_dir)
     scene = Scene.from_dict(scene_dict)
     if (run_dir / "result.json").exists() and "drag_fit" in study.read_result(run_dir):
         res = study.read_result(run_dir)
     else:
-        res = simulate(scene, run_dir, progress=False, drag_fit=True)
+        res = simulate(scene, run_dir, progress=False, drag_fit=True, forces=forces)
     fit = res["drag_fit"]
     row = {"kind": kind, "n": n, "seed": seed, "run_dir": run_dir.name,
            **{k: res[k] for k in ("final_depth_m", "at_rest", "reached_floor", "reached_wall")},
@@ -199,6 +199,8 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True)
     study.add_size_options(ap, "intruder sizes N (rod beads, jet rows)", NS, QUICK_NS, 3, 1)
     ap.add_argument("--kinds", default=",".join(KINDS), help="intruder kinds, comma-separated")
+    ap.add_argument("--forces", action="store_true", help="also record the forces on the intruder and compare "
+                    "the fits with the measured force")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
@@ -213,7 +215,7 @@ def main(argv=None) -> int:
         for n in ns:
             for seed in study.seeds(n_seeds):
                 sc = scene_for(a.quick, kind, n, seed, a.h0, dt_s)
-                jobs.append((sc.to_dict(), str(out / "runs" / f"{kind}{n}_seed{seed}"), kind, n, seed))
+                jobs.append((sc.to_dict(), str(out / "runs" / f"{kind}{n}_seed{seed}"), kind, n, seed, a.forces))
     from pymgran.executor import map_tasks
 
     def say(i, row):

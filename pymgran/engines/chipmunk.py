@@ -310,48 +310,85 @@ class ForceTally:
 class PymunkLedger:
     """The energy the glass and the contacts remove, booked per step (PymunkEngine's
     energy ledger; one more batch read of the bodies and one of the arbiters per step
-    while on, nothing when off), J:
-      glass viscous: the damping force F set before the step (module docstring) does
-        -F . (v0 + v1) / 2 dt (torque likewise), v0, v1 the velocities before and after;
-      glass static: each glass joint at its limit F_max phi slides the body by |v1| dt
-        (Chipmunk moves a body by v1 dt): F_max phi |v1| dt, the gear's torque limit x |w1| dt;
-        a held body (v1 = 0) does no work;
-      contacts: Chipmunk's own estimate of what each arbiter's impulses took
-        (cpArbiterTotalKE: (1 - e)/(1 + e) jn^2 / m_n + jt^2 / m_t per contact point);
-        not the exact loss of an impulse solver, whose position correction (the bias
-        velocities) also moves energy: the ledger's residual says how far it closes."""
+    while on, nothing when off), J. Chipmunk's step is a force phase,
+    v' = v0 + (g + F/m) dt (F the damping force set before the step, module docstring),
+    then impulses, v1 = v' + (J_contacts + J_joints)/m; each phase's kinetic-energy
+    change splits exactly over its parts by the mean velocity of the phase:
+      glass viscous: -F dt . (v0 + v') / 2 (torque likewise);
+      contacts: -J_c . (v' + v1) / 2, J_c per body (and its moment) summed from the
+        arbiters' total impulses at their contact points;
+      glass static: -J_g . (v' + v1) / 2, J_g = m (v1 - v') - J_c, the momentum
+        balance's remainder (the glass joints are a body's only joints); a flexible
+        rod's beads also carry its pivots: F_max phi |v1| dt there (the joint at its
+        limit slides the bead by |v1| dt; a held bead does no work).
+    Not booked: the energy Chipmunk's position correction (bias velocities, not part
+    of v) moves, and a flexible rod's pivot and rotary-spring work: the residual."""
 
     def __init__(self, engine: "PymunkEngine"):
         self.e = engine
         self.book = dict.fromkeys(("glass_viscous_bed", "glass_viscous_intruder", "glass_static_bed",
                                    "glass_static_intruder", "contacts"), 0.0)
         self.buf = pb.Buffer()
-        self._v0 = self._f = None
-        nb = engine.bed_count
-        self._bed = np.arange(len(engine.batch.ids)) < nb
-        self._glass_bed = engine._glass_idx < nb
-        self._arm = engine._glass_torque_arm
+        nb, n = engine.bed_count, len(engine.batch.ids)
+        self._bed = np.arange(n) < nb
+        self._g = np.zeros((n, 3))
+        self._g[:, 1] = -engine.scene.drop.gravity_m_s2
+        self._glass = np.zeros(n, dtype=bool)
+        self._glass[engine._glass_idx] = True
+        self._chain = np.zeros(n, dtype=bool)     # bodies with joints of their own: the limit x slip
+        if engine.layout.kind == "flexible":
+            self._chain[nb:] = True
+        self._slot = np.full(n, -1)
+        self._slot[engine._glass_idx] = np.arange(len(engine._glass_idx))
+        self._v0 = engine.batch.get(_VEL).copy()
+        self._zero = np.zeros((n, 3))
+        self._f = self._zero
 
     def before(self, v0: np.ndarray, f: np.ndarray) -> None:
-        self._v0, self._f = v0, f
+        self._v0, self._f = v0.copy(), f.copy()    # v0 may be a view of the batch's buffer
+
+    def _contact_impulses(self, pose: np.ndarray) -> np.ndarray:
+        """(bodies, 3): each body's contact impulse x, y and its moment about the centre, N s, N m s."""
+        e, buf = self.e, self.buf
+        buf.clear()
+        pb.get_space_arbiters(e.space, _ARB_FORCE, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 2)
+        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)   # J, point on A, point on B
+        n = len(pose)
+        out = np.zeros((n, 3))
+        for side, sign in ((0, 1.0), (1, -1.0)):
+            body, ours = e.batch._ours(ids[:, side])
+            j = sign * rec[ours, 0:2]
+            r = rec[ours, 2 + 2 * side:4 + 2 * side] - pose[body, 1:3]
+            order = np.lexsort((j[:, 0], body))   # arbiters come in memory order: sum in a fixed one
+            body, j, r = body[order], j[order], r[order]
+            out[:, 0] += np.bincount(body, j[:, 0], n)
+            out[:, 1] += np.bincount(body, j[:, 1], n)
+            out[:, 2] += np.bincount(body, r[:, 0] * j[:, 1] - r[:, 1] * j[:, 0], n)
+        return out
 
     def after(self) -> None:
         e, dt, b = self.e, self.e.dt, self.book
-        v1 = e.batch.get(_VEL)
-        if self._f is not None:
-            loss = -(self._f * (self._v0 + v1)).sum(axis=1) * (0.5 * dt)
-            b["glass_viscous_bed"] += float(np.sort(loss[self._bed]).sum())
-            b["glass_viscous_intruder"] += float(loss[~self._bed].sum())
-            self._f = None
-        idx = e._glass_idx
-        if len(idx):
-            w = v1[idx]
-            loss = e._glass_limit * (np.hypot(w[:, 0], w[:, 1]) + self._arm * np.abs(w[:, 2])) * dt
-            b["glass_static_bed"] += float(np.sort(loss[self._glass_bed]).sum())
-            b["glass_static_intruder"] += float(loss[~self._glass_bed].sum())
-        self.buf.clear()
-        pb.get_space_arbiters(e.space, pb.ArbiterFields.TOTAL_KE, self.buf)
-        b["contacts"] += float(np.sort(np.frombuffer(self.buf.float_buf(), dtype=np.float64)).sum())
+        pose = e.batch.get(_POSE)              # angle, x, y, vx, vy, w
+        v1 = pose[:, 3:6]
+        m = e._inertia
+        moving = ~e._still
+        v0, f = self._v0, self._f
+        vp = v0 + (self._g * moving[:, None] + f / m) * dt       # after the force phase
+        visc = -(f * (v0 + vp)).sum(axis=1) * (0.5 * dt)
+        jc = self._contact_impulses(pose)
+        mid = 0.5 * (vp + v1)
+        cont = -(jc * mid).sum(axis=1)
+        stat = np.where(self._glass & ~self._chain, -((m * (v1 - vp) - jc) * mid).sum(axis=1), 0.0)
+        chain = np.flatnonzero(self._glass & self._chain)
+        if len(chain):
+            stat[chain] = e._glass_limit[self._slot[chain]] * np.hypot(v1[chain, 0], v1[chain, 1]) * dt
+        for key, x in (("glass_viscous", visc), ("glass_static", stat)):
+            b[key + "_bed"] += float(np.sort(x[self._bed]).sum())
+            b[key + "_intruder"] += float(x[~self._bed].sum())
+        b["contacts"] += float(np.sort(cont).sum())
+        self._v0 = v1.copy()
+        self._f = self._zero     # a step without damping forces (apply_wall_damping not called) has none
 
     def spins(self) -> tuple[float, float]:
         """(bed, intruder) rotational kinetic energy that State's bead velocities do not carry, J."""

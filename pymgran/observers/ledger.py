@@ -51,9 +51,9 @@ class EnergyLedger(Observer):
         pe_i = potential(self.mass, state.intruder_pos, self.g)
         book = self.engine.energy_ledger()
         ke_b = mech["kinetic"] - mech["intruder_kinetic"]
-        return {"t": state.t, "ke_i": mech["intruder_kinetic"] + book["spin_intruder"],
+        return {**book, "t": state.t, "ke_i": mech["intruder_kinetic"] + book["spin_intruder"],
                 "ke_b": ke_b + book["spin_bed"], "pe_i": pe_i, "pe_b": mech["potential"] - pe_i,
-                "elastic": book["elastic"] or 0.0, **book}
+                "elastic": book["elastic"] or 0.0}
 
     def observe(self, state):
         x = self._terms(state)
@@ -87,7 +87,7 @@ class EnergyLedger(Observer):
             **{g + "_j": end[g + "_j"] for g in GLASS},
             "contacts_j": end["contacts_j"],
             "contacts_source": "dashpots and sliding (reference kernel)" if self.engine_name == "reference"
-            else "Chipmunk's arbiter estimate (cpArbiterTotalKE)",
+            else "the contact impulses' work (pymunk)",
             "contacts_normal_j": end["_contacts_normal"], "bonds_j": end["bonds_j"],
             "elastic_change_j": end["elastic_j"] - self._first["elastic"],
             "intruder_kinetic_end_j": end["intruder_kinetic_j"], "bed_kinetic_end_j": end["bed_kinetic_j"],
