@@ -8,6 +8,7 @@ their form and physical sense are checked. About a minute for the file on 2 core
 """
 
 import csv
+import json
 import math
 import subprocess
 import sys
@@ -201,3 +202,24 @@ def test_glass_ablation(tmp_path):
         assert positive(r["y_f_cm"]) and r["runs"] == "1" and positive(r["beta_kg_s"])
         assert math.isfinite(float(r["creep_mm_s"])) and float(r["creep_mm_s"]) >= 0
     assert_picture(out / "screen.png")
+
+
+def test_drag_law(tmp_path):
+    """Both drag laws fitted per run, summarised per kind and N, compared with the recorded force."""
+    out = tmp_path / "drag"
+    run_script("drag_law", out, "--workers", "1", "--kinds", "jet,rigid", "--forces")
+    cols, rows = read_csv(out / "drag_law_runs.csv")
+    assert cols[:3] == ["kind", "n", "seed"] and "kd_kappa_n_m" in cols and "po_vs_measured_rel" in cols
+    assert [(r["kind"], r["n"]) for r in rows] == [("jet", "1"), ("jet", "5"), ("rigid", "1"), ("rigid", "5")]
+    for r in rows:
+        assert 1.0 < float(r["impact_speed_m_s"]) < 2.0        # the damped fall from 0.15 m: ~1.6 m/s
+        assert 0 <= float(r["fit_t0_s"]) < float(r["fit_t1_s"]) and int(r["samples"]) > 10
+        for key in ("kd_kappa", "kd_eta", "po_f0", "po_eta"):
+            assert float(r[f"{key}_err"]) >= 0
+        assert math.isfinite(float(r["kd_vs_measured_rel"])) and float(r["kd_vs_measured_rel"]) >= 0
+    cols, summary = read_csv(out / "drag_law_summary.csv")
+    assert [(s["kind"], s["n"], s["runs"]) for s in summary] == [("jet", "1", "1"), ("jet", "5", "1"),
+                                                                 ("rigid", "1", "1"), ("rigid", "5", "1")]
+    assert_picture(out / "drag_law.png")
+    res = json.loads((out / "runs" / "rigid5_seed0" / "result.json").read_text())
+    assert set(res["drag_fit"]) >= {"katsuragi_durian", "poncelet", "fit_t0_s", "window_s"}
