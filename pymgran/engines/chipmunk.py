@@ -319,10 +319,13 @@ class PymunkLedger:
         arbiters' total impulses at their contact points;
       glass static: -J_g . (v' + v1) / 2, J_g = m (v1 - v') - J_c, the momentum
         balance's remainder (the glass joints are a body's only joints); a flexible
-        rod's beads also carry its pivots: F_max phi |v1| dt there (the joint at its
-        limit slides the bead by |v1| dt; a held bead does no work).
+        rod's beads also carry its pivots and rotary springs: there the remainder is
+        glass + joints, the glass's share F_max phi |v1| dt (the joint at its limit
+        slides the bead by |v1| dt; a held bead does no work) and the rest "bonds"
+        (the rotary springs' dashpots, less the change of their elastic energy
+        k dtheta^2 / 2, which energy_ledger counts).
     Not booked: the energy Chipmunk's position correction (bias velocities, not part
-    of v) moves, and a flexible rod's pivot and rotary-spring work: the residual."""
+    of v) moves: the ledger's residual."""
 
     def __init__(self, engine: "PymunkEngine"):
         self.e = engine
@@ -330,6 +333,8 @@ class PymunkLedger:
                                    "glass_static_intruder", "contacts"), 0.0)
         self.buf = pb.Buffer()
         nb, n = engine.bed_count, len(engine.batch.ids)
+        self.chain = engine.layout.kind == "flexible"
+        self.book["bonds"] = 0.0 if self.chain else None
         self._bed = np.arange(n) < nb
         self._g = np.zeros((n, 3))
         self._g[:, 1] = -engine.scene.drop.gravity_m_s2
@@ -379,10 +384,12 @@ class PymunkLedger:
         jc = self._contact_impulses(pose)
         mid = 0.5 * (vp + v1)
         cont = -(jc * mid).sum(axis=1)
-        stat = np.where(self._glass & ~self._chain, -((m * (v1 - vp) - jc) * mid).sum(axis=1), 0.0)
-        chain = np.flatnonzero(self._glass & self._chain)
-        if len(chain):
-            stat[chain] = e._glass_limit[self._slot[chain]] * np.hypot(v1[chain, 0], v1[chain, 1]) * dt
+        rest = -((m * (v1 - vp) - jc) * mid).sum(axis=1)      # the joints' share: glass (and a chain's own)
+        stat = np.where(self._chain, 0.0, rest * self._glass)
+        if self.chain:
+            glass = np.flatnonzero(self._glass & self._chain)
+            stat[glass] = e._glass_limit[self._slot[glass]] * np.hypot(v1[glass, 0], v1[glass, 1]) * dt
+            b["bonds"] += float(rest[self._chain].sum() - stat[self._chain].sum())
         for key, x in (("glass_viscous", visc), ("glass_static", stat)):
             b[key + "_bed"] += float(np.sort(x[self._bed]).sum())
             b[key + "_intruder"] += float(x[~self._bed].sum())
@@ -585,8 +592,12 @@ class PymunkEngine(Engine):
         if self._ledger is None:
             raise RuntimeError("energy_ledger needs enable_energy_ledger() first")
         spin_bed, spin_intr = self._ledger.spins()
-        return {**self._ledger.book, "contacts_normal": None, "bonds": None, "spin_bed": spin_bed,
-                "spin_intruder": spin_intr, "elastic": None}
+        elastic = None
+        if self.layout.kind == "flexible":    # the rotary springs, k dtheta^2 / 2 (the pivots store nothing)
+            th = self.batch.get(pb.BodyFields.ANGLE)[self.bed_count:, 0]
+            elastic = 0.5 * self.rotary_stiffness * float(np.sum(np.diff(th) ** 2))
+        return {**self._ledger.book, "contacts_normal": None, "spin_bed": spin_bed, "spin_intruder": spin_intr,
+                "elastic": elastic}
 
     # -- forces on the intruder ----------------------------------------------
     _tally: ForceTally | None = None

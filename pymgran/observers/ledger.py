@@ -93,7 +93,7 @@ class EnergyLedger(Observer):
             "intruder_kinetic_end_j": end["intruder_kinetic_j"], "bed_kinetic_end_j": end["bed_kinetic_j"],
             "bed_carried_j": end["bed_carried_j"],
             "residual_j": end["residual_j"], "residual_rel": end["residual_j"] / ke_in if ke_in > 0 else None,
-            "residual_max_rel": abs(res[worst]) / ke_in if ke_in > 0 else None,
+            "residual_max_rel": float(abs(res[worst]) / ke_in) if ke_in > 0 else None,
             "residual_max_t_s": self.rows[worst]["t_s"],
         }
 
