@@ -126,3 +126,24 @@ def test_run_summary_says_the_limits_in_words(tmp_path, capsys):
     assert not res["at_rest"] and "never came to rest" in printed and "ended on t_max" in printed
     assert ("floor-limited" in printed) == res["reached_floor"]
     assert ("wall-limited" in printed) == res["reached_wall"]
+
+
+def test_drag_fit_and_energy_on_request_only(tmp_path, capsys):
+    """--drag-fit and --energy add result.json's drag_fit / energy (and energy.csv); without them
+    neither is there and nothing is computed."""
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["run", *SMALL, "--out", str(a)]) == 0
+    ra = json.loads((a / "result.json").read_text())
+    assert "drag_fit" not in ra and "energy" not in ra and not (a / "energy.csv").exists()
+    capsys.readouterr()
+    assert main(["run", *SMALL, "--out", str(b), "--drag-fit", "--energy"]) == 0
+    out = capsys.readouterr().out
+    assert "drag fit over" in out and "energy: in" in out and "residual" in out
+    rb = json.loads((b / "result.json").read_text())
+    assert rb["final_depth_m"] == ra["final_depth_m"]          # recording changes nothing
+    kd = rb["drag_fit"]["katsuragi_durian"]
+    assert set(kd["params"]) == {"kappa_n_m", "eta_kg_m"} and all(v >= 0 for v in kd["errors"].values())
+    e = rb["energy"]
+    assert e["ke_in_j"] > 0 and abs(e["residual_rel"]) < 0.05
+    header = (b / "energy.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "t_s" and "residual_j" in header
