@@ -91,7 +91,8 @@ class Run:
 
 
 def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = None,
-        overwrite: bool = False, progress: bool = True, forces: bool = False) -> Run:
+        overwrite: bool = False, progress: bool = True, forces: bool = False, drag_fit: bool = False,
+        energy: bool = False) -> Run:
     """Run a Scene; returns a :class:`Run`.
 
     out: a folder for result.json, track.csv, scene.json (and states.npz with
@@ -99,7 +100,9 @@ def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = Non
     result.json) is refused unless ``overwrite``. frames: record frames for
     rendering at capture_hz (default 1000 Hz, the study's camera, at most the
     sample rate) into out/states.npz (needs out). forces: record the forces on the
-    intruder at every sample (pymgran.forces; off by default)."""
+    intruder at every sample (pymgran.forces; off by default). drag_fit, energy: the
+    result's "drag_fit" (pymgran.dragfit) and "energy" (the energy ledger,
+    observers/ledger.py); off by default."""
     from .analysis import track_table
     from .forces import force_table
     from .naming import check_not_a_run
@@ -118,7 +121,8 @@ def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = Non
     if frames:
         hz = min(DEFAULT_CAPTURE_HZ, scene.run.sample_hz) if capture_hz is None else capture_hz
     track = TrackRecorder()
-    res = simulate(scene, out, observers=[track], progress=progress, capture_hz=hz, forces=forces)
+    res = simulate(scene, out, observers=[track], progress=progress, capture_hz=hz, forces=forces,
+                   drag_fit=drag_fit, energy=energy)
     radius = scene.intruder_material.radius_m
     kind = scene.intruder.kind
     cols = track_table(kind, track.t, track.pos, radius, res["surface_y_m"])
