@@ -44,11 +44,9 @@ class Kinematics:
     a: np.ndarray      # m/s^2, down positive
 
 
-def kinematics(t, z, window_s: float = WINDOW_S, polyorder: int = POLYORDER) -> Kinematics:
-    """Smoothed z and its first two derivatives on a uniform sample clock (Savitzky-Golay)."""
-    from scipy.signal import savgol_filter
-
-    t, z = np.asarray(t, float), np.asarray(z, float)
+def _window(t, window_s: float, polyorder: int) -> tuple[int, float]:
+    """(odd filter length in samples, sample interval s) of a uniform clock t."""
+    t = np.asarray(t, float)
     if len(t) < 3:
         raise ValueError(f"a track of {len(t)} samples is too short for a drag fit")
     dt = float(np.median(np.diff(t)))
@@ -58,6 +56,24 @@ def kinematics(t, z, window_s: float = WINDOW_S, polyorder: int = POLYORDER) -> 
     n = min(n, len(t) if len(t) % 2 else len(t) - 1)
     if n <= polyorder:
         raise ValueError(f"a track of {len(t)} samples is too short for a drag fit")
+    return n, dt
+
+
+def smooth(t, y, window_s: float = WINDOW_S, polyorder: int = POLYORDER) -> np.ndarray:
+    """y(t) through the same Savitzky-Golay filter as the kinematics (e.g. a recorded force,
+    to compare it with m (g - a) at the same resolution)."""
+    from scipy.signal import savgol_filter
+
+    n, _ = _window(t, window_s, polyorder)
+    return savgol_filter(np.asarray(y, float), n, polyorder, mode="interp")
+
+
+def kinematics(t, z, window_s: float = WINDOW_S, polyorder: int = POLYORDER) -> Kinematics:
+    """Smoothed z and its first two derivatives on a uniform sample clock (Savitzky-Golay)."""
+    from scipy.signal import savgol_filter
+
+    t, z = np.asarray(t, float), np.asarray(z, float)
+    n, dt = _window(t, window_s, polyorder)
     zs = savgol_filter(z, n, polyorder, mode="interp")
     v = savgol_filter(z, n, polyorder, deriv=1, delta=dt, mode="interp")
     a = savgol_filter(z, n, polyorder, deriv=2, delta=dt, mode="interp")

@@ -10,7 +10,9 @@ over the penetration to F = kappa z + eta v^2 and to F = f0 + eta v^2, with
 standard errors. With ``--forces`` the runs also record the forces on the
 intruder (observers/forces.py: track.npz's contact, glass_viscous, glass_static
 per bead), and the fit's prediction is compared with the measured vertical force:
-rms(F_fit - F_measured) / mean(F_measured) over the fit window.
+rms(F_fit - F_measured) / mean(F_measured) over the fit window, the recorded force
+passed through the kinematics' own Savitzky-Golay filter (it is impulsive sample to
+sample); and, as a check of both, the same for m (g - a) itself.
 Runs go through pymgran's executor (map_tasks); a run folder that holds a
 result.json is reused (an interrupted script goes on). Writes into
 renders/drag_law/ (or --out):
@@ -45,11 +47,11 @@ RUN_COLUMNS = ("kind", "n", "seed", "final_depth_m", "at_rest", "reached_floor",
                "impact_speed_m_s", "fit_t0_s", "fit_t1_s", "samples",
                "kd_kappa_n_m", "kd_kappa_err", "kd_eta_kg_m", "kd_eta_err", "kd_r2", "kd_rms_n",
                "po_f0_n", "po_f0_err", "po_eta_kg_m", "po_eta_err", "po_r2", "po_rms_n",
-               "kd_vs_measured_rel", "po_vs_measured_rel", "run_dir")
+               "kd_vs_measured_rel", "po_vs_measured_rel", "kin_vs_measured_rel", "run_dir")
 SUMMARY_COLUMNS = ("kind", "n", "runs", "final_depth_m", "final_depth_sem",
                    "kd_kappa_n_m", "kd_kappa_sem", "kd_eta_kg_m", "kd_eta_sem", "kd_r2",
                    "po_f0_n", "po_f0_sem", "po_eta_kg_m", "po_eta_sem", "po_r2",
-                   "kd_vs_measured_rel", "po_vs_measured_rel")
+                   "kd_vs_measured_rel", "po_vs_measured_rel", "kin_vs_measured_rel")
 _SHORT = {"katsuragi_durian": "kd", "poncelet": "po"}
 
 
@@ -79,7 +81,7 @@ def measured_vertical_force(run_dir: Path, t: np.ndarray):
 
 def _job(job) -> dict:
     """One run (or its finished folder) -> its row of drag_law_runs.csv."""
-    from pymgran.dragfit import DragFit, com_depth, kinematics
+    from pymgran.dragfit import DragFit, com_depth, drag_force, kinematics, smooth
     from pymgran.scene import Scene
     from pymgran.simulate import simulate
 
@@ -98,7 +100,14 @@ def _job(job) -> dict:
         t, pos, surface = z["t"], z["pos"], float(z["surface_y"])
     measured = measured_vertical_force(run_dir, t)
     kin = kinematics(t, com_depth(pos, surface), fit["window_s"])
+    if measured is not None:   # at the kinematics' resolution (the raw force is impulsive)
+        measured = smooth(t, measured, fit["window_s"])
     win = None if fit["fit_t0_s"] is None else (t >= fit["fit_t0_s"] - 1e-9) & (t <= fit["fit_t1_s"] + 1e-9)
+    if measured is not None and win is not None and win.any():   # m (g - a) against the recorded force itself
+        g = res["scene"]["drop"]["gravity_m_s2"]
+        m = measured[win]
+        kin_f = drag_force(kin, fit["mass_kg"], g)[win]
+        row["kin_vs_measured_rel"] = float(np.sqrt(np.mean((kin_f - m) ** 2)) / abs(np.mean(m)))
     for law, short in _SHORT.items():
         f = fit[law]
         if f is None:
@@ -132,14 +141,14 @@ def summarise(rows, kinds, ns) -> list[dict]:
             for key in ("kd_kappa", "kd_eta", "po_f0", "po_eta"):
                 unit = {"kd_kappa": "n_m", "kd_eta": "kg_m", "po_f0": "n", "po_eta": "kg_m"}[key]
                 s[f"{key}_{unit}"], s[f"{key}_sem"] = mean_sem(r.get(f"{key}_{unit}") for r in mine)
-            for key in ("kd_r2", "po_r2", "kd_vs_measured_rel", "po_vs_measured_rel"):
+            for key in ("kd_r2", "po_r2", "kd_vs_measured_rel", "po_vs_measured_rel", "kin_vs_measured_rel"):
                 s[key] = mean_sem(r.get(key) for r in mine)[0]
             out.append(s)
     return out
 
 
 def figure(path: Path, rows, summary, out: Path, kinds, ns, quick: bool) -> Path:
-    from pymgran.dragfit import DragFit, com_depth, drag_force, kinematics
+    from pymgran.dragfit import DragFit, com_depth, drag_force, kinematics, smooth
 
     fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(13, 3.8))
     colours = {"jet": "k", "rigid": "tab:blue", "flexible": "tab:orange"}
@@ -164,6 +173,7 @@ def figure(path: Path, rows, summary, out: Path, kinds, ns, quick: bool) -> Path
             ax.plot(t[w] * 1e3, f.predict(kin.z[w], kin.v[w]) / (m * g), color=colours[kind], ls=ls, lw=1.5)
         measured = measured_vertical_force(run, t)
         if measured is not None:
+            measured = smooth(t, measured, fit["window_s"])
             ax.plot(t[sel] * 1e3, measured[sel] / (m * g), color=colours[kind], lw=0.6, alpha=0.5)
         s = [x for x in summary if x["kind"] == kind]
         nn = [x["n"] for x in s]
