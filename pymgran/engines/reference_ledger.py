@@ -15,7 +15,9 @@ module is never called), per step of dt:
     f_d = F_n - k_n delta^1.5 (the dashpot and the clamp, contact.normal_force);
     tangential: the energy the particles give the tangential forces, -F_t v_t dt,
     of which the springs keep F_s^2 / (2 k_t) (``stored``); bonds of a flexible
-    rod: c_b gv_h . gv dt and c_r dw_h dw dt.
+    rod: c_b gv_h . gv dt (gv_h the kernel's gap velocity, gv the anchors' true
+    relative velocity: the kernel's _bonds has +w_j r u_jx in gv_y where the anchor's
+    velocity has -: docs/energy.md) and c_r dw_h dw dt.
 ``stored`` gives the elastic energy at an instant: (2/5) k_n delta^2.5 per contact,
 F_s^2 / (2 k_t) per tangential spring, k_b |gap|^2 / 2 per bond, k_r dtheta^2 / 2 per
 rotary spring. Limits: a k_t that changes with the overlap at a fixed spring force
@@ -213,10 +215,12 @@ def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
         j = i + 1
         uix, uiy = -math.sin(th[i]), math.cos(th[i])
         ujx, ujy = -math.sin(th[j]), math.cos(th[j])
+        # the dashpot force the kernel applied (its gap velocity at the half step, _bonds' formula)
+        # against the true relative velocity of the two anchors at the end of the step
         ghx = save[i, 0] - save[i, 5] * ra * uiy - save[j, 0] - save[j, 5] * ra * ujy
         ghy = save[i, 1] + save[i, 5] * ra * uix - save[j, 1] - save[j, 5] * ra * ujx
         g1x = p.vel[i, 0] - p.omega[i] * ra * uiy - p.vel[j, 0] - p.omega[j] * ra * ujy
-        g1y = p.vel[i, 1] + p.omega[i] * ra * uix - p.vel[j, 1] - p.omega[j] * ra * ujx
+        g1y = p.vel[i, 1] + p.omega[i] * ra * uix - p.vel[j, 1] + p.omega[j] * ra * ujx
         db += (cb * (ghx * g1x + ghy * g1y) + cr * (save[j, 5] - save[i, 5]) * (p.omega[j] - p.omega[i])) * dt
     book[BONDS] += db
 
