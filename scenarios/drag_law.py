@@ -209,6 +209,8 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True)
     study.add_size_options(ap, "intruder sizes N (rod beads, jet rows)", NS, QUICK_NS, 3, 1)
     ap.add_argument("--kinds", default=",".join(KINDS), help="intruder kinds, comma-separated")
+    ap.add_argument("--from-runs", action="store_true", help="simulate nothing: summarise the runs of the grid "
+                    "that have finished (their folders under OUT/runs/), leave the others out")
     ap.add_argument("--forces", action="store_true", help="also record the forces on the intruder and compare "
                     "the fits with the measured force")
     a = ap.parse_args(argv)
@@ -226,6 +228,10 @@ def main(argv=None) -> int:
             for seed in study.seeds(n_seeds):
                 sc = scene_for(a.quick, kind, n, seed, a.h0, dt_s)
                 jobs.append((sc.to_dict(), str(out / "runs" / f"{kind}{n}_seed{seed}"), kind, n, seed, a.forces))
+    if a.from_runs:
+        done = [j for j in jobs if (Path(j[1]) / "result.json").exists()]
+        print(f"--from-runs: {len(done)} of {len(jobs)} runs have finished; the others are left out", flush=True)
+        jobs = done
     from pymgran.executor import map_tasks
 
     def say(i, row):
