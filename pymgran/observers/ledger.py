@@ -9,7 +9,7 @@ the engine's ledger, Engine.energy_ledger):
           + elastic energy now (contacts, bonds: the reference; pymunk has none)
           + the glass's viscous and static losses (bed, intruder)
           + the contacts' losses (reference: dashpots, sliding, from the contact
-            forces; pymunk: Chipmunk's arbiter estimate) + bond dashpots (reference)
+            forces; pymunk: the contact impulses' work) + bonds (flexible rods)
     residual = in - out; the ledger closes when |residual| / KE_in is small.
 bed_carried = the bed's kinetic-energy gain, its lift (potential-energy gain) and
 its grains' glass losses: what the bed carried away from the intruder, besides the
