@@ -318,10 +318,114 @@ class ForceTally:
         return out
 
 
+class PymunkLedger:
+    """The energy the glass and the contacts remove, booked per step (PymunkEngine's
+    energy ledger; one more batch read of the bodies and one of the arbiters per step
+    while on, nothing when off), J. Chipmunk's step is a force phase,
+    v' = v0 + (g + F/m) dt (F the damping force set before the step, module docstring),
+    then impulses, v1 = v' + (J_contacts + J_joints)/m; each phase's kinetic-energy
+    change splits exactly over its parts by the mean velocity of the phase:
+      glass viscous: -F dt . (v0 + v') / 2 (torque likewise);
+      contacts: -J_c . (v' + v1) / 2, J_c per body (and its moment) summed from the
+        arbiters' total impulses at their contact points;
+      glass static: -J_g . (v' + v1) / 2, J_g = m (v1 - v') - J_c, the momentum
+        balance's remainder (the glass joints are a body's only joints); a flexible
+        rod's beads also carry its pivots and rotary springs: there the remainder is
+        glass + joints, the glass's share F_max phi |v1| dt (the joint at its limit
+        slides the bead by |v1| dt; a held bead does no work) and the rest "bonds"
+        (the rotary springs' dashpots, less the change of their elastic energy
+        k dtheta^2 / 2, which energy_ledger counts).
+    Not booked: the energy Chipmunk's position correction (bias velocities, not part
+    of v) moves: the ledger's residual."""
+
+    def __init__(self, engine: "PymunkEngine"):
+        self.e = engine
+        self.book = dict.fromkeys(("glass_viscous_bed", "glass_viscous_intruder", "glass_static_bed",
+                                   "glass_static_intruder", "contacts"), 0.0)
+        self.buf = pb.Buffer()
+        nb, n = engine.bed_count, len(engine.batch.ids)
+        self.chain = engine.layout.kind == "flexible"
+        self.book["bonds"] = 0.0 if self.chain else None
+        self._bed = np.arange(n) < nb
+        self._g = np.zeros((n, 3))
+        self._g[:, 1] = -engine.scene.drop.gravity_m_s2
+        self._glass = np.zeros(n, dtype=bool)
+        self._glass[engine._glass_idx] = True
+        self._chain = np.zeros(n, dtype=bool)     # bodies with joints of their own: the limit x slip
+        if engine.layout.kind == "flexible":
+            self._chain[nb:] = True
+        self._slot = np.full(n, -1)
+        self._slot[engine._glass_idx] = np.arange(len(engine._glass_idx))
+        self._v0 = engine.batch.get(_VEL).copy()
+        self._zero = np.zeros((n, 3))
+        self._f = self._zero
+
+    def before(self, v0: np.ndarray, f: np.ndarray) -> None:
+        self._v0, self._f = v0.copy(), f.copy()    # v0 may be a view of the batch's buffer
+
+    def _contact_impulses(self, pose: np.ndarray) -> np.ndarray:
+        """(bodies, 3): each body's contact impulse x, y and its moment about the centre, N s, N m s."""
+        e, buf = self.e, self.buf
+        buf.clear()
+        pb.get_space_arbiters(e.space, _ARB_FORCE, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 2)
+        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)   # J, point on A, point on B
+        n = len(pose)
+        out = np.zeros((n, 3))
+        for side, sign in ((0, 1.0), (1, -1.0)):
+            body, ours = e.batch._ours(ids[:, side])
+            j = sign * rec[ours, 0:2]
+            r = rec[ours, 2 + 2 * side:4 + 2 * side] - pose[body, 1:3]
+            order = np.lexsort((j[:, 0], body))   # arbiters come in memory order: sum in a fixed one
+            body, j, r = body[order], j[order], r[order]
+            out[:, 0] += np.bincount(body, j[:, 0], n)
+            out[:, 1] += np.bincount(body, j[:, 1], n)
+            out[:, 2] += np.bincount(body, r[:, 0] * j[:, 1] - r[:, 1] * j[:, 0], n)
+        return out
+
+    def after(self) -> None:
+        e, dt, b = self.e, self.e.dt, self.book
+        pose = e.batch.get(_POSE)              # angle, x, y, vx, vy, w
+        v1 = pose[:, 3:6]
+        m = e._inertia
+        moving = ~e._still
+        v0, f = self._v0, self._f
+        vp = v0 + (self._g * moving[:, None] + f / m) * dt       # after the force phase
+        visc = -(f * (v0 + vp)).sum(axis=1) * (0.5 * dt)
+        jc = self._contact_impulses(pose)
+        mid = 0.5 * (vp + v1)
+        cont = -(jc * mid).sum(axis=1)
+        rest = -((m * (v1 - vp) - jc) * mid).sum(axis=1)      # the joints' share: glass (and a chain's own)
+        stat = np.where(self._chain, 0.0, rest * self._glass)
+        if self.chain:
+            glass = np.flatnonzero(self._glass & self._chain)
+            stat[glass] = e._glass_limit[self._slot[glass]] * np.hypot(v1[glass, 0], v1[glass, 1]) * dt
+            b["bonds"] += float(rest[self._chain].sum() - stat[self._chain].sum())
+        for key, x in (("glass_viscous", visc), ("glass_static", stat)):
+            b[key + "_bed"] += float(np.sort(x[self._bed]).sum())
+            b[key + "_intruder"] += float(x[~self._bed].sum())
+        b["contacts"] += float(np.sort(cont).sum())
+        self._v0 = v1.copy()
+        self._f = self._zero     # a step without damping forces (apply_wall_damping not called) has none
+
+    def spins(self) -> tuple[float, float]:
+        """(bed, intruder) rotational kinetic energy that State's bead velocities do not carry, J."""
+        e = self.e
+        w = e.batch.get(_VEL)[:, 2]
+        ke = 0.5 * e._inertia[:, 2] * w ** 2
+        nb = e.bed_count
+        intr = float(ke[nb:].sum())
+        if e.layout.kind == "rigid":   # State's bead velocities carry sum m r^2 of the rod's moment
+            r2 = float((e.layout.bead_mass * (e._rod_offsets ** 2).sum(axis=1)).sum())
+            intr -= 0.5 * r2 * w[nb] ** 2
+        return float(ke[:nb].sum()), intr
+
+
 class PymunkEngine(Engine):
     name = "pymunk"
     supports_freezing = True
     supports_forces = True
+    supports_energy_ledger = True
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -457,7 +561,7 @@ class PymunkEngine(Engine):
     def step(self, n: int = 1) -> None:
         space, dt = self.space, self.dt
         before = self.damped or self.janssen
-        tally = self._tally
+        tally, ledger = self._tally, self._ledger
         read = None     # the tally's arbiter read of the last step, reused by the glass update
         for _ in range(n):
             if before:
@@ -465,6 +569,8 @@ class PymunkEngine(Engine):
             space.step(dt)
             if tally is not None:
                 read = tally.step()
+            if ledger is not None:
+                ledger.after()
         self.steps += n
         self.time = self.steps * dt
 
@@ -486,6 +592,25 @@ class PymunkEngine(Engine):
         self.batch.set(_FORCE, f)
         if self._tally is not None:
             self._tally.f_applied[:] = f[self.bed_count:]
+        if self._ledger is not None:
+            self._ledger.before(v, f)
+
+    # -- the energy ledger -----------------------------------------------------
+    _ledger: PymunkLedger | None = None
+
+    def enable_energy_ledger(self) -> None:
+        self._ledger = PymunkLedger(self)
+
+    def energy_ledger(self) -> dict:
+        if self._ledger is None:
+            raise RuntimeError("energy_ledger needs enable_energy_ledger() first")
+        spin_bed, spin_intr = self._ledger.spins()
+        elastic = None
+        if self.layout.kind == "flexible":    # the rotary springs, k dtheta^2 / 2 (the pivots store nothing)
+            th = self.batch.get(pb.BodyFields.ANGLE)[self.bed_count:, 0]
+            elastic = 0.5 * self.rotary_stiffness * float(np.sum(np.diff(th) ** 2))
+        return {**self._ledger.book, "contacts_normal": None, "spin_bed": spin_bed, "spin_intruder": spin_intr,
+                "elastic": elastic}
 
     # -- forces on the intruder ----------------------------------------------
     _tally: ForceTally | None = None
