@@ -233,7 +233,7 @@ def _bonds(p, chain):
         gx = x[i, 0] + ra * uix - x[j, 0] + ra * ujx
         gy = x[i, 1] + ra * uiy - x[j, 1] + ra * ujy
         gvx = v[i, 0] - w[i] * ra * uiy - v[j, 0] - w[j] * ra * ujy
-        gvy = v[i, 1] + w[i] * ra * uix - v[j, 1] - w[j] * ra * ujx
+        gvy = v[i, 1] + w[i] * ra * uix - v[j, 1] + w[j] * ra * ujx
         fx = -kb * gx - cb * gvx
         fy = -kb * gy - cb * gvy
         f[i, 0] += fx

@@ -215,10 +215,10 @@ def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
         j = i + 1
         uix, uiy = -math.sin(th[i]), math.cos(th[i])
         ujx, ujy = -math.sin(th[j]), math.cos(th[j])
-        # the dashpot force the kernel applied (its gap velocity at the half step, _bonds' formula)
-        # against the true relative velocity of the two anchors at the end of the step
+        # the dashpot force the kernel applied (its gap velocity at the half step, as in _bonds)
+        # against the relative velocity of the two anchors at the end of the step
         ghx = save[i, 0] - save[i, 5] * ra * uiy - save[j, 0] - save[j, 5] * ra * ujy
-        ghy = save[i, 1] + save[i, 5] * ra * uix - save[j, 1] - save[j, 5] * ra * ujx
+        ghy = save[i, 1] + save[i, 5] * ra * uix - save[j, 1] + save[j, 5] * ra * ujx
         g1x = p.vel[i, 0] - p.omega[i] * ra * uiy - p.vel[j, 0] - p.omega[j] * ra * ujy
         g1y = p.vel[i, 1] + p.omega[i] * ra * uix - p.vel[j, 1] + p.omega[j] * ra * ujx
         db += (cb * (ghx * g1x + ghy * g1y) + cr * (save[j, 5] - save[i, 5]) * (p.omega[j] - p.omega[i])) * dt

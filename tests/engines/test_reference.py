@@ -296,3 +296,30 @@ def test_same_seed_same_numbers_and_a_frictional_bed_stays_put(law, max_moved_d)
     assert np.max(moved) < max_moved_d * d and np.median(moved) < 0.01 * d   # and then it stays
     if law == "none":
         assert np.max(np.abs(runs[0].bed_vel)) < 0.02
+
+
+def test_flexible_rod_turning_rigidly_keeps_its_energy():
+    """A straight flexible rod spinning as one rigid body in free flight (no gravity, no
+    glass damping): its bonds' gaps stay closed, so their dashpots do no work and the
+    kinetic energy (beads' translation + spin) is kept, within 2e-5 over a turn of 1 rad
+    (measured 1.3e-6, from the first half step; a sign slip in the dashpot's gap velocity
+    lost 2.9e-4 and growing)."""
+    n, omega = 5, 20.0
+    intr = Intruder(kind="flexible", n=n)
+    lay = layout_intruder(Scene(intruder=intr, drop=Drop(h0_m=0.0)), BedState.empty(0.25))
+    pos = lay.pos + (0, 0.5)
+    r = pos - pos.mean(axis=0)
+    vel = omega * np.column_stack([-r[:, 1], r[:, 0]])
+    scene, eng = empty_cell_engine(intr, pos=pos, vel=vel, g=1e-6, beta=False)
+    p = eng.particles
+    p.omega[:] = omega   # each bead spins with the rod
+
+    def energy():
+        ke = 0.5 * float(np.sum(lay.bead_mass * np.sum(eng.state().intruder_vel ** 2, axis=1)))
+        return ke + 0.5 * float(np.sum(p.omega ** 2 / p.inv_inertia))
+
+    e0 = energy()
+    eng.step(int(0.05 / eng.dt))
+    assert float(np.ptp(eng.angles())) < 0.01           # still straight
+    assert float(np.mean(eng.angles())) == pytest.approx(omega * eng.time, rel=0.02)
+    assert energy() == pytest.approx(e0, rel=2e-5)
