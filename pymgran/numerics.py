@@ -115,24 +115,39 @@ class ReferenceNumerics:
 class Skipping:
     """Work a scene does not need, skipped (``pymgran run --no-skip`` turns it off).
 
-    freeze_bed: bed grains farther than ``active_radius_m`` x 1.25 from every
-    intruder bead and slower than ``rest_speed_m_s`` are frozen (made static:
-    no integration, no contacts among themselves); a frozen grain is woken when
-    an intruder bead comes within ``active_radius_m`` of it or a moving grain
-    touches it. Checked every ``check_interval_s``.
+    freeze_bed: bed grains the glass holds still are frozen (freezing.py): a grain
+    slower than ``rest_speed_m_s`` whose contact and weight forces are below its
+    glass friction limit by ``margin`` (|F + m g| <= (1 - margin) F_max) and with no
+    moving body within ``skin_m`` of its surface is made static (pymunk: a static
+    body; reference: not integrated); it wakes when its load (held contacts plus
+    live ones) exceeds F_max or a moving body comes within the skin. Checked every
+    ``check_interval_s`` (at least every step; the reference also wakes loaded
+    grains at every step). Under glass "none" nothing freezes.
 
-    Off by default: it biases a single bead by 8-12 % under the viscous glass (a
-    frozen grain is infinitely heavy; docs/model.md has the measurements).
+    Off by default until the paired bias measurement (scenarios/freeze_bias.py,
+    docs/model.md) shows it within the run-to-run noise.
     """
 
     freeze_bed: bool = False
-    active_radius_m: float = 0.05
-    rest_speed_m_s: float = 0.005
-    check_interval_s: float = 0.005
+    rest_speed_m_s: float = 1e-5
+    margin: float = 0.05
+    #: a frozen grain wakes when its load exceeds F_max by this many of its own weights
+    wake_allowance: float = 5.0
+    #: bodies faster than this (m/s) wake the frozen grains within skin_m of them
+    mover_speed_m_s: float = 1e-3
+    skin_m: float = 0.0047
+    check_interval_s: float = 1e-4
 
     def __post_init__(self):
         if not isinstance(self.freeze_bed, bool):
             raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
-        check_range("skip.active_radius_m", self.active_radius_m, 0.0, 10.0)
         check_range("skip.rest_speed_m_s", self.rest_speed_m_s, 0.0, 10.0, lo_open=False)
+        check_range("skip.margin", self.margin, 0.0, 1.0, lo_open=False, hi_open=True)
+        check_range("skip.wake_allowance", self.wake_allowance, 0.0, 1e6, lo_open=False)
+        check_range("skip.mover_speed_m_s", self.mover_speed_m_s, 0.0, 10.0, lo_open=False)
+        check_range("skip.skin_m", self.skin_m, 0.0, 1.0, lo_open=False)
         check_range("skip.check_interval_s", self.check_interval_s, 0.0, 1.0)
+
+    def check_steps(self, dt: float) -> int:
+        """Steps of dt (s) between two freeze checks: check_interval_s / dt, at least 1."""
+        return max(1, int(self.check_interval_s / dt + 1e-9))

@@ -85,7 +85,7 @@ def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture
     rest = RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz, stop=rc.stop_at_rest)
     obs = RunObservers(
         layout=layout, guard=StabilityGuard(scene, bed), track=TrackRecorder(), rest=rest,
-        freezer=BedFreezer(scene) if scene.skip.freeze_bed and len(bed) and engine.supports_freezing else None,
+        freezer=BedFreezer(scene, bed) if scene.skip.freeze_bed and len(bed) and engine.supports_freezing else None,
         reach=BedReach(bed) if len(bed) else None,
         progress=ProgressObserver(rc.t_max_s, scene.name, rest=rest, surface_y=bed.surface_y) if progress else None,
         capture=None if capture_hz is None else FrameCapture(states_path, bed, capture_hz),

@@ -34,16 +34,23 @@ class Engine:
     """What every engine offers; the optional parts are declared here, off by default.
 
     Required: name, dt (s), time (s), steps, bed_count, step(n), state(bed).
-    Optional: freezing bed grains (supports_freezing, set_frozen); a known
-    stability bound of dt (stability_bound, s; inf when the engine knows none)."""
+    Optional: a known stability bound of dt (stability_bound, s; inf when the
+    engine knows none); freezing bed grains (supports_freezing), for the rule of
+    freezing.py: set_frozen, frozen, the bulk reads of the last step's contact
+    forces (bed_loads, or contact_pairs when the engine does not compute the
+    contacts between frozen grains), and a FreezeRule the engine calls every
+    freeze_check_steps steps (attach_freezer)."""
 
     name: str = "engine"
     dt: float
     time: float
     steps: int
     bed_count: int
-    #: True if set_frozen is implemented (the BedFreezer observer is attached only then)
+    #: True if the freezing part of this interface is implemented
     supports_freezing: bool = False
+    #: True if the engine computes the contacts between two frozen grains (bed_loads is
+    #: then complete); False: they are skipped, and contact_pairs gives the live ones
+    computes_frozen_contacts: bool = False
     #: largest stable dt, s (the reference engine's Hertz / bond bound; inf: none known)
     stability_bound: float = math.inf
 
@@ -55,6 +62,52 @@ class Engine:
         """Read the intruder (and, if asked, the bed) in one batch call."""
         raise NotImplementedError
 
+    def _no_freezing(self):
+        return NotImplementedError(f"the {self.name} engine cannot freeze bed grains (supports_freezing is False)")
+
     def set_frozen(self, mask: np.ndarray) -> None:
-        """Freeze the bed grains where mask (bed_count,) is True, wake the others."""
-        raise NotImplementedError(f"the {self.name} engine cannot freeze bed grains (supports_freezing is False)")
+        """Freeze the bed grains where mask (bed_count,) is True (static: not moved, at
+        rest), wake the others (dynamic, from rest)."""
+        raise self._no_freezing()
+
+    @property
+    def frozen(self) -> np.ndarray:
+        """(bed_count,) bool: the bed grains frozen now."""
+        raise self._no_freezing()
+
+    def bed_loads(self) -> tuple[np.ndarray, np.ndarray]:
+        """(F (bed_count, 2) N, L (bed_count,) N): per bed grain the vector sum and the
+        magnitude sum of the contact forces of the last step."""
+        raise self._no_freezing()
+
+    def contact_pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The last step's contacts as directed rows (i, j, f): f (k, 2) N the force on
+        body i from body j; bed grains 0..bed_count-1, intruder bodies from bed_count
+        on, j = -1 the walls."""
+        raise self._no_freezing()
+
+    _freezer = None
+    _freeze_every = 1
+    _since_check = 0
+
+    def attach_freezer(self, rule, every_steps: int) -> None:
+        """Call rule.check(self) after every every_steps steps (a freezing.FreezeRule;
+        None detaches it). The engines' step(n) runs through freeze_chunks."""
+        if not self.supports_freezing:
+            raise self._no_freezing()
+        self._freezer, self._freeze_every, self._since_check = rule, max(1, int(every_steps)), 0
+
+    def freeze_chunks(self, n: int):
+        """The chunk sizes step(n) advances by: n at once without a freeze rule, else
+        pieces that end where the rule is due, which runs after each such piece."""
+        if self._freezer is None:
+            yield n
+            return
+        while n > 0:
+            k = min(n, self._freeze_every - self._since_check)
+            yield k
+            n -= k
+            self._since_check += k
+            if self._since_check >= self._freeze_every:
+                self._since_check = 0
+                self._freezer.check(self)

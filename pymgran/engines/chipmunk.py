@@ -40,6 +40,7 @@ import pymunk.batch as pb
 from pymunk._chipmunk_cffi import lib as _cp
 
 from ..freefall import relax_factor
+from ..freezing import pair_sums
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from .base import Engine, State
@@ -193,6 +194,7 @@ class BodyBatch:
 class PymunkEngine(Engine):
     name = "pymunk"
     supports_freezing = True
+    computes_frozen_contacts = False   # a frozen grain is a static body: no arbiter with another
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -215,7 +217,7 @@ class PymunkEngine(Engine):
             use_spatial_hash(space, 1.2 * max(eps.diameter_m, scene.intruder_material.diameter_m))
         self.bed_bodies = bed_bodies
         self.intruder_bodies = intr_bodies
-        self.frozen = np.zeros(self.bed_count, dtype=bool)
+        self._frozen = np.zeros(self.bed_count, dtype=bool)
         self._still = np.zeros(len(bodies), dtype=bool)   # frozen bodies: velocity held at 0
         self.batch = BodyBatch(space, bodies)
         self.n_intr_bodies = len(intr_bodies)
@@ -327,12 +329,13 @@ class PymunkEngine(Engine):
     def step(self, n: int = 1) -> None:
         space, dt = self.space, self.dt
         before = self.damped or self.janssen
-        for _ in range(n):
-            if before:
-                self.apply_wall_damping()
-            space.step(dt)
-        self.steps += n
-        self.time = self.steps * dt
+        for k in self.freeze_chunks(n):   # n at once unless a freeze rule is attached (base.Engine)
+            for _ in range(k):
+                if before:
+                    self.apply_wall_damping()
+                space.step(dt)
+            self.steps += k
+            self.time = self.steps * dt
 
     def apply_wall_damping(self) -> None:
         """Set every body's force for the coming step to the exact glass-wall friction
@@ -355,7 +358,7 @@ class PymunkEngine(Engine):
 
         A woken grain gets back its mass and moment (Chipmunk zeroes them when a
         body turns dynamic) and starts from rest, as it was when frozen."""
-        change = np.flatnonzero(mask != self.frozen)
+        change = np.flatnonzero(mask != self._frozen)
         if len(change) == 0:
             return
         static, dynamic = pymunk.Body.STATIC, pymunk.Body.DYNAMIC
@@ -379,9 +382,39 @@ class PymunkEngine(Engine):
                 if pivot is not None:   # a woken grain is held where it is now (a joint needs a dynamic body)
                     pivot.anchor_a = tuple(b.position)
                     self.space.add(pivot)
-        self.frozen = mask.copy()
+        self._frozen = mask.copy()
         self._still[: self.bed_count] = mask
         self.batch.refresh()
+
+    # -- freezing: the bulk reads of freezing.py's rule ----------------------------
+    @property
+    def frozen(self) -> np.ndarray:
+        return self._frozen.copy()
+
+    def contact_pairs(self):
+        """The last step's arbiters as directed rows (i, j, f), f = total impulse / dt (N):
+        Chipmunk's total impulse acts on body A (+j) and on body B (-j). Bodies not ours
+        (the walls' static body) are j = -1. Arbiters between two static bodies (frozen
+        grains, walls) are left out: Chipmunk keeps reporting such arbiters after a body
+        turned static, with impulses that drift (measured: 7e-4 N within 5 steps), but
+        they act on nothing; freezing.HeldContacts holds those contacts instead."""
+        buf = self.batch.buf
+        buf.clear()
+        pb.get_space_arbiters(self.space, _PAIR_IMPULSE, buf)
+        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
+        f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2) / self.dt
+        idx, ours = self.batch._ours(ids)
+        who = np.full(len(ids), -1, dtype=np.int64)
+        who[ours] = idx
+        a, b = who[0::2], who[1::2]
+        static = np.concatenate([self._frozen, np.zeros(self.n_intr_bodies, bool), [True]])   # [-1]: not ours
+        live = ~(static[a] & static[b])
+        a, b, f = a[live], b[live], f[live]
+        return np.concatenate([a, b]), np.concatenate([b, a]), np.concatenate([f, -f])
+
+    def bed_loads(self):
+        i, _, f = self.contact_pairs()
+        return pair_sums(self.bed_count, i, f)
 
     def state(self, bed: bool = False) -> State:
         a = self.batch.get(_POSE)          # angle, x, y, vx, vy, w

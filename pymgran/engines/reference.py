@@ -42,7 +42,7 @@ from .neighbours import PairTables, build_verlet_list, empty_pair_list
 from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
                                RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA,
                                RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
-                               Walls, forces, place_rigid, run)
+                               Walls, forces, place_rigid, run, run_frozen)
 
 #: damping ratio of the fastest mode of a flexible rod's bonds
 BOND_DAMPING_RATIO = 0.5
@@ -100,6 +100,8 @@ class ReferenceEngine(Engine):
     """
 
     name = "reference"
+    supports_freezing = True
+    computes_frozen_contacts = True   # frozen grains are only not integrated (reference_kernel.run_frozen)
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -235,6 +237,7 @@ class ReferenceEngine(Engine):
                                    moves=dyn, decay=decay, kick=kick, pos_at_build=x.copy(), glass_const=g_const,
                                    glass_per_load=g_per_load, load=np.zeros(n))
         self.walls, self.tables, self.rigid, self.chain = walls, tables, rigid, chain
+        self._frozen_all = np.zeros(n, np.bool_)   # frozen bed grains (set_frozen; the kernel wakes them)
         self.numerics = Numerics(dt, float(g), self.friction, self.skin)
         if kind == "rigid":
             place_rigid(self.particles, rigid)
@@ -246,11 +249,36 @@ class ReferenceEngine(Engine):
     def step(self, n: int = 1) -> None:
         if n <= 0:
             return
-        self._list, rebuilds = run(int(n), self.particles, self.walls, self._list, self.tables, self.rigid,
-                                   self.chain, self.numerics)
-        self.rebuilds += int(rebuilds)
-        self.steps += n
-        self.time = self.steps * self.dt
+        for k in self.freeze_chunks(n):   # n at once unless a freeze rule is attached (base.Engine)
+            if self._frozen_all.any():
+                self._list, rebuilds, woken = run_frozen(int(k), self.particles, self.walls, self._list, self.tables,
+                                                         self.rigid, self.chain, self.numerics, self._frozen_all)
+            else:
+                self._list, rebuilds = run(int(k), self.particles, self.walls, self._list, self.tables, self.rigid,
+                                           self.chain, self.numerics)
+            self.rebuilds += int(rebuilds)
+            self.steps += k
+            self.time = self.steps * self.dt
+
+    # -- freezing: the bulk reads of freezing.py's rule ----------------------------
+    @property
+    def frozen(self) -> np.ndarray:
+        return self._frozen_all[: self.bed_count].copy()
+
+    def set_frozen(self, mask: np.ndarray) -> None:
+        """Freeze the bed grains where mask is True (not integrated, at rest; their
+        contacts are still computed), wake the others (from rest, as they were)."""
+        nb, p = self.bed_count, self.particles
+        mask = np.asarray(mask, dtype=bool)
+        change = np.flatnonzero(mask != self._frozen_all[:nb])
+        p.vel[change] = 0.0
+        p.omega[change] = 0.0
+        p.moves[change] = ~mask[change]
+        self._frozen_all[change] = mask[change]
+
+    def bed_loads(self):
+        nb = self.bed_count
+        return self.particles.force[:nb].copy(), self.particles.load[:nb].copy()
 
     def _intruder(self):
         p, nb = self.particles, self.bed_count

@@ -337,3 +337,38 @@ def run(nsteps, p, walls, pl, tables, rigid, chain, num):
         forces(p, walls, pl, rigid, chain, num.friction, dt)
         _kick(p, rigid, g, h)
     return pl, rebuilds
+
+
+# -- freezing (freezing.py's rule; the engine's set_frozen sets moves False for frozen grains)
+@njit(cache=True)
+def _wake_loaded(p, frozen, g, h):
+    """Wake the frozen grains (frozen[i]; v = 0, moves False) the glass no longer holds:
+    those whose half kick (_kick_one) gives a nonzero velocity, i.e. |F + m g| > F_max.
+    A woken grain keeps that half kick, the one the unfrozen grain would have had
+    after this step's forces; returns how many woke."""
+    woken = 0
+    for i in range(frozen.shape[0]):
+        if frozen[i]:
+            _kick_one(p, g, i)
+            if p.vel[i, 0] != 0.0 or p.vel[i, 1] != 0.0:
+                frozen[i] = False
+                p.moves[i] = True
+                p.omega[i] += p.torque[i] * p.inv_inertia[i] * h
+                woken += 1
+    return woken
+
+
+@njit(cache=True)
+def run_frozen(nsteps, p, walls, pl, tables, rigid, chain, num, frozen):
+    """run() step by step with frozen bed grains (frozen (n,) bool, moves False, at rest):
+    not integrated; their contacts are computed as usual (so F and L are complete),
+    and after every step the loaded ones wake (_wake_loaded). Returns (PairList,
+    rebuilds, woken)."""
+    rebuilds = 0
+    woken = 0
+    h = 0.5 * num.dt
+    for _ in range(nsteps):
+        pl, r = run(1, p, walls, pl, tables, rigid, chain, num)
+        rebuilds += r
+        woken += _wake_loaded(p, frozen, num.g, h)
+    return pl, rebuilds, woken

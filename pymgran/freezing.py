@@ -1,0 +1,176 @@
+"""Exact bed freezing: which grains the glass holds still, engine-neutral (numpy).
+
+A bed grain i (mass m_i, contact forces f_c of the last step, F_i = sum_c f_c,
+L_i = sum_c |f_c|, N) is held by the glass's static friction (glass.py) while
+
+    |F_i + m_i g| <= F_max(L_i) = const_i + coeff_i L_i          (g = (0, -g))
+
+Rule, checked every Scene.skip.check_interval_s:
+- freeze a dynamic grain when it is slower than rest_speed, held with a margin,
+  |F + m g| <= (1 - margin) F_max(L), and no moving body (speed > rest_speed) is
+  within ``skin`` of its surface;
+- wake a frozen grain when it is no longer held, |F + m g| > F_max(L), or a
+  moving body is within the skin. A woken neighbour that unloads it is the
+  same test: F changes when the neighbour's contact turns from held to live.
+Under glass "none" F_max = 0 and nothing freezes.
+
+F and L of a frozen grain: the engine computes its contacts with dynamic bodies
+(live); the contacts between two frozen grains (and a frozen grain's wall
+contacts) are held at their value when they became frozen (``HeldContacts``),
+which is exact while both stay still: contact forces depend only on the
+positions and velocities (and the tangential springs' history, unchanged at
+zero relative velocity). The reference engine computes every contact anyway
+(Engine.computes_frozen_contacts) and needs no held table.
+
+Why conservative: a frozen grain's increment of load is tested against its own
+glass alone, with its frozen neighbours' contacts held fixed. In the unfrozen
+bed those neighbours could take part of it (more capacity, never less), so a
+grain wakes no later than it would start to move, and a woken grain that is in
+fact held simply stays put (it is dynamic and computed). What is not exact: a
+wake takes effect one check late (the engine treats the grain as immovable for
+that step; the skin makes sure no moving body reaches a frozen grain between two
+checks unless it covers the skin in one check interval), and pymunk's solver
+propagates a push through many contacts within one step, while the wake front
+advances one frozen layer per check. docs/model.md has the measured bias.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+
+def net_force(force: np.ndarray, mass: np.ndarray, g: float) -> np.ndarray:
+    """|F + m g| per grain, N: contact force sum F (n, 2) N plus the weight (0, -m g)."""
+    return np.hypot(force[:, 0], force[:, 1] - mass * g)
+
+
+def glass_limit(load: np.ndarray, const: np.ndarray, coeff: np.ndarray) -> np.ndarray:
+    """F_max = const + coeff L per grain, N (glass.particle_limits' const and coeff)."""
+    return const + coeff * load
+
+
+def near_moving(pos: np.ndarray, radius: np.ndarray, movers: np.ndarray, mover_radius: float,
+                skin: float) -> np.ndarray:
+    """Grains whose surface is within ``skin`` (m) of a moving body's: centre distance
+    < r_i + mover_radius + skin, mover_radius the largest moving body's radius (so a
+    smaller mover counts a little farther: the conservative side)."""
+    if len(movers) == 0 or len(pos) == 0:
+        return np.zeros(len(pos), dtype=bool)
+    reach = radius + mover_radius + skin
+    d, _ = cKDTree(movers).query(pos, distance_upper_bound=float(reach.max()))
+    return d < reach
+
+
+def decide(frozen, speed, net, limit, near, rest_speed: float, margin: float, allowance=0.0) -> np.ndarray:
+    """The new frozen mask (pure): frozen grains stay frozen while held (net <= limit +
+    allowance, N) and not near a mover; dynamic grains freeze when slow, held with the
+    margin (net <= (1 - margin) limit, with limit > 0) and not near a mover."""
+    stays = frozen & (net <= limit + allowance) & ~near
+    joins = ~frozen & (speed <= rest_speed) & (limit > 0) & (net <= (1.0 - margin) * limit) & ~near
+    return stays | joins
+
+
+class HeldContacts:
+    """The contacts a frozen grain holds at their freeze value: rows (i, j, f), f (N,
+    2) the force on bed grain i from j (j = -1: a wall; j >= 0: a bed grain), kept
+    sorted by the key i * (n + 1) + j + 1, one row per directed pair."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.key = np.zeros(0, dtype=np.int64)
+        self.force = np.zeros((0, 2))
+
+    def _keys(self, i, j):
+        return np.asarray(i, np.int64) * (self.n + 1) + np.asarray(j, np.int64) + 1
+
+    def update(self, frozen: np.ndarray, i, j, f) -> None:
+        """Drop the rows of grains no longer frozen (both ends), then hold the live
+        contacts (i, j, f) whose two ends are now static (j = -1 or frozen, i frozen)
+        and are not held yet."""
+        if len(self.key):
+            a = self.key // (self.n + 1)
+            b = self.key % (self.n + 1) - 1
+            keep = frozen[a] & ((b < 0) | frozen[np.maximum(b, 0)])
+            self.key, self.force = self.key[keep], self.force[keep]
+        i, j = np.asarray(i, np.int64), np.asarray(j, np.int64)
+        bed = (i >= 0) & (i < self.n) & (j < self.n)
+        static = bed & frozen[np.where(bed, i, 0)] & ((j < 0) | frozen[np.where(bed & (j >= 0), j, 0)])
+        if not static.any():
+            return
+        k = self._keys(i[static], j[static])
+        k, first = np.unique(k, return_index=True)
+        new = ~np.isin(k, self.key)
+        key = np.concatenate([self.key, k[new]])
+        force = np.concatenate([self.force, np.asarray(f, float)[static][first][new]])
+        order = np.argsort(key, kind="stable")
+        self.key, self.force = key[order], force[order]
+
+    def sums(self) -> tuple[np.ndarray, np.ndarray]:
+        """(F (n, 2), L (n,)) of the held rows per bed grain."""
+        a = self.key // (self.n + 1)
+        F = np.column_stack([np.bincount(a, self.force[:, 0], self.n), np.bincount(a, self.force[:, 1], self.n)])
+        return F, np.bincount(a, np.hypot(self.force[:, 0], self.force[:, 1]), self.n)
+
+
+def pair_sums(n: int, i, f) -> tuple[np.ndarray, np.ndarray]:
+    """(F (n, 2), L (n,)) of directed contact rows (i, f) on bed grains 0..n-1 (rows
+    with i outside are ignored); summed in the order of i (a stable sort), so that
+    the same contacts give the same sums whatever order the engine lists them in."""
+    i = np.asarray(i, np.int64)
+    ok = (i >= 0) & (i < n)
+    i, f = i[ok], np.asarray(f, float)[ok]
+    order = np.lexsort((f[:, 1], f[:, 0], i))
+    i, f = i[order], f[order]
+    F = np.column_stack([np.bincount(i, f[:, 0], n), np.bincount(i, f[:, 1], n)])
+    return F, np.bincount(i, np.hypot(f[:, 0], f[:, 1]), n)
+
+
+class FreezeRule:
+    """The rule of this module applied to an engine (engines/base.py Engine with
+    supports_freezing). ``check(engine)`` reads the engine in bulk, decides, and
+    calls engine.set_frozen when the mask changes. skip: a scene.Skipping; const,
+    coeff: the bed grains' glass limits (glass.particle_limits); mass (kg), radius (m)
+    of the bed grains; intruder_radius (m, its largest bead); g (m/s^2)."""
+
+    def __init__(self, skip, const, coeff, mass, radius, intruder_radius, g):
+        self.rest_speed, self.margin, self.skin = skip.rest_speed_m_s, skip.margin, skip.skin_m
+        self.mover_speed = skip.mover_speed_m_s
+        self.allowance = skip.wake_allowance * np.asarray(mass, float) * g   # N
+        self.const, self.coeff = np.asarray(const, float), np.asarray(coeff, float)
+        self.mass, self.radius, self.g = np.asarray(mass, float), np.asarray(radius, float), float(g)
+        self.mover_radius = max(float(self.radius.max(initial=0.0)), float(intruder_radius))
+        self.n = len(self.mass)
+        self.held = HeldContacts(self.n)
+        self.active = bool(np.any(self.const > 0) or np.any(self.coeff > 0))   # glass "none": nothing freezes
+        self.checks = 0
+        self.wakes = 0
+
+    def check(self, engine) -> np.ndarray:
+        """One check: the engine's new frozen mask (bed_count,), already applied."""
+        frozen = engine.frozen
+        if not self.active:
+            return frozen
+        self.checks += 1
+        if engine.computes_frozen_contacts:
+            F, L = engine.bed_loads()
+        else:   # live contacts from the engine, plus the held ones of frozen grains
+            pairs = engine.contact_pairs()
+            F, L = pair_sums(self.n, pairs[0], pairs[2])
+            if len(self.held.key):
+                Fh, Lh = self.held.sums()
+                F, L = F + Fh, L + Lh
+        st = engine.state(bed=True)
+        speed = np.hypot(st.bed_vel[:, 0], st.bed_vel[:, 1])
+        moving = ~frozen & (speed > self.mover_speed)
+        movers = np.concatenate([st.bed_pos[moving],
+                                 st.intruder_pos[np.hypot(*st.intruder_vel.T) > self.mover_speed]])
+        near = near_moving(st.bed_pos, self.radius, movers, self.mover_radius, self.skin)
+        new = decide(frozen, speed, net_force(F, self.mass, self.g), glass_limit(L, self.const, self.coeff),
+                     near, self.rest_speed, self.margin, self.allowance)
+        if not np.array_equal(new, frozen):
+            self.wakes += int((frozen & ~new).sum())
+            if not engine.computes_frozen_contacts:
+                self.held.update(new, *pairs)   # the last step's live contacts that turn static now
+            engine.set_frozen(new)
+        return new
