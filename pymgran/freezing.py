@@ -62,13 +62,17 @@ def near_moving(pos: np.ndarray, radius: np.ndarray, movers: np.ndarray, mover_r
     return d < reach
 
 
-def decide(frozen, speed, net, limit, near, rest_speed: float, margin: float, allowance=0.0) -> np.ndarray:
+def candidates(frozen, speed, net, limit, near, rest_speed: float, margin: float) -> np.ndarray:
+    """Dynamic grains that may freeze (pure): slow, held with the margin (net <= (1 -
+    margin) limit, with limit > 0) and not near a mover."""
+    return ~frozen & (speed <= rest_speed) & (limit > 0) & (net <= (1.0 - margin) * limit) & ~near
+
+
+def decide(frozen, ready, net, limit, near, allowance=0.0) -> np.ndarray:
     """The new frozen mask (pure): frozen grains stay frozen while held (net <= limit +
-    allowance, N) and not near a mover; dynamic grains freeze when slow, held with the
-    margin (net <= (1 - margin) limit, with limit > 0) and not near a mover."""
-    stays = frozen & (net <= limit + allowance) & ~near
-    joins = ~frozen & (speed <= rest_speed) & (limit > 0) & (net <= (1.0 - margin) * limit) & ~near
-    return stays | joins
+    allowance, N) and not near a mover; the ready grains (candidates for long enough)
+    join them."""
+    return (frozen & (net <= limit + allowance) & ~near) | ready
 
 
 class HeldContacts:
@@ -113,17 +117,24 @@ class HeldContacts:
         return F, np.bincount(a, np.hypot(self.force[:, 0], self.force[:, 1]), self.n)
 
 
+#: fixed-point quantum of pair_sums, N (2^-50 N ~ 1e-15 N, 1e-10 of a grain's weight)
+FORCE_QUANTUM = 2.0 ** -50
+
+
 def pair_sums(n: int, i, f) -> tuple[np.ndarray, np.ndarray]:
     """(F (n, 2), L (n,)) of directed contact rows (i, f) on bed grains 0..n-1 (rows
-    with i outside are ignored); summed in the order of i (a stable sort), so that
-    the same contacts give the same sums whatever order the engine lists them in."""
+    with i outside are ignored). Summed in integer multiples of FORCE_QUANTUM, exactly,
+    so that the same contacts give the same sums whatever order the engine lists them
+    in (Chipmunk's arbiter order follows memory addresses)."""
     i = np.asarray(i, np.int64)
     ok = (i >= 0) & (i < n)
-    i, f = i[ok], np.asarray(f, float)[ok]
-    order = np.lexsort((f[:, 1], f[:, 0], i))
-    i, f = i[order], f[order]
-    F = np.column_stack([np.bincount(i, f[:, 0], n), np.bincount(i, f[:, 1], n)])
-    return F, np.bincount(i, np.hypot(f[:, 0], f[:, 1]), n)
+    i = i[ok]
+    f = np.asarray(f, float)[ok]
+    q = np.rint(np.column_stack([f, np.hypot(f[:, 0], f[:, 1])]) / FORCE_QUANTUM).astype(np.int64)
+    acc = np.zeros((n, 3), np.int64)
+    np.add.at(acc, i, q)
+    out = acc * FORCE_QUANTUM
+    return out[:, :2], out[:, 2]
 
 
 class FreezeRule:
@@ -133,10 +144,9 @@ class FreezeRule:
     coeff: the bed grains' glass limits (glass.particle_limits); mass (kg), radius (m)
     of the bed grains; intruder_radius (m, its largest bead); g (m/s^2)."""
 
-    def __init__(self, skip, const, coeff, mass, radius, intruder_radius, g):
+    def __init__(self, skip, const, coeff, mass, radius, intruder_radius, g, dt=None):
         self.rest_speed, self.margin, self.skin = skip.rest_speed_m_s, skip.margin, skip.skin_m
-        self.mover_speed = skip.mover_speed_m_s
-        self.allowance = skip.wake_allowance * np.asarray(mass, float) * g   # N
+        self.mover_speed, self.allowance = skip.mover_speed_m_s, skip.wake_allowance
         self.const, self.coeff = np.asarray(const, float), np.asarray(coeff, float)
         self.mass, self.radius, self.g = np.asarray(mass, float), np.asarray(radius, float), float(g)
         self.mover_radius = max(float(self.radius.max(initial=0.0)), float(intruder_radius))
@@ -145,6 +155,12 @@ class FreezeRule:
         self.active = bool(np.any(self.const > 0) or np.any(self.coeff > 0))   # glass "none": nothing freezes
         self.checks = 0
         self.wakes = 0
+        self.still = np.zeros(self.n, dtype=np.int64)   # consecutive checks each grain has been a candidate
+        self.after = 1 if dt is None else skip.freeze_after_checks(dt)
+
+    def set_freeze_after(self, checks: int) -> None:
+        """A candidate freezes after this many consecutive checks as one (>= 1)."""
+        self.after = max(1, int(checks))
 
     def check(self, engine) -> np.ndarray:
         """One check: the engine's new frozen mask (bed_count,), already applied."""
@@ -165,9 +181,13 @@ class FreezeRule:
         moving = ~frozen & (speed > self.mover_speed)
         movers = np.concatenate([st.bed_pos[moving],
                                  st.intruder_pos[np.hypot(*st.intruder_vel.T) > self.mover_speed]])
-        near = near_moving(st.bed_pos, self.radius, movers, self.mover_radius, self.skin)
-        new = decide(frozen, speed, net_force(F, self.mass, self.g), glass_limit(L, self.const, self.coeff),
-                     near, self.rest_speed, self.margin, self.allowance)
+        near = np.zeros(self.n, dtype=bool)
+        ask = frozen | (speed <= self.rest_speed)   # only frozen grains and slow ones can use the answer
+        near[ask] = near_moving(st.bed_pos[ask], self.radius[ask], movers, self.mover_radius, self.skin)
+        net, limit = net_force(F, self.mass, self.g), glass_limit(L, self.const, self.coeff)
+        cand = candidates(frozen, speed, net, limit, near, self.rest_speed, self.margin)
+        self.still = np.where(cand, self.still + 1, 0)
+        new = decide(frozen, self.still >= self.after, net, limit, near, self.allowance * L)
         if not np.array_equal(new, frozen):
             self.wakes += int((frozen & ~new).sum())
             if not engine.computes_frozen_contacts:

@@ -130,9 +130,11 @@ class Skipping:
 
     freeze_bed: bool = False
     rest_speed_m_s: float = 1e-5
-    margin: float = 0.05
-    #: a frozen grain wakes when its load exceeds F_max by this many of its own weights
-    wake_allowance: float = 5.0
+    margin: float = 0.02
+    #: a frozen grain wakes when |F + m g| exceeds F_max by this fraction of its contact load L
+    wake_allowance: float = 0.25
+    #: a grain freezes after being a candidate for this long (s)
+    freeze_after_s: float = 0.002
     #: bodies faster than this (m/s) wake the frozen grains within skin_m of them
     mover_speed_m_s: float = 1e-3
     skin_m: float = 0.0047
@@ -143,7 +145,8 @@ class Skipping:
             raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
         check_range("skip.rest_speed_m_s", self.rest_speed_m_s, 0.0, 10.0, lo_open=False)
         check_range("skip.margin", self.margin, 0.0, 1.0, lo_open=False, hi_open=True)
-        check_range("skip.wake_allowance", self.wake_allowance, 0.0, 1e6, lo_open=False)
+        check_range("skip.wake_allowance", self.wake_allowance, 0.0, 100.0, lo_open=False)
+        check_range("skip.freeze_after_s", self.freeze_after_s, 0.0, 100.0, lo_open=False)
         check_range("skip.mover_speed_m_s", self.mover_speed_m_s, 0.0, 10.0, lo_open=False)
         check_range("skip.skin_m", self.skin_m, 0.0, 1.0, lo_open=False)
         check_range("skip.check_interval_s", self.check_interval_s, 0.0, 1.0)
@@ -151,3 +154,8 @@ class Skipping:
     def check_steps(self, dt: float) -> int:
         """Steps of dt (s) between two freeze checks: check_interval_s / dt, at least 1."""
         return max(1, int(self.check_interval_s / dt + 1e-9))
+
+    def freeze_after_checks(self, dt: float) -> int:
+        """Consecutive checks a candidate waits before it freezes: freeze_after_s / the
+        check interval, at least 1."""
+        return max(1, int(round(self.freeze_after_s / (self.check_steps(dt) * dt))))

@@ -308,6 +308,7 @@ class PymunkEngine(Engine):
                     j.max_bias = 0.0
                     self.space.add(j)
             self._glass_joints.append((pivot, gear))
+        self._glass_slot = None   # body index -> its slot in _glass_joints (set_frozen)
         self._glass_ptrs = [p._constraint for p, _ in self._glass_joints]
         self._gear_ptrs = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
         self._set_glass_limits(self._glass_const * self._glass_phi)
@@ -362,7 +363,9 @@ class PymunkEngine(Engine):
         if len(change) == 0:
             return
         static, dynamic = pymunk.Body.STATIC, pymunk.Body.DYNAMIC
-        slot = {int(i): k for k, i in enumerate(self._glass_idx)}
+        if self._glass_slot is None:
+            self._glass_slot = {int(i): k for k, i in enumerate(self._glass_idx)}
+        slot = self._glass_slot
         for i in change:
             b = self.bed_bodies[i]
             k = slot.get(int(i))

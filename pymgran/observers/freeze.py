@@ -34,7 +34,7 @@ class BedFreezer(Observer):
         const, coeff = particle_limits(self.scene, self.bed_mass, layout.bead_mass)
         nb = engine.bed_count
         self.rule = FreezeRule(self.scene.skip, const[:nb], coeff[:nb], self.bed_mass, self.bed_radius,
-                               float(np.max(layout.radius)), self.scene.drop.gravity_m_s2)
+                               float(np.max(layout.radius)), self.scene.drop.gravity_m_s2, engine.dt)
         engine.attach_freezer(self.rule, self.scene.skip.check_steps(engine.dt))
 
     def observe(self, state):
