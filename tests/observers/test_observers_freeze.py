@@ -1,33 +1,89 @@
-"""Freezing the far bed: the decision rule and the pymunk engine's static grains."""
+"""Bed freezing in both engines: a settled bed freezes and stays still, a loaded grain
+wakes and slides, a run reports it (the rule itself: tests/test_freezing.py)."""
+
+import dataclasses
 
 import numpy as np
 import pymunk
+import pytest
 from conftest import small_scene
 
 from pymgran.bed import get_bed
 from pymgran.engines.chipmunk import PymunkEngine
 from pymgran.intruder import layout_intruder
-from pymgran.observers.freeze import freeze_decision
-from pymgran.scene import Skipping
-from pymgran.simulate import simulate
+from pymgran.scene import Drop, Skipping
+from pymgran.simulate import build_run, simulate
+
+ENGINES = ["pymunk", "reference"]
 
 
-def test_decision_freezes_far_slow_grains_and_wakes_near_or_touched_ones():
-    bed = np.array([[0.0, 0.0], [0.2, 0.0], [0.3, 0.0], [0.304, 0.0]])
-    vel = np.zeros_like(bed)
-    intr = np.array([[0.0, 0.01]])
-    frozen = freeze_decision(np.zeros(4, bool), bed, vel, intr, 0.05, 0.005, 0.0047)
-    assert frozen.tolist() == [False, True, True, True]
-    # a fast grain is never frozen, and wakes a frozen grain it touches
-    vel[2] = (0.1, 0.0)
-    again = freeze_decision(np.array([False, True, False, True]), bed, vel, intr, 0.05, 0.005, 0.0047)
-    assert again.tolist() == [False, True, False, False]
-    # the intruder coming near wakes a grain
-    near = freeze_decision(again, bed, np.zeros_like(bed), np.array([[0.19, 0.0]]), 0.05, 0.005, 0.0047)
-    assert not near[1]
+def frozen_run(engine, skip, lift=0.0, h0=0.0):
+    """(engine, bed) of a small settled bed under the default glass (janssen) with the
+    freeze rule attached; a single bead at rest `lift` m above its start over the bed."""
+    scene = small_scene("jet", n=1).replace(engine=engine, drop=Drop(h0_m=h0), skip=skip)
+    bed = get_bed(scene)
+    lay = layout_intruder(scene, bed)
+    lay = dataclasses.replace(lay, pos=lay.pos + (0.0, lift), velocity=np.zeros(2))
+    eng, obs = build_run(scene, bed, layout=lay)
+    if obs.freezer is not None:
+        obs.freezer.start(eng, scene, lay)
+    return eng, bed
 
 
-def test_frozen_grains_are_static_and_wake_with_their_mass():
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_settled_bed_freezes_and_its_frozen_grains_stay_bit_for_bit_still(engine):
+    eng, bed = frozen_run(engine, Skipping(freeze_bed=True), lift=1.0)   # the bead stays 1 m up
+    eng.step(int(round(0.06 / eng.dt)))
+    before, still = eng.state(bed=True), eng.frozen
+    for _ in range(10):                       # the grains frozen all through the next 10 ms
+        eng.step(int(round(0.001 / eng.dt)))
+        still &= eng.frozen
+    after = eng.state(bed=True)
+    # measured at 0.07 s: 77 % (pymunk, 30 iterations), 82 % (reference); the others at their glass limit
+    assert still.mean() > 0.65
+    assert np.array_equal(after.bed_pos[still], before.bed_pos[still]) and np.all(after.bed_vel[still] == 0)
+    if engine == "pymunk":
+        assert sum(b.body_type == pymunk.Body.STATIC for b in eng.bed_bodies) == eng.frozen.sum()
+
+
+def test_reference_freezing_leaves_a_settled_bed_as_it_would_be():
+    """The reference's held grains are exactly still, so freezing them changes nothing but
+    the grains frozen while still creeping below rest_speed (measured: 0.24 um on one
+    grain of this bed; a rolling grain elsewhere goes on rolling in both runs)."""
+    eng, bed = frozen_run("reference", Skipping(freeze_bed=True), lift=1.0)
+    ref, _ = frozen_run("reference", Skipping(freeze_bed=False), lift=1.0)
+    n = int(round(0.05 / eng.dt))
+    eng.step(n)
+    ref.step(n)
+    assert eng.frozen.mean() > 0.7
+    assert np.abs(eng.state(bed=True).bed_pos - ref.state(bed=True).bed_pos).max() < 1e-6
+
+
+@pytest.mark.parametrize("engine", ENGINES)
+def test_grains_loaded_past_their_glass_limit_wake_and_give_way(engine):
+    """A bead (260 grain weights) dropped 2 cm onto a frozen bed with the skin rule off
+    (movers wake nothing): only the load rule can wake the grains it lands on, and it
+    must; they give way under the bead. (pymunk: such a grain is immovable in the step
+    of the impact and the bead bounces off it first: the one-step delay that the skin
+    rule is there to avoid.)"""
+    skip = Skipping(freeze_bed=True, mover_speed_m_s=10.0, skin_m=0.0)
+    eng, bed = frozen_run(engine, skip, lift=0.02)             # lands after ~64 ms
+    eng.step(int(round(0.05 / eng.dt)))
+    start, frozen0 = eng.state(bed=True), eng.frozen
+    assert frozen0.mean() > 0.5
+    eng._freezer.set_freeze_after(10 ** 6)                      # nothing freezes again
+    touched = np.zeros(len(frozen0), bool)
+    for _ in range(8):
+        eng.step(int(round(0.01 / eng.dt)))
+        st = eng.state(bed=True)
+        touch = np.hypot(*(st.bed_pos - st.intruder_pos[0]).T) < bed.radius + 0.00235 + 1e-4
+        assert not np.any(eng.frozen[touch])                    # nothing the bead rests on is frozen
+        touched |= touch
+    moved = start.bed_pos[:, 1] - eng.state(bed=True).bed_pos[:, 1]
+    assert np.any(touched & frozen0 & (moved > 1e-4))          # frozen ones among them, pushed down > 0.1 mm
+
+
+def test_frozen_pymunk_grains_are_static_and_wake_with_their_mass():
     scene = small_scene("jet", n=1)
     bed = get_bed(scene)
     eng = PymunkEngine(scene, bed, layout_intruder(scene, bed))
@@ -40,6 +96,9 @@ def test_frozen_grains_are_static_and_wake_with_their_mass():
     after = eng.state(bed=True)
     assert np.array_equal(after.bed_pos[mask], before[mask])
     assert np.all(after.bed_vel[mask] == 0)
+    i, j, _ = eng.contact_pairs()     # no contact between two static bodies is reported
+    static = np.concatenate([mask, [False], [True]])
+    assert not np.any(static[i] & static[j])
     eng.set_frozen(np.zeros(len(bed), bool))
     assert all(b.body_type == pymunk.Body.DYNAMIC for b in eng.bed_bodies)
     assert np.allclose([b.mass for b in eng.bed_bodies], bed.mass)
@@ -49,7 +108,7 @@ def test_frozen_grains_are_static_and_wake_with_their_mass():
 
 def test_a_run_with_freezing_ends_at_rest_and_reports_it():
     scene = small_scene("rigid", n=3, width=0.12, h0=0.05)
-    scene = scene.replace(skip=Skipping(freeze_bed=True, active_radius_m=0.02))
+    scene = scene.replace(skip=Skipping(freeze_bed=True))
     res = simulate(scene, None, progress=False)
     assert res["at_rest"] and 0 < res["final_depth_m"] < 0.06
     assert 0.1 < res["frozen_fraction_mean"] < 1.0
