@@ -14,8 +14,10 @@ Beds: ``--bed small`` (default) the cross-check's 8 x 8 cm beds (tests/test_cros
 ``--bed default`` the 0.25 x 0.25 m default bed (the scene's own run control).
 Numerics: the scene default (pymunk 1e-4 s, 60 iterations) or ``--fast`` (2.5e-4 s, 30).
 
-Run:  nice -n 10 python scenarios/freeze_bias.py --seeds 8 --out renders/freeze_bias.csv
-      python scenarios/freeze_bias.py --quick      (smoke test: one seed, the bead, small bed)
+Writes OUT/freeze_bias.csv (every run, appended as runs finish: a run that fails midway
+loses nothing already run) and OUT/summary.txt (the table).
+Run:  nice -n 10 python scenarios/freeze_bias.py --seeds 8 --out renders/freeze_bias
+      python scenarios/freeze_bias.py --quick --out /tmp/fb   (smoke test: seed 0, the bead, small bed)
 """
 
 from __future__ import annotations
@@ -129,7 +131,7 @@ def main(argv=None) -> int:
     ap.add_argument("--bed", choices=("small", "default"), default="small")
     ap.add_argument("--fast", action="store_true", help="pymunk 2.5e-4 s, 30 iterations")
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--out", default=None, help="CSV of every run (appended as runs finish)")
+    ap.add_argument("--out", default="renders/freeze_bias", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, small bed")
     args = ap.parse_args(argv)
     from pymgran.bed import get_bed
@@ -143,28 +145,31 @@ def main(argv=None) -> int:
     for seed in seeds:   # settle each bed once, before the workers share the cache
         get_bed(make_scene(scenes[0], seed, False, args.bed, args.fast))
     tasks = [(label, seed, freeze, args.bed, args.fast) for label in scenes for seed in seeds for freeze in (False, True)]
-    out = None
-    if args.out:
-        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        new = not os.path.exists(args.out)
-        out = open(args.out, "a", newline="")
-        writer = csv.DictWriter(out, COLUMNS)
-        if new:
-            writer.writeheader()
+    t0 = time.perf_counter()
+    os.makedirs(args.out, exist_ok=True)
+    path = os.path.join(args.out, "freeze_bias.csv")
+    new = not os.path.exists(path)
+    out = open(path, "a", newline="")
+    writer = csv.DictWriter(out, COLUMNS)
+    if new:
+        writer.writeheader()
 
     def each(i, row):
         print(f"{row['scene']} seed {row['seed']} freeze {row['freeze']}: y_F {row['final_depth_m'] * 100:.2f} cm, "
               f"{row['wall_time_s']:.1f} s, frozen {row['frozen_fraction_mean']}", flush=True)
-        if out is not None:
-            writer.writerow(row)
-            out.flush()
+        writer.writerow(row)
+        out.flush()
 
     try:
         rows = map_tasks(run_one, tasks, workers=args.workers, each=each)
     finally:
-        if out is not None:
-            out.close()
-    print("\n".join(summary(rows)))
+        out.close()
+    table = "\n".join(summary(rows))
+    with open(os.path.join(args.out, "summary.txt"), "w") as f:
+        f.write(table + "\n")
+    print(table)
+    print(f"freeze_bias: wrote {path} and summary.txt in {args.out}")
+    print(f"freeze_bias: wall time {time.perf_counter() - t0:.0f} s")
     return 0
 
 

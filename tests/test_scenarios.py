@@ -201,3 +201,15 @@ def test_glass_ablation(tmp_path):
         assert positive(r["y_f_cm"]) and r["runs"] == "1" and positive(r["beta_kg_s"])
         assert math.isfinite(float(r["creep_mm_s"])) and float(r["creep_mm_s"]) >= 0
     assert_picture(out / "screen.png")
+
+
+def test_freeze_bias(tmp_path):
+    out = tmp_path / "freeze_bias"
+    stdout = run_script("freeze_bias", out, "--workers", "1")
+    cols, rows = read_csv(out / "freeze_bias.csv")
+    assert cols[:4] == ["scene", "seed", "freeze", "final_depth_m"]
+    assert sorted((r["scene"], r["freeze"]) for r in rows) == [("bead", "0"), ("bead", "1")]
+    assert all(positive(r["final_depth_m"]) for r in rows)
+    frozen = next(r for r in rows if r["freeze"] == "1")
+    assert 0 <= float(frozen["frozen_fraction_mean"]) < 1 and frozen["awake"].startswith("0:")
+    assert "bead " in stdout and (out / "summary.txt").read_text().startswith("scene")

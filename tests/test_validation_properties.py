@@ -67,8 +67,12 @@ FIELDS = [
     ("reference", "friction", "b", None, None, None, None, False),
     ("reference", "skin_m", "f", 0.0, 0.01, True, False, False),
     ("skip", "freeze_bed", "b", None, None, None, None, False),
-    ("skip", "active_radius_m", "f", 0.0, 10.0, True, False, False),
     ("skip", "rest_speed_m_s", "f", 0.0, 10.0, False, False, False),
+    ("skip", "margin", "f", 0.0, 1.0, False, True, False),
+    ("skip", "wake_allowance", "f", 0.0, 100.0, False, False, False),
+    ("skip", "freeze_after_s", "f", 0.0, 100.0, False, False, False),
+    ("skip", "mover_speed_m_s", "f", 0.0, 10.0, False, False, False),
+    ("skip", "skin_m", "f", 0.0, 1.0, False, False, False),
     ("skip", "check_interval_s", "f", 0.0, 1.0, True, False, False),
 ]
 MATERIAL_FIELDS = [

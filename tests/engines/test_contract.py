@@ -112,13 +112,12 @@ def test_registry_and_interface_declarations():
     for name in REGISTRY:
         cls = engine_class(name)
         assert issubclass(cls, Engine) and cls.name == name
-    assert engine_class("pymunk").supports_freezing and not engine_class("reference").supports_freezing
+    assert engine_class("pymunk").supports_freezing and engine_class("reference").supports_freezing
+    # pymunk's frozen grains are static bodies (no contacts among them); the reference computes them
+    assert not engine_class("pymunk").computes_frozen_contacts and engine_class("reference").computes_frozen_contacts
     assert engine_class("pymunk").stability_bound == math.inf
     with pytest.raises(ValueError, match="^engine must be one of pymunk, reference"):
         engine_class("box2d")
-    scene, eng = build("reference", Intruder(kind="jet", rows=1, columns=1), 0.1)
-    with pytest.raises(NotImplementedError, match="reference engine cannot freeze"):
-        eng.set_frozen(np.zeros(0, bool))
 
 
 @pytest.mark.parametrize("glass", ["none", "janssen"])

@@ -112,3 +112,27 @@ def test_a_run_with_freezing_ends_at_rest_and_reports_it():
     res = simulate(scene, None, progress=False)
     assert res["at_rest"] and 0 < res["final_depth_m"] < 0.06
     assert 0.1 < res["frozen_fraction_mean"] < 1.0
+
+
+@pytest.mark.slow
+def test_a_dropped_bead_goes_as_deep_on_a_frozen_bed():
+    """The single bead from 0.15 m on the cross-check beds (8 x 8 cm, janssen glass,
+    pymunk 1e-4 s / 60 iterations), frozen against unfrozen on bed seeds 0-2. Tolerance
+    0.6 cm on the three-seed mean difference: 3 standard errors of the per-seed scatter
+    measured with scenarios/freeze_bias.py (8 seeds: differences -0.75..+0.37 cm, standard
+    deviation 0.36 cm, mean -0.19 +- 0.12 cm). Single seeds are chaotic and not compared."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from test_crosscheck import scene_for
+
+    diffs = []
+    for seed in (0, 1, 2):
+        sc = scene_for("bead (jet 1x1)", seed, "pymunk", "janssen")
+        bed = get_bed(sc)
+        off = simulate(sc, None, bed=bed, progress=False)
+        on = simulate(sc.replace(skip=Skipping(freeze_bed=True)), None, bed=bed, progress=False)
+        assert on["stop_reason"] == off["stop_reason"] == "rest"
+        diffs.append(on["final_depth_m"] - off["final_depth_m"])
+    assert abs(np.mean(diffs)) < 0.006, diffs
