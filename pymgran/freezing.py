@@ -1,18 +1,22 @@
-"""Exact bed freezing: which grains the glass holds still, engine-neutral (numpy).
+"""Bed freezing: which grains the glass holds still, engine-neutral (numpy).
 
 A bed grain i (mass m_i, contact forces f_c of the last step, F_i = sum_c f_c,
 L_i = sum_c |f_c|, N) is held by the glass's static friction (glass.py) while
 
     |F_i + m_i g| <= F_max(L_i) = const_i + coeff_i L_i          (g = (0, -g))
 
-Rule, checked every Scene.skip.check_interval_s:
-- freeze a dynamic grain when it is slower than rest_speed, held with a margin,
-  |F + m g| <= (1 - margin) F_max(L), and no moving body (speed > rest_speed) is
-  within ``skin`` of its surface;
-- wake a frozen grain when it is no longer held, |F + m g| > F_max(L), or a
-  moving body is within the skin. A woken neighbour that unloads it is the
-  same test: F changes when the neighbour's contact turns from held to live.
-Under glass "none" F_max = 0 and nothing freezes.
+Rule (Scene.skip), checked every check_interval_s:
+- a dynamic grain is a candidate when it is slower than rest_speed, held with a
+  margin, |F + m g| <= (1 - margin) F_max(L), and no body faster than mover_speed
+  is within ``skin`` of its surface; it freezes after freeze_after_s as one;
+- a frozen grain wakes when its load exceeds the limit, |F + m g| > F_max(L) +
+  wake_allowance L, or a mover comes within the skin. A woken neighbour that
+  unloads it is the same test: F changes when the neighbour's contact turns from
+  held to live.
+Under glass "none" F_max = 0 and nothing freezes. The allowance is for pymunk,
+whose resting contact forces scatter by more than F_max (docs/model.md); the
+reference engine's kernel also wakes every frozen grain at F_max exactly, in the
+step its glass lets go (reference_kernel.run_frozen), which makes it exact there.
 
 F and L of a frozen grain: the engine computes its contacts with dynamic bodies
 (live); the contacts between two frozen grains (and a frozen grain's wall

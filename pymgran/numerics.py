@@ -117,15 +117,18 @@ class Skipping:
 
     freeze_bed: bed grains the glass holds still are frozen (freezing.py): a grain
     slower than ``rest_speed_m_s`` whose contact and weight forces are below its
-    glass friction limit by ``margin`` (|F + m g| <= (1 - margin) F_max) and with no
-    moving body within ``skin_m`` of its surface is made static (pymunk: a static
-    body; reference: not integrated); it wakes when its load (held contacts plus
-    live ones) exceeds F_max or a moving body comes within the skin. Checked every
-    ``check_interval_s`` (at least every step; the reference also wakes loaded
-    grains at every step). Under glass "none" nothing freezes.
+    glass friction limit by ``margin`` (|F + m g| <= (1 - margin) F_max), with no body
+    faster than ``mover_speed_m_s`` within ``skin_m`` of its surface, for
+    ``freeze_after_s``, is made static (pymunk: a static body; reference: not
+    integrated); it wakes when its load (held contacts plus live ones) exceeds F_max
+    by ``wake_allowance`` L (its contact load) or a mover comes within the skin.
+    Checked every ``check_interval_s`` (at least every step; the reference kernel
+    also wakes a grain at F_max exactly, in the step its glass lets go). Under glass
+    "none" nothing freezes.
 
-    Off by default until the paired bias measurement (scenarios/freeze_bias.py,
-    docs/model.md) shows it within the run-to-run noise.
+    Off by default: the paired bias measurement (scenarios/freeze_bias.py) misses the
+    criterion (|bias| within one standard error and below 2 %) for the single bead,
+    and pymunk runs slower with it (docs/performance.md, "Bed freezing").
     """
 
     freeze_bed: bool = False
