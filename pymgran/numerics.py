@@ -115,24 +115,50 @@ class ReferenceNumerics:
 class Skipping:
     """Work a scene does not need, skipped (``pymgran run --no-skip`` turns it off).
 
-    freeze_bed: bed grains farther than ``active_radius_m`` x 1.25 from every
-    intruder bead and slower than ``rest_speed_m_s`` are frozen (made static:
-    no integration, no contacts among themselves); a frozen grain is woken when
-    an intruder bead comes within ``active_radius_m`` of it or a moving grain
-    touches it. Checked every ``check_interval_s``.
+    freeze_bed: bed grains the glass holds still are frozen (freezing.py): a grain
+    slower than ``rest_speed_m_s`` whose contact and weight forces are below its
+    glass friction limit by ``margin`` (|F + m g| <= (1 - margin) F_max), with no body
+    faster than ``mover_speed_m_s`` within ``skin_m`` of its surface, for
+    ``freeze_after_s``, is made static (pymunk: a static body; reference: not
+    integrated); it wakes when its load (held contacts plus live ones) exceeds F_max
+    by ``wake_allowance`` L (its contact load) or a mover comes within the skin.
+    Checked every ``check_interval_s`` (at least every step; the reference kernel
+    also wakes a grain at F_max exactly, in the step its glass lets go). Under glass
+    "none" nothing freezes.
 
-    Off by default: it biases a single bead by 8-12 % under the viscous glass (a
-    frozen grain is infinitely heavy; docs/model.md has the measurements).
+    Off by default: the paired bias measurement (scenarios/freeze_bias.py) misses the
+    criterion (|bias| within one standard error and below 2 %) for the single bead,
+    and pymunk runs slower with it (docs/performance.md, "Bed freezing").
     """
 
     freeze_bed: bool = False
-    active_radius_m: float = 0.05
-    rest_speed_m_s: float = 0.005
-    check_interval_s: float = 0.005
+    rest_speed_m_s: float = 1e-5
+    margin: float = 0.02
+    #: a frozen grain wakes when |F + m g| exceeds F_max by this fraction of its contact load L
+    wake_allowance: float = 0.25
+    #: a grain freezes after being a candidate for this long (s)
+    freeze_after_s: float = 0.002
+    #: bodies faster than this (m/s) wake the frozen grains within skin_m of them
+    mover_speed_m_s: float = 1e-3
+    skin_m: float = 0.0047
+    check_interval_s: float = 1e-4
 
     def __post_init__(self):
         if not isinstance(self.freeze_bed, bool):
             raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
-        check_range("skip.active_radius_m", self.active_radius_m, 0.0, 10.0)
         check_range("skip.rest_speed_m_s", self.rest_speed_m_s, 0.0, 10.0, lo_open=False)
+        check_range("skip.margin", self.margin, 0.0, 1.0, lo_open=False, hi_open=True)
+        check_range("skip.wake_allowance", self.wake_allowance, 0.0, 100.0, lo_open=False)
+        check_range("skip.freeze_after_s", self.freeze_after_s, 0.0, 100.0, lo_open=False)
+        check_range("skip.mover_speed_m_s", self.mover_speed_m_s, 0.0, 10.0, lo_open=False)
+        check_range("skip.skin_m", self.skin_m, 0.0, 1.0, lo_open=False)
         check_range("skip.check_interval_s", self.check_interval_s, 0.0, 1.0)
+
+    def check_steps(self, dt: float) -> int:
+        """Steps of dt (s) between two freeze checks: check_interval_s / dt, at least 1."""
+        return max(1, int(self.check_interval_s / dt + 1e-9))
+
+    def freeze_after_checks(self, dt: float) -> int:
+        """Consecutive checks a candidate waits before it freezes: freeze_after_s / the
+        check interval, at least 1."""
+        return max(1, int(round(self.freeze_after_s / (self.check_steps(dt) * dt))))

@@ -241,3 +241,15 @@ def test_forces_f1f2(tmp_path):
     assert npz["contact"].shape[1:] == (5, 2)
     # run again: every run is found done and only the analysis is repeated
     assert "done rigid" in run_script("forces_f1f2", out, "--workers", "1")
+
+
+def test_freeze_bias(tmp_path):
+    out = tmp_path / "freeze_bias"
+    stdout = run_script("freeze_bias", out, "--workers", "1")
+    cols, rows = read_csv(out / "freeze_bias.csv")
+    assert cols[:4] == ["scene", "seed", "freeze", "final_depth_m"]
+    assert sorted((r["scene"], r["freeze"]) for r in rows) == [("bead", "0"), ("bead", "1")]
+    assert all(positive(r["final_depth_m"]) for r in rows)
+    frozen = next(r for r in rows if r["freeze"] == "1")
+    assert 0 <= float(frozen["frozen_fraction_mean"]) < 1 and frozen["awake"].startswith("0:")
+    assert "bead " in stdout and (out / "summary.txt").read_text().startswith("scene")
