@@ -253,3 +253,16 @@ def test_freeze_bias(tmp_path):
     frozen = next(r for r in rows if r["freeze"] == "1")
     assert 0 <= float(frozen["frozen_fraction_mean"]) < 1 and frozen["awake"].startswith("0:")
     assert "bead " in stdout and (out / "summary.txt").read_text().startswith("scene")
+
+
+def test_bed_size_cost(tmp_path):
+    """Two small beds, the second twice as wide: a row per bed, the wider one with about
+    twice the grains and a positive cost."""
+    out = tmp_path / "bsc"
+    stdout = run_script("bed_size_cost", out)
+    cols, rows = read_csv(out / "bed_size_cost.csv")
+    assert cols[:3] == ["width_m", "depth_m", "grains"] and len(rows) == 2
+    g0, g1 = (int(r["grains"]) for r in rows)
+    assert 1.7 < g1 / g0 < 2.3
+    assert all(float(r["cpu_per_sim_s"]) > 0 and 0 <= float(r["moving_fraction"]) <= 1 for r in rows)
+    assert "per simulated second" in stdout

@@ -1,0 +1,95 @@
+"""Run time against bed size (issue 13, part 3): the default scene (a rigid rod of 15
+from H0 = 0.15 m, the default glass law) on beds of several widths and depths, one
+process, one seed, the same numerics: CPU seconds per simulated second over the first
+``--t`` s after release, the bed's settling time, and how many grains move (faster than
+``--moving`` m/s) at the end of that time - the work a run does that the far bed does
+not need. Freezing off (as the default): this is the baseline freezing must beat.
+
+    python scenarios/bed_size_cost.py --out renders/bed_size_cost [--quick]
+
+Writes OUT/bed_size_cost.csv and prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+FULL_SIZES = ((0.25, 0.15), (0.5, 0.15), (1.0, 0.15), (0.25, 0.3), (0.25, 0.6))
+QUICK_SIZES = ((0.08, 0.06), (0.16, 0.06))
+COLUMNS = ("width_m", "depth_m", "grains", "bed_s", "steps", "sim_s", "cpu_s", "cpu_per_sim_s", "moving_grains",
+           "moving_fraction", "dt_s")
+
+
+def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, moving: float) -> dict:
+    from pymgran.bed import get_bed
+    from pymgran.scene import Bed, Cell, PymunkNumerics, Scene
+    from pymgran.simulate import build_run
+
+    sc = Scene(cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed), pymunk=PymunkNumerics(dt_s=dt))
+    t0 = time.process_time()
+    bed = get_bed(sc)
+    bed_s = time.process_time() - t0
+    engine, _ = build_run(sc, bed)
+    n = max(1, int(round(t_s / engine.dt)))
+    t0 = time.process_time()
+    engine.step(n)
+    cpu = time.process_time() - t0
+    st = engine.state(bed=True)
+    speed = np.hypot(st.bed_vel[:, 0], st.bed_vel[:, 1])
+    k = int((speed > moving).sum())
+    return dict(width_m=width, depth_m=depth, grains=len(bed), bed_s=round(bed_s, 2), steps=n,
+                sim_s=round(n * engine.dt, 6), cpu_s=round(cpu, 3), cpu_per_sim_s=round(cpu / (n * engine.dt), 2),
+                moving_grains=k, moving_fraction=round(k / len(bed), 4), dt_s=engine.dt)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", required=True, help="output folder")
+    ap.add_argument("--quick", action="store_true", help="two small beds, 0.02 s (smoke test)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--t", type=float, default=None, help="simulated time per bed, s (default 0.2; quick 0.02)")
+    ap.add_argument("--dt", type=float, default=2.5e-4, help="pymunk step, s (default: the screening step)")
+    ap.add_argument("--moving", type=float, default=1e-3, help="speed above which a grain counts as moving, m/s")
+    ap.add_argument("--sizes", default=None, help="WxD,WxD,... in m (default: 0.25x0.15 .. 1x0.15, 0.25x0.6)")
+    a = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
+    if a.sizes:
+        try:
+            sizes = [tuple(float(v) for v in s.split("x")) for s in a.sizes.split(",")]
+        except ValueError:
+            ap.error(f"--sizes must be WxD,WxD,... in metres, got {a.sizes!r}")
+    else:
+        sizes = QUICK_SIZES if a.quick else FULL_SIZES
+    t_s = a.t if a.t is not None else (0.02 if a.quick else 0.2)
+    import study
+    from pymgran.tables import write_csv
+
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for w, d in sizes:
+        rows.append(measure(w, d, seed=a.seed, t_s=t_s, dt=a.dt, moving=a.moving))
+        write_csv(out / "bed_size_cost.csv", rows, COLUMNS)   # after every bed: nothing lost on a failure
+        r = rows[-1]
+        print(f"{w:.2f} x {d:.2f} m: {r['grains']:6d} grains, bed {r['bed_s']:7.1f} s CPU, "
+              f"{r['cpu_per_sim_s']:8.1f} s CPU per simulated s, {r['moving_grains']} moving "
+              f"({100 * r['moving_fraction']:.1f} %) after {r['sim_s']} s", flush=True)
+    base = rows[0]["cpu_per_sim_s"]
+    for r in rows[1:]:
+        print(f"{r['width_m']:.2f} x {r['depth_m']:.2f} m costs x{r['cpu_per_sim_s'] / base:.2f} the "
+              f"{rows[0]['width_m']:.2f} x {rows[0]['depth_m']:.2f} m bed per simulated second")
+    study.done(__file__, t0, [out / "bed_size_cost.csv"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
