@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 FULL_SIZES = ((0.25, 0.15), (0.5, 0.15), (1.0, 0.15), (0.25, 0.3), (0.25, 0.6))
 QUICK_SIZES = ((0.08, 0.06), (0.16, 0.06))
-COLUMNS = ("width_m", "depth_m", "grains", "bed_s", "steps", "sim_s", "cpu_s", "cpu_per_sim_s", "moving_grains",
+COLUMNS = ("width_m", "depth_m", "status", "grains", "bed_s", "steps", "sim_s", "cpu_s", "cpu_per_sim_s", "moving_grains",
            "moving_fraction", "dt_s")
 
 
@@ -45,7 +45,7 @@ def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, mov
     st = engine.state(bed=True)
     speed = np.hypot(st.bed_vel[:, 0], st.bed_vel[:, 1])
     k = int((speed > moving).sum())
-    return dict(width_m=width, depth_m=depth, grains=len(bed), bed_s=round(bed_s, 2), steps=n,
+    return dict(width_m=width, depth_m=depth, status="ok", grains=len(bed), bed_s=round(bed_s, 2), steps=n,
                 sim_s=round(n * engine.dt, 6), cpu_s=round(cpu, 3), cpu_per_sim_s=round(cpu / (n * engine.dt), 2),
                 moving_grains=k, moving_fraction=round(k / len(bed), 4), dt_s=engine.dt)
 
@@ -71,22 +71,30 @@ def main(argv=None) -> int:
         sizes = QUICK_SIZES if a.quick else FULL_SIZES
     t_s = a.t if a.t is not None else (0.02 if a.quick else 0.2)
     import study
+    from pymgran.errors import BedError
     from pymgran.tables import write_csv
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for w, d in sizes:
-        rows.append(measure(w, d, seed=a.seed, t_s=t_s, dt=a.dt, moving=a.moving))
-        write_csv(out / "bed_size_cost.csv", rows, COLUMNS)   # after every bed: nothing lost on a failure
+        try:
+            rows.append(measure(w, d, seed=a.seed, t_s=t_s, dt=a.dt, moving=a.moving))
+        except BedError as e:   # a bed that cannot be made is a row that says so, and the others go on
+            rows.append(dict(width_m=w, depth_m=d, status=f"bed failed: {e}"))
+            print(f"{w:.2f} x {d:.2f} m: {e}", flush=True)
+            continue
+        finally:
+            write_csv(out / "bed_size_cost.csv", rows, COLUMNS)   # after every bed: nothing lost on a failure
         r = rows[-1]
         print(f"{w:.2f} x {d:.2f} m: {r['grains']:6d} grains, bed {r['bed_s']:7.1f} s CPU, "
               f"{r['cpu_per_sim_s']:8.1f} s CPU per simulated s, {r['moving_grains']} moving "
               f"({100 * r['moving_fraction']:.1f} %) after {r['sim_s']} s", flush=True)
-    base = rows[0]["cpu_per_sim_s"]
-    for r in rows[1:]:
+    ok = [r for r in rows if r["status"] == "ok"]
+    base = ok[0]["cpu_per_sim_s"] if ok else None
+    for r in ok[1:]:
         print(f"{r['width_m']:.2f} x {r['depth_m']:.2f} m costs x{r['cpu_per_sim_s'] / base:.2f} the "
-              f"{rows[0]['width_m']:.2f} x {rows[0]['depth_m']:.2f} m bed per simulated second")
+              f"{ok[0]['width_m']:.2f} x {ok[0]['depth_m']:.2f} m bed per simulated second")
     study.done(__file__, t0, [out / "bed_size_cost.csv"])
     return 0
 

@@ -261,7 +261,8 @@ def test_bed_size_cost(tmp_path):
     out = tmp_path / "bsc"
     stdout = run_script("bed_size_cost", out)
     cols, rows = read_csv(out / "bed_size_cost.csv")
-    assert cols[:3] == ["width_m", "depth_m", "grains"] and len(rows) == 2
+    assert cols[:4] == ["width_m", "depth_m", "status", "grains"] and len(rows) == 2
+    assert [r["status"] for r in rows] == ["ok", "ok"]
     g0, g1 = (int(r["grains"]) for r in rows)
     assert 1.7 < g1 / g0 < 2.3
     assert all(float(r["cpu_per_sim_s"]) > 0 and 0 <= float(r["moving_fraction"]) <= 1 for r in rows)
