@@ -153,6 +153,17 @@ def _tangential_force(fe, vt_h, gam, lim):
     return tot
 
 
+@njit(cache=True, inline="always")
+def _wall_overlap(x, r, width, s):
+    """Overlap (m) and outward normal of a disc at x, radius r, with wall s (0 left x = 0,
+    1 right x = width, 2 floor y = 0), as the kernel's forces() takes them."""
+    if s == 0:
+        return r - x[0], -1.0, 0.0
+    if s == 1:
+        return x[0] + r - width, 1.0, 0.0
+    return r - x[1], 0.0, -1.0
+
+
 @njit(cache=True)
 def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
     x, rad = p.pos, p.radius
@@ -166,12 +177,7 @@ def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
             continue
         vx, vy, w = _end_velocity(p, rigid, i)
         for s in range(3):
-            if s == 0:
-                delta, nx, ny = r - x[i, 0], -1.0, 0.0
-            elif s == 1:
-                delta, nx, ny = x[i, 0] + r - width, 1.0, 0.0
-            else:
-                delta, nx, ny = r - x[i, 1], 0.0, -1.0
+            delta, nx, ny = _wall_overlap(x[i], r, width, s)
             if delta <= 0.0:
                 continue
             vn_h = save[i, 0] * nx + save[i, 1] * ny
@@ -238,7 +244,7 @@ def stored(p, walls, pl, chain, friction):
         if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:
             continue
         for s in range(3):
-            delta = r - x[i, 0] if s == 0 else (x[i, 0] + r - width if s == 1 else r - x[i, 1])
+            delta = _wall_overlap(x[i], r, width, s)[0]
             if delta <= 0.0:
                 continue
             u += 0.4 * walls.k_n[i] * delta * delta * math.sqrt(delta)
