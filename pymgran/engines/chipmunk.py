@@ -681,7 +681,7 @@ class PymunkEngine(Engine):
         Chipmunk's total impulse acts on body A (+j) and on body B (-j). Bodies not ours
         (the walls' static body) are j = -1. Arbiters between two static bodies (frozen
         grains, walls) are left out: Chipmunk keeps reporting such arbiters after a body
-        turned static, with impulses that drift (measured: 7e-4 N within 5 steps), but
+        turned static, with impulses that drift (docs/model.md), but
         they act on nothing; freezing.HeldContacts holds those contacts instead."""
         buf = self.batch.buf
         buf.clear()
