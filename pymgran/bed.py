@@ -46,6 +46,13 @@ SETTLE_REST_WINDOW_S = 0.25
 SETTLE_FINAL_MAX_S = 2.0
 SETTLE_REF_DEPTH_M = 0.15
 SETTLE_ACCEPT_SPEED_M_S = 2e-3
+#: beds deeper than LAYERED_ABOVE_M are poured in layers of about LAYER_M each, every
+#: layer settling on the bed below, of which only the top LAYER_SKIN_D diameters move
+#: (the grains under them are static discs): each grain is then in motion for about one
+#: layer's settling, not for the whole column's (measured: docs/performance.md)
+LAYERED_ABOVE_M = 0.25
+LAYER_M = 0.10
+LAYER_SKIN_D = 6.0
 CACHE_ENV = "PYMGRAN_CACHE"
 #: how far (in radii) a grain of a bed file may press into a wall or the floor
 WALL_OVERLAP_TOLERANCE = 0.05
@@ -134,6 +141,8 @@ def bed_key(scene, deposition_friction: float | None = None) -> str:
                    settle=(SETTLE_DT_S, SETTLE_ITERATIONS, SETTLE_MAX_S, SETTLE_REST_SPEED_M_S, SETTLE_FINAL_MAX_S,
                            SETTLE_REST_WINDOW_S, SETTLE_REF_DEPTH_M, SETTLE_ACCEPT_SPEED_M_S),
                    slop=scene.pymunk.collision_slop_m)
+    if layered(scene):
+        shaping["layers"] = (LAYERED_ABOVE_M, LAYER_M, LAYER_SKIN_D)
     return hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -206,8 +215,13 @@ def load_bed(path) -> BedState:
 
 
 # -- making ----------------------------------------------------------------------
-def _initial_column(scene, rng, n):
-    """n discs on a jittered lattice (no overlaps) in a column above the floor."""
+def layered(scene) -> bool:
+    """Whether the scene's bed is poured in layers (deeper than LAYERED_ABOVE_M)."""
+    return scene.bed.depth_m > LAYERED_ABOVE_M
+
+
+def _initial_column(scene, rng, n, base_y: float = 0.0):
+    """n discs on a jittered lattice (no overlaps) in a column above height base_y (m)."""
     eps = scene.materials.eps
     d = eps.diameter_m
     disp = scene.bed.dispersity
@@ -220,7 +234,7 @@ def _initial_column(scene, rng, n):
     ix, iy = np.meshgrid(np.arange(nx), np.arange(ny))
     shift = rng.uniform(0.0, width - nx * spacing, ny)[iy]  # each row shifted at random
     x = ((ix + 0.5) * spacing + shift).ravel()[:n] + rng.uniform(-jitter, jitter, n)
-    y = ((iy + 1.0) * spacing).ravel()[:n] + rng.uniform(-jitter, jitter, n)
+    y = base_y + ((iy + 1.0) * spacing).ravel()[:n] + rng.uniform(-jitter, jitter, n)
     pos = np.column_stack([x, y])
     radius = 0.5 * diam
     mass = eps.mass_kg * (diam / d) ** 3
@@ -236,13 +250,15 @@ def settle_limits(scene, column_top_m: float) -> tuple[float, float]:
     return pour, final
 
 
-def _settle(scene, pos, radius, mass, friction, vel, max_s, label):
+def _settle(scene, pos, radius, mass, friction, vel, max_s, label, fixed=None):
     """Let discs fall and settle in the cell, at most max_s; returns (positions, at
     rest, rest speed). Rest speed: max over grains of |x(t) - x(t - W)| / W, m/s, with
     W = SETTLE_REST_WINDOW_S (inf before a window has passed); at rest below
-    SETTLE_REST_SPEED_M_S, judged from 0.2 s on."""
+    SETTLE_REST_SPEED_M_S, judged from 0.2 s on. fixed: (positions, radii) of static
+    discs the others settle on (a layer's support), or None."""
     import dataclasses
 
+    import pymunk
     import pymunk.batch as pb
 
     from .engines.chipmunk import BodyBatch, add_discs, add_walls, make_space, use_spatial_hash
@@ -252,6 +268,11 @@ def _settle(scene, pos, radius, mass, friction, vel, max_s, label):
     space.damping = 0.5  # preparation only: a mild global drag speeds up settling
     add_walls(space, scene.cell, 2 * float(np.median(radius)))
     bodies = add_discs(space, pos, radius, mass, friction, 0.0)
+    if fixed is not None:
+        for (x, y), r in zip(*fixed):
+            c = pymunk.Circle(space.static_body, float(r), offset=(float(x), float(y)))
+            c.friction = math.sqrt(friction)
+            space.add(c)
     use_spatial_hash(space, 2.4 * float(radius.max()))
     for b, v in zip(bodies, vel):
         b.velocity = (float(v[0]), float(v[1]))
@@ -287,9 +308,34 @@ def _settle(scene, pos, radius, mass, friction, vel, max_s, label):
     return ring[-1], settled, speed
 
 
+def _pour_layers(scene, rng, n, friction):
+    """Pour n grains in layers of about LAYER_M (see LAYERED_ABOVE_M); returns their
+    (positions, radii, masses) after the last layer has settled."""
+    eps = scene.materials.eps
+    per_layer = max(1, int(math.ceil(scene.cell.width_m * LAYER_M * 0.80 / (math.pi * eps.radius_m ** 2))))
+    skin = LAYER_SKIN_D * eps.diameter_m
+    pos, radius, mass = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+    layers = int(math.ceil(n / per_layer))
+    for k in range(layers):
+        top = float(np.max(pos[:, 1] + radius)) if len(pos) else 0.0
+        p, r, m = _initial_column(scene, rng, min(per_layer, n - len(pos)), base_y=top)
+        move = pos[:, 1] > top - skin
+        support = ~move & (pos[:, 1] > top - skin - 3 * eps.diameter_m)
+        dyn = (np.vstack([pos[move], p]), np.concatenate([radius[move], r]), np.concatenate([mass[move], m]))
+        vel = np.vstack([np.zeros((int(move.sum()), 2)), rng.normal(0.0, 0.05, (len(p), 2))])
+        pour_s, _ = settle_limits(scene, float(p[:, 1].max()) - top)
+        out, _, _ = _settle(scene, *dyn, friction, vel, pour_s, f"pouring bed, layer {k + 1} of {layers}",
+                            fixed=(pos[support], radius[support]))
+        nm = int(move.sum())
+        pos[move] = out[:nm]
+        pos, radius, mass = np.vstack([pos, out[nm:]]), np.concatenate([radius, r]), np.concatenate([mass, m])
+    return pos, radius, mass
+
+
 def generate_bed(scene, friction: float | None = None) -> BedState:
     """Pour and settle a new bed (no cache); a bed that does not come to rest within
-    the depth's settle limits (``settle_limits``) is a BedError."""
+    the depth's settle limits (``settle_limits``) is a BedError. Beds deeper than
+    LAYERED_ABOVE_M are poured in layers (``_pour_layers``), the others at once."""
     b = scene.bed
     friction = b.deposition_friction if friction is None else friction
     eps = scene.materials.eps
@@ -297,10 +343,14 @@ def generate_bed(scene, friction: float | None = None) -> BedState:
     width = scene.cell.width_m
     # a little more than fills the depth at the loosest packing; the excess is cut off
     n = int(math.ceil(width * (b.depth_m + 3 * eps.diameter_m) * 0.80 / (math.pi * eps.radius_m ** 2)))
-    pos, radius, mass = _initial_column(scene, rng, n)
-    vel = rng.normal(0.0, 0.05, (n, 2))
-    pour_s, final_s = settle_limits(scene, float(pos[:, 1].max()))
-    pos, _, _ = _settle(scene, pos, radius, mass, friction, vel, pour_s, "pouring bed")
+    if layered(scene):
+        pos, radius, mass = _pour_layers(scene, rng, n, friction)
+    else:
+        pos, radius, mass = _initial_column(scene, rng, n)
+        vel = rng.normal(0.0, 0.05, (n, 2))
+        pour_s, _ = settle_limits(scene, float(pos[:, 1].max()))
+        pos, _, _ = _settle(scene, pos, radius, mass, friction, vel, pour_s, "pouring bed")
+    _, final_s = settle_limits(scene, 0.0)
     keep = pos[:, 1] <= b.depth_m - radius
     if keep.sum() < 10:
         raise SceneError("bed.depth_m too small: the bed would hold fewer than 10 grains")
