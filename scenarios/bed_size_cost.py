@@ -3,11 +3,14 @@ from H0 = 0.15 m, the default glass law) on beds of several widths and depths, o
 process, one seed, the same numerics: CPU seconds per simulated second over the first
 ``--t`` s after release, the bed's settling time, and how many grains move (faster than
 ``--moving`` m/s) at the end of that time - the work a run does that the far bed does
-not need. Freezing off (as the default): this is the baseline freezing must beat.
+not need. Freezing off (as the default) is the baseline freezing must beat;
+``--freeze`` runs every bed a second time with ``skip.freeze_bed`` on (the same bed,
+the same process) and records the awake (not frozen) grains over time.
 
-    python scenarios/bed_size_cost.py --out renders/bed_size_cost [--quick]
+    python scenarios/bed_size_cost.py --out renders/bed_size_cost [--quick] [--freeze]
 
-Writes OUT/bed_size_cost.csv and prints the table.
+Writes OUT/bed_size_cost.csv (one row per bed and freezing), OUT/awake.csv (t, awake
+grains per frozen run, every 10 ms) and prints the table.
 """
 
 from __future__ import annotations
@@ -24,30 +27,43 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 FULL_SIZES = ((0.25, 0.15), (0.5, 0.15), (1.0, 0.15), (0.25, 0.3), (0.25, 0.6))
 QUICK_SIZES = ((0.08, 0.06), (0.16, 0.06))
-COLUMNS = ("width_m", "depth_m", "status", "grains", "bed_s", "steps", "sim_s", "cpu_s", "cpu_per_sim_s", "moving_grains",
-           "moving_fraction", "dt_s")
+COLUMNS = ("width_m", "depth_m", "frozen", "status", "grains", "bed_s", "steps", "sim_s", "cpu_s", "cpu_per_sim_s", "moving_grains",
+           "moving_fraction", "awake_end", "awake_mean", "dt_s")
 
 
-def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, moving: float) -> dict:
+def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, moving: float,
+            freeze: bool = False) -> tuple[dict, list]:
+    """(table row, [(t s, awake grains), ...]) of one bed: the scene run for t_s through
+    the run's own loop and observers (frozen: with skip.freeze_bed on)."""
+    import dataclasses
+
     from pymgran.bed import get_bed
+    from pymgran.runner import run
     from pymgran.scene import Bed, Cell, PymunkNumerics, Scene
     from pymgran.simulate import build_run
 
     sc = Scene(cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed), pymunk=PymunkNumerics(dt_s=dt))
+    sc = sc.replace(skip=dataclasses.replace(sc.skip, freeze_bed=freeze),
+                    run=dataclasses.replace(sc.run, stop_at_rest=False))
     t0 = time.process_time()
     bed = get_bed(sc)
     bed_s = time.process_time() - t0
-    engine, _ = build_run(sc, bed)
-    n = max(1, int(round(t_s / engine.dt)))
+    engine, obs = build_run(sc, bed)
     t0 = time.process_time()
-    engine.step(n)
+    run(engine, list(obs), t_max_s=t_s, sample_hz=sc.run.sample_hz, scene=sc, layout=obs.layout)
     cpu = time.process_time() - t0
+    n = engine.steps
     st = engine.state(bed=True)
     speed = np.hypot(st.bed_vel[:, 0], st.bed_vel[:, 1])
     k = int((speed > moving).sum())
-    return dict(width_m=width, depth_m=depth, status="ok", grains=len(bed), bed_s=round(bed_s, 2), steps=n,
-                sim_s=round(n * engine.dt, 6), cpu_s=round(cpu, 3), cpu_per_sim_s=round(cpu / (n * engine.dt), 2),
-                moving_grains=k, moving_fraction=round(k / len(bed), 4), dt_s=engine.dt)
+    awake = list(obs.freezer.awake) if obs.freezer is not None else []
+    counts = [a for _, a in awake]
+    row = dict(width_m=width, depth_m=depth, frozen=freeze, status="ok", grains=len(bed), bed_s=round(bed_s, 2),
+               steps=n, sim_s=round(n * engine.dt, 6), cpu_s=round(cpu, 3),
+               cpu_per_sim_s=round(cpu / (n * engine.dt), 2), moving_grains=k, moving_fraction=round(k / len(bed), 4),
+               awake_end=counts[-1] if counts else len(bed),
+               awake_mean=round(float(np.mean(counts)), 1) if counts else len(bed), dt_s=engine.dt)
+    return row, awake
 
 
 def main(argv=None) -> int:
@@ -58,6 +74,7 @@ def main(argv=None) -> int:
     ap.add_argument("--t", type=float, default=None, help="simulated time per bed, s (default 0.2; quick 0.02)")
     ap.add_argument("--dt", type=float, default=2.5e-4, help="pymunk step, s (default: the screening step)")
     ap.add_argument("--moving", type=float, default=1e-3, help="speed above which a grain counts as moving, m/s")
+    ap.add_argument("--freeze", action="store_true", help="also run every bed with the frozen far bed")
     ap.add_argument("--sizes", default=None, help="WxD,WxD,... in m (default: 0.25x0.15 .. 1x0.15, 0.25x0.6)")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -76,25 +93,32 @@ def main(argv=None) -> int:
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
+    rows, awake_rows = [], []
     for w, d in sizes:
-        try:
-            rows.append(measure(w, d, seed=a.seed, t_s=t_s, dt=a.dt, moving=a.moving))
-        except BedError as e:   # a bed that cannot be made is a row that says so, and the others go on
-            rows.append(dict(width_m=w, depth_m=d, status=f"bed failed: {e}"))
-            print(f"{w:.2f} x {d:.2f} m: {e}", flush=True)
-            continue
-        finally:
-            write_csv(out / "bed_size_cost.csv", rows, COLUMNS)   # after every bed: nothing lost on a failure
-        r = rows[-1]
-        print(f"{w:.2f} x {d:.2f} m: {r['grains']:6d} grains, bed {r['bed_s']:7.1f} s CPU, "
-              f"{r['cpu_per_sim_s']:8.1f} s CPU per simulated s, {r['moving_grains']} moving "
-              f"({100 * r['moving_fraction']:.1f} %) after {r['sim_s']} s", flush=True)
-    ok = [r for r in rows if r["status"] == "ok"]
-    base = ok[0]["cpu_per_sim_s"] if ok else None
-    for r in ok[1:]:
-        print(f"{r['width_m']:.2f} x {r['depth_m']:.2f} m costs x{r['cpu_per_sim_s'] / base:.2f} the "
-              f"{ok[0]['width_m']:.2f} x {ok[0]['depth_m']:.2f} m bed per simulated second")
+        for freeze in ((False, True) if a.freeze else (False,)):
+            try:
+                row, awake = measure(w, d, seed=a.seed, t_s=t_s, dt=a.dt, moving=a.moving, freeze=freeze)
+            except BedError as e:   # a bed that cannot be made is a row that says so, and the others go on
+                rows.append(dict(width_m=w, depth_m=d, frozen=freeze, status=f"bed failed: {e}"))
+                print(f"{w:.2f} x {d:.2f} m: {e}", flush=True)
+                write_csv(out / "bed_size_cost.csv", rows, COLUMNS)
+                break
+            rows.append(row)
+            awake_rows += [dict(width_m=w, depth_m=d, t_s=round(t, 6), awake=n) for t, n in awake[::10]]
+            write_csv(out / "bed_size_cost.csv", rows, COLUMNS)   # after every run: nothing lost on a failure
+            if awake_rows:
+                write_csv(out / "awake.csv", awake_rows, ("width_m", "depth_m", "t_s", "awake"))
+            r = rows[-1]
+            print(f"{w:.2f} x {d:.2f} m{' frozen' if freeze else ''}: {r['grains']:6d} grains, bed {r['bed_s']:7.1f} s CPU, "
+                  f"{r['cpu_per_sim_s']:8.1f} s CPU per simulated s, {r['moving_grains']} moving "
+                  f"({100 * r['moving_fraction']:.1f} %), {r['awake_end']} awake after {r['sim_s']} s", flush=True)
+    for freeze in (False, True):
+        ok = [r for r in rows if r["status"] == "ok" and r["frozen"] == freeze]
+        base = ok[0]["cpu_per_sim_s"] if ok else None
+        for r in ok[1:]:
+            print(f"{r['width_m']:.2f} x {r['depth_m']:.2f} m{' frozen' if freeze else ''} costs "
+                  f"x{r['cpu_per_sim_s'] / base:.2f} the {ok[0]['width_m']:.2f} x {ok[0]['depth_m']:.2f} m bed per "
+                  f"simulated second")
     study.done(__file__, t0, [out / "bed_size_cost.csv"])
     return 0
 

@@ -134,3 +134,29 @@ def test_a_deeper_bed_settles_to_rest_and_stays_there():
     _, _, speed = bedmod._settle(sc, bed.pos, bed.radius, bed.mass, sc.bed.deposition_friction,
                                  np.zeros_like(bed.pos), 0.3, "again")
     assert speed < bedmod.SETTLE_ACCEPT_SPEED_M_S  # its fastest grain, mean over 0.25 s
+
+
+def test_a_bed_poured_in_layers_is_at_rest_uniform_and_keyed_apart(tmp_path, monkeypatch):
+    """With the layer threshold lowered to 4 cm, a 0.08 x 0.10 m bed is poured in
+    layers of 3 cm on static supports: it fills its depth, is at rest by the window
+    criterion, does not overlap, has the monolithic bed's packing in every band, and
+    a layered bed never shares the cache key of one poured at once."""
+    monkeypatch.setenv("PYMGRAN_CACHE", str(tmp_path))
+    sc = small_scene(width=0.08, depth=0.10)
+    key_at_once = bedmod.bed_key(sc)
+    monkeypatch.setattr(bedmod, "LAYERED_ABOVE_M", 0.04)
+    monkeypatch.setattr(bedmod, "LAYER_M", 0.03)
+    labels = []
+    real_settle = bedmod._settle
+    monkeypatch.setattr(bedmod, "_settle", lambda *a, **k: labels.append(a[7]) or real_settle(*a, **k))
+    bed = bedmod.generate_bed(sc)
+    assert sum("layer" in s for s in labels) >= 3 and labels[-1] == "settling bed"
+    assert bedmod.bed_key(sc) != key_at_once
+    assert abs(bed.surface_y - 0.10) < 0.005 and 0.78 < bed.phi < 0.86
+    assert bed.rest_speed_m_s < bedmod.SETTLE_ACCEPT_SPEED_M_S
+    assert max_overlap(bed.pos, bed.radius) < 0.05
+    d = 2 * float(np.median(bed.radius))
+    for lo in (3 * d, 0.04, 0.07):   # bottom, middle and top bands, each 2 cm
+        sel = (bed.pos[:, 1] >= lo) & (bed.pos[:, 1] < lo + 0.02)
+        n_expected = 0.08 * 0.02 * bed.phi / (np.pi * (d / 2) ** 2)
+        assert abs(sel.sum() - n_expected) < 0.2 * n_expected   # no gap or pile-up at a layer's seam

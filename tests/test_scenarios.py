@@ -256,14 +256,18 @@ def test_freeze_bias(tmp_path):
 
 
 def test_bed_size_cost(tmp_path):
-    """Two small beds, the second twice as wide: a row per bed, the wider one with about
-    twice the grains and a positive cost."""
+    """Two small beds, the second twice as wide, each unfrozen and frozen: a row per bed
+    and freezing, the wider one with about twice the grains and a positive cost; the
+    frozen runs' awake counts over time, never more than the bed's grains."""
     out = tmp_path / "bsc"
-    stdout = run_script("bed_size_cost", out)
+    stdout = run_script("bed_size_cost", out, "--freeze")
     cols, rows = read_csv(out / "bed_size_cost.csv")
-    assert cols[:4] == ["width_m", "depth_m", "status", "grains"] and len(rows) == 2
-    assert [r["status"] for r in rows] == ["ok", "ok"]
-    g0, g1 = (int(r["grains"]) for r in rows)
+    assert cols[:5] == ["width_m", "depth_m", "frozen", "status", "grains"] and len(rows) == 4
+    assert [r["status"] for r in rows] == ["ok"] * 4 and [r["frozen"] for r in rows] == ["false", "true"] * 2
+    g0, g1 = (int(r["grains"]) for r in rows[::2])
     assert 1.7 < g1 / g0 < 2.3
     assert all(float(r["cpu_per_sim_s"]) > 0 and 0 <= float(r["moving_fraction"]) <= 1 for r in rows)
+    _, awake = read_csv(out / "awake.csv")
+    grains = {r["width_m"]: int(r["grains"]) for r in rows}
+    assert len(awake) >= 2 * 2 and all(0 <= int(a["awake"]) <= grains[a["width_m"]] for a in awake)
     assert "per simulated second" in stdout
