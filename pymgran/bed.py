@@ -4,7 +4,8 @@ Deposition: discs of diameter d (1 + dispersity x N(0, 1), clipped at 3 sigma)
 fall from a jittered lattice with random velocities, Coulomb friction
 ``bed.deposition_friction``, no restitution, and settle; the grains above the
 requested depth are removed and the rest settles again (one flat surface level
-per depth, a new packing per seed).
+per depth, a new packing per seed). Beds deeper than LAYERED_ABOVE_M are poured
+in layers on static supports (``_pour_layers``), then settle once as a whole.
 Rest: max over grains of |x(t) - x(t - W)| / W < SETTLE_REST_SPEED_M_S (m/s),
 W = SETTLE_REST_WINDOW_S; the final settle runs up to SETTLE_FINAL_MAX_S x
 max(1, depth / SETTLE_REF_DEPTH_M), and a bed still faster than
