@@ -32,7 +32,7 @@ COLUMNS = ("width_m", "depth_m", "frozen", "status", "grains", "bed_s", "steps",
 
 
 def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, moving: float,
-            freeze: bool = False) -> tuple[dict, list]:
+            freeze: bool = False, engine: str = "pymunk") -> tuple[dict, list]:
     """(table row, [(t s, awake grains), ...]) of one bed: the scene run for t_s through
     the run's own loop and observers (frozen: with skip.freeze_bed on)."""
     import dataclasses
@@ -42,7 +42,8 @@ def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, mov
     from pymgran.scene import Bed, Cell, PymunkNumerics, Scene
     from pymgran.simulate import build_run
 
-    sc = Scene(cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed), pymunk=PymunkNumerics(dt_s=dt))
+    sc = Scene(cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed), pymunk=PymunkNumerics(dt_s=dt),
+               engine=engine)
     sc = sc.replace(skip=dataclasses.replace(sc.skip, freeze_bed=freeze),
                     run=dataclasses.replace(sc.run, stop_at_rest=False))
     t0 = time.process_time()
@@ -74,6 +75,8 @@ def main(argv=None) -> int:
     ap.add_argument("--t", type=float, default=None, help="simulated time per bed, s (default 0.2; quick 0.02)")
     ap.add_argument("--dt", type=float, default=2.5e-4, help="pymunk step, s (default: the screening step)")
     ap.add_argument("--moving", type=float, default=1e-3, help="speed above which a grain counts as moving, m/s")
+    ap.add_argument("--engine", choices=("pymunk", "reference"), default="pymunk",
+                    help="engine (default pymunk; --dt is pymunk's, the reference takes its own)")
     ap.add_argument("--freeze", action="store_true", help="also run every bed with the frozen far bed")
     ap.add_argument("--sizes", default=None, help="WxD,WxD,... in m (default: 0.25x0.15 .. 1x0.15, 0.25x0.6)")
     a = ap.parse_args(argv)
@@ -97,7 +100,8 @@ def main(argv=None) -> int:
     for w, d in sizes:
         for freeze in ((False, True) if a.freeze else (False,)):
             try:
-                row, awake = measure(w, d, seed=a.seed, t_s=t_s, dt=a.dt, moving=a.moving, freeze=freeze)
+                row, awake = measure(w, d, seed=a.seed, t_s=t_s, dt=a.dt, moving=a.moving, freeze=freeze,
+                                     engine=a.engine)
             except BedError as e:   # a bed that cannot be made is a row that says so, and the others go on
                 rows.append(dict(width_m=w, depth_m=d, frozen=freeze, status=f"bed failed: {e}"))
                 print(f"{w:.2f} x {d:.2f} m: {e}", flush=True)

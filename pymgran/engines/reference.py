@@ -45,7 +45,7 @@ from .reference_ledger import (BOOK_SIZE, BONDS, NORMAL, STATIC_BED, STATIC_INTR
 from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
                                RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA,
                                RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
-                               Tally, Walls, forces, place_rigid, run, run_frozen)
+                               Tally, Walls, forces, hold_frozen, place_rigid, run, run_frozen)
 
 #: damping ratio of the fastest mode of a flexible rod's bonds
 BOND_DAMPING_RATIO = 0.5
@@ -66,6 +66,12 @@ def _half_kick_factors(k, h):
 def _tally(k: int) -> Tally:
     """A force tally for k intruder beads, zeroed (k = 0: recording off)."""
     return Tally(np.zeros((k, 3)), np.zeros((k + 1 if k else 0, 3)))
+
+
+def _not_frozen(n: int) -> dict:
+    """Particles' freezing fields for n discs, none frozen."""
+    return dict(frozen=np.zeros(n, np.bool_), held_force=np.zeros((n, 2)), held_torque=np.zeros(n),
+                held_load=np.zeros(n))
 
 
 def _no_rod():
@@ -89,7 +95,7 @@ def relax_bed(pos, radius, mass, pairs, width, g, friction, skin):
                   inv_inertia=2.0 / (mass * radius ** 2) if friction else np.zeros(n), radius=radius,
                   material=np.zeros(n, np.int64), group=np.zeros(n, np.int64), moves=np.ones(n, np.bool_),
                   decay=decay, kick=kick, pos_at_build=x.copy(), glass_const=np.zeros(n),
-                  glass_per_load=np.zeros(n), load=np.zeros(n))
+                  glass_per_load=np.zeros(n), load=np.zeros(n), **_not_frozen(n))
     tables = PairTables(*[np.full((2, 2), getattr(pe, a)) for a in ("E_star", "alpha", "mu")])
     walls = Walls(np.array([stiffness(pw.E_star, r) for r in radius]), np.full(n, pw.alpha), np.full(n, pw.mu),
                   np.zeros((n, 3)), float(width))
@@ -111,7 +117,7 @@ class ReferenceEngine(Engine):
     name = "reference"
     supports_forces = True
     supports_freezing = True
-    computes_frozen_contacts = True   # frozen grains are only not integrated (reference_kernel.run_frozen)
+    computes_frozen_contacts = True   # a frozen grain's F and L are complete: held sums + live contacts (run_frozen)
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -245,9 +251,10 @@ class ReferenceEngine(Engine):
         self.particles = Particles(pos=x, vel=v, angle=th, omega=w, force=np.zeros((n, 2)), torque=np.zeros(n),
                                    inv_mass=inv_m, inv_inertia=inv_I, radius=rad, material=matid, group=group,
                                    moves=dyn, decay=decay, kick=kick, pos_at_build=x.copy(), glass_const=g_const,
-                                   glass_per_load=g_per_load, load=np.zeros(n))
+                                   glass_per_load=g_per_load, load=np.zeros(n), **_not_frozen(n))
         self.walls, self.tables, self.rigid, self.chain = walls, tables, rigid, chain
-        self._frozen_all = np.zeros(n, np.bool_)   # frozen bed grains (set_frozen; the kernel wakes them)
+        self._frozen_all = self.particles.frozen   # frozen bed grains (set_frozen; the kernel wakes them)
+        self._woke = np.zeros(n, np.bool_)
         self.numerics = Numerics(dt, float(g), self.friction, self.skin)
         if kind == "rigid":
             place_rigid(self.particles, rigid)
@@ -269,7 +276,7 @@ class ReferenceEngine(Engine):
                                        "(skip.freeze_bed): turn one of them off")
                 self._list, rebuilds, woken = run_frozen(int(k), self.particles, self.walls, self._list, self.tables,
                                                          self.rigid, self.chain, self.numerics, self._tally,
-                                                         self._frozen_all)
+                                                         self._woke)
             elif self._book is None:
                 self._list, rebuilds = run(int(k), self.particles, self.walls, self._list, self.tables, self.rigid,
                                            self.chain, self.numerics, self._tally)
@@ -288,7 +295,8 @@ class ReferenceEngine(Engine):
 
     def set_frozen(self, mask: np.ndarray) -> None:
         """Freeze the bed grains where mask is True (not integrated, at rest; their
-        contacts are still computed), wake the others (from rest, as they were)."""
+        constant contacts summed once, reference_kernel.hold_frozen, the live ones computed
+        every step), wake the others (from rest, as they were)."""
         nb, p = self.bed_count, self.particles
         mask = np.asarray(mask, dtype=bool)
         change = np.flatnonzero(mask != self._frozen_all[:nb])
@@ -296,6 +304,8 @@ class ReferenceEngine(Engine):
         p.omega[change] = 0.0
         p.moves[change] = ~mask[change]
         self._frozen_all[change] = mask[change]
+        if len(change):
+            hold_frozen(p, self.walls, self._list, self.friction)
 
     def bed_loads(self):
         nb = self.bed_count

@@ -32,9 +32,12 @@ KT_RATIO = 2.0 / 7.0
 #: not rotate); radius (m); material id (0 EPS, 1 intruder); group (rod beads share one > 0:
 #: never in contact); moves (False: a rigid rod's beads, moved by the body); decay = D and
 #: kick = h phi of the half kick (s); pos_at_build (the Verlet list's build positions);
-#: glass friction's F_max = glass_const + glass_per_load * load (N), load = sum of |contact force|
+#: glass friction's F_max = glass_const + glass_per_load * load (N), load = sum of |contact force|;
+#: frozen: bed grains held static (freezing), whose contacts with walls and with each other
+#: are constant and summed once into held_force (n, 2) N, held_torque (N m), held_load (N)
 Particles = namedtuple("Particles", "pos vel angle omega force torque inv_mass inv_inertia radius material "
-                                    "group moves decay kick pos_at_build glass_const glass_per_load load")
+                                    "group moves decay kick pos_at_build glass_const glass_per_load load "
+                                    "frozen held_force held_torque held_load")
 #: per particle, its contact with a flat wall (left x = 0, right x = width, floor y = 0):
 #: k_n (N m^-1.5), alpha (kg/s), mu, tangential spring force per wall ft (n, 3) N; width (m)
 Walls = namedtuple("Walls", "k_n alpha mu ft width")
@@ -112,15 +115,100 @@ def forces_tallied(p, walls, pl, rigid, chain, friction, dt_t, tally):
     _sum_rigid(p, rigid)
 
 
+@njit(cache=True, inline="always")
+def _wall_contact(p, walls, i, friction, dt_t):
+    """Particle i's contact forces from the three flat walls: (fx, fy, torque, load);
+    updates its tangential histories walls.ft[i] by dt_t (s)."""
+    x, v, r = p.pos, p.vel, p.radius[i]
+    fxi = 0.0
+    fyi = 0.0
+    tqi = 0.0
+    load = 0.0
+    for s in range(3):   # left (n = -x), right (n = +x), floor (n = -y); t = (-n_y, n_x)
+        if s == 0:
+            delta = r - x[i, 0]
+            nx, ny = -1.0, 0.0
+        elif s == 1:
+            delta = x[i, 0] + r - walls.width
+            nx, ny = 1.0, 0.0
+        else:
+            delta = r - x[i, 1]
+            nx, ny = 0.0, -1.0
+        if delta <= 0.0:
+            walls.ft[i, s] = 0.0
+            continue
+        fn = normal_force(walls.k_n[i], walls.alpha[i], delta, v[i, 0] * nx + v[i, 1] * ny)
+        fx = -fn * nx
+        fy = -fn * ny
+        if friction:
+            tx = -ny
+            ty = nx
+            vt = v[i, 0] * tx + v[i, 1] * ty + p.omega[i] * r
+            kt = KT_RATIO * 1.5 * walls.k_n[i] * math.sqrt(delta)
+            fe, tot = _tangential(walls.ft[i, s], vt, kt, walls.alpha[i], walls.mu[i] * fn, dt_t)
+            walls.ft[i, s] = fe
+            fx += tot * tx
+            fy += tot * ty
+            tqi += r * tot
+        fxi += fx
+        fyi += fy
+        load += math.sqrt(fx * fx + fy * fy)
+    return fxi, fyi, tqi, load
+
+
+@njit(cache=True, inline="always")
+def _pair_contact(p, pl, k, i, j, friction, dt_t, moving):
+    """The force (fx, fy) on i from j of pair k of the Verlet list and its tangential part
+    tot (torque r tot on each disc); (0, 0, 0) when apart. Updates pl.ft[k] by dt_t (s).
+    moving False: as if both were at rest (the held sums of frozen grains)."""
+    x, v, w, rad = p.pos, p.vel, p.omega, p.radius
+    dx = x[j, 0] - x[i, 0]
+    dy = x[j, 1] - x[i, 1]
+    rr = rad[i] + rad[j]
+    d2 = dx * dx + dy * dy
+    if d2 >= rr * rr:
+        pl.ft[k] = 0.0
+        return 0.0, 0.0, 0.0
+    d = math.sqrt(d2)
+    nx = dx / d
+    ny = dy / d
+    delta = rr - d
+    vrx = v[i, 0] - v[j, 0] if moving else 0.0
+    vry = v[i, 1] - v[j, 1] if moving else 0.0
+    fn = normal_force(pl.k_n[k], pl.alpha[k], delta, vrx * nx + vry * ny)
+    fx = -fn * nx
+    fy = -fn * ny
+    tot = 0.0
+    if friction:
+        tx = -ny
+        ty = nx
+        vt = vrx * tx + vry * ty + (w[i] * rad[i] + w[j] * rad[j] if moving else 0.0)
+        kt = KT_RATIO * 1.5 * pl.k_n[k] * math.sqrt(delta)
+        fe, tot = _tangential(pl.ft[k], vt, kt, pl.alpha[k], pl.mu[k] * fn, dt_t)
+        pl.ft[k] = fe
+        fx += tot * tx
+        fy += tot * ty
+    return fx, fy, tot
+
+
 @njit(cache=True)
 def _contacts(p, walls, pl, friction, dt_t):
-    """Wall and pair contact forces into p.force / p.torque / p.load (assigned, not added)."""
-    x, v, w, f, tq, rad, load_ = p.pos, p.vel, p.omega, p.force, p.torque, p.radius, p.load
+    """Wall and pair contact forces into p.force / p.torque / p.load (assigned, not added).
+    A frozen grain starts from its held sums; pairs of two frozen grains are skipped.
+    (The loops spell out _wall_contact and _pair_contact: through those inlined helpers
+    this pass ran 2.7x slower.)"""
+    x, v, w, f, tq, rad, load_, fr = p.pos, p.vel, p.omega, p.force, p.torque, p.radius, p.load, p.frozen
     n = x.shape[0]
     width = walls.width
     # -- walls: left (n = -x), right (n = +x), floor (n = -y); t = (-n_y, n_x)
     # (this pass also resets force, torque and load: it assigns instead of adding)
     for i in range(n):
+        if fr[i]:
+            f[i, 0] = p.held_force[i, 0]
+            f[i, 1] = p.held_force[i, 1]
+            tq[i] = p.held_torque[i]
+            load_[i] = p.held_load[i]
+            continue
         r = rad[i]
         if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:  # touches no wall (the usual case)
             f[i, 0] = 0.0
@@ -175,10 +263,13 @@ def _contacts(p, walls, pl, friction, dt_t):
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         ri = rad[i]
+        fi = fr[i]
         fxi = 0.0
         fyi = 0.0
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
+            if fi and fr[j]:
+                continue
             dx = x[j, 0] - xi0
             dy = x[j, 1] - xi1
             rr = ri + rad[j]
@@ -215,6 +306,58 @@ def _contacts(p, walls, pl, friction, dt_t):
             load_[j] += fm
         f[i, 0] += fxi
         f[i, 1] += fyi
+
+
+@njit(cache=True)
+def hold_frozen(p, walls, pl, friction):
+    """The held sums of every frozen grain: its wall contacts and its contacts with other
+    frozen grains, at rest (constant while both stay frozen); the others' are zeroed."""
+    fr, hf, ht, hl = p.frozen, p.held_force, p.held_torque, p.held_load
+    n = fr.shape[0]
+    for i in range(n):
+        hf[i, 0] = 0.0
+        hf[i, 1] = 0.0
+        ht[i] = 0.0
+        hl[i] = 0.0
+        if fr[i]:
+            hf[i, 0], hf[i, 1], ht[i], hl[i] = _wall_contact(p, walls, i, friction, 0.0)
+    for i in range(n):
+        if not fr[i]:
+            continue
+        for k in range(pl.start[i], pl.start[i + 1]):
+            j = pl.nbr[k]
+            if fr[j]:
+                _hold_pair(p, pl, k, i, j, friction, 1.0, 1.0)
+
+
+@njit(cache=True, inline="always")
+def _hold_pair(p, pl, k, i, j, friction, si, sj):
+    """Add pair k's force at rest to the held sums of i (times si) and j (times sj)."""
+    fx, fy, tot = _pair_contact(p, pl, k, i, j, friction, 0.0, False)
+    fm = math.sqrt(fx * fx + fy * fy)
+    hf, ht, hl = p.held_force, p.held_torque, p.held_load
+    hf[i, 0] += si * fx
+    hf[i, 1] += si * fy
+    ht[i] += si * p.radius[i] * tot
+    hl[i] += si * fm
+    hf[j, 0] -= sj * fx
+    hf[j, 1] -= sj * fy
+    ht[j] += sj * p.radius[j] * tot
+    hl[j] += sj * fm
+
+
+@njit(cache=True)
+def _unhold(p, pl, friction, woke):
+    """Grains that woke this step (woke[i]): each pair of one with a frozen grain is live
+    again, so it leaves the frozen grain's held sums (computed where the grains still are)."""
+    fr = p.frozen
+    for i in range(fr.shape[0]):
+        for k in range(pl.start[i], pl.start[i + 1]):
+            j = pl.nbr[k]
+            if woke[i] and fr[j]:
+                _hold_pair(p, pl, k, i, j, friction, 0.0, -1.0)
+            elif fr[i] and woke[j]:
+                _hold_pair(p, pl, k, i, j, friction, -1.0, 0.0)
 
 
 @njit(cache=True)
@@ -438,34 +581,40 @@ def run(nsteps, p, walls, pl, tables, rigid, chain, num, tally):
 
 # -- freezing (freezing.py's rule; the engine's set_frozen sets moves False for frozen grains)
 @njit(cache=True)
-def _wake_loaded(p, frozen, g, h):
+def _wake_loaded(p, frozen, g, h, woke):
     """Wake the frozen grains (frozen[i]; v = 0, moves False) the glass no longer holds:
     those whose half kick (_kick_one) gives a nonzero velocity, i.e. |F + m g| > F_max.
     A woken grain keeps that half kick, the one the unfrozen grain would have had
-    after this step's forces; returns how many woke."""
+    after this step's forces; woke[i] says which woke; returns how many."""
     woken = 0
     for i in range(frozen.shape[0]):
+        woke[i] = False
         if frozen[i]:
             _kick_one(p, g, i)
             if p.vel[i, 0] != 0.0 or p.vel[i, 1] != 0.0:
                 frozen[i] = False
                 p.moves[i] = True
                 p.omega[i] += p.torque[i] * p.inv_inertia[i] * h
+                woke[i] = True
                 woken += 1
     return woken
 
 
 @njit(cache=True)
-def run_frozen(nsteps, p, walls, pl, tables, rigid, chain, num, tally, frozen):
-    """run() step by step with frozen bed grains (frozen (n,) bool, moves False, at rest):
-    not integrated; their contacts are computed as usual (so F and L are complete),
-    and after every step the loaded ones wake (_wake_loaded). Returns (PairList,
-    rebuilds, woken)."""
+def run_frozen(nsteps, p, walls, pl, tables, rigid, chain, num, tally, woke):
+    """run() step by step with frozen bed grains (p.frozen, moves False, at rest): not
+    integrated, their constant contacts taken from the held sums (hold_frozen), the live
+    ones computed (so F and L are complete); after every step the loaded ones wake
+    (_wake_loaded) and leave their frozen neighbours' held sums (_unhold). woke: (n,)
+    bool scratch. Returns (PairList, rebuilds, woken)."""
     rebuilds = 0
     woken = 0
     h = 0.5 * num.dt
     for _ in range(nsteps):
         pl, r = run(1, p, walls, pl, tables, rigid, chain, num, tally)
         rebuilds += r
-        woken += _wake_loaded(p, frozen, num.g, h)
+        k = _wake_loaded(p, p.frozen, num.g, h, woke)
+        if k:
+            _unhold(p, pl, num.friction, woke)
+            woken += k
     return pl, rebuilds, woken

@@ -136,3 +136,36 @@ def test_a_dropped_bead_goes_as_deep_on_a_frozen_bed():
         assert on["stop_reason"] == off["stop_reason"] == "rest"
         diffs.append(on["final_depth_m"] - off["final_depth_m"])
     assert abs(np.mean(diffs)) < 0.006, diffs
+
+
+def test_reference_held_sums_follow_the_frozen_set_as_grains_wake():
+    """The reference sums a frozen grain's wall contacts and contacts with other frozen
+    grains once (hold_frozen) and drops a pair from them when one end wakes (_unhold):
+    after a bead has hit a wholly frozen bed and woken grains step by step, the held sums
+    equal those computed afresh for the grains still frozen, and a frozen grain with no
+    awake body in reach has the force and load of the full computation (every pair)."""
+    from scipy.spatial import cKDTree
+
+    from pymgran.engines.reference_kernel import forces, hold_frozen
+
+    eng, bed = frozen_run("reference", Skipping(freeze_bed=False), lift=0.0, h0=0.02)
+    eng.step(int(round(0.002 / eng.dt)))
+    eng.set_frozen(np.ones(len(bed), bool))
+    eng.step(int(round(0.01 / eng.dt)))
+    p, nb = eng.particles, len(bed)
+    frozen = eng.frozen
+    assert 0 < (~frozen).sum() < 0.9 * nb            # the impact woke some, others stay frozen
+    held = [a.copy() for a in (p.held_force, p.held_torque, p.held_load)]
+    full = p._replace(**{name: getattr(p, name).copy() for name in p._fields})
+    hold_frozen(p, eng.walls, eng._list, eng.friction)
+    for a, b in zip(held, (p.held_force, p.held_torque, p.held_load)):
+        assert np.abs(a[:nb][frozen] - b[:nb][frozen]).max() <= 1e-9 * np.abs(b).max()
+    full.frozen[:] = False
+    forces(full, eng.walls._replace(ft=eng.walls.ft.copy()), eng._list._replace(ft=eng._list.ft.copy()),
+           eng.rigid._replace(body=eng.rigid.body.copy()), eng.chain, eng.friction, 0.0)
+    awake = np.concatenate([~frozen, np.ones(len(p.radius) - nb, bool)])
+    reach = cKDTree(p.pos[awake]).query(p.pos[:nb])[0] > 2 * p.radius.max() + 1e-4
+    inner = frozen & reach
+    assert inner.sum() >= 5
+    assert np.abs(full.force[:nb][inner] - p.force[:nb][inner]).max() <= 1e-9 * np.abs(full.force).max()
+    assert np.abs(full.load[:nb][inner] - p.load[:nb][inner]).max() <= 1e-9 * full.load.max()
