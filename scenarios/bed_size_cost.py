@@ -7,10 +7,12 @@ not need. Freezing off (as the default) is the baseline freezing must beat;
 ``--freeze`` runs every bed a second time with ``skip.freeze_bed`` on (the same bed,
 the same process) and records the awake (not frozen) grains over time.
 
-    python scenarios/bed_size_cost.py --out renders/bed_size_cost [--quick] [--freeze]
+    python scenarios/bed_size_cost.py --out renders/bed_size_cost [--quick] [--freeze] [--engine E]
+    python scenarios/bed_size_cost.py --out DIR --plot A/awake.csv,B/awake.csv   (draw only)
 
 Writes OUT/bed_size_cost.csv (one row per bed and freezing), OUT/awake.csv (t, awake
-grains per frozen run, every 10 ms) and prints the table.
+grains per frozen run, every 10 ms) and OUT/awake.png (the awake fraction over time),
+and prints the table.
 """
 
 from __future__ import annotations
@@ -67,6 +69,37 @@ def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, mov
     return row, awake
 
 
+def plot_awake(csvs, png, engines=None) -> None:
+    """The awake fraction of the bed over time, one line per (awake.csv, bed size)."""
+    import csv
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    for k, path in enumerate(csvs):
+        with open(path, newline="") as f:
+            rows = list(csv.DictReader(f))
+        grains = {}
+        cost = Path(path).with_name("bed_size_cost.csv")
+        if cost.exists():
+            with open(cost, newline="") as f:
+                grains = {(r["width_m"], r["depth_m"]): int(r["grains"]) for r in csv.DictReader(f) if r["grains"]}
+        for size in dict.fromkeys((r["width_m"], r["depth_m"]) for r in rows):
+            sel = [r for r in rows if (r["width_m"], r["depth_m"]) == size]
+            n = grains.get(size) or max(int(r["awake"]) for r in sel)
+            label = f"{size[0]} x {size[1]} m ({n} grains)" + (f", {engines[k]}" if engines else "")
+            ax.plot([1000 * float(r["t_s"]) for r in sel], [int(r["awake"]) / n for r in sel], marker=".", label=label)
+    ax.set_xlabel("time after release (ms)")
+    ax.set_ylabel("awake fraction of the bed")
+    ax.set_ylim(0, 1.05)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", required=True, help="output folder")
@@ -78,6 +111,8 @@ def main(argv=None) -> int:
     ap.add_argument("--engine", choices=("pymunk", "reference"), default="pymunk",
                     help="engine (default pymunk; --dt is pymunk's, the reference takes its own)")
     ap.add_argument("--freeze", action="store_true", help="also run every bed with the frozen far bed")
+    ap.add_argument("--plot", default=None, help="only draw OUT/awake.png from these awake.csv files (comma-separated)")
+    ap.add_argument("--labels", default=None, help="with --plot: a label per file (comma-separated), e.g. the engines")
     ap.add_argument("--sizes", default=None, help="WxD,WxD,... in m (default: 0.25x0.15 .. 1x0.15, 0.25x0.6)")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -96,6 +131,17 @@ def main(argv=None) -> int:
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.plot:
+        csvs = a.plot.split(",")
+        labels = a.labels.split(",") if a.labels else None
+        if labels is not None and len(labels) != len(csvs):
+            ap.error(f"--labels needs one label per --plot file ({len(csvs)}), got {len(labels)}")
+        missing = [c for c in csvs if not Path(c).is_file()]
+        if missing:
+            ap.error(f"--plot: no such file: {', '.join(missing)}")
+        plot_awake(csvs, out / "awake.png", labels)
+        study.done(__file__, t0, [out / "awake.png"])
+        return 0
     rows, awake_rows = [], []
     for w, d in sizes:
         for freeze in ((False, True) if a.freeze else (False,)):
@@ -123,7 +169,11 @@ def main(argv=None) -> int:
             print(f"{r['width_m']:.2f} x {r['depth_m']:.2f} m{' frozen' if freeze else ''} costs "
                   f"x{r['cpu_per_sim_s'] / base:.2f} the {ok[0]['width_m']:.2f} x {ok[0]['depth_m']:.2f} m bed per "
                   f"simulated second")
-    study.done(__file__, t0, [out / "bed_size_cost.csv"])
+    written = [out / "bed_size_cost.csv"]
+    if awake_rows:
+        plot_awake([out / "awake.csv"], out / "awake.png")
+        written += [out / "awake.csv", out / "awake.png"]
+    study.done(__file__, t0, written)
     return 0
 
 

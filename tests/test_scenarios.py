@@ -270,4 +270,5 @@ def test_bed_size_cost(tmp_path):
     _, awake = read_csv(out / "awake.csv")
     grains = {r["width_m"]: int(r["grains"]) for r in rows}
     assert len(awake) >= 2 * 2 and all(0 <= int(a["awake"]) <= grains[a["width_m"]] for a in awake)
+    assert (out / "awake.png").stat().st_size > 1000
     assert "per simulated second" in stdout
