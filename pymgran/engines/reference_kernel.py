@@ -195,8 +195,8 @@ def _pair_contact(p, pl, k, i, j, friction, dt_t, moving):
 def _contacts(p, walls, pl, friction, dt_t):
     """Wall and pair contact forces into p.force / p.torque / p.load (assigned, not added).
     A frozen grain starts from its held sums; pairs of two frozen grains are skipped.
-    (The loops spell out _wall_contact and _pair_contact: through those inlined helpers
-    this pass ran 2.7x slower.)"""
+    (The pair loop spells out _pair_contact: through that inlined helper this pass ran
+    2.7x slower.)"""
     x, v, w, f, tq, rad, load_, fr = p.pos, p.vel, p.omega, p.force, p.torque, p.radius, p.load, p.frozen
     n = x.shape[0]
     width = walls.width
@@ -220,43 +220,7 @@ def _contacts(p, walls, pl, friction, dt_t):
                 walls.ft[i, 1] = 0.0
                 walls.ft[i, 2] = 0.0
             continue
-        fxi = 0.0
-        fyi = 0.0
-        tqi = 0.0
-        load = 0.0
-        for s in range(3):
-            if s == 0:
-                delta = r - x[i, 0]
-                nx, ny = -1.0, 0.0
-            elif s == 1:
-                delta = x[i, 0] + r - width
-                nx, ny = 1.0, 0.0
-            else:
-                delta = r - x[i, 1]
-                nx, ny = 0.0, -1.0
-            if delta <= 0.0:
-                walls.ft[i, s] = 0.0
-                continue
-            fn = normal_force(walls.k_n[i], walls.alpha[i], delta, v[i, 0] * nx + v[i, 1] * ny)
-            fx = -fn * nx
-            fy = -fn * ny
-            if friction:
-                tx = -ny
-                ty = nx
-                vt = v[i, 0] * tx + v[i, 1] * ty + w[i] * r
-                kt = KT_RATIO * 1.5 * walls.k_n[i] * math.sqrt(delta)
-                fe, tot = _tangential(walls.ft[i, s], vt, kt, walls.alpha[i], walls.mu[i] * fn, dt_t)
-                walls.ft[i, s] = fe
-                fx += tot * tx
-                fy += tot * ty
-                tqi += r * tot
-            fxi += fx
-            fyi += fy
-            load += math.sqrt(fx * fx + fy * fy)
-        f[i, 0] = fxi
-        f[i, 1] = fyi
-        tq[i] = tqi
-        load_[i] = load
+        f[i, 0], f[i, 1], tq[i], load_[i] = _wall_contact(p, walls, i, friction, dt_t)
     # -- pairs of the Verlet list
     start, nbr, kn, al, mu, ft = pl.start, pl.nbr, pl.k_n, pl.alpha, pl.mu, pl.ft
     for i in range(n):
