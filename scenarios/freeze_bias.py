@@ -15,7 +15,10 @@ Beds: ``--bed small`` (default) the cross-check's 8 x 8 cm beds (tests/test_cros
 Numerics: the scene default (pymunk 1e-4 s, 60 iterations) or ``--fast`` (2.5e-4 s, 30).
 
 Writes OUT/freeze_bias.csv (every run, appended as runs finish: a run that fails midway
-loses nothing already run) and OUT/summary.txt (the table).
+loses nothing already run; run again, the script skips the runs the CSV holds and
+summarises them all) and OUT/summary.txt (the table). A run that goes unstable is a row
+with stop_reason "unstable: ..." and no depth; its seed's pair is left out of the table,
+which counts such runs.
 Run:  nice -n 10 python scenarios/freeze_bias.py --seeds 8 --out renders/freeze_bias
       python scenarios/freeze_bias.py --quick --out /tmp/fb   (smoke test: seed 0, the bead, small bed)
 """
@@ -86,15 +89,34 @@ def run_one(task):
     from pymgran.bed import get_bed
     from pymgran.simulate import simulate
 
+    from pymgran.errors import StabilityError
+
     sc = make_scene(label, seed, freeze, bed_kind, fast)
     log = AwakeLog(sc.run.sample_hz, freeze)
     t = time.perf_counter()
-    res = simulate(sc, None, bed=get_bed(sc), observers=[log], progress=False)
+    try:
+        res = simulate(sc, None, bed=get_bed(sc), observers=[log], progress=False)
+    except StabilityError as exc:
+        return dict(scene=label, seed=seed, freeze=int(freeze), final_depth_m=math.nan, final_tilt_deg=math.nan,
+                    stop_reason=f"unstable: {exc}", stop_time_s=math.nan, steps=0,
+                    wall_time_s=time.perf_counter() - t, frozen_fraction_mean=math.nan, bed_particles=0, awake="")
     return dict(scene=label, seed=seed, freeze=int(freeze), final_depth_m=res["final_depth_m"],
                 final_tilt_deg=res["final_tilt_deg"], stop_reason=res["stop_reason"], stop_time_s=res["stop_time_s"],
                 steps=res["steps"], wall_time_s=time.perf_counter() - t,
                 frozen_fraction_mean=res["frozen_fraction_mean"], bed_particles=res["bed_particles"],
                 awake=" ".join(f"{a}:{b}" for a, b in log.rows))
+
+
+def read_rows(path) -> list[dict]:
+    """The runs a freeze_bias.csv holds, with their numbers as numbers (blank: None)."""
+    def num(v, kind=float):
+        return None if v in ("", "None") else kind(v)
+
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    return [dict(r, seed=int(r["seed"]), freeze=int(r["freeze"]), final_depth_m=num(r["final_depth_m"]),
+                 final_tilt_deg=num(r["final_tilt_deg"]), wall_time_s=float(r["wall_time_s"]),
+                 frozen_fraction_mean=num(r["frozen_fraction_mean"])) for r in rows]
 
 
 def paired(rows, key):
@@ -103,23 +125,25 @@ def paired(rows, key):
     d = [by[(s, 1)] - by[(s, 0)] for s, f in by if f == 1 and (s, 0) in by
          and by[(s, 1)] is not None and by[(s, 0)] is not None]
     d = np.array(d, float)
+    d = d[np.isfinite(d)]   # a pair with an unstable run (no depth) is left out
     if len(d) == 0:
         return math.nan, math.nan, 0
     return float(d.mean()), float(d.std(ddof=1) / math.sqrt(len(d))) if len(d) > 1 else math.nan, len(d)
 
 
 def summary(rows) -> list[str]:
-    lines = ["scene        n  y_F off (cm)  dy_F frozen-off (cm)    (%)    dtilt (deg)     speedup  frozen"]
+    lines = ["scene        n  y_F off (cm)  dy_F frozen-off (cm)    (%)    dtilt (deg)     speedup  frozen  unstable"]
     for label in dict.fromkeys(r["scene"] for r in rows):
         mine = [r for r in rows if r["scene"] == label]
-        off = np.mean([r["final_depth_m"] for r in mine if not int(r["freeze"])])
+        bad = sum(str(r["stop_reason"]).startswith("unstable") for r in mine)
+        off = np.nanmean([r["final_depth_m"] for r in mine if not int(r["freeze"])])
         dy, sy, n = paired(mine, "final_depth_m")
         dt, st, _ = paired(mine, "final_tilt_deg") if label.startswith(("rigid", "flex")) else (math.nan,) * 3
         wall = {(r["seed"], int(r["freeze"])): r["wall_time_s"] for r in mine}
         ratio = [wall[(s, 0)] / wall[(s, 1)] for s, f in wall if f == 1 and (s, 0) in wall]
-        frac = np.mean([r["frozen_fraction_mean"] for r in mine if int(r["freeze"])])
+        frac = np.nanmean([r["frozen_fraction_mean"] for r in mine if int(r["freeze"])])
         lines.append(f"{label:11s} {n:2d}  {off * 100:8.2f}     {dy * 100:+6.2f} +- {sy * 100:4.2f}    {dy / off * 100:+5.1f}"
-                     f"   {dt:+6.1f} +- {st:4.1f}   x{np.mean(ratio):5.2f}   {frac:5.2f}")
+                     f"   {dt:+6.1f} +- {st:4.1f}   x{np.mean(ratio):5.2f}   {frac:5.2f}  {bad:5d}")
     return lines
 
 
@@ -144,11 +168,16 @@ def main(argv=None) -> int:
     seeds = [args.first_seed] if args.quick else list(range(args.first_seed, args.first_seed + args.seeds))
     for seed in seeds:   # settle each bed once, before the workers share the cache
         get_bed(make_scene(scenes[0], seed, False, args.bed, args.fast))
-    tasks = [(label, seed, freeze, args.bed, args.fast) for label in scenes for seed in seeds for freeze in (False, True)]
     t0 = time.perf_counter()
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "freeze_bias.csv")
     new = not os.path.exists(path)
+    done = [] if new else read_rows(path)
+    have = {(r["scene"], r["seed"], r["freeze"]) for r in done}
+    tasks = [(label, seed, freeze, args.bed, args.fast) for label in scenes for seed in seeds for freeze in (False, True)
+             if (label, seed, int(freeze)) not in have]
+    if done:
+        print(f"freeze_bias: {len(done)} runs already in {path}, {len(tasks)} to run", flush=True)
     out = open(path, "a", newline="")
     writer = csv.DictWriter(out, COLUMNS)
     if new:
@@ -161,7 +190,7 @@ def main(argv=None) -> int:
         out.flush()
 
     try:
-        rows = map_tasks(run_one, tasks, workers=args.workers, each=each)
+        rows = done + list(map_tasks(run_one, tasks, workers=args.workers, each=each))
     finally:
         out.close()
     table = "\n".join(summary(rows))

@@ -253,6 +253,29 @@ def test_freeze_bias(tmp_path):
     frozen = next(r for r in rows if r["freeze"] == "1")
     assert 0 <= float(frozen["frozen_fraction_mean"]) < 1 and frozen["awake"].startswith("0:")
     assert "bead " in stdout and (out / "summary.txt").read_text().startswith("scene")
+    table = (out / "summary.txt").read_text()
+    again = run_script("freeze_bias", out, "--workers", "1")      # resumes: nothing left to run
+    assert "2 runs already in" in again and ", 0 to run" in again
+    assert len(read_csv(out / "freeze_bias.csv")[1]) == 2 and (out / "summary.txt").read_text() == table
+
+
+def test_freeze_bias_counts_an_unstable_run_and_leaves_its_pair_out(tmp_path):
+    """A run that goes unstable is a row that says so, and the table leaves its pair out."""
+    sys.path.insert(0, str(SCENARIOS))
+    import freeze_bias
+
+    rows = [dict(scene="bead", seed=0, freeze=0, final_depth_m=0.05, final_tilt_deg=None, stop_reason="rest",
+                 wall_time_s=2.0, frozen_fraction_mean=None),
+            dict(scene="bead", seed=0, freeze=1, final_depth_m=0.049, final_tilt_deg=None, stop_reason="rest",
+                 wall_time_s=1.0, frozen_fraction_mean=0.5),
+            dict(scene="bead", seed=1, freeze=0, final_depth_m=0.06, final_tilt_deg=None, stop_reason="rest",
+                 wall_time_s=2.0, frozen_fraction_mean=None),
+            dict(scene="bead", seed=1, freeze=1, final_depth_m=float("nan"), final_tilt_deg=float("nan"),
+                 stop_reason="unstable: at step 9", wall_time_s=1.0, frozen_fraction_mean=float("nan"))]
+    mean, _, n = freeze_bias.paired(rows, "final_depth_m")
+    assert n == 1 and abs(mean + 0.001) < 1e-12
+    line = freeze_bias.summary(rows)[1].split()
+    assert line[0] == "bead" and line[1] == "1" and line[-1] == "1"
 
 
 def test_bed_size_cost(tmp_path):
