@@ -124,8 +124,9 @@ def expected_impact_speed(scene, layout=None) -> float:
 
 
 def pair_models(scene, layout=None, *, has_bed: bool = True) -> dict[str, PairModel]:
-    """The contact pairs the scene can produce (intruder-intruder only for jets of
-    more than one bead: rod beads never touch each other), with their constants."""
+    """The contact pairs the scene can produce (intruder-intruder for jets of more than
+    one bead and flexible chains of more than two: a rigid rod's beads never touch each
+    other, a chain's neighbours are held by their bond), with their constants."""
     eps, mat, cell = scene.materials.eps, scene.intruder_material, scene.cell
     num = scene.reference
     v_intr = expected_impact_speed(scene, layout)
@@ -141,7 +142,8 @@ def pair_models(scene, layout=None, *, has_bed: bool = True) -> dict[str, PairMo
     if has_bed:
         wanted += [("eps", "eps", v_grain), ("eps", "wall", v_grain), ("intruder", "eps", v_intr)]
     wanted.append(("intruder", "wall", v_intr))
-    if scene.intruder.kind == "jet" and scene.intruder.n > 1:
+    kind, n = scene.intruder.kind, scene.intruder.n
+    if (kind == "jet" and n > 1) or (kind == "flexible" and n > 2):
         wanted.append(("intruder", "intruder", v_intr))
     out = {}
     for a, b, v in wanted:

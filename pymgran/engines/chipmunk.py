@@ -87,20 +87,17 @@ def add_walls(space: pymunk.Space, cell, bead_diameter: float) -> None:
     space.add(*segs)
 
 
-def add_discs(space, pos, radius, mass, friction, elasticity, group: int = 0):
+def add_discs(space, pos, radius, mass, friction, elasticity):
     """One dynamic body with one circle per disc (the bed, jets, flexible rods).
     friction, elasticity: the same-material pair values (each shape gets the root)."""
     friction, elasticity = math.sqrt(friction), math.sqrt(elasticity)
     bodies = []
-    filt = pymunk.ShapeFilter(group=group) if group else None
     for p, r, m in zip(pos, radius, mass):
         b = pymunk.Body(float(m), pymunk.moment_for_circle(float(m), 0, float(r)))
         b.position = (float(p[0]), float(p[1]))
         c = pymunk.Circle(b, float(r))
         c.friction = friction
         c.elasticity = elasticity
-        if filt is not None:
-            c.filter = filt
         space.add(b, c)
         bodies.append(b)
     return bodies
@@ -489,8 +486,7 @@ class PymunkEngine(Engine):
             k_v = np.array([lay.bead_beta.sum() / body.mass])
             k_w = np.array([lay.bead_beta[0] * (offsets ** 2).sum() / moment])
             return [body], k_v, k_w
-        group = 1 if kind == "flexible" else 0
-        bodies = add_discs(space, lay.pos, lay.radius, lay.bead_mass, mat.friction, mat.elasticity, group)
+        bodies = add_discs(space, lay.pos, lay.radius, lay.bead_mass, mat.friction, mat.elasticity)
         for b, v in zip(bodies, np.broadcast_to(lay.velocity, (len(bodies), 2))):
             b.velocity = (float(v[0]), float(v[1]))
             b.angle = lay.angle
@@ -501,14 +497,17 @@ class PymunkEngine(Engine):
 
     def _join_chain(self, bodies, mat):
         """A pivot at each contact point plus a damped rotary spring of rest angle 0
-        (constants from intruder.rotary_spring, shared with the reference engine)."""
+        (constants from intruder.rotary_spring, shared with the reference engine). The
+        joined neighbours do not collide (collide_bodies False); the chain's other beads do."""
         k, c = rotary_spring(self.scene)
         joints = []
         for a, b in zip(bodies[:-1], bodies[1:]):
             contact = (a.position + b.position) / 2
             pivot = pymunk.PivotJoint(a, b, contact)
             pivot.error_bias = self.scene.pymunk.joint_error_bias
-            joints += [pivot, pymunk.DampedRotarySpring(a, b, 0.0, k, c)]
+            spring = pymunk.DampedRotarySpring(a, b, 0.0, k, c)
+            pivot.collide_bodies = spring.collide_bodies = False
+            joints += [pivot, spring]
         self.space.add(*joints)
         self.rotary_stiffness, self.rotary_damping = k, c
         return joints

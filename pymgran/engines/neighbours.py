@@ -2,7 +2,9 @@
 
 The list holds every pair (i, j), i < j, whose gap is below ``skin`` at build
 time, as CSR rows: the partners of i are nbr[start[i]:start[i+1]]. Pairs of one
-rod (group > 0 and equal) are left out: rod beads never touch each other.
+rigid rod (group > 0 and equal) are left out (its beads never move apart), and of
+one flexible chain (group < 0 and equal) the neighbours i, i + 1 (their bond holds
+them): a bent chain's other beads touch each other.
 A pair that is not in the list cannot touch before some particle has moved
 skin / 2 since the build, which is when the engine rebuilds.
 
@@ -51,7 +53,8 @@ def _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, nbr, fillpos
                     j = order[q]
                     if j <= i:
                         continue
-                    if group[i] > 0 and group[i] == group[j]:
+                    g = group[i]
+                    if g != 0 and g == group[j] and (g > 0 or j == i + 1):
                         continue
                     dx = x[j, 0] - x[i, 0]
                     dy = x[j, 1] - x[i, 1]
@@ -67,7 +70,8 @@ def _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, nbr, fillpos
 @njit(cache=True)
 def build_verlet_list(x, rad, group, mat, skin, tables, old):
     """The PairList of the discs at x (m) with radii rad (m): every pair whose gap is
-    below skin (m), except pairs of one rod (group > 0 and equal); constants from
+    below skin (m), except pairs of one rigid rod (group > 0 and equal) and neighbours
+    of one flexible chain (group < 0 and equal, j = i + 1); constants from
     tables (PairTables) by material id mat; tangential forces carried over from old."""
     n = x.shape[0]
     rmax = 0.0

@@ -14,8 +14,9 @@ pymunk engine; it reads the same Scene and returns the same State.
   tangential force.
 * Rigid rod: one rigid body (moment intruder.rigid_rod_moment). Flexible rod:
   rotating beads held at their rims by stiff damped bonds (fastest mode as fast
-  as the stiffest contact, 0.5 of critical damping) and bent by the rotary
-  springs of intruder.rotary_spring; rod beads never touch each other.
+  as the stiffest contact but the chain's own, 0.5 of critical damping) and bent by
+  the rotary springs of intruder.rotary_spring; a rigid rod's beads never touch each
+  other, a chain's beads touch all but their bonded neighbours (neighbours.py).
 * Integrator: reference_kernel.py (velocity Verlet; the half kick is exact for
   the wall damping). Neighbours: a Verlet list (neighbours.py) with skin
   reference.skin_m, rebuilt when some particle has moved skin / 2.
@@ -157,7 +158,7 @@ class ReferenceEngine(Engine):
         matid[nb:] = 1
         group = np.zeros(n, np.int64)
         if kind != "jet":
-            group[nb:] = 1
+            group[nb:] = 1 if kind == "rigid" else -1   # neighbours.py: a chain's non-neighbours touch
         dyn = np.ones(n, np.bool_)
         inv_m = 1.0 / mass
         rotates = num.friction or kind == "flexible"
@@ -209,7 +210,10 @@ class ReferenceEngine(Engine):
             bonds = np.arange(nb, nb + k - 1, dtype=np.int64)
             kr, cr = rotary_spring(scene)
             m_b = float(layout.bead_mass.min())
-            omega = math.pi / t_c_min           # the bond's fastest mode: as fast as the stiffest contact
+            # the bond's fastest mode: as fast as the stiffest contact other than the chain's own
+            # (bead on bead, only when it folds: it sets the step, not the bonds)
+            t_bond = min((t for name, t in times.items() if name != "intruder-intruder"), default=t_c_min)
+            omega = math.pi / t_bond
             kb = m_b * omega ** 2 / 6.0         # that mode: omega^2 = 6 kb / m (two beads, I = m r^2/2)
             cb = 2.0 * BOND_DAMPING_RATIO * math.sqrt(kb * m_b / 6.0)
             chain = Chain(bonds, float(kb), float(cb), float(kr), float(cr), float(layout.radius[0]))

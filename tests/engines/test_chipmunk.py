@@ -78,7 +78,7 @@ def test_rigid_rod_body():
     assert np.allclose(np.diff(pos[:, 1]), d) and np.allclose(pos[:, 0], pos[0, 0])
 
 
-def test_flexible_rod_joints_and_no_self_collision():
+def test_flexible_rod_joints_and_self_collision_of_non_neighbours():
     scene, eng = in_empty_cell(Intruder(kind="flexible", n=10))
     pivots = [c for c in eng.space.constraints if isinstance(c, pymunk.PivotJoint)]
     springs = [c for c in eng.space.constraints if isinstance(c, pymunk.DampedRotarySpring)]
@@ -86,13 +86,22 @@ def test_flexible_rod_joints_and_no_self_collision():
     k = joint_rotary_stiffness(4.7e-3, 1.3)
     assert all(s.stiffness == pytest.approx(k) and s.rest_angle == 0 for s in springs)
     assert sum(b.mass for b in eng.space.bodies) == pytest.approx(10 * 0.48e-3)
-    shapes = [s for b in eng.space.bodies for s in b.shapes]
-    groups = {s.filter.group for s in shapes}
-    assert groups == {1}  # one non-zero group: Chipmunk never collides shapes of one group
+    # the joined neighbours never collide (collide_bodies False), no filter group
+    assert not any(c.collide_bodies for c in pivots + springs)
+    assert {s.filter.group for b in eng.space.bodies for s in b.shapes} == {0}
     # touching beads of one rod produce no contact: after a step nothing has pushed them apart
     eng.step(10)
     gaps = np.linalg.norm(np.diff(eng.state().intruder_pos, axis=0), axis=1)
     assert np.allclose(gaps, 4.7e-3, rtol=1e-3)
+    # a bead folded onto its neighbour's neighbour is in contact with it (a chain cannot
+    # pass through itself)
+    rod = eng.intruder_bodies
+    b0, b2 = rod[0], rod[2]
+    b2.position = b0.position + (0.6 * 4.7e-3, 0.0)
+    eng.space.step(eng.dt)
+    touching = set()
+    b0.each_arbiter(lambda arb: touching.update(s.body for s in arb.shapes))
+    assert b2 in touching and rod[1] not in touching
 
 
 def test_joint_check_reads_the_pivots_anchors_on_a_bent_rod():

@@ -184,3 +184,27 @@ def test_the_interface_imports_no_engine():
             "print(sorted(m for m in sys.modules if m.startswith('pymgran.engines.')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "['pymgran.engines.base']"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_folding_flexible_rod_does_not_pass_through_itself(engine):
+    """The rod of 15 from H0 = 0.15 m into the 8 x 8 cm bed of seed 9 folds on itself
+    (pymunk: beads 6 and 14 come within 1.03 d). When a chain's beads never collided,
+    bead 7 went into bead 14 by 144 % of a radius at 0.09 s and the guard stopped the
+    run. Now the run ends at rest and no two beads of the rod that are not neighbours
+    come closer than 0.9 d."""
+    from pymgran import api
+    from pymgran.scene import Bed, Cell, RunControl
+
+    scene = Scene(intruder=Intruder(kind="flexible", n=15), drop=Drop(h0_m=0.15), engine=engine,
+                  cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08, seed=9),
+                  run=RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4))
+    run = api.run(scene)
+    assert run.result["stop_reason"] == "rest"
+    d = scene.intruder_material.diameter_m
+    i, j = np.triu_indices(15, 2)
+    gap = np.hypot(*(run.pos[:, j] - run.pos[:, i]).transpose(2, 0, 1)) / d
+    assert gap.min() > 0.9
+    if engine == "pymunk":
+        assert gap.min() < 1.1          # it did fold onto itself

@@ -18,7 +18,8 @@ def discs(n=300, seed=1, width=0.05):
     rad = rng.uniform(2.0e-3, 2.6e-3, n)
     mat = (rng.random(n) < 0.2).astype(np.int64)
     group = np.zeros(n, np.int64)
-    group[:5] = 1                      # a rod: its beads are never paired
+    group[:5] = 1                      # a rigid rod: its beads are never paired
+    group[5:12] = -1                   # a flexible chain: only its neighbours i, i + 1 are not
     return x, rad, group, mat
 
 
@@ -27,6 +28,8 @@ def brute_force(x, rad, group, skin):
     for i in range(len(x)):
         for j in range(i + 1, len(x)):
             if group[i] > 0 and group[i] == group[j]:
+                continue
+            if group[i] < 0 and group[i] == group[j] and j == i + 1:
                 continue
             if np.hypot(*(x[j] - x[i])) < rad[i] + rad[j] + skin:
                 out.add((i, j))
@@ -95,3 +98,18 @@ def test_a_runaway_particle_and_a_tall_sparse_world_still_give_the_right_list():
     z = np.zeros(4, np.int64)
     assert (90.0 / (2 * 2.35e-3)) ** 2 > MAX_CELLS
     assert pairs_of(build_verlet_list(tall, r, z, z, 1e-4, TABLES, empty_pair_list())) == {(0, 1)}
+
+
+def test_a_folded_chain_touches_itself_but_not_its_bonded_neighbours():
+    """Seven chain beads (group -1) in a tight zigzag and a rigid rod's three (group 1):
+    every chain pair but i, i + 1 within reach is listed; no rigid pair is."""
+    d = 4.7e-3
+    chain = np.array([[0, 0], [d, 0], [d, d], [0, d], [0, 2 * d], [d, 2 * d], [d, 3 * d]], float) + 0.01
+    rigid = np.array([[0.03, 0.01], [0.03 + d, 0.01], [0.03 + 2 * d, 0.01]])
+    x = np.vstack([chain, rigid])
+    rad = np.full(len(x), d / 2)
+    group = np.array([-1] * 7 + [1] * 3, np.int64)
+    pl = build_verlet_list(x, rad, group, np.ones(len(x), np.int64), 1e-4, TABLES, empty_pair_list())
+    got = pairs_of(pl)
+    assert got == brute_force(x, rad, group, 1e-4)
+    assert (0, 3) in got and (2, 5) in got and (3, 4) not in got and not any(i >= 7 for i, _ in got)

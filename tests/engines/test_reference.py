@@ -136,8 +136,11 @@ def test_material_map_round_trip_and_e_of_v():
     assert back["eps"] == pytest.approx(scene.materials.eps.elasticity, abs=1e-4)
     assert back["intruder"] == pytest.approx(scene.materials.steel.elasticity, abs=1e-3)
     assert back["wall"] == pytest.approx(scene.cell.wall_elasticity, abs=1e-3)
-    # rods: no intruder-intruder contact
+    # a rigid rod: no intruder-intruder contact; a flexible chain of more than two: its
+    # non-neighbours touch when it folds (engines/neighbours.py)
     assert "intruder-intruder" not in material_map.pair_models(Scene(intruder=Intruder(kind="rigid", n=5)))
+    assert "intruder-intruder" not in material_map.pair_models(Scene(intruder=Intruder(kind="flexible", n=2)))
+    assert "intruder-intruder" in material_map.pair_models(Scene(intruder=Intruder(kind="flexible", n=5)))
 
 
 # --------------------------------------------------------------------- time step
