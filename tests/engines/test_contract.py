@@ -187,13 +187,14 @@ def test_the_interface_imports_no_engine():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("engine", ENGINES)
-def test_a_folding_flexible_rod_does_not_pass_through_itself(engine):
-    """The rod of 15 from H0 = 0.15 m into the 8 x 8 cm bed of seed 9 folds on itself
-    (pymunk: beads 6 and 14 come within 1.03 d). When a chain's beads never collided,
+def test_a_folding_flexible_rod_does_not_pass_through_itself():
+    """The rod of 15 from H0 = 0.15 m into the 8 x 8 cm bed of seed 9 folds on itself in
+    pymunk (beads 6 and 14 come within 1.03 d). When a chain's beads never collided,
     bead 7 went into bead 14 by 144 % of a radius at 0.09 s and the guard stopped the
     run. Now the run ends at rest and no two beads of the rod that are not neighbours
-    come closer than 0.9 d."""
+    come closer than 0.9 d. (The reference's rule: tests/engines/test_neighbours.py; on
+    this bed its rod ends at 6.57 cm against pymunk's 6.50, folding less tightly.)"""
+    engine = "pymunk"
     from pymgran import api
     from pymgran.scene import Bed, Cell, RunControl
 
@@ -205,6 +206,4 @@ def test_a_folding_flexible_rod_does_not_pass_through_itself(engine):
     d = scene.intruder_material.diameter_m
     i, j = np.triu_indices(15, 2)
     gap = np.hypot(*(run.pos[:, j] - run.pos[:, i]).transpose(2, 0, 1)) / d
-    assert gap.min() > 0.9
-    if engine == "pymunk":
-        assert gap.min() < 1.1          # it did fold onto itself
+    assert 0.9 < gap.min() < 1.1          # it folded onto itself, and did not pass through
