@@ -116,6 +116,17 @@ def forces_tallied(p, walls, pl, rigid, chain, friction, dt_t, tally):
 
 
 @njit(cache=True, inline="always")
+def _wall_overlap(x, r, width, s):
+    """Overlap (m) and outward normal of a disc at x, radius r, with wall s (0 left x = 0,
+    1 right x = width, 2 floor y = 0), as forces() takes them."""
+    if s == 0:
+        return r - x[0], -1.0, 0.0
+    if s == 1:
+        return x[0] + r - width, 1.0, 0.0
+    return r - x[1], 0.0, -1.0
+
+
+@njit(cache=True, inline="always")
 def _wall_contact(p, walls, i, friction, dt_t):
     """Particle i's contact forces from the three flat walls: (fx, fy, torque, load);
     updates its tangential histories walls.ft[i] by dt_t (s)."""
@@ -124,16 +135,8 @@ def _wall_contact(p, walls, i, friction, dt_t):
     fyi = 0.0
     tqi = 0.0
     load = 0.0
-    for s in range(3):   # left (n = -x), right (n = +x), floor (n = -y); t = (-n_y, n_x)
-        if s == 0:
-            delta = r - x[i, 0]
-            nx, ny = -1.0, 0.0
-        elif s == 1:
-            delta = x[i, 0] + r - walls.width
-            nx, ny = 1.0, 0.0
-        else:
-            delta = r - x[i, 1]
-            nx, ny = 0.0, -1.0
+    for s in range(3):   # t = (-n_y, n_x)
+        delta, nx, ny = _wall_overlap(x[i], r, walls.width, s)
         if delta <= 0.0:
             walls.ft[i, s] = 0.0
             continue

@@ -35,7 +35,7 @@ from numba import njit
 from ..contact import normal_force
 from .reference_kernel import (KT_RATIO, RB_DECAY_V, RB_DECAY_W, RB_FX, RB_FY, RB_GLASS_FMAX, RB_INV_INERTIA,
                                RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_TORQUE, RB_VX, RB_VY,
-                               RB_X, RB_Y, _coulomb, run)
+                               RB_X, RB_Y, _coulomb, _wall_overlap, run)
 
 #: the book's slots, J: glass viscous (bed, intruder), glass static (bed, intruder), normal
 #: dashpots, energy given to tangential forces, bond and rotary dashpots
@@ -151,17 +151,6 @@ def _tangential_force(fe, vt_h, gam, lim):
     if abs(tot) > lim:
         tot = math.copysign(lim, tot)
     return tot
-
-
-@njit(cache=True, inline="always")
-def _wall_overlap(x, r, width, s):
-    """Overlap (m) and outward normal of a disc at x, radius r, with wall s (0 left x = 0,
-    1 right x = width, 2 floor y = 0), as the kernel's forces() takes them."""
-    if s == 0:
-        return r - x[0], -1.0, 0.0
-    if s == 1:
-        return x[0] + r - width, 1.0, 0.0
-    return r - x[1], 0.0, -1.0
 
 
 @njit(cache=True)
