@@ -195,7 +195,8 @@ class ReferenceEngine(Engine):
             V = (vel0 * layout.bead_mass[:, None]).sum(axis=0) / M
             r = layout.pos - com
             rr = (layout.bead_mass * (r ** 2).sum(axis=1)).sum()
-            W = float((layout.bead_mass * (r[:, 0] * (vel0[:, 1] - V[1]) - r[:, 1] * (vel0[:, 0] - V[0]))).sum() / rr)
+            L = float((layout.bead_mass * (r[:, 0] * (vel0[:, 1] - V[1]) - r[:, 1] * (vel0[:, 0] - V[0]))).sum())
+            W = L / rr if rr > 0 else 0.0   # one bead: its velocity carries no spin
             k_v = layout.bead_beta.sum() / M
             k_w = layout.bead_beta[0] * (rb_off ** 2).sum() / inertia
             rb[[RB_X, RB_Y, RB_ANGLE, RB_VX, RB_VY, RB_OMEGA]] = [com[0], com[1], layout.angle, V[0], V[1], W]

@@ -180,6 +180,16 @@ def test_damped_fall_matches_the_analytic_solution(dt):
     assert fallen == pytest.approx(exact, abs=2 * 9.81 * dt * eng.time + 1e-12)
 
 
+def test_rigid_rod_of_one_bead_falls_like_a_loose_bead():
+    """N = 1 rigid: one body whose spin is zero (no lever arm), not 0/0."""
+    scene, eng = empty_cell_engine(Intruder(kind="rigid", n=1), vel=[0.0, -0.3])
+    assert eng.rigid_body()["omega"] == 0.0
+    k = scene.intruder_material.wall_damping_kg_s / scene.intruder.rigid_bead_mass_kg
+    eng.step(int(round(0.05 / eng.dt)))
+    v = -eng.state().intruder_vel[0, 1]
+    assert v == pytest.approx(damped_velocity(0.3, 9.81, k, eng.time), rel=1e-9)
+
+
 def test_bead_rests_on_the_floor_with_the_hertz_overlap():
     scene, eng = empty_cell_engine(Intruder(kind="jet", rows=1, columns=1), h=1e-4)
     eng.step(int(0.2 / eng.dt))
