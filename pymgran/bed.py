@@ -386,7 +386,15 @@ def friction_for_phi(target: float) -> float:
 
 
 def get_bed(scene, use_cache: bool = True) -> BedState:
-    """The bed of a scene: its file, else the cache, else a newly settled one (then cached)."""
+    """The bed of a scene: its file, else the cache, else a newly settled one (then
+    cached); as scene.engine starts from it (Engine.prepare_bed: the reference engine's
+    is relaxed under its Hertz contacts)."""
+    from .engines import engine_class
+
+    return engine_class(scene.engine).prepare_bed(scene, _settled_bed(scene, use_cache), use_cache=use_cache)
+
+
+def _settled_bed(scene, use_cache: bool) -> BedState:
     if scene.bed.file is not None:
         bed = load_bed(scene.bed.file)
         if abs(bed.walls[1] - scene.cell.width_m) > 1e-9:

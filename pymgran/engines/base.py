@@ -67,7 +67,8 @@ class IntruderForces:
 class Engine:
     """What every engine offers; the optional parts are declared here, off by default.
 
-    Required: name, dt (s), time (s), steps, bed_count, step(n), state(bed).
+    Required: name, dt (s), time (s), steps, bed_count, step(n), state(bed); prepare_bed
+    (the bed at rest under the engine's contacts, default as it is).
     Optional: a known stability bound of dt (stability_bound, s; inf when the
     engine knows none); freezing bed grains (supports_freezing), for the rule of
     freezing.py: set_frozen, frozen, the bulk reads of the last step's contact
@@ -96,6 +97,12 @@ class Engine:
     supports_forces: bool = False
     #: True if enable_energy_ledger / energy_ledger are implemented (observers/ledger.py)
     supports_energy_ledger: bool = False
+
+    @classmethod
+    def prepare_bed(cls, scene, bed, use_cache: bool = True):
+        """The bed (bed.BedState) as this engine starts from it: at rest under its own
+        contact law (bed.get_bed returns it; default: the bed as it is)."""
+        return bed
 
     def step(self, n: int = 1) -> None:
         """Advance n fixed steps of dt."""

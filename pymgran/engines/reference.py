@@ -28,84 +28,33 @@ Why this design (numba, costs): docs/model.md.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
 import numpy as np
 
+from ..bed import free_surface
 from ..contact import stiffness
-from ..freefall import relax_factor
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from ..material_map import pair_models
 from ..forces import rigid_share
 from .base import Engine, IntruderForces, State
-from .neighbours import PairTables, build_verlet_list, empty_pair_list
+from .neighbours import PairList, PairTables, build_verlet_list, empty_pair_list
+from .reference_relax import relax_bed, settle_bed, settled_contacts
 from .reference_ledger import (BOOK_SIZE, BONDS, NORMAL, STATIC_BED, STATIC_INTR, TANGENTIAL, VISC_BED, VISC_INTR,
                                run_booked, spin, stored)
 from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
                                RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA,
                                RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
-                               Tally, Walls, forces, hold_frozen, place_rigid, run, run_frozen)
+                               Tally, Walls, forces, half_kick_factors, hold_frozen, new_tally, no_rod, not_frozen, place_rigid,
+                               run, run_frozen)
 
 #: damping ratio of the fastest mode of a flexible rod's bonds
 BOND_DAMPING_RATIO = 0.5
 #: the stability bound of the bond mode is taken with this safety factor
 BOND_BOUND_FACTOR = 0.8
-#: relaxing a pymunk-settled bed (relax_bed): duration, drag rate, speed scale of its overlaps
-RELAX_S = 0.02
-RELAX_RATE_S = 2000.0
-RELAX_SPEED_M_S = 3.0
-
-
-def _half_kick_factors(k, h):
-    """(D, h phi) of the half kick over h (s) at damping rate k (1/s)."""
-    k = np.asarray(k, dtype=float)
-    return np.exp(-k * h), h * relax_factor(k, h)
-
-
-def _tally(k: int) -> Tally:
-    """A force tally for k intruder beads, zeroed (k = 0: recording off)."""
-    return Tally(np.zeros((k, 3)), np.zeros((k + 1 if k else 0, 3)))
-
-
-def _not_frozen(n: int) -> dict:
-    """Particles' freezing fields for n discs, none frozen."""
-    return dict(frozen=np.zeros(n, np.bool_), held_force=np.zeros((n, 2)), held_torque=np.zeros(n),
-                held_load=np.zeros(n))
-
-
-def _no_rod():
-    return Rigid(np.zeros(RB_SIZE), -1, np.zeros((0, 2))), Chain(np.zeros(0, np.int64), 0.0, 0.0, 0.0, 0.0, 0.0)
-
-
-def relax_bed(pos, radius, mass, pairs, width, g, friction, skin):
-    """The bed under this engine's own contact law: a pymunk-settled bed overlaps by
-    up to ~2 % of a diameter (Chipmunk's slop and bias), which Hertz springs would
-    turn into a popping bed. The grains are relaxed for RELAX_S under gravity with a
-    strong drag (RELAX_RATE_S, 1/s: faster than the contact vibrations) and returned
-    at rest; they move by about the overlaps (tens of micrometres)."""
-    n = len(radius)
-    pe, pw = pairs["eps-eps"], pairs["eps-wall"]
-    t_c = min(pe.contact_time(RELAX_SPEED_M_S), pw.contact_time(RELAX_SPEED_M_S))
-    dt = t_c / 20
-    x = np.array(pos, float)
-    decay, kick = _half_kick_factors(np.full(n, RELAX_RATE_S), 0.5 * dt)
-    p = Particles(pos=x, vel=np.zeros((n, 2)), angle=np.zeros(n), omega=np.zeros(n), force=np.zeros((n, 2)),
-                  torque=np.zeros(n), inv_mass=1.0 / mass,
-                  inv_inertia=2.0 / (mass * radius ** 2) if friction else np.zeros(n), radius=radius,
-                  material=np.zeros(n, np.int64), group=np.zeros(n, np.int64), moves=np.ones(n, np.bool_),
-                  decay=decay, kick=kick, pos_at_build=x.copy(), glass_const=np.zeros(n),
-                  glass_per_load=np.zeros(n), load=np.zeros(n), **_not_frozen(n))
-    tables = PairTables(*[np.full((2, 2), getattr(pe, a)) for a in ("E_star", "alpha", "mu")])
-    walls = Walls(np.array([stiffness(pw.E_star, r) for r in radius]), np.full(n, pw.alpha), np.full(n, pw.mu),
-                  np.zeros((n, 3)), float(width))
-    pl = build_verlet_list(x, radius, p.group, p.material, skin, tables, empty_pair_list())
-    rigid, chain = _no_rod()
-    forces(p, walls, pl, rigid, chain, bool(friction), 0.0)
-    run(int(round(RELAX_S / dt)), p, walls, pl, tables, rigid, chain, Numerics(dt, g, bool(friction), float(skin)),
-        _tally(0))
-    return x
 
 
 class ReferenceEngine(Engine):
@@ -144,7 +93,9 @@ class ReferenceEngine(Engine):
         mass = np.concatenate([bed.mass, layout.bead_mass]).astype(float)
         beta = np.concatenate([eps.wall_damping_kg_s * bed.mass / eps.mass_kg, layout.bead_beta]).astype(float)
         bed_pos = np.asarray(bed.pos, float).reshape(-1, 2)
-        if nb > 0:
+        # a bed settle_bed made starts with its contact history; any other is relaxed first
+        settled = settled_contacts(scene, bed_pos, bed.radius, bed.mass) if nb > 0 else None
+        if nb > 0 and settled is None:
             bed_pos = relax_bed(bed_pos, np.asarray(bed.radius, float), np.asarray(bed.mass, float), pairs,
                                 scene.cell.width_m, g, num.friction, num.skin_m)
         self.bed_start = bed_pos.copy()
@@ -206,7 +157,7 @@ class ReferenceEngine(Engine):
         self._k_v_body = (k_v, k_w) if kind == "rigid" else None
 
         # -- flexible rod bonds
-        chain = _no_rod()[1]
+        chain = no_rod()[1]
         if kind == "flexible" and k > 1:
             bonds = np.arange(nb, nb + k - 1, dtype=np.int64)
             kr, cr = rotary_spring(scene)
@@ -236,10 +187,10 @@ class ReferenceEngine(Engine):
         self.steps = 0
         self.rebuilds = 0
         h = 0.5 * dt
-        decay, kick = _half_kick_factors(beta / mass, h)
+        decay, kick = half_kick_factors(beta / mass, h)
         if kind == "rigid":
-            rb[RB_DECAY_V], rb[RB_KICK_V] = _half_kick_factors(k_v, h)
-            rb[RB_DECAY_W], rb[RB_KICK_W] = _half_kick_factors(k_w, h)
+            rb[RB_DECAY_V], rb[RB_KICK_V] = half_kick_factors(k_v, h)
+            rb[RB_DECAY_W], rb[RB_KICK_W] = half_kick_factors(k_w, h)
         rigid = Rigid(rb, rb_first, np.ascontiguousarray(rb_off, float))
         g_const, g_per_load = (np.array(a, float) for a in particle_limits(scene, bed.mass, layout.bead_mass))
         if kind == "rigid":   # the rod is one body: its beads' limits act on it (glass.py)
@@ -256,19 +207,34 @@ class ReferenceEngine(Engine):
         self.particles = Particles(pos=x, vel=v, angle=th, omega=w, force=np.zeros((n, 2)), torque=np.zeros(n),
                                    inv_mass=inv_m, inv_inertia=inv_I, radius=rad, material=matid, group=group,
                                    moves=dyn, decay=decay, kick=kick, pos_at_build=x.copy(), glass_const=g_const,
-                                   glass_per_load=g_per_load, load=np.zeros(n), **_not_frozen(n))
+                                   glass_per_load=g_per_load, load=np.zeros(n), **not_frozen(n))
         self.walls, self.tables, self.rigid, self.chain = walls, tables, rigid, chain
         self._frozen_all = self.particles.frozen   # frozen bed grains (set_frozen; the kernel wakes them)
         self._woke = np.zeros(n, np.bool_)
         self.numerics = Numerics(dt, float(g), self.friction, self.skin)
         if kind == "rigid":
             place_rigid(self.particles, rigid)
-        self._list = build_verlet_list(x, rad, group, matid, self.skin, tables, empty_pair_list())
+        history = empty_pair_list()
+        if settled is not None:   # the settled bed's tangential springs, carried into this list
+            history = PairList(settled.start, settled.nbr, settled.ft, settled.ft, settled.ft, settled.ft)
+            walls.ft[:nb] = settled.wall_ft
+        self._list = build_verlet_list(x, rad, group, matid, self.skin, tables, history)
         self.particles.pos_at_build[:] = x
         forces(self.particles, walls, self._list, rigid, chain, self.friction, 0.0)
-        self._tally = _tally(0)
+        self._tally = new_tally(0)
         self._tally_since = None   # (steps, bead positions) at the last read; None: not recording
         self._book = None          # the energy ledger's sums (reference_ledger.py); None: off
+
+    @classmethod
+    def prepare_bed(cls, scene, bed, use_cache: bool = True):
+        """The bed at rest under this engine's own dynamics (reference_relax.settle_bed): a
+        pymunk-settled bed expands by its overlaps (~1.7 mm at the top of a 0.5 m bed),
+        so its free surface is measured again."""
+        if len(bed) == 0:
+            return bed
+        x = settle_bed(scene, bed, cls, use_cache)
+        return dataclasses.replace(bed, pos=x, surface_y=free_surface(x, np.asarray(bed.radius, float),
+                                                                     scene.cell.width_m))
 
     # -- running ------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -348,7 +314,7 @@ class ReferenceEngine(Engine):
     def record_forces(self, on: bool = True) -> None:
         """Sum the intruder's impulses in the kernel every step (Tally): the contact part of
         the force kernel (before the bonds) and the static glass's velocity projections."""
-        self._tally = _tally(self.layout.count if on else 0)
+        self._tally = new_tally(self.layout.count if on else 0)
         self._tally_since = (self.steps, self._intruder()[0]) if on else None
 
     def read_forces(self) -> IntruderForces:

@@ -19,9 +19,11 @@ from __future__ import annotations
 import math
 from collections import namedtuple
 
+import numpy as np
 from numba import njit
 
 from ..contact import normal_force
+from ..freefall import relax_factor
 from .neighbours import build_verlet_list
 
 #: tangential spring stiffness / tangent normal stiffness (friction on)
@@ -64,6 +66,29 @@ Tally = namedtuple("Tally", "contact static")
  RB_DECAY_V, RB_KICK_V, RB_DECAY_W, RB_KICK_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD, RB_GLASS_FMAX,
  RB_LEVER) = range(19)
 RB_SIZE = 19
+
+
+# -- plain-Python constructors of the state
+def half_kick_factors(k, h):
+    """(D, h phi) of the half kick over h (s) at damping rate k (1/s)."""
+    k = np.asarray(k, dtype=float)
+    return np.exp(-k * h), h * relax_factor(k, h)
+
+
+def new_tally(k: int) -> Tally:
+    """A force tally for k intruder beads, zeroed (k = 0: recording off)."""
+    return Tally(np.zeros((k, 3)), np.zeros((k + 1 if k else 0, 3)))
+
+
+def not_frozen(n: int) -> dict:
+    """Particles' freezing fields for n discs, none frozen."""
+    return dict(frozen=np.zeros(n, np.bool_), held_force=np.zeros((n, 2)), held_torque=np.zeros(n),
+                held_load=np.zeros(n))
+
+
+def no_rod():
+    """(Rigid, Chain) of a scene with neither a rigid nor a flexible rod."""
+    return Rigid(np.zeros(RB_SIZE), -1, np.zeros((0, 2))), Chain(np.zeros(0, np.int64), 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True, inline="always")

@@ -149,9 +149,11 @@ def test_reference_held_sums_follow_the_frozen_set_as_grains_wake():
     from pymgran.engines.reference_kernel import forces, hold_frozen
 
     eng, bed = frozen_run("reference", Skipping(freeze_bed=False), lift=0.0, h0=0.02)
-    eng.step(int(round(0.002 / eng.dt)))
+    # the bead, released at rest 0.6 mm above the bed, lands at ~13 ms; the settled bed rests
+    # near its glass limit, so the wake runs through this small bed within ~2 ms of the landing
+    eng.step(int(round(0.012 / eng.dt)))
     eng.set_frozen(np.ones(len(bed), bool))
-    eng.step(int(round(0.01 / eng.dt)))
+    eng.step(int(round(0.0035 / eng.dt)))
     p, nb = eng.particles, len(bed)
     frozen = eng.frozen
     assert 0 < (~frozen).sum() < 0.9 * nb            # the impact woke some, others stay frozen
