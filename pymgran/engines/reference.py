@@ -48,8 +48,8 @@ from .reference_ledger import (BOOK_SIZE, BONDS, NORMAL, STATIC_BED, STATIC_INTR
 from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
                                RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA,
                                RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
-                               Tally, Walls, forces, half_kick_factors, hold_frozen, new_tally, no_rod, not_frozen, place_rigid,
-                               run, run_frozen)
+                               Tally, Walls, forces, half_kick_factors, hold_frozen, live_set, new_tally, no_rod, not_frozen,
+                               place_rigid, run, run_frozen)
 
 #: damping ratio of the fastest mode of a flexible rod's bonds
 BOND_DAMPING_RATIO = 0.5
@@ -210,7 +210,7 @@ class ReferenceEngine(Engine):
                                    glass_per_load=g_per_load, load=np.zeros(n), **not_frozen(n))
         self.walls, self.tables, self.rigid, self.chain = walls, tables, rigid, chain
         self._frozen_all = self.particles.frozen   # frozen bed grains (set_frozen; the kernel wakes them)
-        self._woke = np.zeros(n, np.bool_)
+        self._live = None   # the particles a frozen run visits (reference_kernel.LiveSet; set_frozen)
         self.numerics = Numerics(dt, float(g), self.friction, self.skin)
         if kind == "rigid":
             place_rigid(self.particles, rigid)
@@ -245,9 +245,9 @@ class ReferenceEngine(Engine):
                 if self._book is not None:
                     raise RuntimeError("the reference engine's energy ledger does not run with frozen bed grains "
                                        "(skip.freeze_bed): turn one of them off")
-                self._list, rebuilds, woken = run_frozen(int(k), self.particles, self.walls, self._list, self.tables,
-                                                         self.rigid, self.chain, self.numerics, self._tally,
-                                                         self._woke)
+                self._list, self._live, rebuilds, woken = run_frozen(
+                    int(k), self.particles, self.walls, self._list, self.tables, self.rigid, self.chain,
+                    self.numerics, self._tally, self._live)
             elif self._book is None:
                 self._list, rebuilds = run(int(k), self.particles, self.walls, self._list, self.tables, self.rigid,
                                            self.chain, self.numerics, self._tally)
@@ -277,6 +277,9 @@ class ReferenceEngine(Engine):
         self._frozen_all[change] = mask[change]
         if len(change):
             hold_frozen(p, self.walls, self._list, self.friction)
+            just = np.zeros(len(p.radius), np.bool_)
+            just[change[mask[change]]] = True
+            self._live = live_set(p, self._list, just)
 
     def bed_loads(self):
         nb = self.bed_count

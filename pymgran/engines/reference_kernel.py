@@ -121,15 +121,18 @@ def forces(p, walls, pl, rigid, chain, friction, dt_t):
     """Contact, wall and bond forces at (pos, vel) into p.force / p.torque; updates the
     tangential history by dt_t (s) and each particle's contact load p.load = sum_c |f_c|
     (bonds excluded)."""
-    _contacts(p, walls, pl, friction, dt_t)
+    rows = np.arange(p.pos.shape[0])
+    _contacts(p, walls, pl, friction, dt_t, rows, rows.shape[0])
     _bonds(p, chain)
     _sum_rigid(p, rigid)
 
 
 @njit(cache=True)
-def forces_tallied(p, walls, pl, rigid, chain, friction, dt_t, tally):
-    """forces, adding the intruder's contact impulses of this step (dt_t) to tally.contact."""
-    _contacts(p, walls, pl, friction, dt_t)
+def _forces_rows(p, walls, pl, rigid, chain, friction, dt_t, tally, rows, nrows):
+    """forces over the particles rows[:nrows] (sorted; every particle not frozen and every
+    frozen one with a live partner, LiveSet), adding the intruder's contact impulses of this
+    step (dt_t) to tally.contact if it has rows."""
+    _contacts(p, walls, pl, friction, dt_t, rows, nrows)
     c = tally.contact
     first = p.pos.shape[0] - c.shape[0]
     for q in range(c.shape[0]):
@@ -220,17 +223,18 @@ def _pair_contact(p, pl, k, i, j, friction, dt_t, moving):
 
 
 @njit(cache=True)
-def _contacts(p, walls, pl, friction, dt_t):
-    """Wall and pair contact forces into p.force / p.torque / p.load (assigned, not added).
-    A frozen grain starts from its held sums; pairs of two frozen grains are skipped.
+def _contacts(p, walls, pl, friction, dt_t, rows, nrows):
+    """Wall and pair contact forces of the particles rows[:nrows] (sorted) into p.force /
+    p.torque / p.load (assigned, not added). A frozen grain starts from its held sums; pairs
+    of two frozen grains are skipped (a frozen grain not in rows keeps its held sums).
     (The pair loop spells out _pair_contact: through that inlined helper this pass ran
     2.7x slower.)"""
     x, v, w, f, tq, rad, load_, fr = p.pos, p.vel, p.omega, p.force, p.torque, p.radius, p.load, p.frozen
-    n = x.shape[0]
     width = walls.width
     # -- walls: left (n = -x), right (n = +x), floor (n = -y); t = (-n_y, n_x)
     # (this pass also resets force, torque and load: it assigns instead of adding)
-    for i in range(n):
+    for q in range(nrows):
+        i = rows[q]
         if fr[i]:
             f[i, 0] = p.held_force[i, 0]
             f[i, 1] = p.held_force[i, 1]
@@ -251,7 +255,8 @@ def _contacts(p, walls, pl, friction, dt_t):
         f[i, 0], f[i, 1], tq[i], load_[i] = _wall_contact(p, walls, i, friction, dt_t)
     # -- pairs of the Verlet list
     start, nbr, kn, al, mu, ft = pl.start, pl.nbr, pl.k_n, pl.alpha, pl.mu, pl.ft
-    for i in range(n):
+    for q in range(nrows):
+        i = rows[q]
         xi0 = x[i, 0]
         xi1 = x[i, 1]
         ri = rad[i]
@@ -303,7 +308,8 @@ def _contacts(p, walls, pl, friction, dt_t):
 @njit(cache=True)
 def hold_frozen(p, walls, pl, friction):
     """The held sums of every frozen grain: its wall contacts and its contacts with other
-    frozen grains, at rest (constant while both stay frozen); the others' are zeroed."""
+    frozen grains, at rest (constant while both stay frozen), also set as its force, torque
+    and load; the others' are zeroed."""
     fr, hf, ht, hl = p.frozen, p.held_force, p.held_torque, p.held_load
     n = fr.shape[0]
     for i in range(n):
@@ -320,6 +326,12 @@ def hold_frozen(p, walls, pl, friction):
             j = pl.nbr[k]
             if fr[j]:
                 _hold_pair(p, pl, k, i, j, friction, 1.0, 1.0)
+    for i in range(n):   # what a frozen grain outside the live rows reads (bed_loads)
+        if fr[i]:
+            p.force[i, 0] = hf[i, 0]
+            p.force[i, 1] = hf[i, 1]
+            p.torque[i] = ht[i]
+            p.load[i] = hl[i]
 
 
 @njit(cache=True, inline="always")
@@ -470,14 +482,18 @@ def _kick_rigid(rb, g, static):
 
 
 @njit(cache=True)
-def _kick(p, rigid, g, h, static):
-    """Half kick: the exact solution of dv/dt = g - k v + F/m over h with F constant,
-    then static glass friction (_coulomb), its intruder impulses into static (tally)."""
+def _kick(p, rigid, g, h, static, rows, nrows):
+    """Half kick of the particles rows[:nrows] (sorted): the exact solution of dv/dt = g - k v
+    + F/m over h with F constant, then static glass friction (_coulomb), its intruder
+    impulses into static (tally)."""
     w, tq, inv_I = p.omega, p.torque, p.inv_inertia
     n = p.pos.shape[0]
     # the tallied beads in a loop of their own: the tally's writes in the bed's loop cost it 5x
     first = n - static.shape[0] + 1 if static.shape[0] > 0 else n
-    for i in range(first):
+    for q in range(nrows):
+        i = rows[q]
+        if i >= first:
+            break
         if p.moves[i]:
             _kick_one(p, g, i)
             w[i] += tq[i] * inv_I[i] * h
@@ -508,9 +524,9 @@ def place_rigid(p, rigid):
 
 
 @njit(cache=True)
-def run(nsteps, p, walls, pl, tables, rigid, chain, num, tally):
-    """nsteps of velocity Verlet; returns the (possibly rebuilt) PairList and the number of
-    rebuilds. tally (Tally): the intruder's impulses are added to it if it has rows."""
+def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
+    """One step of velocity Verlet over the particles rows[:nrows] (sorted; all but frozen
+    grains without a live partner). Returns (PairList, rebuilt)."""
     dt, g = num.dt, num.g
     static = tally.static
     tallying = tally.contact.shape[0] > 0
@@ -518,95 +534,210 @@ def run(nsteps, p, walls, pl, tables, rigid, chain, num, tally):
     h = 0.5 * dt
     n = x.shape[0]
     lim2 = 0.25 * num.skin * num.skin
-    rebuilds = 0
     first = n - tally.contact.shape[0] if tallying else n
+    # first half kick and drift, fused (one pass over the particles)
+    # the tallied beads in a loop of their own, as in _kick; the bed's loop spells out what
+    # _kick_drift does: through the inlined helper (a tuple returned) it ran 1.6x slower
+    dmax = 0.0
+    for q in range(nrows):
+        i = rows[q]
+        if i >= first:
+            break
+        if p.moves[i]:
+            _kick_one(p, g, i)
+            x[i, 0] += v[i, 0] * dt
+            x[i, 1] += v[i, 1] * dt
+            if inv_I[i] != 0.0:
+                w[i] += tq[i] * inv_I[i] * h
+                th[i] += w[i] * dt
+            ddx = x[i, 0] - xb[i, 0]
+            ddy = x[i, 1] - xb[i, 1]
+            d2 = ddx * ddx + ddy * ddy
+            if d2 > dmax or d2 != d2:
+                dmax = d2
+    for i in range(first, n):
+        if p.moves[i]:
+            d2, sx, sy = _kick_drift(p, g, i, dt, h)
+            _tally_static(p, static, first, i, sx, sy)
+            if d2 > dmax or d2 != d2:
+                dmax = d2
+    if rigid.first >= 0:
+        rb = rigid.body
+        _kick_rigid(rb, g, static)
+        rb[RB_X] += rb[RB_VX] * dt
+        rb[RB_Y] += rb[RB_VY] * dt
+        rb[RB_ANGLE] += rb[RB_OMEGA] * dt
+        place_rigid(p, rigid)
+        for i in range(rigid.first, rigid.first + rigid.offsets.shape[0]):
+            ddx = x[i, 0] - xb[i, 0]
+            ddy = x[i, 1] - xb[i, 1]
+            d2 = ddx * ddx + ddy * ddy
+            if d2 > dmax or d2 != d2:
+                dmax = d2
+    rebuilt = not dmax <= lim2   # also true for NaN: the list is rebuilt, the guard reports it
+    if rebuilt:
+        pl = build_verlet_list(x, p.radius, p.group, p.material, num.skin, tables, pl)
+        for i in range(n):
+            xb[i, 0] = x[i, 0]
+            xb[i, 1] = x[i, 1]
+    return pl, rebuilt
+
+
+@njit(cache=True)
+def _step_forces(p, walls, pl, rigid, chain, num, tally, rows, nrows):
+    """The second half of a step: forces at the new positions, then the second half kick."""
+    _forces_rows(p, walls, pl, rigid, chain, num.friction, num.dt, tally, rows, nrows)
+    _kick(p, rigid, num.g, 0.5 * num.dt, tally.static, rows, nrows)
+
+
+@njit(cache=True)
+def run(nsteps, p, walls, pl, tables, rigid, chain, num, tally):
+    """nsteps of velocity Verlet; returns the (possibly rebuilt) PairList and the number of
+    rebuilds. tally (Tally): the intruder's impulses are added to it if it has rows."""
+    rows = np.arange(p.pos.shape[0])
+    n = rows.shape[0]
+    rebuilds = 0
     for _ in range(nsteps):
-        # first half kick and drift, fused (one pass over the particles)
-        # the tallied beads in a loop of their own, as in _kick; the bed's loop spells out what
-        # _kick_drift does: through the inlined helper (a tuple returned) it ran 1.6x slower
-        dmax = 0.0
-        for i in range(first):
-            if p.moves[i]:
-                _kick_one(p, g, i)
-                x[i, 0] += v[i, 0] * dt
-                x[i, 1] += v[i, 1] * dt
-                if inv_I[i] != 0.0:
-                    w[i] += tq[i] * inv_I[i] * h
-                    th[i] += w[i] * dt
-                ddx = x[i, 0] - xb[i, 0]
-                ddy = x[i, 1] - xb[i, 1]
-                d2 = ddx * ddx + ddy * ddy
-                if d2 > dmax or d2 != d2:
-                    dmax = d2
-        for i in range(first, n):
-            if p.moves[i]:
-                d2, sx, sy = _kick_drift(p, g, i, dt, h)
-                _tally_static(p, static, first, i, sx, sy)
-                if d2 > dmax or d2 != d2:
-                    dmax = d2
-        if rigid.first >= 0:
-            rb = rigid.body
-            _kick_rigid(rb, g, static)
-            rb[RB_X] += rb[RB_VX] * dt
-            rb[RB_Y] += rb[RB_VY] * dt
-            rb[RB_ANGLE] += rb[RB_OMEGA] * dt
-            place_rigid(p, rigid)
-            for i in range(rigid.first, rigid.first + rigid.offsets.shape[0]):
-                ddx = x[i, 0] - xb[i, 0]
-                ddy = x[i, 1] - xb[i, 1]
-                d2 = ddx * ddx + ddy * ddy
-                if d2 > dmax or d2 != d2:
-                    dmax = d2
-        if not dmax <= lim2:  # also true for NaN: the list is rebuilt, the guard reports it
-            pl = build_verlet_list(x, p.radius, p.group, p.material, num.skin, tables, pl)
-            for i in range(n):
-                xb[i, 0] = x[i, 0]
-                xb[i, 1] = x[i, 1]
-            rebuilds += 1
-        if tallying:
-            forces_tallied(p, walls, pl, rigid, chain, num.friction, dt, tally)
-        else:
-            forces(p, walls, pl, rigid, chain, num.friction, dt)
-        _kick(p, rigid, g, h, static)
+        pl, rebuilt = _step(p, walls, pl, tables, rigid, chain, num, tally, rows, n)
+        rebuilds += rebuilt
+        _step_forces(p, walls, pl, rigid, chain, num, tally, rows, n)
     return pl, rebuilds
 
 
 # -- freezing (freezing.py's rule; the engine's set_frozen sets moves False for frozen grains)
+#: the particles a step visits while some are frozen: rows[:count[0]] (sorted) are every
+#: particle not frozen, every frozen one with such a partner in the Verlet list, and the
+#: ones just frozen with their partners (checked once); mark[i] says whether i is in rows. Pairs of the list
+#: by their second particle: the rows i < j that hold j are rev_i[rev_start[j]:rev_start[j + 1]],
+#: at pair index rev_k. woken: (n,) scratch of the grains that woke in a step.
+LiveSet = namedtuple("LiveSet", "rows count mark rev_start rev_i rev_k woken")
+
+
 @njit(cache=True)
-def _wake_loaded(p, frozen, g, h, woke):
-    """Wake the frozen grains (frozen[i]; v = 0, moves False) the glass no longer holds:
-    those whose half kick (_kick_one) gives a nonzero velocity, i.e. |F + m g| > F_max.
-    A woken grain keeps that half kick, the one the unfrozen grain would have had
-    after this step's forces; woke[i] says which woke; returns how many."""
+def live_set(p, pl, extra):
+    """The LiveSet of the frozen state p.frozen and the list pl; extra (n,) bool: frozen
+    grains to visit anyway with their partners (just frozen: their held sums and their
+    frozen partners' changed, so they are checked in the next step)."""
+    n = p.pos.shape[0]
+    start, nbr = pl.start, pl.nbr
+    m = start[n]
+    rev_start = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        rev_start[nbr[k] + 1] += 1
+    for j in range(n):
+        rev_start[j + 1] += rev_start[j]
+    fill = rev_start[:-1].copy()
+    rev_i = np.empty(m, np.int64)
+    rev_k = np.empty(m, np.int64)
+    for i in range(n):
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            rev_i[fill[j]] = i
+            rev_k[fill[j]] = k
+            fill[j] += 1
+    mark = np.zeros(n, np.bool_)
+    for i in range(n):
+        if not p.frozen[i] or extra[i]:
+            _mark_around(i, mark, start, nbr, rev_start, rev_i)
+    rows = np.empty(n, np.int64)
+    count = np.zeros(1, np.int64)
+    for i in range(n):
+        if mark[i]:
+            rows[count[0]] = i
+            count[0] += 1
+    return LiveSet(rows, count, mark, rev_start, rev_i, rev_k, np.empty(n, np.int64))
+
+
+@njit(cache=True, inline="always")
+def _mark_around(i, mark, start, nbr, rev_start, rev_i):
+    """Mark i and its partners in the list (both directions)."""
+    mark[i] = True
+    for k in range(start[i], start[i + 1]):
+        mark[nbr[k]] = True
+    for q in range(rev_start[i], rev_start[i + 1]):
+        mark[rev_i[q]] = True
+
+
+@njit(cache=True)
+def _wake_loaded(p, live, g, h):
+    """Wake the frozen grains of the live rows (v = 0, moves False) the glass no longer
+    holds: those whose half kick (_kick_one) gives a nonzero velocity, i.e. |F + m g| >
+    F_max. A woken grain keeps that half kick, the one the unfrozen grain would have had
+    after this step's forces; they go to live.woken; returns how many. (A frozen grain not
+    in the rows has only its held sums, checked when it was frozen or last unloaded.)"""
     woken = 0
-    for i in range(frozen.shape[0]):
-        woke[i] = False
+    frozen = p.frozen
+    for q in range(live.count[0]):
+        i = live.rows[q]
         if frozen[i]:
             _kick_one(p, g, i)
             if p.vel[i, 0] != 0.0 or p.vel[i, 1] != 0.0:
                 frozen[i] = False
                 p.moves[i] = True
                 p.omega[i] += p.torque[i] * p.inv_inertia[i] * h
-                woke[i] = True
+                live.woken[woken] = i
                 woken += 1
     return woken
 
 
 @njit(cache=True)
-def run_frozen(nsteps, p, walls, pl, tables, rigid, chain, num, tally, woke):
-    """run() step by step with frozen bed grains (p.frozen, moves False, at rest): not
-    integrated, their constant contacts taken from the held sums (hold_frozen), the live
-    ones computed (so F and L are complete); after every step the loaded ones wake
-    (_wake_loaded) and leave their frozen neighbours' held sums (_unhold). woke: (n,)
-    bool scratch. Returns (PairList, rebuilds, woken)."""
+def _unhold(p, pl, friction, live, woken):
+    """The grains live.woken[:woken] woke this step: each pair of one with a frozen grain is
+    live again, so it leaves the frozen grain's held sums (computed where the grains still
+    are), and the woken grain's partners join the live rows (kept sorted)."""
+    fr = p.frozen
+    start, nbr = pl.start, pl.nbr
+    for q in range(woken):
+        w = live.woken[q]
+        for k in range(start[w], start[w + 1]):
+            j = nbr[k]
+            if fr[j]:
+                _hold_pair(p, pl, k, w, j, friction, 0.0, -1.0)
+        for r in range(live.rev_start[w], live.rev_start[w + 1]):
+            i = live.rev_i[r]
+            if fr[i]:
+                _hold_pair(p, pl, live.rev_k[r], i, w, friction, -1.0, 0.0)
+    grew = False
+    mark, rows, count = live.mark, live.rows, live.count
+    for q in range(woken):
+        w = live.woken[q]
+        for k in range(start[w], start[w + 1]):
+            j = nbr[k]
+            if not mark[j]:
+                mark[j] = True
+                rows[count[0]] = j
+                count[0] += 1
+                grew = True
+        for r in range(live.rev_start[w], live.rev_start[w + 1]):
+            i = live.rev_i[r]
+            if not mark[i]:
+                mark[i] = True
+                rows[count[0]] = i
+                count[0] += 1
+                grew = True
+    if grew:
+        rows[: count[0]].sort()
+
+
+@njit(cache=True)
+def run_frozen(nsteps, p, walls, pl, tables, rigid, chain, num, tally, live):
+    """run() with frozen bed grains (p.frozen, moves False, at rest): only the live rows
+    (LiveSet) are visited, the frozen grains' constant contacts taken from the held sums
+    (hold_frozen), the live ones computed (so F and L are complete); after every step the
+    loaded ones wake (_wake_loaded) and leave their frozen neighbours' held sums (_unhold).
+    Returns (PairList, LiveSet, rebuilds, woken)."""
     rebuilds = 0
     woken = 0
     h = 0.5 * num.dt
+    none = np.zeros(p.pos.shape[0], np.bool_)
     for _ in range(nsteps):
-        pl, r = run(1, p, walls, pl, tables, rigid, chain, num, tally)
-        rebuilds += r
-        k = _wake_loaded(p, p.frozen, num.g, h, woke)
+        pl, rebuilt = _step(p, walls, pl, tables, rigid, chain, num, tally, live.rows, live.count[0])
+        if rebuilt:   # new partners: the live rows again (a frozen grain may have gained a live one)
+            rebuilds += 1
+            live = live_set(p, pl, none)
+        _step_forces(p, walls, pl, rigid, chain, num, tally, live.rows, live.count[0])
+        k = _wake_loaded(p, live, num.g, h)
         if k:
-            _unhold(p, pl, num.friction, woke)
+            _unhold(p, pl, num.friction, live, k)
             woken += k
-    return pl, rebuilds, woken
+    return pl, live, rebuilds, woken

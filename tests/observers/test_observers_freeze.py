@@ -138,6 +138,35 @@ def test_a_dropped_bead_goes_as_deep_on_a_frozen_bed():
     assert abs(np.mean(diffs)) < 0.006, diffs
 
 
+def _woken_reference_bed():
+    """(engine, bed): the small bed frozen whole, then partly woken by a landing bead."""
+    eng, bed = frozen_run("reference", Skipping(freeze_bed=False), lift=0.0, h0=0.02)
+    # the bead, released at rest 0.6 mm above the bed, lands at ~13 ms; the settled bed rests
+    # near its glass limit, so the wake runs through this small bed within ~2 ms of the landing
+    eng.step(int(round(0.012 / eng.dt)))
+    eng.set_frozen(np.ones(len(bed), bool))
+    eng.step(int(round(0.0035 / eng.dt)))
+    return eng, bed
+
+
+def test_reference_visits_every_pair_with_a_live_end():
+    """A frozen run visits only its live rows (reference_kernel.LiveSet): every particle not
+    frozen and each of its partners in the Verlet list; a frozen grain outside them reads
+    its held sums, exactly."""
+    eng, bed = _woken_reference_bed()
+    p, live, pl = eng.particles, eng._live, eng._list
+    rows = live.rows[: live.count[0]]
+    assert np.array_equal(rows, np.flatnonzero(live.mark)) and 0 < len(rows) < len(p.radius)
+    i = np.repeat(np.arange(len(p.radius)), np.diff(pl.start))
+    j = pl.nbr
+    live_pair = ~p.frozen[i] | ~p.frozen[j]
+    assert live_pair.any() and live.mark[i[live_pair]].all() and live.mark[j[live_pair]].all()
+    outside = p.frozen & ~live.mark
+    assert outside.sum() >= 5
+    assert np.array_equal(p.force[outside], p.held_force[outside]) and np.array_equal(p.load[outside],
+                                                                                       p.held_load[outside])
+
+
 def test_reference_held_sums_follow_the_frozen_set_as_grains_wake():
     """The reference sums a frozen grain's wall contacts and contacts with other frozen
     grains once (hold_frozen) and drops a pair from them when one end wakes (_unhold):
@@ -148,12 +177,7 @@ def test_reference_held_sums_follow_the_frozen_set_as_grains_wake():
 
     from pymgran.engines.reference_kernel import forces, hold_frozen
 
-    eng, bed = frozen_run("reference", Skipping(freeze_bed=False), lift=0.0, h0=0.02)
-    # the bead, released at rest 0.6 mm above the bed, lands at ~13 ms; the settled bed rests
-    # near its glass limit, so the wake runs through this small bed within ~2 ms of the landing
-    eng.step(int(round(0.012 / eng.dt)))
-    eng.set_frozen(np.ones(len(bed), bool))
-    eng.step(int(round(0.0035 / eng.dt)))
+    eng, bed = _woken_reference_bed()
     p, nb = eng.particles, len(bed)
     frozen = eng.frozen
     assert 0 < (~frozen).sum() < 0.9 * nb            # the impact woke some, others stay frozen
