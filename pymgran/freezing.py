@@ -8,7 +8,8 @@ L_i = sum_c |f_c|, N) is held by the glass's static friction (glass.py) while
 Rule (Scene.skip), checked every check_interval_s:
 - a dynamic grain is a candidate when it is slower than rest_speed, held with a
   margin, |F + m g| <= (1 - margin) F_max(L), and no body faster than mover_speed
-  is within ``skin`` of its surface; it freezes after freeze_after_s as one;
+  is within ``skin`` of its surface; it freezes after freeze_after_s as one (at the
+  first check on a bed the engine settled itself, Engine.bed_at_rest: still since then);
 - a frozen grain wakes when its load exceeds the limit, |F + m g| > F_max(L) +
   wake_allowance L, or a mover comes within the skin. A woken neighbour that
   unloads it is the same test: F changes when the neighbour's contact turns from
@@ -189,8 +190,11 @@ class FreezeRule:
         ask = frozen | (speed <= self.rest_speed)   # only frozen grains and slow ones can use the answer
         near[ask] = near_moving(st.bed_pos[ask], self.radius[ask], movers, self.mover_radius, self.skin)
         net, limit = net_force(F, self.mass, self.g), glass_limit(L, self.const, self.coeff)
-        cand = candidates(frozen, speed, net, limit, near, self.rest_speed, self.margin)
+        margin = engine.freeze_margin if self.margin is None else self.margin
+        cand = candidates(frozen, speed, net, limit, near, self.rest_speed, margin)
         self.still = np.where(cand, self.still + 1, 0)
+        if self.checks == 1 and engine.bed_at_rest:   # still since the bed settled: no wait
+            self.still[cand] = self.after
         new = decide(frozen, self.still >= self.after, net, limit, near, self.allowance * L)
         if not np.array_equal(new, frozen):
             self.wakes += int((frozen & ~new).sum())

@@ -117,7 +117,8 @@ class Skipping:
 
     freeze_bed: bed grains the glass holds still are frozen (freezing.py): a grain
     slower than ``rest_speed_m_s`` whose contact and weight forces are below its
-    glass friction limit by ``margin`` (|F + m g| <= (1 - margin) F_max), with no body
+    glass friction limit by ``margin`` (|F + m g| <= (1 - margin) F_max; None: the
+    engine's Engine.freeze_margin, pymunk 0.02, reference 0), with no body
     faster than ``mover_speed_m_s`` within ``skin_m`` of its surface, for
     ``freeze_after_s``, is made static (pymunk: a static body; reference: not
     integrated); it wakes when its load (held contacts plus live ones) exceeds F_max
@@ -133,7 +134,7 @@ class Skipping:
 
     freeze_bed: bool = False
     rest_speed_m_s: float = 1e-5
-    margin: float = 0.02
+    margin: float | None = None
     #: a frozen grain wakes when |F + m g| exceeds F_max by this fraction of its contact load L
     wake_allowance: float = 0.25
     #: a grain freezes after being a candidate for this long (s)
@@ -147,7 +148,8 @@ class Skipping:
         if not isinstance(self.freeze_bed, bool):
             raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
         check_range("skip.rest_speed_m_s", self.rest_speed_m_s, 0.0, 10.0, lo_open=False)
-        check_range("skip.margin", self.margin, 0.0, 1.0, lo_open=False, hi_open=True)
+        if self.margin is not None:
+            check_range("skip.margin", self.margin, 0.0, 1.0, lo_open=False, hi_open=True)
         check_range("skip.wake_allowance", self.wake_allowance, 0.0, 100.0, lo_open=False)
         check_range("skip.freeze_after_s", self.freeze_after_s, 0.0, 100.0, lo_open=False)
         check_range("skip.mover_speed_m_s", self.mover_speed_m_s, 0.0, 10.0, lo_open=False)

@@ -159,3 +159,18 @@ def test_base_engine_refuses_freezing_by_name():
         Plain().attach_freezer(None, 1)
     with pytest.raises(NotImplementedError, match="plain engine cannot freeze"):
         Plain().bed_loads()
+
+
+def test_an_unset_margin_is_the_engines():
+    """skip.margin None: the engine's freeze_margin (pymunk 0.02, reference 0); the top grain,
+    pushed sideways by half its glass limit, is held with a margin of 0.4 but not of 0.6."""
+    m = 1e-3
+    limit = 0.1 * m * G
+    skip = Skipping(freeze_bed=True, wake_allowance=0.0, freeze_after_s=0.0, skin_m=0.0)
+    assert skip.margin is None
+    for engine_margin, top_freezes in ((0.4, True), (0.6, False)):
+        eng = StubEngine(m)
+        eng.freeze_margin = engine_margin
+        eng.extra = np.array([0.5 * limit, 0.0])
+        rule = fz.FreezeRule(skip, np.full(2, limit), np.zeros(2), np.full(2, m), np.full(2, 0.005), 0.005, G)
+        assert rule.check(eng).tolist() == [True, top_freezes]

@@ -68,7 +68,7 @@ FIELDS = [
     ("reference", "skin_m", "f", 0.0, 0.01, True, False, False),
     ("skip", "freeze_bed", "b", None, None, None, None, False),
     ("skip", "rest_speed_m_s", "f", 0.0, 10.0, False, False, False),
-    ("skip", "margin", "f", 0.0, 1.0, False, True, False),
+    ("skip", "margin", "f", 0.0, 1.0, False, True, True),
     ("skip", "wake_allowance", "f", 0.0, 100.0, False, False, False),
     ("skip", "freeze_after_s", "f", 0.0, 100.0, False, False, False),
     ("skip", "mover_speed_m_s", "f", 0.0, 10.0, False, False, False),

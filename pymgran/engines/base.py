@@ -91,6 +91,13 @@ class Engine:
     #: True if the engine computes the contacts between two frozen grains (bed_loads is
     #: then complete); False: they are skipped, and contact_pairs gives the live ones
     computes_frozen_contacts: bool = False
+    #: the freeze rule's margin below F_max when skip.margin is None: pymunk's frozen grains
+    #: are checked only every check interval and its resting forces scatter, so they need one
+    freeze_margin: float = 0.02
+    #: True if the bed starts at rest, settled under this engine's own dynamics (the reference
+    #: on a bed of reference_relax.settle_bed): its grains have been still since it settled,
+    #: so the freeze rule may freeze the held ones at its first check
+    bed_at_rest: bool = False
     #: largest stable dt, s (the reference engine's Hertz / bond bound; inf: none known)
     stability_bound: float = math.inf
     #: True if record_forces / read_forces are implemented (the ForceRecorder observer needs it)

@@ -48,7 +48,7 @@ from .reference_ledger import (BOOK_SIZE, BONDS, NORMAL, STATIC_BED, STATIC_INTR
 from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
                                RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA,
                                RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
-                               Tally, Walls, forces, half_kick_factors, hold_frozen, live_set, new_tally, no_rod, not_frozen,
+                               Tally, Walls, forces, half_kick_factors, hold_changed, live_set, new_tally, no_rod, not_frozen,
                                place_rigid, run, run_frozen)
 
 #: damping ratio of the fastest mode of a flexible rod's bonds
@@ -67,6 +67,7 @@ class ReferenceEngine(Engine):
     name = "reference"
     supports_forces = True
     supports_freezing = True
+    freeze_margin = 0.0   # the kernel wakes a frozen grain in the step its load reaches F_max: exact without one
     computes_frozen_contacts = True   # a frozen grain's F and L are complete: held sums + live contacts (run_frozen)
 
     def __init__(self, scene, bed, layout: IntruderLayout):
@@ -215,6 +216,7 @@ class ReferenceEngine(Engine):
         if kind == "rigid":
             place_rigid(self.particles, rigid)
         history = empty_pair_list()
+        self.bed_at_rest = settled is not None
         if settled is not None:   # the settled bed's tangential springs, carried into this list
             history = PairList(settled.start, settled.nbr, settled.ft, settled.ft, settled.ft, settled.ft)
             walls.ft[:nb] = settled.wall_ft
@@ -266,7 +268,7 @@ class ReferenceEngine(Engine):
 
     def set_frozen(self, mask: np.ndarray) -> None:
         """Freeze the bed grains where mask is True (not integrated, at rest; their
-        constant contacts summed once, reference_kernel.hold_frozen, the live ones computed
+        constant contacts summed once, reference_kernel.hold_changed, the live ones computed
         every step), wake the others (from rest, as they were)."""
         nb, p = self.bed_count, self.particles
         mask = np.asarray(mask, dtype=bool)
@@ -276,10 +278,12 @@ class ReferenceEngine(Engine):
         p.moves[change] = ~mask[change]
         self._frozen_all[change] = mask[change]
         if len(change):
-            hold_frozen(p, self.walls, self._list, self.friction)
-            just = np.zeros(len(p.radius), np.bool_)
+            n = len(p.radius)
+            just, changed = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
             just[change[mask[change]]] = True
+            changed[change] = True
             self._live = live_set(p, self._list, just)
+            hold_changed(p, self.walls, self._list, self.friction, self._live, changed)
 
     def bed_loads(self):
         nb = self.bed_count

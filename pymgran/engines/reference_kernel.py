@@ -334,6 +334,47 @@ def hold_frozen(p, walls, pl, friction):
             p.load[i] = hl[i]
 
 
+@njit(cache=True)
+def hold_changed(p, walls, pl, friction, live, changed):
+    """hold_frozen for a change of the frozen set (changed[i]: i was frozen or woken just
+    now), in O(changed pairs): a grain just frozen starts from its wall contacts, a pair
+    whose two ends are frozen now but were not before joins both ends' held sums, one that
+    was and is no longer leaves the end still frozen (live: the LiveSet of the new set, for
+    its reverse index). Equal to hold_frozen up to the order of the sums."""
+    fr, hf, ht, hl = p.frozen, p.held_force, p.held_torque, p.held_load
+    start, nbr = pl.start, pl.nbr
+    for c in range(fr.shape[0]):
+        if changed[c] and fr[c]:
+            hf[c, 0], hf[c, 1], ht[c], hl[c] = _wall_contact(p, walls, c, friction, 0.0)
+    for c in range(fr.shape[0]):
+        if not changed[c]:
+            continue
+        for k in range(start[c], start[c + 1]):
+            _hold_delta(p, pl, k, c, nbr[k], friction, changed)
+        for r in range(live.rev_start[c], live.rev_start[c + 1]):
+            i = live.rev_i[r]
+            if not changed[i]:   # else its own row holds the pair
+                _hold_delta(p, pl, live.rev_k[r], i, c, friction, changed)
+    for c in range(fr.shape[0]):
+        if changed[c] and fr[c]:
+            p.force[c, 0] = hf[c, 0]
+            p.force[c, 1] = hf[c, 1]
+            p.torque[c] = ht[c]
+            p.load[c] = hl[c]
+
+
+@njit(cache=True, inline="always")
+def _hold_delta(p, pl, k, i, j, friction, changed):
+    """Pair k = (i, j) after a change of the frozen set: in the held sums iff both ends are frozen."""
+    fr = p.frozen
+    now = fr[i] and fr[j]
+    was = (fr[i] != changed[i]) and (fr[j] != changed[j])
+    if now and not was:
+        _hold_pair(p, pl, k, i, j, friction, 1.0, 1.0)
+    elif was and not now:
+        _hold_pair(p, pl, k, i, j, friction, -1.0 if fr[i] else 0.0, -1.0 if fr[j] else 0.0)
+
+
 @njit(cache=True, inline="always")
 def _hold_pair(p, pl, k, i, j, friction, si, sj):
     """Add pair k's force at rest to the held sums of i (times si) and j (times sj)."""

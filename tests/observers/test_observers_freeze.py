@@ -138,6 +138,20 @@ def test_a_dropped_bead_goes_as_deep_on_a_frozen_bed():
     assert abs(np.mean(diffs)) < 0.006, diffs
 
 
+@pytest.mark.parametrize("engine", ENGINES)
+def test_a_bed_the_engine_settled_freezes_at_the_first_check(engine):
+    """The reference starts on a bed it settled itself (Engine.bed_at_rest): its held grains
+    freeze at the first check instead of after freeze_after_s; pymunk's bed waits."""
+    eng, bed = frozen_run(engine, Skipping(freeze_bed=True), lift=1.0)
+    assert eng.bed_at_rest == (engine == "reference")
+    eng.step(eng._freeze_every)   # one check interval: the first check
+    frozen = eng.frozen.mean()
+    if engine == "reference":
+        assert frozen > 0.5
+    else:
+        assert frozen == 0.0
+
+
 def _woken_reference_bed():
     """(engine, bed): the small bed frozen whole, then partly woken by a landing bead."""
     eng, bed = frozen_run("reference", Skipping(freeze_bed=False), lift=0.0, h0=0.02)
