@@ -12,7 +12,9 @@ pairs, frozen runs only).
 Beds: ``--bed small`` (default) the cross-check's 8 x 8 cm beds (tests/test_crosscheck.py,
 ~290 grains, run control of the cross-check: t_max 2 s, rest 0.5 mm over 0.1 s);
 ``--bed default`` the 0.25 x 0.25 m default bed (the scene's own run control).
-Numerics: the scene default (pymunk 1e-4 s, 60 iterations) or ``--fast`` (2.5e-4 s, 30).
+Numerics: the scene default (pymunk 1e-4 s, 60 iterations) or ``--fast`` (2.5e-4 s, 30);
+``--engine reference``: the reference engine (its default step; on the default bed with the
+cross-check's run control, its runs costing ~100x pymunk's steps).
 
 Writes OUT/freeze_bias.csv (every run, appended as runs finish: a run that fails midway
 loses nothing already run; run again, the script skips the runs the CSV holds and
@@ -48,16 +50,17 @@ COLUMNS = ("scene", "seed", "freeze", "final_depth_m", "final_tilt_deg", "stop_r
            "wall_time_s", "frozen_fraction_mean", "bed_particles", "awake")
 
 
-def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool):
+def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine: str = "pymunk"):
     from pymgran.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, RunControl, Scene, Skipping
 
     kw = {}
+    short = RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4)   # the cross-check's
     if bed == "small":
-        kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08, seed=seed),
-                  run=RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4))
-    else:
-        kw = dict(bed=Bed(seed=seed))
-    sc = Scene(intruder=Intruder(**SCENES[label]), drop=Drop(h0_m=H0_M), skip=Skipping(freeze_bed=freeze), **kw)
+        kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08, seed=seed), run=short)
+    else:   # the reference (~100x pymunk's steps) with the cross-check's run control too
+        kw = dict(bed=Bed(seed=seed), **(dict(run=short) if engine == "reference" else {}))
+    sc = Scene(intruder=Intruder(**SCENES[label]), drop=Drop(h0_m=H0_M), skip=Skipping(freeze_bed=freeze),
+               engine=engine, **kw)
     return sc.replace(pymunk=PymunkNumerics.fast()) if fast else sc
 
 
@@ -85,13 +88,13 @@ class AwakeLog:
 
 
 def run_one(task):
-    label, seed, freeze, bed_kind, fast = task
+    label, seed, freeze, bed_kind, fast, engine = task
     from pymgran.bed import get_bed
     from pymgran.simulate import simulate
 
     from pymgran.errors import StabilityError
 
-    sc = make_scene(label, seed, freeze, bed_kind, fast)
+    sc = make_scene(label, seed, freeze, bed_kind, fast, engine)
     log = AwakeLog(sc.run.sample_hz, freeze)
     t = time.perf_counter()
     try:
@@ -154,6 +157,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated, of {', '.join(SCENES)}")
     ap.add_argument("--bed", choices=("small", "default"), default="small")
     ap.add_argument("--fast", action="store_true", help="pymunk 2.5e-4 s, 30 iterations")
+    ap.add_argument("--engine", choices=("pymunk", "reference"), default="pymunk")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="renders/freeze_bias", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, small bed")
@@ -167,14 +171,14 @@ def main(argv=None) -> int:
         ap.error(f"--scenes: unknown {', '.join(bad)}; allowed: {', '.join(SCENES)}")
     seeds = [args.first_seed] if args.quick else list(range(args.first_seed, args.first_seed + args.seeds))
     for seed in seeds:   # settle each bed once, before the workers share the cache
-        get_bed(make_scene(scenes[0], seed, False, args.bed, args.fast))
+        get_bed(make_scene(scenes[0], seed, False, args.bed, args.fast, args.engine))
     t0 = time.perf_counter()
     os.makedirs(args.out, exist_ok=True)
     path = os.path.join(args.out, "freeze_bias.csv")
     new = not os.path.exists(path)
     done = [] if new else read_rows(path)
     have = {(r["scene"], r["seed"], r["freeze"]) for r in done}
-    tasks = [(label, seed, freeze, args.bed, args.fast) for label in scenes for seed in seeds for freeze in (False, True)
+    tasks = [(label, seed, freeze, args.bed, args.fast, args.engine) for label in scenes for seed in seeds for freeze in (False, True)
              if (label, seed, int(freeze)) not in have]
     if done:
         print(f"freeze_bias: {len(done)} runs already in {path}, {len(tasks)} to run", flush=True)

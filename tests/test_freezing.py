@@ -39,6 +39,17 @@ def test_decide_keeps_held_frozen_grains_and_wakes_loaded_or_approached_ones():
     assert new.tolist() == [True, True, False, False, True, False]
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_near_moving_equals_the_brute_force_distance_test(seed):
+    """The coarse grid pass of near_moving drops no grain the exact test keeps."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(0, 0.3, (400, 2))
+    radius = rng.uniform(0.002, 0.003, 400)
+    movers = rng.uniform(0, 0.3, (rng.integers(1, 30), 2))
+    d = np.linalg.norm(pos[:, None, :] - movers[None, :, :], axis=2).min(axis=1)
+    assert np.array_equal(fz.near_moving(pos, radius, movers, 0.0024, 0.0047), d < radius + 0.0024 + 0.0047)
+
+
 def test_near_moving_measures_surface_gaps():
     pos = np.array([[0.0, 0.0], [0.011, 0.0], [0.02, 0.0]])
     radius = np.full(3, 0.002)
