@@ -1,15 +1,18 @@
-"""A pymunk-settled bed brought to rest under the reference engine's own Hertz contacts.
+"""A pymunk-settled bed brought to rest under the reference engine's own dynamics, cached.
 
 A pymunk bed overlaps by up to ~1 % of a diameter (Chipmunk's slop and bias), tens of
-times the Hertz overlap of a grain's weight, so it would pop. The grains are relaxed
-under gravity with a drag -m k v and without rotation until every grain but a few is in
-equilibrium: the 99th percentile of |F + m g| / (m g) below RELAX_TOL (checked every
-RELAX_CHUNK_S, at most RELAX_MAX_S). k = RELAX_RATE_M_S / H (H the bed's height):
-the slowest mode, the column's compression, has omega ~ pi c / (2 H), and half its
-critical damping relaxed the 0.25 and 0.5 m beds fastest (docs/model.md). The grains
-move by about the overlaps (tens of micrometres). The result is cached
-($PYMGRAN_CACHE/beds/relaxed_*.npz), keyed by the bed and every constant used here.
-"""
+times the Hertz overlap of a grain's weight, so it would pop. Two steps:
+1. relax_bed: gravity, a drag -m k v and no rotation until every grain but a few is in
+   force equilibrium (99th percentile of |F + m g| / (m g) below RELAX_TOL, checked every
+   RELAX_CHUNK_S, at most RELAX_MAX_S). k = RELAX_RATE_M_S / H (H the bed's height): the
+   slowest mode, the column's compression, has omega ~ pi c / (2 H); this rate relaxed
+   the 0.25 and 0.5 m beds fastest of those tried (docs/model.md). Grains move by about
+   the overlaps (tens of micrometres).
+2. settle_bed: the engine itself (glass law, rotation, tangential springs) until no
+   grain is faster than SETTLE_SPEED_M_S; its positions and contact history (the
+   tangential springs, without which a frictional bed is not at rest) cached together.
+Caches: $PYMGRAN_CACHE/beds/relaxed_*.npz and settled_*.npz, keyed by the bed and every
+constant used."""
 
 from __future__ import annotations
 
@@ -38,15 +41,20 @@ RELAX_STEPS_PER_CONTACT = 20
 RELAX_VERSION = 2
 
 
-def _key(pos, radius, mass, pairs, width, g, friction, skin) -> str:
+def _digest(arrays, parts) -> str:
+    """A cache key: the arrays' bytes and the parts' repr."""
     h = hashlib.sha1()
-    for a in (pos, radius, mass):
+    for a in arrays:
         h.update(np.ascontiguousarray(a, float).tobytes())
-    consts = [getattr(pairs[name], a) for name in ("eps-eps", "eps-wall") for a in ("E_star", "alpha", "mu")]
-    consts += [width, g, float(bool(friction)), skin, RELAX_RATE_M_S, RELAX_RATE_MAX, RELAX_TOL, RELAX_CHUNK_S,
-               RELAX_MAX_S, RELAX_SPEED_M_S, RELAX_STEPS_PER_CONTACT, RELAX_VERSION]
-    h.update(np.asarray(consts, float).tobytes())
+    h.update(repr(tuple(parts)).encode())
     return h.hexdigest()[:16]
+
+
+def _key(pos, radius, mass, pairs, width, g, friction, skin) -> str:
+    consts = [getattr(pairs[name], a) for name in ("eps-eps", "eps-wall") for a in ("E_star", "alpha", "mu")]
+    return _digest((pos, radius, mass), consts + [width, g, bool(friction), skin, RELAX_RATE_M_S, RELAX_RATE_MAX,
+                                                  RELAX_TOL, RELAX_CHUNK_S, RELAX_MAX_S, RELAX_SPEED_M_S,
+                                                  RELAX_STEPS_PER_CONTACT, RELAX_VERSION])
 
 
 def imbalance(p, mass, g) -> np.ndarray:
@@ -124,12 +132,9 @@ Contacts = namedtuple("Contacts", "start nbr ft wall_ft")
 
 
 def _scene_key(scene, pos, radius, mass) -> str:
-    h = hashlib.sha1()
-    for a in (pos, radius, mass):
-        h.update(np.ascontiguousarray(a, float).tobytes())
-    for part in (scene.materials, scene.glass, scene.reference, scene.cell, scene.drop.gravity_m_s2, RELAX_VERSION, SETTLE_CHUNK_S, SETTLE_SPEED_M_S, SETTLE_MAX_S, SETTLE_LIFT_M):
-        h.update(repr(part).encode())
-    return h.hexdigest()[:16]
+    return _digest((pos, radius, mass), (scene.materials, scene.glass, scene.reference, scene.cell,
+                                         scene.drop.gravity_m_s2, RELAX_VERSION, SETTLE_CHUNK_S, SETTLE_SPEED_M_S,
+                                         SETTLE_MAX_S, SETTLE_LIFT_M))
 
 
 def _settled_path(key: str):
