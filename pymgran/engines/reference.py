@@ -20,6 +20,8 @@ pymunk engine; it reads the same Scene and returns the same State.
 * Integrator: reference_kernel.py (velocity Verlet; the half kick is exact for
   the wall damping). Neighbours: a Verlet list (neighbours.py) with skin
   reference.skin_m, rebuilt when some particle has moved skin / 2.
+* Bed: the pymunk bed brought to rest under these contacts and cached with its
+  contact history (reference_relax.py; prepare_bed).
 * Time step: reference.dt_s, or the Hertz contact time of the stiffest pair at
   its largest expected impact speed / reference.steps_per_contact; a dt above
   the stability bound runs with a RuntimeWarning naming the bound.

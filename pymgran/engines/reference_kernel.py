@@ -309,7 +309,8 @@ def _contacts(p, walls, pl, friction, dt_t, rows, nrows):
 def hold_frozen(p, walls, pl, friction):
     """The held sums of every frozen grain: its wall contacts and its contacts with other
     frozen grains, at rest (constant while both stay frozen), also set as its force, torque
-    and load; the others' are zeroed."""
+    and load; the others' are zeroed. The full pass, O(n): the engine updates them with
+    hold_changed, and the tests check the two agree."""
     fr, hf, ht, hl = p.frozen, p.held_force, p.held_torque, p.held_load
     n = fr.shape[0]
     for i in range(n):
