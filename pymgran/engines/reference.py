@@ -233,10 +233,17 @@ class ReferenceEngine(Engine):
     def prepare_bed(cls, scene, bed, use_cache: bool = True):
         """The bed at rest under this engine's own dynamics (reference_relax.settle_bed): a
         pymunk-settled bed expands by its overlaps (~1.7 mm at the top of a 0.5 m bed),
-        so its free surface is measured again."""
+        so its free surface is measured again. Under a glass law with no static part
+        (none, viscous) nothing stops the grains' ringing but their contacts, so the bed is
+        only relaxed (relax_bed; it does not start at rest, Engine.bed_at_rest False)."""
         if len(bed) == 0:
             return bed
-        x = settle_bed(scene, bed, cls, use_cache)
+        const, coeff = particle_limits(scene, bed.mass, np.zeros(0))
+        if np.any(const > 0) or np.any(coeff > 0):
+            x = settle_bed(scene, bed, cls, use_cache)
+        else:
+            x = relax_bed(bed.pos, bed.radius, bed.mass, pair_models(scene, None, has_bed=True), scene.cell.width_m,
+                          scene.drop.gravity_m_s2, scene.reference.friction, scene.reference.skin_m, use_cache)
         return dataclasses.replace(bed, pos=x, surface_y=free_surface(x, np.asarray(bed.radius, float),
                                                                      scene.cell.width_m))
 

@@ -38,7 +38,7 @@ RELAX_MAX_S = 0.3
 RELAX_SPEED_M_S = 3.0
 RELAX_STEPS_PER_CONTACT = 20
 #: bump when the relaxation changes (the cache key holds it)
-RELAX_VERSION = 2
+RELAX_VERSION = 3
 
 
 def _digest(arrays, parts) -> str:
@@ -144,10 +144,11 @@ def _settled_path(key: str):
 
 
 def settling_scene(scene):
-    """The scene the bed settles in: one steel bead as the intruder, the default step."""
+    """The scene the bed settles in: one EPS bead as the intruder (held away: the step is
+    the bed's own, the EPS-wall contact's), the default step."""
     from ..scene import Intruder
 
-    return scene.replace(intruder=Intruder(kind="jet", rows=1, columns=1),
+    return scene.replace(intruder=Intruder(kind="jet", rows=1, columns=1, material="eps"),
                          reference=dataclasses.replace(scene.reference, dt_s=None))
 
 
@@ -164,7 +165,7 @@ def settled_contacts(scene, pos, radius, mass) -> Contacts | None:
 def settle_bed(scene, bed, engine_class, use_cache: bool = True) -> np.ndarray:
     """The bed's positions (n, 2) m at rest under the reference engine's full dynamics (the
     scene's glass law, rotation, tangential springs): relax_bed first, then the engine run
-    with a single steel bead held SETTLE_LIFT_M above (whatever the scene drops: the bed
+    with a single EPS bead held SETTLE_LIFT_M above (whatever the scene drops: the bed
     is the same for every intruder) until no grain moves faster than
     SETTLE_SPEED_M_S (the glass's static friction stops them exactly). The contact history
     is cached with the positions, so an engine built on them starts at rest

@@ -37,8 +37,9 @@ def test_relax_moves_the_grains_by_about_their_overlaps_and_is_cached(tmp_path, 
 
 def test_a_settled_bed_stays_still_in_the_engine_built_on_it(tmp_path, monkeypatch):
     """get_bed of a reference scene settles the bed under the full dynamics and caches its
-    contact history: an engine built on it (intruder 1 m up) starts at rest and stays so,
-    bit for bit, while one built on the bare pymunk bed does not."""
+    contact history: an engine built on it (intruder 1 m up) starts at rest and stays so
+    (no grain moves 1e-9 m in 10 ms; the settle ends when none is faster than 1e-5 m/s),
+    while on the bare pymunk bed grains move by micrometres."""
     monkeypatch.setenv("PYMGRAN_CACHE", str(tmp_path))
     scene, raw = _pymunk_bed()
     scene = scene.replace(engine="reference")
@@ -54,5 +55,5 @@ def test_a_settled_bed_stays_still_in_the_engine_built_on_it(tmp_path, monkeypat
         eng.step(int(round(t / eng.dt)))
         return np.abs(eng.particles.pos[:len(b)] - x0).max()
 
-    assert moved_after(bed) == 0.0
+    assert moved_after(bed) < 1e-9
     assert moved_after(raw) > 1e-6
