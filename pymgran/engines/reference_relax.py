@@ -110,11 +110,16 @@ def relax_bed(pos, radius, mass, pairs, width, g, friction, skin, use_cache: boo
         path.unlink(missing_ok=True)   # a damaged entry is made again
     x, steps = _relax(pos, radius, mass, pairs, width, g, friction, skin)
     if use_cache and steps:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + f".{os.getpid()}.part.npz")
-        np.savez(tmp, pos=x)
-        os.replace(tmp, path)
+        _save(path, pos=x)
     return x
+
+
+def _save(path, **arrays) -> None:
+    """Write a cache entry atomically (a crash never leaves half a file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".{os.getpid()}.part.npz")
+    np.savez(tmp, **arrays)
+    os.replace(tmp, path)
 
 
 # -- the bed settled under the full reference dynamics, with its contact history ------------
@@ -202,9 +207,5 @@ def settle_bed(scene, bed, engine_class, use_cache: bool = True) -> np.ndarray:
         rows = pl.start[: nb + 1]
         c = dict(pos=x, start=rows, nbr=pl.nbr[: rows[-1]], ft=pl.ft[: rows[-1]], wall_ft=eng.walls.ft[:nb])
         for key in (_scene_key(probe, pos, radius, mass), _scene_key(probe, x, radius, mass)):
-            target = _settled_path(key)
-            target.parent.mkdir(parents=True, exist_ok=True)
-            tmp = target.with_name(target.name + f".{os.getpid()}.part.npz")
-            np.savez(tmp, **c)
-            os.replace(tmp, target)
+            _save(_settled_path(key), **c)
     return x
