@@ -28,26 +28,16 @@ Run:  nice -n 10 python scenarios/freeze_bias.py --seeds 8 --out renders/freeze_
 from __future__ import annotations
 
 import argparse
-import csv
-import math
 import os
 import sys
 import time
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-import numpy as np  # noqa: E402
+from pymgran import paired as pairs  # noqa: E402
 
-SCENES = {
-    "bead": dict(kind="jet", rows=1, columns=1),
-    "rigid15": dict(kind="rigid", n=15),
-    "flexible15": dict(kind="flexible", n=15),
-    "jet15x1": dict(kind="jet", rows=15, columns=1),
-}
+SCENES = pairs.SCENES
 H0_M = 0.15
-AWAKE_EVERY_S = 0.01
-COLUMNS = ("scene", "seed", "freeze", "final_depth_m", "final_tilt_deg", "stop_reason", "stop_time_s", "steps",
-           "wall_time_s", "frozen_fraction_mean", "bed_particles", "awake")
 
 
 def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine: str = "pymunk"):
@@ -64,90 +54,18 @@ def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine
     return sc.replace(pymunk=PymunkNumerics.fast()) if fast else sc
 
 
-class AwakeLog:
-    """An extra observer: the number of awake (not frozen) bed grains every AWAKE_EVERY_S."""
-
-    needs_bed = False
-
-    def __init__(self, sample_hz: float, on: bool):
-        self.on = on
-        self.interval = max(1, int(round(AWAKE_EVERY_S * sample_hz)))
-        self.rows = []
-        self.engine = None
-
-    def start(self, engine, scene, layout):
-        self.engine = engine
-
-    def observe(self, state):
-        if self.on:
-            self.rows.append((round(state.t * 1000), int((~self.engine.frozen).sum())))
-        return None
-
-    def finish(self, state):
-        pass
-
-
 def run_one(task):
     label, seed, freeze, bed_kind, fast, engine = task
-    from pymgran.bed import get_bed
-    from pymgran.simulate import simulate
-
-    from pymgran.errors import StabilityError
-
-    sc = make_scene(label, seed, freeze, bed_kind, fast, engine)
-    log = AwakeLog(sc.run.sample_hz, freeze)
-    t = time.perf_counter()
-    try:
-        res = simulate(sc, None, bed=get_bed(sc), observers=[log], progress=False)
-    except StabilityError as exc:
-        return dict(scene=label, seed=seed, freeze=int(freeze), final_depth_m=math.nan, final_tilt_deg=math.nan,
-                    stop_reason=f"unstable: {exc}", stop_time_s=math.nan, steps=0,
-                    wall_time_s=time.perf_counter() - t, frozen_fraction_mean=math.nan, bed_particles=0, awake="")
-    return dict(scene=label, seed=seed, freeze=int(freeze), final_depth_m=res["final_depth_m"],
-                final_tilt_deg=res["final_tilt_deg"], stop_reason=res["stop_reason"], stop_time_s=res["stop_time_s"],
-                steps=res["steps"], wall_time_s=time.perf_counter() - t,
-                frozen_fraction_mean=res["frozen_fraction_mean"], bed_particles=res["bed_particles"],
-                awake=" ".join(f"{a}:{b}" for a, b in log.rows))
-
-
-def read_rows(path) -> list[dict]:
-    """The runs a freeze_bias.csv holds, with their numbers as numbers (blank: None)."""
-    def num(v, kind=float):
-        return None if v in ("", "None") else kind(v)
-
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return [dict(r, seed=int(r["seed"]), freeze=int(r["freeze"]), final_depth_m=num(r["final_depth_m"]),
-                 final_tilt_deg=num(r["final_tilt_deg"]), wall_time_s=float(r["wall_time_s"]),
-                 frozen_fraction_mean=num(r["frozen_fraction_mean"])) for r in rows]
+    return pairs.run_row(make_scene(label, seed, freeze, bed_kind, fast, engine), label, seed, "freeze", int(freeze))
 
 
 def paired(rows, key):
     """(mean, sem, n) of frozen - unfrozen of `key` over the seeds with both runs."""
-    by = {(r["seed"], int(r["freeze"])): r[key] for r in rows}
-    d = [by[(s, 1)] - by[(s, 0)] for s, f in by if f == 1 and (s, 0) in by
-         and by[(s, 1)] is not None and by[(s, 0)] is not None]
-    d = np.array(d, float)
-    d = d[np.isfinite(d)]   # a pair with an unstable run (no depth) is left out
-    if len(d) == 0:
-        return math.nan, math.nan, 0
-    return float(d.mean()), float(d.std(ddof=1) / math.sqrt(len(d))) if len(d) > 1 else math.nan, len(d)
+    return pairs.paired(rows, key, "freeze", 0, 1)
 
 
 def summary(rows) -> list[str]:
-    lines = ["scene        n  y_F off (cm)  dy_F frozen-off (cm)    (%)    dtilt (deg)     speedup  frozen  unstable"]
-    for label in dict.fromkeys(r["scene"] for r in rows):
-        mine = [r for r in rows if r["scene"] == label]
-        bad = sum(str(r["stop_reason"]).startswith("unstable") for r in mine)
-        off = np.nanmean([r["final_depth_m"] for r in mine if not int(r["freeze"])])
-        dy, sy, n = paired(mine, "final_depth_m")
-        dt, st, _ = paired(mine, "final_tilt_deg") if label.startswith(("rigid", "flex")) else (math.nan,) * 3
-        wall = {(r["seed"], int(r["freeze"])): r["wall_time_s"] for r in mine}
-        ratio = [wall[(s, 0)] / wall[(s, 1)] for s, f in wall if f == 1 and (s, 0) in wall]
-        frac = np.nanmean([r["frozen_fraction_mean"] for r in mine if int(r["freeze"])])
-        lines.append(f"{label:11s} {n:2d}  {off * 100:8.2f}     {dy * 100:+6.2f} +- {sy * 100:4.2f}    {dy / off * 100:+5.1f}"
-                     f"   {dt:+6.1f} +- {st:4.1f}   x{np.mean(ratio):5.2f}   {frac:5.2f}  {bad:5d}")
-    return lines
+    return pairs.summary(rows, "freeze", 0, 1, ("off", "frozen"))
 
 
 def main(argv=None) -> int:
@@ -163,7 +81,6 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, small bed")
     args = ap.parse_args(argv)
     from pymgran.bed import get_bed
-    from pymgran.executor import map_tasks
 
     scenes = ["bead"] if args.quick else [s.strip() for s in args.scenes.split(",") if s.strip()]
     bad = [s for s in scenes if s not in SCENES]
@@ -173,35 +90,15 @@ def main(argv=None) -> int:
     for seed in seeds:   # settle each bed once, before the workers share the cache
         get_bed(make_scene(scenes[0], seed, False, args.bed, args.fast, args.engine))
     t0 = time.perf_counter()
-    os.makedirs(args.out, exist_ok=True)
-    path = os.path.join(args.out, "freeze_bias.csv")
-    new = not os.path.exists(path)
-    done = [] if new else read_rows(path)
-    have = {(r["scene"], r["seed"], r["freeze"]) for r in done}
-    tasks = [(label, seed, freeze, args.bed, args.fast, args.engine) for label in scenes for seed in seeds for freeze in (False, True)
-             if (label, seed, int(freeze)) not in have]
-    if done:
-        print(f"freeze_bias: {len(done)} runs already in {path}, {len(tasks)} to run", flush=True)
-    out = open(path, "a", newline="")
-    writer = csv.DictWriter(out, COLUMNS)
-    if new:
-        writer.writeheader()
-
-    def each(i, row):
-        print(f"{row['scene']} seed {row['seed']} freeze {row['freeze']}: y_F {row['final_depth_m'] * 100:.2f} cm, "
-              f"{row['wall_time_s']:.1f} s, frozen {row['frozen_fraction_mean']}", flush=True)
-        writer.writerow(row)
-        out.flush()
-
-    try:
-        rows = done + list(map_tasks(run_one, tasks, workers=args.workers, each=each))
-    finally:
-        out.close()
+    tasks = [(label, seed, freeze, args.bed, args.fast, args.engine) for label in scenes for seed in seeds
+             for freeze in (False, True)]
+    rows = pairs.run_study("freeze_bias", run_one, tasks, args.out, "freeze", int,
+                           lambda t: (t[0], t[1], int(t[2])), args.workers)
     table = "\n".join(summary(rows))
     with open(os.path.join(args.out, "summary.txt"), "w") as f:
         f.write(table + "\n")
     print(table)
-    print(f"freeze_bias: wrote {path} and summary.txt in {args.out}")
+    print(f"freeze_bias: wrote freeze_bias.csv and summary.txt in {args.out}")
     print(f"freeze_bias: wall time {time.perf_counter() - t0:.0f} s")
     return 0
 

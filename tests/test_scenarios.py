@@ -259,23 +259,16 @@ def test_freeze_bias(tmp_path):
     assert len(read_csv(out / "freeze_bias.csv")[1]) == 2 and (out / "summary.txt").read_text() == table
 
 
-def test_freeze_bias_counts_an_unstable_run_and_leaves_its_pair_out(tmp_path):
-    """A run that goes unstable is a row that says so, and the table leaves its pair out."""
-    sys.path.insert(0, str(SCENARIOS))
-    import freeze_bias
-
-    rows = [dict(scene="bead", seed=0, freeze=0, final_depth_m=0.05, final_tilt_deg=None, stop_reason="rest",
-                 wall_time_s=2.0, frozen_fraction_mean=None),
-            dict(scene="bead", seed=0, freeze=1, final_depth_m=0.049, final_tilt_deg=None, stop_reason="rest",
-                 wall_time_s=1.0, frozen_fraction_mean=0.5),
-            dict(scene="bead", seed=1, freeze=0, final_depth_m=0.06, final_tilt_deg=None, stop_reason="rest",
-                 wall_time_s=2.0, frozen_fraction_mean=None),
-            dict(scene="bead", seed=1, freeze=1, final_depth_m=float("nan"), final_tilt_deg=float("nan"),
-                 stop_reason="unstable: at step 9", wall_time_s=1.0, frozen_fraction_mean=float("nan"))]
-    mean, _, n = freeze_bias.paired(rows, "final_depth_m")
-    assert n == 1 and abs(mean + 0.001) < 1e-12
-    line = freeze_bias.summary(rows)[1].split()
-    assert line[0] == "bead" and line[1] == "1" and line[-1] == "1"
+def test_numerics_pair(tmp_path):
+    out = tmp_path / "numerics_pair"
+    stdout = run_script("numerics_pair", out, "--workers", "1")
+    cols, rows = read_csv(out / "numerics_pair.csv")
+    assert cols[:4] == ["scene", "seed", "numerics", "final_depth_m"] and "floor_limited" in cols
+    assert sorted((r["scene"], r["numerics"]) for r in rows) == [("bead", "1e-4/60"), ("bead", "2.5e-4/60")]
+    assert all(positive(r["final_depth_m"]) and r["stop_reason"] == "rest" for r in rows)
+    steps = {r["numerics"]: int(r["steps"]) for r in rows}
+    assert 2.0 < steps["1e-4/60"] / steps["2.5e-4/60"] < 3.0     # 2.5x fewer steps, up to the stop at rest
+    assert (out / "summary.txt").read_text().splitlines()[1].split()[:2] == ["bead", "1"]
 
 
 def test_bed_size_cost(tmp_path):

@@ -1,0 +1,96 @@
+"""pymunk numerics, paired: two (dt, iterations) settings on the same beds.
+
+For each scene (bead, rigid15, flexible15, jet15x1 of pymgran/paired.py; H0 = 0.15 m,
+the default glass, the default bed 0.25 x 0.25 m) and bed seed, one run at each
+setting; the table (pymgran/paired.py) gives per scene the mean paired difference
+b - a of y_F and of the tilt with its standard error, and the wall-time ratio a / b.
+A setting is "DT/ITERATIONS", e.g. 1e-4/60 (the step in s, Chipmunk's iterations).
+
+Writes OUT/numerics_pair.csv (appended as runs finish; rerun, it runs only what is
+missing) and OUT/summary.txt.
+Run:  python scenarios/numerics_pair.py --a 1e-4/60 --b 2.5e-4/60 --seeds 16 --out renders/numerics_pair
+      python scenarios/numerics_pair.py --quick --out /tmp/np   (smoke test: seed 0, the bead, 8 x 6 cm bed)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
+
+from pymgran import paired as pairs  # noqa: E402
+
+H0_M = 0.15
+
+
+def numerics(text: str):
+    """'DT/ITERATIONS' -> PymunkNumerics (its own range checks name the bad part)."""
+    from pymgran.errors import SceneError
+    from pymgran.numerics import PymunkNumerics
+
+    try:
+        dt, it = text.split("/")
+        return PymunkNumerics(dt_s=float(dt), iterations=int(it))
+    except ValueError:
+        raise SceneError(f"setting must be DT/ITERATIONS (e.g. 2.5e-4/60), got {text!r}") from None
+
+
+def make_scene(label: str, seed: int, setting: str, quick: bool):
+    from pymgran.scene import Bed, Cell, Drop, Intruder, Scene
+
+    kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.06, seed=seed)) if quick else dict(bed=Bed(seed=seed))
+    return Scene(intruder=Intruder(**pairs.SCENES[label]), drop=Drop(h0_m=H0_M), pymunk=numerics(setting), **kw)
+
+
+def run_one(task):
+    label, seed, setting, quick = task
+    return pairs.run_row(make_scene(label, seed, setting, quick), label, seed, "numerics", setting)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--a", default="1e-4/60", help="first setting DT/ITERATIONS (default: 1e-4/60)")
+    ap.add_argument("--b", default="2.5e-4/60", help="second setting (default: 2.5e-4/60)")
+    ap.add_argument("--seeds", type=int, default=16, help="bed seeds FIRST..FIRST+N-1 (default: 16)")
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--scenes", default="bead,rigid15,flexible15,jet15x1",
+                    help=f"comma-separated, of {', '.join(pairs.SCENES)}")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default="renders/numerics_pair", help="output folder")
+    ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, an 8 x 6 cm bed")
+    args = ap.parse_args(argv)
+    from pymgran.bed import get_bed
+    from pymgran.errors import SceneError
+
+    scenes = ["bead"] if args.quick else [s.strip() for s in args.scenes.split(",") if s.strip()]
+    bad = [s for s in scenes if s not in pairs.SCENES]
+    if bad:
+        ap.error(f"--scenes: unknown {', '.join(bad)}; allowed: {', '.join(pairs.SCENES)}")
+    if args.seeds < 1:
+        ap.error(f"--seeds must be >= 1, got {args.seeds}")
+    for name in ("a", "b"):
+        try:
+            numerics(getattr(args, name))
+        except SceneError as exc:
+            ap.error(f"--{name}: {exc}")
+    seeds = [args.first_seed] if args.quick else list(range(args.first_seed, args.first_seed + args.seeds))
+    for seed in seeds:   # settle each bed once, before the workers share the cache
+        get_bed(make_scene(scenes[0], seed, args.a, args.quick))
+    t0 = time.perf_counter()
+    tasks = [(label, seed, s, args.quick) for label in scenes for seed in seeds for s in (args.a, args.b)]
+    rows = pairs.run_study("numerics_pair", run_one, tasks, args.out, "numerics", str, lambda t: t[:3], args.workers)
+    rows = [r for r in rows if r["numerics"] in (args.a, args.b) and r["scene"] in scenes]
+    table = "\n".join(pairs.summary(rows, "numerics", args.a, args.b, (args.a, args.b)))
+    with open(os.path.join(args.out, "summary.txt"), "w") as f:
+        f.write(table + "\n")
+    print(table)
+    print(f"numerics_pair: wrote numerics_pair.csv and summary.txt in {args.out}")
+    print(f"numerics_pair: wall time {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
