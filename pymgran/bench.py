@@ -31,6 +31,12 @@ What is measured
   bed, analytic free fall, stop at rest, recording only what was asked (off =
   frames of the whole bed at every sample), bed cache (off = the bed is settled
   anew). The ``width`` group runs the default scene on a bed twice as wide.
+* Frozen configurations (``Plan.frozen``): pymunk at 1e-4 and 2.5e-4 s and the
+  reference at 5 (and 2.5) us again with ``skip.freeze_bed`` on, rows with
+  ``frozen`` true, their error against the unfrozen converged run.
+* Bed size (``Plan.sizes``, bench_size.py): the default scene's CPU time per
+  simulated second on beds of several widths and depths, each engine, frozen and
+  not, in this one process, into DIR/size_<engine>/.
 * Overhead: ``space.step`` alone against ``PymunkEngine.step`` over the same space,
   and the whole runner loop (observers) per step.
 
@@ -44,6 +50,7 @@ bench_stats.py, plot and README in bench_report.py.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import json
 import os
@@ -91,13 +98,17 @@ FULL_PYMUNK = [
     (1 / 16000, 30, None, None),
 ]
 
+#: configurations also run with the far bed frozen (skip.freeze_bed): (engine, dt or the pymunk tuple above)
+QUICK_FROZEN = (("pymunk", (1 / 10000, 60, None, None)), ("pymunk", (1 / 4000, 60, None, None)), ("reference", 5e-6))
+FULL_FROZEN = QUICK_FROZEN + (("reference", 2.5e-6),)
+
 SKIP_VARIANTS = ("all_on", "no_freeze", "no_freefall", "no_rest", "record_all", "no_cache", "all_off")
 
-COLUMNS = ("group", "scene", "engine", "variant", "dt_s", "iterations", "collision_slop_m", "collision_bias",
+COLUMNS = ("group", "scene", "engine", "frozen", "variant", "dt_s", "iterations", "collision_slop_m", "collision_bias",
            "seed", "bed_width_m", "bed_depth_m", "bed_particles", "status", "wall_s", "cpu_s", "loop_s", "bed_s",
            "steps", "ms_per_step", "final_depth_m", "y_conv_m", "error_rel", "track_rms_m", "stop_reason",
            "stop_time_s", "reached_floor", "above_bound", "frozen_fraction", "error")
-SUMMARY_COLUMNS = ("scene", "engine", "dt_s", "iterations", "collision_slop_m", "collision_bias", "seeds",
+SUMMARY_COLUMNS = ("scene", "engine", "frozen", "dt_s", "iterations", "collision_slop_m", "collision_bias", "seeds",
                    "failed", "wall_s_median", "cpu_s_median", "y_mean_m", "y_sem_m", "y_conv_mean_m", "error_mean_rel", "error_sem_rel", "error_rel_mean",
                    "track_rms_m_mean", "speedup_vs_ref5us", "pareto")
 
@@ -119,16 +130,26 @@ class Plan:
     no_rest_t_max_s: float = 2.0
     #: seeds of the width study (None: all)
     width_seeds: tuple | None = None
+    #: grid configurations run frozen as well (QUICK_FROZEN's form)
+    frozen: tuple = ()
+    #: the bed-size series (bench_size.py): (width, depth) m, each engine, frozen and not, seed 0
+    sizes: tuple = ()
+    size_t_s: float = 0.2
 
 
 def quick_plan(seeds=3) -> Plan:
+    from .bench_size import QUICK_SIZES
+
     return Plan(width_m=0.10, depth_m=0.08, seeds=tuple(range(seeds)), scenes=tuple(SCENES), pymunk=QUICK_PYMUNK,
-                t_max_s=1.2, no_rest_t_max_s=1.2, width_seeds=(0,))
+                t_max_s=1.2, no_rest_t_max_s=1.2, width_seeds=(0,), frozen=QUICK_FROZEN, sizes=QUICK_SIZES,
+                size_t_s=0.02)
 
 
 def full_plan(seeds=3, scenes=("bead", "rigid15")) -> Plan:
+    from .bench_size import FULL_SIZES
+
     return Plan(width_m=0.25, depth_m=0.15, seeds=tuple(range(seeds)), scenes=tuple(scenes), pymunk=FULL_PYMUNK,
-                t_max_s=1.5)
+                t_max_s=1.5, frozen=FULL_FROZEN, sizes=FULL_SIZES)
 
 
 # -- scenes and one run ------------------------------------------------------------
@@ -213,7 +234,8 @@ def run_job(job: dict) -> dict:
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
     sw = job.get("switches", {})
     num = job["numerics"]
-    row = dict(group=job["group"], scene=job["scene"], engine=job["engine"], variant=job.get("variant", ""),
+    row = dict(group=job["group"], scene=job["scene"], engine=job["engine"], frozen=bool(sw.get("freeze", False)),
+               variant=job.get("variant", ""),
                dt_s=num.get("dt_s"), iterations=num.get("iterations"),
                collision_slop_m=num.get("collision_slop_m"), collision_bias=num.get("collision_bias"),
                seed=job["seed"], bed_width_m=job["width_m"], bed_depth_m=job["depth_m"])
@@ -274,6 +296,11 @@ def plan_jobs(plan: Plan) -> list[dict]:
             for seed in plan.seeds:
                 jobs.append(dict(base, group="grid", scene=label, engine="pymunk", seed=seed,
                                  numerics=_numerics("pymunk", cfg), cost=cfg[1] / cfg[0] * 1e-3))
+    for engine, cfg in plan.frozen:
+        for label in plan.scenes:
+            for seed in plan.seeds:
+                jobs.append(dict(base, group="grid", scene=label, engine=engine, seed=seed,
+                                 numerics=_numerics(engine, cfg), switches=dict(freeze=True), cost=0.0))
     return jobs
 
 
@@ -389,7 +416,23 @@ def run_benchmark(plan: Plan, out, workers: int = 2, log=print) -> dict:
     jobs = plan_jobs(plan)
     log(f"{len(jobs)} runs on {workers} workers, bed {plan.width_m:g} x {plan.depth_m:g} m, seeds {list(plan.seeds)}")
     rows = run_jobs(jobs, workers, log, partial=out / "rows.pkl")
+    if plan.sizes:
+        run_sizes(plan, out, log)
     return finish(out, plan, rows, log=log, t0=t0)
+
+
+def run_sizes(plan: Plan, out, log=print) -> None:
+    """The bed-size series (bench_size.py) for each engine, frozen and not, into
+    DIR/size_<engine>/ (bed_size_cost.csv, awake.csv, awake.png), in this one process:
+    its costs are compared with each other."""
+    from .bench_size import plot_awake, series
+
+    for engine in ("pymunk", "reference"):
+        where = Path(out) / f"size_{engine}"
+        where.mkdir(parents=True, exist_ok=True)
+        _, awake = series(plan.sizes, engine=engine, t_s=plan.size_t_s, out=where, log=log)
+        if awake:
+            plot_awake([where / "awake.csv"], where / "awake.png")
 
 
 def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
@@ -428,7 +471,14 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
             f"engine.step {overhead['runner_over_engine']:.3f}, runner loop / bare {overhead['runner_over_bare']:.3f}")
     rec = recommend(summary) if summary else None
     elapsed = time.perf_counter() - t0
-    write_readme(out, plan, summary, skips, overhead, rec, None if again else elapsed, ref_dt, failed_configs(rows), H0_M)
+    sizes = []
+    for engine in ("pymunk", "reference"):
+        path = out / f"size_{engine}" / "bed_size_cost.csv"
+        if path.exists():
+            with open(path, newline="") as f:
+                sizes += list(csv.DictReader(f))
+    write_readme(out, plan, summary, skips, overhead, rec, None if again else elapsed, ref_dt, failed_configs(rows), H0_M,
+                 sizes)
     log(f"wrote {out / 'time_vs_error.csv'}, {out / 'time_vs_error.png'}, {out / 'README.md'} in {elapsed:.0f} s")
     return dict(rows=rows, summary=summary, skips=skips, overhead=overhead, recommended=rec, elapsed_s=elapsed)
 

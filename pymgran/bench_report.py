@@ -63,8 +63,9 @@ def plot(summary, path: Path, scene_order=(), floor=1e-3) -> None:
     plt.close(fig)
 
 
-def write_readme(out: Path, plan, summary, skips, overhead, rec, elapsed, ref_dt, failures=(), h0_m=0.15) -> None:
-    """DIR/README.md: the plot, the tables, the overhead and the recommended setting."""
+def write_readme(out: Path, plan, summary, skips, overhead, rec, elapsed, ref_dt, failures=(), h0_m=0.15,
+                 sizes=()) -> None:
+    """DIR/README.md: the plot, the tables, the bed-size series, the overhead and the recommended setting."""
     L = [f"# Run time against error ({'quick' if plan.width_m < 0.2 else 'full'} benchmark)", "",
          f"Bed {plan.width_m:g} x {plan.depth_m:g} m, seeds {list(plan.seeds)}, H0 = {h0_m} m; converged = the "
          f"reference (friction on) at dt = {ref_dt * 1e6:g} us, same bed seed. Error = |<y_F> - <y_F,conv>| / "
@@ -95,6 +96,21 @@ def write_readme(out: Path, plan, summary, skips, overhead, rec, elapsed, ref_dt
             L.append(f"| {d['group']} | {d['variant']} | {d['cpu_s_median']:.2f} | {d['wall_s_median']:.2f} | {(d['time_ratio'] or 0):.2f} | "
                      f"{d['y_mean_m'] * 100:.2f} | {(d['dy_max_cm'] or 0):.2f} | {(d['dy_mean_cm'] or 0):+.2f} | "
                      f"{(d['rel_change_max'] or 0) * 100:.1f} % | {d['frozen_fraction']:.2f} |")
+    if sizes:
+        L += ["", f"## Cost against bed size (default scene, seed 0, {plan.size_t_s:g} s after release, one process)", "",
+              "CPU s per simulated s; x first: against the first bed of the same engine and freezing; awake: grains not "
+              "frozen at the end (size_<engine>/awake.png over time).", "",
+              "| engine | bed (w x d, m) | grains | frozen | CPU s per sim s | x first | moving grains | awake at end |",
+              "|---|---|---|---|---|---|---|---|"]
+        first = {}
+        for r in sizes:
+            if r["status"] != "ok":
+                L.append(f"| {r['engine']} | {r['width_m']} x {r['depth_m']} | | {r['frozen']} | {r['status']} | | | |")
+                continue
+            c = float(r["cpu_per_sim_s"])
+            base = first.setdefault((r["engine"], r["frozen"]), c)
+            L.append(f"| {r['engine']} | {r['width_m']} x {r['depth_m']} | {r['grains']} | {r['frozen']} | {c:.1f} | "
+                     f"x{c / base:.2f} | {r['moving_grains']} | {r['awake_end']} |")
     if overhead:
         o = overhead
         L += ["", "## Overhead (pymunk loop, default scene)", "",
@@ -109,7 +125,7 @@ def write_readme(out: Path, plan, summary, skips, overhead, rec, elapsed, ref_dt
     if rec:
         L += ["", "## Recommended pymunk setting", "",
               f"dt = 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations, slop {rec['collision_slop_m']:g} m, "
-              f"bias {rec['collision_bias']:g}: worst seed-mean error {rec['worst_error_mean_rel'] * 100:.1f} % "
+              f"bias {rec['collision_bias']:g}{', bed frozen' if rec.get('frozen') else ''}: worst seed-mean error {rec['worst_error_mean_rel'] * 100:.1f} % "
               f"({'meets' if rec['meets_target'] else 'does NOT meet'} the 5 % target), smallest speed-up against the "
               f"reference at 5 us {rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x (CPU time). With the seeds' "
               f"scatter, error + 2 standard errors reaches {rec['worst_error_upper_rel'] * 100:.0f} % "

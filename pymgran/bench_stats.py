@@ -29,7 +29,7 @@ def attach_errors(rows: list[dict], ref_dt: float) -> None:
     """error_rel, y_conv_m, track_rms_m of every grid row against the reference at ref_dt (same scene, seed)."""
     conv = {(r["scene"], r["seed"]): r for r in rows
             if r["group"] == "grid" and r["engine"] == "reference" and r["status"] == "ok"
-            and abs(r["dt_s"] - ref_dt) < 1e-12}
+            and not r.get("frozen") and abs(r["dt_s"] - ref_dt) < 1e-12}
     for r in rows:
         if r["group"] != "grid" or r["status"] != "ok":
             continue
@@ -41,8 +41,11 @@ def attach_errors(rows: list[dict], ref_dt: float) -> None:
         r["track_rms_m"] = track_rms(r["_t"], r["_c"], c["_t"], c["_c"])
 
 
+KEY = ("scene", "engine", "dt_s", "iterations", "collision_slop_m", "collision_bias", "frozen")
+
+
 def config_key(r):
-    return (r["scene"], r["engine"], r["dt_s"], r["iterations"], r["collision_slop_m"], r["collision_bias"])
+    return tuple(bool(r.get(k)) if k == "frozen" else r[k] for k in KEY)
 
 
 def pareto_mask(x, y) -> np.ndarray:
@@ -67,7 +70,7 @@ def summarise(rows: list[dict]) -> list[dict]:
     for key, rs in groups.items():
         y = np.array([r["final_depth_m"] for r in rs])
         yc = np.array([r["y_conv_m"] for r in rs])
-        s = dict(zip(("scene", "engine", "dt_s", "iterations", "collision_slop_m", "collision_bias"), key))
+        s = dict(zip(KEY, key))
         s.update(seeds=len(rs), failed=failed.get(key, 0), wall_s_median=float(np.median([r["wall_s"] for r in rs])),
                  cpu_s_median=float(np.median([r["cpu_s"] for r in rs])),
                  y_mean_m=float(y.mean()), y_sem_m=float(y.std(ddof=1) / math.sqrt(len(y))) if len(y) > 1 else None,
@@ -78,7 +81,7 @@ def summarise(rows: list[dict]) -> list[dict]:
                                 if len(y) > 1 and not np.array_equal(y, yc) else None),   # None: converged itself
                  error_rel_mean=float(np.mean([r["error_rel"] for r in rs])),
                  track_rms_m_mean=float(np.nanmean([r["track_rms_m"] for r in rs])))
-        if s["engine"] == "reference" and abs(s["dt_s"] - 5e-6) < 1e-12:
+        if s["engine"] == "reference" and abs(s["dt_s"] - 5e-6) < 1e-12 and not s["frozen"]:
             ref5[s["scene"]] = s["cpu_s_median"]
         out.append(s)
     for s in out:
@@ -122,14 +125,15 @@ def skip_table(rows) -> list[dict]:
 
 
 def cfg_label(s) -> str:
+    frozen = " frozen" if s.get("frozen") else ""
     if s["engine"] == "reference":
-        return f"ref {s['dt_s'] * 1e6:g}us"
+        return f"ref {s['dt_s'] * 1e6:g}us{frozen}"
     lab = f"1/{round(1 / s['dt_s'])} it{s['iterations']}"
     if s["collision_slop_m"] is not None and abs(s["collision_slop_m"] - 2e-5) > 1e-12:
         lab += f" slop{s['collision_slop_m']:g}"
     if s["collision_bias"] is not None and abs(s["collision_bias"] - 1e-3) > 1e-12:
         lab += f" bias{s['collision_bias']:g}"
-    return lab
+    return lab + frozen
 
 
 def recommend(summary, max_error=0.05):
@@ -153,6 +157,7 @@ def recommend(summary, max_error=0.05):
     # error + 2 standard errors: how far off the setting may be, given the seeds' scatter
     upper = {s["scene"]: s["error_mean_rel"] + 2 * (s.get("error_sem_rel") or math.inf) for s in ss}
     return dict(meets_target=ok, dt_s=cfg[0], iterations=cfg[1], collision_slop_m=cfg[2], collision_bias=cfg[3],
+                frozen=cfg[4],
                 worst_error_mean_rel=worst, total_wall_s=wall, worst_error_upper_rel=max(upper.values()),
                 worst_upper_scene=max(upper, key=upper.get),
                 min_speedup_vs_ref5us=min((s["speedup_vs_ref5us"] for s in ss if s["speedup_vs_ref5us"]), default=None),
@@ -167,5 +172,5 @@ def failed_configs(rows) -> list[str]:
     for r in rows:
         if r["group"] == "grid" and r["status"] != "ok" and config_key(r) not in ok:
             out.setdefault(config_key(r), r.get("error", ""))
-    return [f"{k[0]} {cfg_label(dict(zip(('scene', 'engine', 'dt_s', 'iterations', 'collision_slop_m', 'collision_bias'), k)))}"
+    return [f"{k[0]} {cfg_label(dict(zip(KEY, k)))}"
             f": all seeds failed ({e[:160]})" for k, e in out.items()]

@@ -400,11 +400,16 @@ def cmd_bench(args) -> int:
     plan.repeats = args.repeats
     plan.skip_study = plan.width_study = not args.no_skip_study
     plan.overhead = not args.no_overhead
+    if args.no_sizes:
+        plan.sizes = ()
+    if args.no_frozen:
+        plan.frozen = ()
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
     res = bench.run_benchmark(plan, args.out, args.workers, log=lambda m: print(m, file=sys.stderr, flush=True))
     rec = res["recommended"]
     if rec:
-        print(f"recommended: dt 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations: worst error "
+        print(f"recommended: dt 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations"
+              f"{', bed frozen' if rec.get('frozen') else ''}: worst error "
               f"{rec['worst_error_mean_rel'] * 100:.1f} %, min speed-up vs reference 5 us "
               f"{rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x")
     return 0
@@ -441,6 +446,8 @@ def _add_bench_command(sub) -> None:
     p.add_argument("--scenes", help=f"comma-separated subset of {','.join(bench.SCENES)} (full default: bead,rigid15)")
     p.add_argument("--no-skip-study", action="store_true", help="leave out the skip and width groups")
     p.add_argument("--no-overhead", action="store_true", help="leave out the overhead measurement")
+    p.add_argument("--no-sizes", action="store_true", help="leave out the bed-size series (bench_size.py)")
+    p.add_argument("--no-frozen", action="store_true", help="leave out the configurations run with the bed frozen")
     p.set_defaults(func=cmd_bench)
 
 

@@ -20,7 +20,8 @@ def test_pareto_mask_and_track_rms():
 @pytest.mark.slow
 def test_tiny_benchmark(tmp_path):
     plan = bench.Plan(width_m=0.06, depth_m=0.05, seeds=(0,), scenes=("bead",), pymunk=[(1 / 2000, 10, None, None)],
-                      ref_dts=(5e-6,), t_max_s=0.6, skip_study=False, width_study=False, overhead=False)
+                      ref_dts=(5e-6,), t_max_s=0.6, skip_study=False, width_study=False, overhead=False,
+                      frozen=(("reference", 5e-6),), sizes=((0.06, 0.05), (0.12, 0.05)), size_t_s=0.01)
     res = bench.run_benchmark(plan, tmp_path, workers=1, log=lambda m: None)
     with open(tmp_path / "time_vs_error.csv") as f:
         rows = list(csv.DictReader(f))
@@ -39,7 +40,20 @@ def test_tiny_benchmark(tmp_path):
     assert float(pm["wall_s"]) > 0 and int(pm["iterations"]) == 10
     assert (tmp_path / "time_vs_error.png").stat().st_size > 0
     assert (tmp_path / "README.md").exists()
-    assert len(res["summary"]) == 2
+    # the frozen configuration: its own row and summary line, measured against the unfrozen converged run
+    frozen = [r for r in rows if r["frozen"] == "true"]
+    assert len(frozen) == 1 and frozen[0]["engine"] == "reference" and float(frozen[0]["y_conv_m"]) == pytest.approx(y_ref)
+    assert len(res["summary"]) == 3 and sum(s["frozen"] for s in res["summary"]) == 1
+    # the bed-size series: each engine, two beds, frozen and not, in one table of the README
+    for engine in ("pymunk", "reference"):
+        with open(tmp_path / f"size_{engine}" / "bed_size_cost.csv") as f:
+            sizes = list(csv.DictReader(f))
+        assert [(r["width_m"], r["frozen"]) for r in sizes] == [("0.06", "false"), ("0.06", "true"),
+                                                               ("0.12", "false"), ("0.12", "true")]
+        assert all(r["status"] == "ok" and float(r["cpu_per_sim_s"]) > 0 for r in sizes)
+        assert 1.7 < int(sizes[2]["grains"]) / int(sizes[0]["grains"]) < 2.3
+    readme = (tmp_path / "README.md").read_text()
+    assert "ref 5us frozen" in readme and "Cost against bed size" in readme and "| reference | 0.12 x 0.05 |" in readme
 
 
 def test_cli_has_bench_and_no_skip():
