@@ -12,7 +12,8 @@ def test_readme_test_command_is_what_ci_runs():
     readme = [ln for ln in (ROOT / "README.md").read_text().splitlines() if ln.startswith("python3 -m venv")
               and "pytest" in ln]
     assert len(ci) == 1 and readme == ci
-    assert "python -m pytest -q && python -m pytest -q -m slow" in ci[0]  # the default suite, then the slow one
+    # the default suite, then the slow one, each on every core (pytest-xdist)
+    assert "python -m pytest -q -n auto && python -m pytest -q -m slow -n auto" in ci[0]
 
 
 def test_layout_names_every_module():
