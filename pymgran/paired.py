@@ -164,3 +164,13 @@ def run_study(name: str, fn: Callable, tasks: list, out: str, arm_col: str, arm_
 
         new_rows = map_tasks(fn, todo, workers=workers, each=each)
     return done + [dict(r, **{arm_col: arm_type(r[arm_col])}) for r in new_rows]
+
+
+def report(name: str, lines: list[str], out: str, t0: float) -> None:
+    """Write the table to OUT/summary.txt and print it, what was written and the wall time."""
+    table = "\n".join(lines)
+    with open(os.path.join(out, "summary.txt"), "w") as f:
+        f.write(table + "\n")
+    print(table)
+    print(f"{name}: wrote {name}.csv and summary.txt in {out}")
+    print(f"{name}: wall time {time.perf_counter() - t0:.0f} s")

@@ -94,12 +94,7 @@ def main(argv=None) -> int:
              for freeze in (False, True)]
     rows = pairs.run_study("freeze_bias", run_one, tasks, args.out, "freeze", int,
                            lambda t: (t[0], t[1], int(t[2])), args.workers)
-    table = "\n".join(summary(rows))
-    with open(os.path.join(args.out, "summary.txt"), "w") as f:
-        f.write(table + "\n")
-    print(table)
-    print(f"freeze_bias: wrote freeze_bias.csv and summary.txt in {args.out}")
-    print(f"freeze_bias: wall time {time.perf_counter() - t0:.0f} s")
+    pairs.report("freeze_bias", summary(rows), args.out, t0)
     return 0
 
 

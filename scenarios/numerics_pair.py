@@ -83,12 +83,7 @@ def main(argv=None) -> int:
     tasks = [(label, seed, s, args.quick) for label in scenes for seed in seeds for s in (args.a, args.b)]
     rows = pairs.run_study("numerics_pair", run_one, tasks, args.out, "numerics", str, lambda t: t[:3], args.workers)
     rows = [r for r in rows if r["numerics"] in (args.a, args.b) and r["scene"] in scenes]
-    table = "\n".join(pairs.summary(rows, "numerics", args.a, args.b, (args.a, args.b)))
-    with open(os.path.join(args.out, "summary.txt"), "w") as f:
-        f.write(table + "\n")
-    print(table)
-    print(f"numerics_pair: wrote numerics_pair.csv and summary.txt in {args.out}")
-    print(f"numerics_pair: wall time {time.perf_counter() - t0:.0f} s")
+    pairs.report("numerics_pair", pairs.summary(rows, "numerics", args.a, args.b, (args.a, args.b)), args.out, t0)
     return 0
 
 
