@@ -128,8 +128,8 @@ def summary(rows, arm_col: str, a, b, names=("a", "b")) -> list[str]:
         rod = label.startswith(("rigid", "flex"))
         dt, st, _ = paired(mine, "final_tilt_deg", arm_col, a, b) if rod else (math.nan,) * 3
         ok = [r for r in mine if r["final_depth_m"] is not None and math.isfinite(r["final_depth_m"])]
-        wall = {(r["seed"], r[arm_col]): r.get("cpu_time_s") or r["wall_time_s"] for r in ok}
-        ratio = [wall[(s, a)] / wall[(s, b)] for s, arm in wall if arm == b and (s, a) in wall]
+        cost = {(r["seed"], r[arm_col]): r.get("cpu_time_s") or r["wall_time_s"] for r in ok}
+        ratio = [cost[(s, a)] / cost[(s, b)] for s, arm in cost if arm == b and (s, a) in cost]
         frac = [r["frozen_fraction_mean"] for r in mine if r["frozen_fraction_mean"] is not None]
         lines.append(f"{label:11s} {n:2d}  {base * 100:8.2f}     {dy * 100:+6.2f} +- {sy * 100:4.2f}    "
                      f"{dy / base * 100:+5.1f}   {dt:+6.1f} +- {st:4.1f}   x{np.mean(ratio):5.2f}   "
