@@ -55,6 +55,17 @@ class PymunkNumerics:
         bead goes ~40 % deeper than the converged answer)."""
         return cls(dt_s=2.5e-4, iterations=30)
 
+    @classmethod
+    def parse(cls, text: str) -> "PymunkNumerics":
+        """'DT/ITERATIONS' (e.g. '2.5e-4/60': the step in s, Chipmunk's iterations); the
+        range checks name the bad part."""
+        try:
+            dt, it = str(text).split("/")
+            dt, it = float(dt), int(it)
+        except ValueError:
+            raise SceneError(f"numerics must be DT/ITERATIONS (e.g. 2.5e-4/60), got {text!r}") from None
+        return cls(dt_s=dt, iterations=it)
+
     def resolved_dt(self, bead_radius_m: float, impact_speed_m_s: float) -> float:
         """The time step a run uses (see the class docstring for dt_s = None)."""
         if self.dt_s is not None:

@@ -27,15 +27,10 @@ H0_M = 0.15
 
 
 def numerics(text: str):
-    """'DT/ITERATIONS' -> PymunkNumerics (its own range checks name the bad part)."""
-    from pymgran.errors import SceneError
+    """'DT/ITERATIONS' -> PymunkNumerics (PymunkNumerics.parse)."""
     from pymgran.numerics import PymunkNumerics
 
-    try:
-        dt, it = text.split("/")
-        return PymunkNumerics(dt_s=float(dt), iterations=int(it))
-    except ValueError:
-        raise SceneError(f"setting must be DT/ITERATIONS (e.g. 2.5e-4/60), got {text!r}") from None
+    return PymunkNumerics.parse(text)
 
 
 def make_scene(label: str, seed: int, setting: str, quick: bool):

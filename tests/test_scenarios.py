@@ -271,6 +271,22 @@ def test_numerics_pair(tmp_path):
     assert (out / "summary.txt").read_text().splitlines()[1].split()[:2] == ["bead", "1"]
 
 
+def test_realisations(tmp_path):
+    """Two beds x two drop positions, each run once on a fresh copy of its bed: a row per
+    (seed, offset), the table and a resume that runs nothing."""
+    out = tmp_path / "realisations"
+    stdout = run_script("realisations", out, "--workers", "1")
+    cols, rows = read_csv(out / "realisations.csv")
+    assert cols[:4] == ["scene", "seed", "offset_m", "final_depth_m"] and "wall_limited" in cols
+    assert sorted((r["seed"], float(r["offset_m"])) for r in rows) == [("0", -0.04), ("0", 0.04), ("1", -0.04),
+                                                                        ("1", 0.04)]
+    assert all(positive(r["final_depth_m"]) for r in rows)
+    assert len({r["final_depth_m"] for r in rows}) == 4          # four different drops, not one run four times
+    assert (out / "summary.txt").read_text().splitlines()[1].split()[0] == "bead"
+    again = run_script("realisations", out, "--workers", "1")
+    assert "4 runs already in" in again and ", 0 to run" in again
+
+
 def test_bed_size_cost(tmp_path):
     """Two small beds, the second twice as wide, each unfrozen and frozen: a row per bed
     and freezing, the wider one with about twice the grains and a positive cost; the

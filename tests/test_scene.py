@@ -32,6 +32,9 @@ def test_defaults_are_the_study():
     (lambda: PymunkNumerics(dt_s=0), "pymunk.dt_s"),
     (lambda: PymunkNumerics(dt_s=-1e-4), "pymunk.dt_s"),
     (lambda: PymunkNumerics(iterations=0), "pymunk.iterations"),
+    (lambda: PymunkNumerics.parse("1e-4/0"), "pymunk.iterations"),
+    (lambda: PymunkNumerics.parse("0.5/60"), "pymunk.dt_s"),
+    (lambda: PymunkNumerics.parse("1e-4"), "DT/ITERATIONS"),
     (lambda: RunControl(t_max_s=0), "run.t_max_s"),
     (lambda: Cell(width_m=0.0), "cell.width_m"),
     (lambda: Bed(depth_m=-1), "bed.depth_m"),
@@ -78,6 +81,10 @@ def test_json_refuses_unknown_and_malformed():
 def test_load_missing_file(tmp_path):
     with pytest.raises(SceneError, match="scene file"):
         Scene.load(tmp_path / "nope.json")
+
+
+def test_numerics_parse_reads_dt_and_iterations():
+    assert PymunkNumerics.parse("2.5e-4/60") == PymunkNumerics(dt_s=2.5e-4, iterations=60)
 
 
 def test_automatic_pymunk_step_keeps_the_travel_per_step():
