@@ -7,6 +7,12 @@ one flexible chain (group < 0 and equal) the neighbours i, i + 1 (their bond hol
 them): a bent chain's other beads touch each other.
 A pair that is not in the list cannot touch before some particle has moved
 skin / 2 since the build, which is when the engine rebuilds.
+A rebuild (``rebuild_verlet_list``) scans only the rows that can have changed: of a
+particle that moved since the old build, with a moved particle in its 3 x 3 cells (a
+new partner is closer than one cell) or in its old row; every other row is the old
+one, copied with its constants and tangential force. Frozen grains move by exactly
+zero, so a frozen far bed costs a copy, not a search, and the list is the same, bit
+for bit, as a full build's.
 
 Per pair the build also stores the contact constants (k_n, alpha, mu from the
 material-pair tables, k_n = (4/3) E* sqrt(R*) with the pair's own radii,
@@ -40,9 +46,11 @@ GRID_LIMIT_M = 100.0
 
 
 @njit(cache=True)
-def _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, nbr, fillpos, fill):
+def _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, nbr, fillpos, fill, dirty):
     n = x.shape[0]
     for i in range(n):
+        if not dirty[i]:
+            continue
         ci = cell[i]
         cx0 = ci % ncx
         cy0 = ci // ncx
@@ -73,6 +81,46 @@ def build_verlet_list(x, rad, group, mat, skin, tables, old):
     below skin (m), except pairs of one rigid rod (group > 0 and equal) and neighbours
     of one flexible chain (group < 0 and equal, j = i + 1); constants from
     tables (PairTables) by material id mat; tangential forces carried over from old."""
+    return _build(x, x, rad, group, mat, skin, tables, old, True)
+
+
+@njit(cache=True)
+def rebuild_verlet_list(x, x_old, rad, group, mat, skin, tables, old):
+    """build_verlet_list's list, where old was built at positions x_old of the same
+    particles: only the rows that can have changed are searched (module docstring)."""
+    return _build(x, x_old, rad, group, mat, skin, tables, old, False)
+
+
+@njit(cache=True)
+def _dirty_rows(x, x_old, old, cell, ncx, ncy):
+    """Rows to search: a particle that moved, with a moved one in its 3 x 3 cells or in its old row."""
+    n = x.shape[0]
+    moved = np.empty(n, np.bool_)
+    hot = np.zeros(ncx * ncy, np.bool_)
+    for i in range(n):
+        moved[i] = x[i, 0] != x_old[i, 0] or x[i, 1] != x_old[i, 1]
+        if moved[i]:
+            hot[cell[i]] = True
+    dirty = moved.copy()
+    for i in range(n):
+        if dirty[i]:
+            continue
+        cx0 = cell[i] % ncx
+        cy0 = cell[i] // ncx
+        for cy in range(max(cy0 - 1, 0), min(cy0 + 2, ncy)):
+            for cx in range(max(cx0 - 1, 0), min(cx0 + 2, ncx)):
+                if hot[cy * ncx + cx]:
+                    dirty[i] = True
+        if not dirty[i]:
+            for k in range(old.start[i], old.start[i + 1]):
+                if moved[old.nbr[k]]:
+                    dirty[i] = True
+                    break
+    return dirty
+
+
+@njit(cache=True)
+def _build(x, x_old, rad, group, mat, skin, tables, old, full):
     n = x.shape[0]
     rmax = 0.0
     xmin, xmax, ymin, ymax = np.inf, -np.inf, np.inf, -np.inf
@@ -113,24 +161,40 @@ def build_verlet_list(x, rad, group, mat, skin, tables, old):
     for i in range(n):  # counting sort: particles of a cell in increasing index
         order[fill[cell[i]]] = i
         fill[cell[i]] += 1
-    # two passes: count the partners of each i, then fill
+    old_start, old_nbr, old_ft = old.start, old.nbr, old.ft
+    n_old = old_start.shape[0] - 1
+    if full or n_old != n:
+        dirty = np.ones(n, np.bool_)
+    else:
+        dirty = _dirty_rows(x, x_old, old, cell, ncx, ncy)
+    # two passes: count the partners of each i, then fill (rows not dirty: the old ones)
     start = np.zeros(n + 1, np.int64)
+    for i in range(n):
+        if not dirty[i]:
+            start[i + 1] = old_start[i + 1] - old_start[i]
     dummy = np.empty(0, np.int64)
-    _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, dummy, dummy, False)
+    _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, dummy, dummy, False, dirty)
     for i in range(n):
         start[i + 1] += start[i]
     nbr = np.empty(start[n], np.int64)
     fillpos = start[:-1].copy()
-    _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, nbr, fillpos, True)
+    _scan(x, rad, group, skin, cell, count, order, ncx, ncy, start, nbr, fillpos, True, dirty)
     m = start[n]
     kn = np.empty(m)
     al = np.empty(m)
     mu = np.empty(m)
     ft = np.zeros(m)
-    old_start, old_nbr, old_ft = old.start, old.nbr, old.ft
-    n_old = old_start.shape[0] - 1
     for i in range(n):
         a, b = start[i], start[i + 1]
+        if not dirty[i]:
+            q0 = old_start[i]
+            for k in range(a, b):
+                nbr[k] = old_nbr[q0 + k - a]
+                kn[k] = old.k_n[q0 + k - a]
+                al[k] = old.alpha[q0 + k - a]
+                mu[k] = old.mu[q0 + k - a]
+                ft[k] = old_ft[q0 + k - a]
+            continue
         # sort the row (insertion sort: rows hold a handful of partners)
         for k in range(a + 1, b):
             v = nbr[k]

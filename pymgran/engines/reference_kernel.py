@@ -24,7 +24,7 @@ from numba import njit
 
 from ..contact import normal_force
 from ..freefall import relax_factor
-from .neighbours import build_verlet_list
+from .neighbours import rebuild_verlet_list
 
 #: tangential spring stiffness / tangent normal stiffness (friction on)
 KT_RATIO = 2.0 / 7.0
@@ -618,7 +618,7 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
                 dmax = d2
     rebuilt = not dmax <= lim2   # also true for NaN: the list is rebuilt, the guard reports it
     if rebuilt:
-        pl = build_verlet_list(x, p.radius, p.group, p.material, num.skin, tables, pl)
+        pl = rebuild_verlet_list(x, xb, p.radius, p.group, p.material, num.skin, tables, pl)
         for i in range(n):
             xb[i, 0] = x[i, 0]
             xb[i, 1] = x[i, 1]

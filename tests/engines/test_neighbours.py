@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pymgran.contact import hertz_stiffness
-from pymgran.engines.neighbours import MAX_CELLS, PairTables, build_verlet_list, empty_pair_list
+from pymgran.engines.neighbours import MAX_CELLS, PairTables, build_verlet_list, empty_pair_list, rebuild_verlet_list
 
 TABLES = PairTables(e_star=np.array([[2.7e6, 5.4e6], [5.4e6, 1.1e11]]), alpha=np.array([[1e-2, 2e-2], [2e-2, 3e-2]]),
                     mu=np.array([[0.5, 0.4], [0.4, 0.3]]))
@@ -113,3 +113,26 @@ def test_a_folded_chain_touches_itself_but_not_its_bonded_neighbours():
     got = pairs_of(pl)
     assert got == brute_force(x, rad, group, 1e-4)
     assert (0, 3) in got and (2, 5) in got and (3, 4) not in got and not any(i >= 7 for i, _ in got)
+
+
+@pytest.mark.parametrize("seed, fraction", [(6, 0.1), (7, 0.1), (8, 0.0)])
+def test_a_rebuild_that_searches_only_what_moved_is_the_full_build_bit_for_bit(seed, fraction):
+    """Some discs move (one jumps, into new partners), the rest keep their positions
+    exactly (frozen grains): the rebuild's arrays equal a full build's, the carried
+    tangential forces included; with nothing moved it is the old list."""
+    x, rad, group, mat = discs(n=600, seed=seed, width=0.08)
+    pl = build_verlet_list(x, rad, group, mat, 1e-3, TABLES, empty_pair_list())
+    pl.ft[:] = np.arange(len(pl.ft)) + 1.0
+    rng = np.random.default_rng(seed)
+    x2 = x.copy()
+    moving = rng.random(len(x)) < fraction
+    x2[moving] += rng.normal(0, 3e-4, (int(moving.sum()), 2))
+    x2[np.flatnonzero(~moving)[-1]] += 0.02                      # a disc far from its old partners
+    full = build_verlet_list(x2, rad, group, mat, 1e-3, TABLES, pl)
+    part = rebuild_verlet_list(x2, x, rad, group, mat, 1e-3, TABLES, pl)
+    for a, b in zip(full, part):
+        assert np.array_equal(a, b)
+    assert pairs_of(part) == brute_force(x2, rad, group, 1e-3)
+    same = rebuild_verlet_list(x, x, rad, group, mat, 1e-3, TABLES, pl)
+    for a, b in zip(pl, same):
+        assert np.array_equal(a, b)
