@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+#: simulated time of the untimed warm-up run (series), s
+WARM_UP_S = 2e-3
 FULL_SIZES = ((0.25, 0.15), (0.5, 0.15), (1.0, 0.15), (0.25, 0.3), (0.25, 0.6))
 QUICK_SIZES = ((0.08, 0.06), (0.16, 0.06))
 COLUMNS = ("width_m", "depth_m", "frozen", "status", "grains", "bed_s", "steps", "sim_s", "cpu_s", "cpu_per_sim_s",
@@ -92,7 +94,9 @@ def series(sizes, *, engine="pymunk", freeze=(False, True), seed=0, t_s=0.2, dt=
            out=None, log=print) -> tuple[list, list]:
     """measure() over sizes x freeze: (rows, awake rows). A bed that cannot be made is a row
     that says so (the others go on); with out, bed_size_cost.csv and awake.csv are rewritten
-    after every run, so nothing is lost on a failure."""
+    after every run, so nothing is lost on a failure. First a short untimed run of the first
+    size per freeze setting: the reference's numba kernels compile on their first call in a
+    process (tens of seconds with a cold cache), which would be counted to the first bed."""
     from .errors import BedError
     from .tables import write_csv
 
@@ -104,6 +108,11 @@ def series(sizes, *, engine="pymunk", freeze=(False, True), seed=0, t_s=0.2, dt=
             if awake_rows:
                 write_csv(Path(out) / "awake.csv", awake_rows, ("width_m", "depth_m", "t_s", "awake"))
 
+    for fr in freeze:   # the warm-up, not recorded
+        try:
+            measure(*sizes[0], seed=seed, t_s=min(t_s, WARM_UP_S), dt=dt, moving=moving, freeze=fr, engine=engine)
+        except BedError:
+            break   # the first size's row says so below
     for w, d in sizes:
         for fr in freeze:
             try:

@@ -77,3 +77,22 @@ def test_overhead_measurement_runs_on_a_small_bed():
     # `pymgran bench` prints the measured overhead)
     assert o["engine_ratio"] == pytest.approx(o["engine_ms_per_step"] / o["bare_ms_per_step"])
     assert o["runner_over_engine"] == pytest.approx(o["runner_loop_cpu_ms_per_step"] / o["engine_loop_cpu_ms_per_step"])
+
+
+def test_the_size_series_warms_up_untimed_before_its_first_bed(monkeypatch):
+    """The reference's kernels compile on their first call in a process: the series runs the
+    first size briefly per freeze setting first and records only the runs after it."""
+    from pymgran import bench_size
+
+    calls = []
+
+    def fake(w, d, *, seed, t_s, dt, moving, freeze, engine):
+        calls.append((w, d, t_s, freeze))
+        return dict(grains=10, bed_s=0.0, cpu_per_sim_s=1.0, moving_grains=0, moving_fraction=0.0, awake_end=10,
+                    sim_s=t_s, width_m=w, depth_m=d, frozen=freeze, status="ok"), []
+
+    monkeypatch.setattr(bench_size, "measure", fake)
+    rows, _ = bench_size.series([(0.08, 0.06), (0.16, 0.06)], engine="reference", t_s=0.1, log=lambda *_: None)
+    warm = [(0.08, 0.06, bench_size.WARM_UP_S, False), (0.08, 0.06, bench_size.WARM_UP_S, True)]
+    assert calls[:2] == warm and all(t == 0.1 for _, _, t, _ in calls[2:]) and len(calls) == 6
+    assert len(rows) == 4 and all(r["sim_s"] == 0.1 for r in rows)
