@@ -9,7 +9,7 @@ neither explains the spread (p not small, the two sds alike).
 
 Writes OUT/realisations.csv (appended as runs finish; rerun, it runs only what is
 missing) and OUT/summary.txt.
-Run:  python scenarios/realisations.py --width 1.0 --depth 0.5 --offsets -0.3,0,0.3 --seeds 4 \\
+Run:  python scenarios/realisations.py --width 1.0 --depth 0.5 --offsets=-0.3,0,0.3 --seeds 3 \\
           --numerics 2.5e-4/60 --out renders/realisations
       python scenarios/realisations.py --quick --out /tmp/re   (smoke test: 2 seeds x 2 offsets, 16 x 6 cm bed)
 """
@@ -48,7 +48,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=float, default=1.0, help="cell and bed width, m (default: 1.0)")
     ap.add_argument("--depth", type=float, default=0.5, help="bed depth, m (default: 0.5)")
-    ap.add_argument("--offsets", default="-0.3,0,0.3", help="drop positions from the centre line, m, comma-separated")
+    ap.add_argument("--offsets", default="-0.3,0,0.3", help="drop positions from the centre line, m, comma-separated; a leading minus needs the = form, "
+                    "--offsets=-0.3,0,0.3 (default)")
     ap.add_argument("--seeds", type=int, default=4, help="bed seeds FIRST..FIRST+N-1 (default: 4)")
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--scenes", default="bead", help=f"comma-separated, of {', '.join(pairs.SCENES)}")
