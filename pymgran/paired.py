@@ -10,7 +10,8 @@ its pair is left out of the table, which counts such runs.
 The CSV is appended as runs finish (a sweep stopped midway loses nothing already
 run) and read back on a rerun, which runs only what is missing.
 Used by scenarios/freeze_bias.py (arm column "freeze": 0 off, 1 frozen) and
-scenarios/numerics_pair.py (arm column "numerics").
+scenarios/numerics_pair.py (arm column "numerics"); scenarios/realisations.py runs and
+stores its drops with run_row and run_study (arm column "offset_m").
 """
 
 from __future__ import annotations
