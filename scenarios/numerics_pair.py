@@ -26,18 +26,13 @@ from pymgran import paired as pairs  # noqa: E402
 H0_M = 0.15
 
 
-def numerics(text: str):
-    """'DT/ITERATIONS' -> PymunkNumerics (PymunkNumerics.parse)."""
-    from pymgran.numerics import PymunkNumerics
-
-    return PymunkNumerics.parse(text)
-
-
 def make_scene(label: str, seed: int, setting: str, quick: bool):
+    from pymgran.numerics import PymunkNumerics
     from pymgran.scene import Bed, Cell, Drop, Intruder, Scene
 
     kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.06, seed=seed)) if quick else dict(bed=Bed(seed=seed))
-    return Scene(intruder=Intruder(**pairs.SCENES[label]), drop=Drop(h0_m=H0_M), pymunk=numerics(setting), **kw)
+    return Scene(intruder=Intruder(**pairs.SCENES[label]), drop=Drop(h0_m=H0_M), pymunk=PymunkNumerics.parse(setting),
+                 **kw)
 
 
 def run_one(task):
@@ -59,6 +54,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from pymgran.bed import get_bed
     from pymgran.errors import SceneError
+    from pymgran.numerics import PymunkNumerics
 
     scenes = ["bead"] if args.quick else [s.strip() for s in args.scenes.split(",") if s.strip()]
     bad = [s for s in scenes if s not in pairs.SCENES]
@@ -68,7 +64,7 @@ def main(argv=None) -> int:
         ap.error(f"--seeds must be >= 1, got {args.seeds}")
     for name in ("a", "b"):
         try:
-            numerics(getattr(args, name))
+            PymunkNumerics.parse(getattr(args, name))
         except SceneError as exc:
             ap.error(f"--{name}: {exc}")
     seeds = [args.first_seed] if args.quick else list(range(args.first_seed, args.first_seed + args.seeds))

@@ -48,8 +48,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=float, default=1.0, help="cell and bed width, m (default: 1.0)")
     ap.add_argument("--depth", type=float, default=0.5, help="bed depth, m (default: 0.5)")
-    ap.add_argument("--offsets", default="-0.3,0,0.3", help="drop positions from the centre line, m, comma-separated; a leading minus needs the = form, "
-                    "--offsets=-0.3,0,0.3 (default)")
+    ap.add_argument("--offsets", default="-0.3,0,0.3",
+                    help="drop positions from the centre line, m, comma-separated; a leading minus needs "
+                         "the = form: --offsets=-0.3,0,0.3 (default)")
     ap.add_argument("--seeds", type=int, default=4, help="bed seeds FIRST..FIRST+N-1 (default: 4)")
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--scenes", default="bead", help=f"comma-separated, of {', '.join(pairs.SCENES)}")

@@ -283,6 +283,7 @@ def test_realisations(tmp_path):
     assert all(positive(r["final_depth_m"]) for r in rows)
     assert len({r["final_depth_m"] for r in rows}) == 4          # four different drops, not one run four times
     assert (out / "summary.txt").read_text().splitlines()[1].split()[0] == "bead"
+    assert "2 beds poured or read" in stdout
     again = run_script("realisations", out, "--workers", "1")
     assert "4 runs already in" in again and ", 0 to run" in again
 
