@@ -111,9 +111,14 @@ def paired(rows, key: str, arm_col: str, a, b):
     return float(d.mean()), float(d.std(ddof=1) / math.sqrt(len(d))) if len(d) > 1 else math.nan, len(d)
 
 
+def is_limited(row) -> bool:
+    """Whether a run touched the floor or a wall (its depth is not a result)."""
+    return any(str(row.get(k, "")) in ("1", "True") for k in ("floor_limited", "wall_limited"))
+
+
 def limited(rows) -> int:
-    """How many runs touched the floor or a wall (their depths are not results)."""
-    return sum(str(r.get(k, "")) in ("1", "True") for r in rows for k in ("floor_limited", "wall_limited"))
+    """How many runs touched the floor or a wall (a run with both flags counts once)."""
+    return sum(is_limited(r) for r in rows)
 
 
 def summary(rows, arm_col: str, a, b, names=("a", "b")) -> list[str]:

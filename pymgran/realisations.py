@@ -16,11 +16,12 @@ import math
 
 import numpy as np
 
+from .paired import is_limited, limited
+
 
 def _balanced(rows, arm_col: str, key: str):
     """(seeds, offsets, y[m, k]) over the seeds with a usable value at every offset."""
-    ok = [r for r in rows if r.get(key) is not None and math.isfinite(r[key])
-          and str(r.get("floor_limited", "")) not in ("1", "True") and str(r.get("wall_limited", "")) not in ("1", "True")]
+    ok = [r for r in rows if r.get(key) is not None and math.isfinite(r[key]) and not is_limited(r)]
     offsets = sorted({r[arm_col] for r in rows})
     by = {(r["seed"], r[arm_col]): r[key] for r in ok}
     seeds = sorted(s for s in {r["seed"] for r in rows} if all((s, o) in by for o in offsets))
@@ -59,8 +60,6 @@ def summary(rows, arm_col: str = "offset_m") -> list[str]:
     """One line per scene: beds x offsets used, <y_F> +- sem, the two sds, the F tests."""
     lines = ["scene       beds x offsets (runs)  <y_F> (cm)      sd on one bed  sd across beds   "
              "F_bed (p)       F_offset (p)   limited"]
-    from .paired import limited
-
     for label in dict.fromkeys(r["scene"] for r in rows):
         mine = [r for r in rows if r["scene"] == label]
         s = spread(mine, arm_col)

@@ -49,3 +49,9 @@ def test_a_study_appends_each_run_and_a_rerun_runs_only_what_is_missing(tmp_path
     assert sorted((r["seed"], r["arm"]) for r in again) == [(0, "a"), (0, "b"), (1, "a"), (1, "b")]
     mean, sem, n = pairs.paired(again, "final_depth_m", "arm", "a", "b")
     assert n == 2 and math.isclose(mean, 0.001) and sem < 1e-12
+
+
+def test_a_run_with_both_flags_counts_once_as_limited():
+    both = dict(row(0, "a", 0.05, floor=1), wall_limited=1)
+    assert pairs.is_limited(both) and not pairs.is_limited(row(1, "a", 0.05))
+    assert pairs.limited([both, row(1, "a", 0.05), row(2, "a", 0.05, floor=1)]) == 2
