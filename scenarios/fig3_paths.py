@@ -1,6 +1,7 @@
 """Figure 3: paths of the tip, centre and tail of rigid and flexible rods for several N (H0 = 0.15 m).
 
     python scenarios/fig3_paths.py [--quick] [--out DIR] [--ns 3,5,10,15,20,30] [--seeds 1] [--workers 2]
+                                   [--dt S] [--width M --depth M]
 
 Runs through pymgran's sweep (rigid and flexible x N x seeds, kept run folders)
 and reads each run's track.csv. Writes into renders/fig3_paths/ (or --out):
@@ -29,15 +30,16 @@ LONG_COLUMNS = ("kind", "n", "seed", "t_s", "point", "x_m", "depth_m")
 
 
 def main(argv=None) -> int:
-    ap = study.parser(__doc__)
+    ap = study.parser(__doc__, dt=True, cell=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 1, 1)
     a = ap.parse_args(argv)
+    cell = study.cell_size(a)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
     ns, n_seeds = study.sizes_and_seed_count(a)
     grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0],
             "bed.seed": study.seeds(n_seeds)}
-    rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers)
+    rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers, dt_s=a.dt, cell=cell)
 
     long_rows = []
     fig, axes = plt.subplots(1, len(study.KINDS), figsize=(8, 6), sharex=True, sharey=True, squeeze=False)

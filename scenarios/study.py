@@ -48,7 +48,7 @@ QUICK_NOTE = "--quick: small bed, cheap numerics, not a result"
 
 # -- command line ----------------------------------------------------------------
 
-def parser(doc: str, *, workers: bool = True, dt: bool = False) -> argparse.ArgumentParser:
+def parser(doc: str, *, workers: bool = True, dt: bool = False, cell: bool = False) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=doc.strip().splitlines()[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smoke test: small bed, cheap numerics, "
@@ -59,7 +59,22 @@ def parser(doc: str, *, workers: bool = True, dt: bool = False) -> argparse.Argu
     if dt:
         ap.add_argument("--dt", type=float, help="pymunk time step, s (default: the Scene's; "
                         "2.5e-4 s is the cheap screening step)")
+    if cell:
+        ap.add_argument("--width", type=float, default=CELL_WIDTH_M, help="cell (bed) width, m; "
+                        "1.0 with --depth 0.5 is the study's scale")
+        ap.add_argument("--depth", type=float, default=BED_DEPTH_M, help="bed depth, m")
     return ap
+
+
+def cell_size(args) -> tuple[float, float] | None:
+    """(width, depth) in m the --width / --depth options ask, None at the figure bed's;
+    they do not go with --quick (its bed is the smoke test's)."""
+    size = (getattr(args, "width", CELL_WIDTH_M), getattr(args, "depth", BED_DEPTH_M))
+    if size == (CELL_WIDTH_M, BED_DEPTH_M):
+        return None
+    if args.quick:
+        raise SystemExit("--width and --depth do not go with --quick (its bed is the smoke test's 0.10 x 0.08 m)")
+    return size
 
 
 def out_dir(args, script_file: str) -> Path:
@@ -75,11 +90,12 @@ def done(script_file: str, t0: float, paths) -> None:
 
 # -- scenes ----------------------------------------------------------------------
 
-def base_overrides(quick: bool, dt_s: float | None = None) -> dict:
-    """The figure bed (and in quick mode the cheap numerics; dt_s a pymunk step), in
-    the Scene's JSON layout."""
+def base_overrides(quick: bool, dt_s: float | None = None, cell: tuple[float, float] | None = None) -> dict:
+    """The figure bed, or cell = (width, depth) m (and in quick mode the cheap numerics;
+    dt_s a pymunk step), in the Scene's JSON layout."""
     if not quick:
-        return {"cell": {"width_m": CELL_WIDTH_M}, "bed": {"depth_m": BED_DEPTH_M},
+        width, depth = cell or (CELL_WIDTH_M, BED_DEPTH_M)
+        return {"cell": {"width_m": width}, "bed": {"depth_m": depth},
                 **({"pymunk": {"dt_s": dt_s}} if dt_s else {})}
     return {"cell": {"width_m": QUICK_CELL_WIDTH_M}, "bed": {"depth_m": QUICK_BED_DEPTH_M},
             "pymunk": {"dt_s": QUICK_DT_S, "iterations": QUICK_ITERATIONS}, "run": {"t_max_s": QUICK_T_MAX_S}}
@@ -124,8 +140,9 @@ def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
 # -- sweeps ----------------------------------------------------------------------
 
 def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int,
-              cases=(), dt_s: float | None = None) -> tuple[list[dict], Path, int]:
-    """Write out/NAME.toml (figure bed + grid and/or cases), run it with pymgran's sweep into
+              cases=(), dt_s: float | None = None,
+              cell: tuple[float, float] | None = None) -> tuple[list[dict], Path, int]:
+    """Write out/NAME.toml (figure bed or cell = (width, depth) m, + grid and/or cases), run it with pymgran's sweep into
     out/NAME.csv keeping every run's folder (out/NAME_runs/<scene hash>/, with
     track.csv), and return (this sweep's ok rows, the runs folder, the number of
     failed runs; they are printed and left out of the figures). Rows of other
@@ -133,7 +150,7 @@ def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int
     from pymgran.sweep import load_sweep, read_rows, run_sweep as sweep_run
 
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}.csv"
-    spec = {"base": base_overrides(quick, dt_s), **({"grid": grid} if grid else {}), **({"cases": list(cases)} if cases else {})}
+    spec = {"base": base_overrides(quick, dt_s, cell), **({"grid": grid} if grid else {}), **({"cases": list(cases)} if cases else {})}
     spec_path.write_text(f"# written by scenarios/{name}.py; the same runs: pymgran sweep {spec_path.name} "
                          f"--out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec))
     sweep = load_sweep(spec_path)
