@@ -42,7 +42,7 @@ advances one frozen layer per check. docs/model.md has the measured bias.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
+from numba import njit
 
 
 def net_force(force: np.ndarray, mass: np.ndarray, g: float) -> np.ndarray:
@@ -59,12 +59,66 @@ def near_moving(pos: np.ndarray, radius: np.ndarray, movers: np.ndarray, mover_r
                 skin: float) -> np.ndarray:
     """Grains whose surface is within ``skin`` (m) of a moving body's: centre distance
     < r_i + mover_radius + skin, mover_radius the largest moving body's radius (so a
-    smaller mover counts a little farther: the conservative side)."""
+    smaller mover counts a little farther: the conservative side). The movers are binned
+    in square cells of the largest reach, so each grain looks at its 3 x 3 cells only:
+    O(grains + movers), the same answer as a distance to every mover."""
     if len(movers) == 0 or len(pos) == 0:
         return np.zeros(len(pos), dtype=bool)
-    reach = radius + mover_radius + skin
-    d, _ = cKDTree(movers).query(pos, distance_upper_bound=float(reach.max()))
-    return d < reach
+    reach = np.asarray(radius, float) + mover_radius + skin
+    return _near(np.ascontiguousarray(pos, float), reach, np.ascontiguousarray(movers, float), float(reach.max()))
+
+
+#: at most this many cells in near_moving's grid (they grow if movers spread farther)
+NEAR_MAX_CELLS = 1_000_000
+
+
+@njit(cache=True)
+def _near(pos, reach, movers, cell):
+    m = movers.shape[0]
+    x0, x1, y0, y1 = np.inf, -np.inf, np.inf, -np.inf
+    for k in range(m):
+        x0, x1 = min(x0, movers[k, 0]), max(x1, movers[k, 0])
+        y0, y1 = min(y0, movers[k, 1]), max(y1, movers[k, 1])
+    if not (x1 >= x0 and y1 >= y0 and x1 - x0 < np.inf and y1 - y0 < np.inf):   # NaN or inf movers
+        x0, x1, y0, y1 = 0.0, 0.0, 0.0, 0.0
+    while (int((x1 - x0) / cell) + 1) * (int((y1 - y0) / cell) + 1) > NEAR_MAX_CELLS:
+        cell *= 2.0
+    ncx, ncy = int((x1 - x0) / cell) + 1, int((y1 - y0) / cell) + 1
+    first = np.zeros(ncx * ncy + 1, np.int64)
+    where = np.empty(m, np.int64)
+    for k in range(m):
+        fx, fy = (movers[k, 0] - x0) / cell, (movers[k, 1] - y0) / cell
+        cx = min(int(fx), ncx - 1) if fx > 0.0 else 0
+        cy = min(int(fy), ncy - 1) if fy > 0.0 else 0
+        where[k] = cy * ncx + cx
+        first[where[k] + 1] += 1
+    for c in range(ncx * ncy):
+        first[c + 1] += first[c]
+    order = np.empty(m, np.int64)
+    fill = first[:-1].copy()
+    for k in range(m):
+        order[fill[where[k]]] = k
+        fill[where[k]] += 1
+    out = np.zeros(pos.shape[0], np.bool_)
+    for i in range(pos.shape[0]):
+        fx, fy = (pos[i, 0] - x0) / cell, (pos[i, 1] - y0) / cell
+        if not (fx > -1.0 and fx < ncx + 1.0 and fy > -1.0 and fy < ncy + 1.0):
+            continue   # more than a cell outside the movers' box (or NaN): none within reach
+        cx, cy = int(np.floor(fx)), int(np.floor(fy))
+        for gy in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                c = gy * ncx + gx
+                for q in range(first[c], first[c + 1]):
+                    k = order[q]
+                    dx, dy = pos[i, 0] - movers[k, 0], pos[i, 1] - movers[k, 1]
+                    if np.sqrt(dx * dx + dy * dy) < reach[i]:
+                        out[i] = True
+                        break
+                if out[i]:
+                    break
+            if out[i]:
+                break
+    return out
 
 
 def candidates(frozen, speed, net, limit, near, rest_speed: float, margin: float) -> np.ndarray:

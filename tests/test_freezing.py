@@ -41,13 +41,52 @@ def test_decide_keeps_held_frozen_grains_and_wakes_loaded_or_approached_ones():
 
 @pytest.mark.parametrize("seed", range(5))
 def test_near_moving_equals_the_brute_force_distance_test(seed):
-    """The coarse grid pass of near_moving drops no grain the exact test keeps."""
+    """near_moving's cell grid gives the answer of the distance to every mover."""
     rng = np.random.default_rng(seed)
     pos = rng.uniform(0, 0.3, (400, 2))
     radius = rng.uniform(0.002, 0.003, 400)
     movers = rng.uniform(0, 0.3, (rng.integers(1, 30), 2))
     d = np.linalg.norm(pos[:, None, :] - movers[None, :, :], axis=2).min(axis=1)
     assert np.array_equal(fz.near_moving(pos, radius, movers, 0.0024, 0.0047), d < radius + 0.0024 + 0.0047)
+
+
+def brute_near(pos, radius, movers, mover_radius, skin):
+    d = np.linalg.norm(pos[:, None, :] - movers[None, :, :], axis=2).min(axis=1)
+    return d < radius + mover_radius + skin
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_near_moving_is_exact_for_grains_outside_the_movers_box_and_at_cell_edges(seed):
+    """Movers in a small patch, grains over a wider field (outside the movers' cells too),
+    and grains placed exactly at reach +- 1e-12 m from a mover."""
+    rng = np.random.default_rng(seed)
+    movers = rng.uniform(0.10, 0.13, (50, 2))
+    pos = rng.uniform(0.0, 0.3, (3000, 2))
+    radius = rng.uniform(0.002, 0.003, 3000)
+    reach = radius[:20] + 0.0024 + 0.0047
+    angle = rng.uniform(0, 2 * np.pi, 20)
+    pos[:20] = movers[:20] + (reach + np.where(np.arange(20) % 2, 1e-12, -1e-12))[:, None] * np.column_stack(
+        [np.cos(angle), np.sin(angle)])
+    got = fz.near_moving(pos, radius, movers, 0.0024, 0.0047)
+    assert np.array_equal(got, brute_near(pos, radius, movers, 0.0024, 0.0047))
+    assert 0 < got.sum() < len(got)
+
+
+def test_near_moving_with_movers_far_apart_grows_its_cells():
+    """Movers 10 km apart would need 1e12 cells of one reach: the cells grow, the answer stays exact."""
+    movers = np.array([[0.0, 0.0], [1e4, 1e4], [0.05, 0.05]])
+    rng = np.random.default_rng(1)
+    pos = np.vstack([rng.uniform(-0.02, 0.08, (500, 2)), rng.uniform(1e4 - 0.02, 1e4 + 0.02, (200, 2))])
+    radius = np.full(len(pos), 0.0025)
+    got = fz.near_moving(pos, radius, movers, 0.0024, 0.0047)
+    assert np.array_equal(got, brute_near(pos, radius, movers, 0.0024, 0.0047))
+    assert got[500:].any() and got[:500].any()
+
+
+def test_near_moving_with_a_nan_mover_still_finds_the_others():
+    movers = np.array([[np.nan, 0.0], [0.0, 0.0]])
+    pos = np.array([[0.005, 0.0], [0.5, 0.5]])
+    assert fz.near_moving(pos, np.full(2, 0.002), movers, 0.002, 0.0047).tolist() == [True, False]
 
 
 def test_near_moving_measures_surface_gaps():
