@@ -1,6 +1,6 @@
 """Figure 3: paths of the tip, centre and tail of rigid and flexible rods for several N (H0 = 0.15 m).
 
-    python scenarios/fig3_paths.py [--quick] [--out DIR] [--ns 3,5,10,15,20,30] [--seeds 1] [--workers 2]
+    python scenarios/fig3_paths.py [--quick] [--out DIR] [--ns 3,5,10,15,20,30] [--seeds 1] [--workers 2 | --scheduler ADDRESS]
                                    [--dt S] [--width M --depth M]
 
 Runs through pymgran's sweep (rigid and flexible x N x seeds, kept run folders)
@@ -30,7 +30,7 @@ LONG_COLUMNS = ("kind", "n", "seed", "t_s", "point", "x_m", "depth_m")
 
 
 def main(argv=None) -> int:
-    ap = study.parser(__doc__, dt=True, cell=True)
+    ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 1, 1)
     a = ap.parse_args(argv)
     cell = study.cell_size(a)
@@ -39,7 +39,8 @@ def main(argv=None) -> int:
     ns, n_seeds = study.sizes_and_seed_count(a)
     grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0],
             "bed.seed": study.seeds(n_seeds)}
-    rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers, dt_s=a.dt, cell=cell)
+    rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers, dt_s=a.dt, cell=cell,
+                                         scheduler=a.scheduler)
 
     long_rows = []
     fig, axes = plt.subplots(1, len(study.KINDS), figsize=(8, 6), sharex=True, sharey=True, squeeze=False)

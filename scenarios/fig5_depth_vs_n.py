@@ -1,7 +1,7 @@
 """Figure 5: final depth y_F against N for rigid rods, flexible rods and granular jets (H0 = 0.15 m).
 
     python scenarios/fig5_depth_vs_n.py [--quick] [--out DIR] [--ns 1,2,3,5,7,10,15,20,30] [--seeds 5]
-                                        [--h0 0.15] [--workers 2] [--dt S] [--from-csv CSV]
+                                        [--h0 0.15] [--workers 2 | --scheduler ADDRESS] [--dt S] [--from-csv CSV]
                                         [--width M --depth M]
 
 Runs through pymgran's sweep (kind x N x bed seeds; interrupted, it resumes);
@@ -109,7 +109,7 @@ def draw(ax, summary, fits, kinds, n_max, *, label=True):
 
 
 def main(argv=None) -> int:
-    ap = study.parser(__doc__, dt=True, cell=True)
+    ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     ap.add_argument("--from-csv", metavar="CSV", help="summarise and draw this sweep table's ok rows; run nothing")
     study.add_size_options(ap, "sizes N", NS, QUICK_NS, 5, 1)
     a = ap.parse_args(argv)
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     else:
         grid, cases = sweep_spec(ns, seeds, a.h0)
         rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases,
-                                          dt_s=a.dt, cell=cell)
+                                          dt_s=a.dt, cell=cell, scheduler=a.scheduler)
     summary, fits = summarise(rows)
 
     # the jets also on their own scale, beside the main panel (the study's inset)

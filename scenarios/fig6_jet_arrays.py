@@ -1,7 +1,7 @@
 """Figure 6: final depth y_F of 25 x b granular jets against the number of columns b, for several H0.
 
     python scenarios/fig6_jet_arrays.py [--quick] [--out DIR] [--columns 1,2,3,4,5] [--h0s 0.15,0.30,0.45]
-                                        [--rows 25] [--seeds 5] [--workers 2]
+                                        [--rows 25] [--seeds 5] [--workers 2 | --scheduler ADDRESS]
 
 Runs through pymgran's sweep (b x H0 x bed seeds; interrupted, it resumes).
 y_F is result.json's final_depth_m: the jet's centre of mass below the bed's
@@ -35,7 +35,7 @@ def floats(text):
 
 
 def main(argv=None) -> int:
-    ap = study.parser(__doc__)
+    ap = study.parser(__doc__, scheduler=True)
     ap.add_argument("--columns", help="values of b, comma-separated (default 1,2,3,4,5; --quick: 1,2)")
     ap.add_argument("--h0s", help="drop heights, m (default 0.15,0.30,0.45; --quick: 0.15,0.30)")
     ap.add_argument("--rows", type=int, default=25, help="beads tall (a)")
@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     n_seeds = a.seeds if a.seeds is not None else (1 if a.quick else 5)
     grid = {"intruder.kind": ["jet"], "intruder.rows": [a.rows], "intruder.columns": bs, "drop.h0_m": h0s,
             "bed.seed": study.seeds(n_seeds)}
-    rows, _, failed = study.run_sweep(out, "fig6_jet_arrays", a.quick, grid, a.workers)
+    rows, _, failed = study.run_sweep(out, "fig6_jet_arrays", a.quick, grid, a.workers, scheduler=a.scheduler)
 
     summary = []
     fig, ax = plt.subplots(figsize=(5.5, 4.2))

@@ -1,6 +1,6 @@
 """Rotation statistics: which way rigid and flexible rods turn, their tilt over time, and how flexible rods buckle.
 
-    python scenarios/rotation_stats.py [--quick] [--out DIR] [--ns 5,10,15] [--seeds 10] [--h0 0.15] [--workers 2]
+    python scenarios/rotation_stats.py [--quick] [--out DIR] [--ns 5,10,15] [--seeds 10] [--h0 0.15] [--workers 2 | --scheduler ADDRESS]
                                      [--dt S] [--width M --depth M]
 
 The study sees rods tilt to the left or to the right with no preferred side.
@@ -52,7 +52,7 @@ def counts(kind, n, runs) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = study.parser(__doc__, dt=True, cell=True)
+    ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 10, 2)
     a = ap.parse_args(argv)
     cell = study.cell_size(a)
@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     cases = [{"intruder.kind": list(study.KINDS), "intruder.n": n, "drop.h0_m": a.h0,
               "bed.seed": study.seeds(n_seeds, start=i * n_seeds)} for i, n in enumerate(ns)]
     rows, runs, failed = study.run_sweep(out, "rotation_stats", a.quick, None, a.workers, cases=cases,
-                                         dt_s=a.dt, cell=cell)
+                                         dt_s=a.dt, cell=cell, scheduler=a.scheduler)
     rows.sort(key=lambda r: (study.KINDS.index(r["intruder"]), int(r["n"]), int(r["seed"])))
 
     count_rows, run_rows = [], []

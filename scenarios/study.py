@@ -48,7 +48,10 @@ QUICK_NOTE = "--quick: small bed, cheap numerics, not a result"
 
 # -- command line ----------------------------------------------------------------
 
-def parser(doc: str, *, workers: bool = True, dt: bool = False, cell: bool = False) -> argparse.ArgumentParser:
+def parser(doc: str, *, workers: bool = True, dt: bool = False, cell: bool = False,
+           scheduler: bool = False) -> argparse.ArgumentParser:
+    """The scripts' common options; scheduler: --scheduler, for the scripts whose runs go
+    through run_sweep."""
     ap = argparse.ArgumentParser(description=doc.strip().splitlines()[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="smoke test: small bed, cheap numerics, "
@@ -56,6 +59,9 @@ def parser(doc: str, *, workers: bool = True, dt: bool = False, cell: bool = Fal
     ap.add_argument("--out", metavar="DIR", help="output folder (default: renders/<script name>)")
     if workers:
         ap.add_argument("--workers", type=int, default=2, help="simulation processes")
+    if scheduler:
+        ap.add_argument("--scheduler", metavar="ADDRESS", help="run the sweep on this dask.distributed "
+                        "scheduler (tcp://HOST:PORT) instead of local processes")
     if dt:
         ap.add_argument("--dt", type=float, help="pymunk time step, s (default: the Scene's; "
                         "2.5e-4 s is the cheap screening step)")
@@ -141,8 +147,10 @@ def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
 
 def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int,
               cases=(), dt_s: float | None = None,
-              cell: tuple[float, float] | None = None) -> tuple[list[dict], Path, int]:
-    """Write out/NAME.toml (figure bed or cell = (width, depth) m, + grid and/or cases), run it with pymgran's sweep into
+              cell: tuple[float, float] | None = None,
+              scheduler: str | None = None) -> tuple[list[dict], Path, int]:
+    """Write out/NAME.toml (figure bed or cell = (width, depth) m, + grid and/or cases), run
+    it with pymgran's sweep (local processes, or the dask scheduler at ``scheduler``) into
     out/NAME.csv keeping every run's folder (out/NAME_runs/<scene hash>/, with
     track.csv), and return (this sweep's ok rows, the runs folder, the number of
     failed runs; they are printed and left out of the figures). Rows of other
@@ -154,7 +162,7 @@ def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int
     spec_path.write_text(f"# written by scenarios/{name}.py; the same runs: pymgran sweep {spec_path.name} "
                          f"--out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec))
     sweep = load_sweep(spec_path)
-    s = sweep_run(sweep, csv_path, workers=workers, keep_runs=True)
+    s = sweep_run(sweep, csv_path, workers=workers, keep_runs=True, scheduler=scheduler)
     print(f"sweep {spec_path}: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done", flush=True)
     want = {t.hash for t in sweep.tasks}
     rows = [r for r in read_rows(csv_path) if r["scene_hash"] in want]

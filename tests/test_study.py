@@ -35,3 +35,28 @@ def test_cell_options_refused_with_quick():
 def test_scripts_without_the_option_keep_the_figure_bed():
     a = study.parser("test").parse_args([])
     assert study.cell_size(a) is None
+
+
+def test_scheduler_reaches_the_sweep(tmp_path, monkeypatch):
+    """--scheduler is passed to pymgran's sweep (the dask path itself: tests/test_sweep.py)."""
+    import pymgran.sweep
+
+    seen = {}
+
+    def fake_run_sweep(sweep, out, **kw):
+        seen.update(kw, tasks=len(sweep.tasks))
+        Path(out).write_text(",".join(sweep.columns) + "\n")   # the table, no run finished
+        return pymgran.sweep.Summary(scenes=len(sweep.tasks), skipped=0)
+
+    monkeypatch.setattr(pymgran.sweep, "run_sweep", fake_run_sweep)
+    a = study.parser("test", cell=True, scheduler=True).parse_args(["--scheduler", "tcp://10.0.0.1:8786",
+                                                                     "--width", "1.0", "--depth", "0.5"])
+    rows, _, failed = study.run_sweep(tmp_path, "t", False, {"bed.seed": [0, 1]}, a.workers,
+                                      cell=study.cell_size(a), scheduler=a.scheduler)
+    assert seen["scheduler"] == "tcp://10.0.0.1:8786" and seen["tasks"] == 2 and (rows, failed) == ([], 0)
+    assert 'width_m = 1.0' in (tmp_path / "t.toml").read_text()
+
+
+def test_scheduler_option_only_where_runs_go_through_the_sweep():
+    with pytest.raises(SystemExit):
+        study.parser("test").parse_args(["--scheduler", "tcp://10.0.0.1:8786"])
