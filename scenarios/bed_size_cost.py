@@ -12,8 +12,9 @@ the same process) and records the awake (not frozen) grains over time.
 
 The measurement is pymgran/bench_size.py (also ``pymgran bench``'s size series).
 Writes OUT/bed_size_cost.csv (one row per bed and freezing), OUT/awake.csv (t, awake
-grains per frozen run, every 10 ms) and OUT/awake.png (the awake fraction over time),
-and prints the table.
+grains per frozen run, every 10 ms), OUT/awake.png (the awake fraction over time) and
+OUT/cost.png (CPU s per simulated s against the bed's grains), and prints the table.
+``--plot`` draws both from the given awake.csv files and the bed_size_cost.csv beside each.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from pymgran.bench_size import FULL_SIZES, QUICK_SIZES, plot_awake, ratios, series  # noqa: E402
+from pymgran.bench_size import FULL_SIZES, QUICK_SIZES, plot_awake, plot_cost, ratios, series  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -40,7 +41,8 @@ def main(argv=None) -> int:
     ap.add_argument("--engine", choices=("pymunk", "reference"), default="pymunk",
                     help="engine (default pymunk; --dt is pymunk's, the reference takes its own)")
     ap.add_argument("--freeze", action="store_true", help="also run every bed with the frozen far bed")
-    ap.add_argument("--plot", default=None, help="only draw OUT/awake.png from these awake.csv files (comma-separated)")
+    ap.add_argument("--plot", default=None, help="only draw OUT/awake.png and OUT/cost.png from these awake.csv "
+                    "files and the bed_size_cost.csv beside each (comma-separated)")
     ap.add_argument("--labels", default=None, help="with --plot: a label per file (comma-separated), e.g. the engines")
     ap.add_argument("--sizes", default=None, help="WxD,WxD,... in m (default: 0.25x0.15 .. 1x0.15, 0.25x0.6)")
     a = ap.parse_args(argv)
@@ -63,17 +65,20 @@ def main(argv=None) -> int:
         labels = a.labels.split(",") if a.labels else None
         if labels is not None and len(labels) != len(csvs):
             ap.error(f"--labels needs one label per --plot file ({len(csvs)}), got {len(labels)}")
-        missing = [c for c in csvs if not Path(c).is_file()]
+        costs = [str(Path(c).with_name("bed_size_cost.csv")) for c in csvs]
+        missing = [c for c in csvs + costs if not Path(c).is_file()]
         if missing:
             ap.error(f"--plot: no such file: {', '.join(missing)}")
         plot_awake(csvs, out / "awake.png", labels)
-        study.done(__file__, t0, [out / "awake.png"])
+        plot_cost(costs, out / "cost.png", labels)
+        study.done(__file__, t0, [out / "awake.png", out / "cost.png"])
         return 0
     rows, awake_rows = series(sizes, engine=a.engine, freeze=(False, True) if a.freeze else (False,), seed=a.seed,
                               t_s=t_s, dt=a.dt, moving=a.moving, out=out, log=lambda m: print(m, flush=True))
     for line in ratios(rows):
         print(line)
-    written = [out / "bed_size_cost.csv"]
+    plot_cost([out / "bed_size_cost.csv"], out / "cost.png")
+    written = [out / "bed_size_cost.csv", out / "cost.png"]
     if awake_rows:
         plot_awake([out / "awake.csv"], out / "awake.png")
         written += [out / "awake.csv", out / "awake.png"]

@@ -96,3 +96,26 @@ def test_the_size_series_warms_up_untimed_before_its_first_bed(monkeypatch):
     warm = [(0.08, 0.06, bench_size.WARM_UP_S, False), (0.08, 0.06, bench_size.WARM_UP_S, True)]
     assert calls[:2] == warm and all(t == 0.1 for _, _, t, _ in calls[2:]) and len(calls) == 6
     assert len(rows) == 4 and all(r["sim_s"] == 0.1 for r in rows)
+
+
+def test_plot_cost_draws_one_line_per_engine_and_freezing(tmp_path, monkeypatch):
+    """plot_cost reads bed_size_cost.csv (frozen as the tables write it: true / false) and
+    draws a line per (file, freezing) with its points at (grains, CPU per simulated s)."""
+    import matplotlib.axes
+
+    from pymgran import bench_size
+    from pymgran.tables import write_csv
+
+    rows = [dict(width_m=w, depth_m=0.5, frozen=fr, status="ok", grains=g, cpu_per_sim_s=c, engine="reference")
+            for w, g, fr, c in ((0.25, 5814, False, 893.0), (1.0, 23360, False, 3612.0),
+                                (0.25, 5814, True, 321.5), (1.0, 23360, True, 522.2))]
+    rows.append(dict(width_m=0.5, depth_m=0.5, frozen=True, status="bed failed: x", engine="reference"))
+    write_csv(tmp_path / "bed_size_cost.csv", rows, bench_size.COLUMNS)
+    lines = []
+    real_plot = matplotlib.axes.Axes.plot
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot",
+                        lambda self, x, y, *a, **k: lines.append((list(x), list(y), k["label"])) or real_plot(self, x, y, *a, **k))
+    bench_size.plot_cost([tmp_path / "bed_size_cost.csv"], tmp_path / "cost.png")
+    assert lines == [([5814, 23360], [893.0, 3612.0], "reference, every grain"),
+                     ([5814, 23360], [321.5, 522.2], "reference, frozen far bed")]
+    assert (tmp_path / "cost.png").stat().st_size > 5000

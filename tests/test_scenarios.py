@@ -304,4 +304,5 @@ def test_bed_size_cost(tmp_path):
     grains = {r["width_m"]: int(r["grains"]) for r in rows}
     assert len(awake) >= 2 * 2 and all(0 <= int(a["awake"]) <= grains[a["width_m"]] for a in awake)
     assert (out / "awake.png").stat().st_size > 1000
+    assert_picture(out / "cost.png")
     assert "per simulated second" in stdout
