@@ -155,13 +155,17 @@ def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int
     track.csv), and return (this sweep's ok rows, the runs folder, the number of
     failed runs; they are printed and left out of the figures). Rows of other
     scenes a resumed CSV may hold (another --quick setting) are left out."""
+    from pymgran.errors import SceneError
     from pymgran.sweep import load_sweep, read_rows, run_sweep as sweep_run
 
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}.csv"
     spec = {"base": base_overrides(quick, dt_s, cell), **({"grid": grid} if grid else {}), **({"cases": list(cases)} if cases else {})}
     spec_path.write_text(f"# written by scenarios/{name}.py; the same runs: pymgran sweep {spec_path.name} "
                          f"--out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec))
-    sweep = load_sweep(spec_path)
+    try:
+        sweep = load_sweep(spec_path)
+    except SceneError as exc:   # a bad option value (e.g. --width out of range): one line, exit 1
+        raise SystemExit(f"{name}: {exc}") from None
     s = sweep_run(sweep, csv_path, workers=workers, keep_runs=True, scheduler=scheduler)
     print(f"sweep {spec_path}: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done", flush=True)
     want = {t.hash for t in sweep.tasks}

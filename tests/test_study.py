@@ -60,3 +60,8 @@ def test_scheduler_reaches_the_sweep(tmp_path, monkeypatch):
 def test_scheduler_option_only_where_runs_go_through_the_sweep():
     with pytest.raises(SystemExit):
         study.parser("test").parse_args(["--scheduler", "tcp://10.0.0.1:8786"])
+
+
+def test_a_cell_out_of_range_is_a_one_line_error(tmp_path):
+    with pytest.raises(SystemExit, match=r"^fig: sweep spec .*cell.width_m must be in \[0.02, 5\], got -1.0$"):
+        study.run_sweep(tmp_path, "fig", False, {"bed.seed": [0]}, 1, cell=(-1.0, 0.5))
