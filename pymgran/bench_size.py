@@ -132,32 +132,40 @@ def series(sizes, *, engine="pymunk", freeze=(False, True), seed=0, t_s=0.2, dt=
 
 
 def plot_cost(csvs, png, labels=None) -> None:
-    """CPU s per simulated s against the bed's grains (log-log), one line per (bed_size_cost.csv,
-    freezing), each point labelled with its bed (W x D m); labels: one per file (e.g. the engine)."""
+    """CPU s per simulated s against the bed's grains (log-log): per (bed_size_cost.csv,
+    freezing) a line through the beds of one depth (a width series) and one through the beds
+    of one width (a depth series), each with two beds or more, points labelled W x D (m);
+    labels: one per file (e.g. the engine)."""
     import csv
 
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for k, path in enumerate(csvs):
         with open(path, newline="") as f:
             rows = [r for r in csv.DictReader(f) if r["status"] == "ok"]
+        name = labels[k] if labels else (rows[0]["engine"] if rows else str(path))
         for frozen in (False, True):
-            sel = sorted((r for r in rows if (r["frozen"].lower() == "true") == frozen), key=lambda r: int(r["grains"]))
-            if not sel:
-                continue
-            n, cost = [int(r["grains"]) for r in sel], [float(r["cpu_per_sim_s"]) for r in sel]
-            name = labels[k] if labels else sel[0]["engine"]
-            ax.plot(n, cost, marker="o" if frozen else "s", ls="-" if frozen else "--",
-                    label=f"{name}, {'frozen far bed' if frozen else 'every grain'}")
-            for r, x, y in zip(sel, n, cost):
-                ax.annotate(f"{float(r['width_m']):g}x{float(r['depth_m']):g}", (x, y), fontsize=6,
-                            textcoords="offset points", xytext=(3, 3))
+            mine = [r for r in rows if (r["frozen"].lower() == "true") == frozen]
+            series = [(f"widths at {d} m deep", [r for r in mine if r["depth_m"] == d])
+                      for d in dict.fromkeys(r["depth_m"] for r in mine)]
+            series += [(f"depths at {w} m wide", [r for r in mine if r["width_m"] == w])
+                       for w in dict.fromkeys(r["width_m"] for r in mine)]
+            for what, sel in series:
+                if len(sel) < 2:
+                    continue
+                sel = sorted(sel, key=lambda r: int(r["grains"]))
+                n, cost = [int(r["grains"]) for r in sel], [float(r["cpu_per_sim_s"]) for r in sel]
+                ax.plot(n, cost, marker="o" if frozen else "s", ls="-" if frozen else "--",
+                        label=f"{name}, {'frozen far bed' if frozen else 'every grain'}, {what}")
+                for r, x, y in zip(sel, n, cost):
+                    ax.annotate(f"{float(r['width_m']):g}x{float(r['depth_m']):g}", (x, y), fontsize=6,
+                                textcoords="offset points", xytext=(3, 3))
     ax.set(xscale="log", yscale="log", xlabel="grains in the bed", ylabel="CPU s per simulated s")
     ax.set_title("cost against bed size: the rigid rod of 15 (bed W x D, m)", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(png, dpi=100)
     plt.close(fig)

@@ -100,7 +100,8 @@ def test_the_size_series_warms_up_untimed_before_its_first_bed(monkeypatch):
 
 def test_plot_cost_draws_one_line_per_engine_and_freezing(tmp_path, monkeypatch):
     """plot_cost reads bed_size_cost.csv (frozen as the tables write it: true / false) and
-    draws a line per (file, freezing) with its points at (grains, CPU per simulated s)."""
+    draws, per freezing, a line through the beds of one depth and one through the beds of one
+    width, at (grains, CPU per simulated s); a failed bed and a lone bed draw no line."""
     import matplotlib.axes
 
     from pymgran import bench_size
@@ -109,6 +110,8 @@ def test_plot_cost_draws_one_line_per_engine_and_freezing(tmp_path, monkeypatch)
     rows = [dict(width_m=w, depth_m=0.5, frozen=fr, status="ok", grains=g, cpu_per_sim_s=c, engine="reference")
             for w, g, fr, c in ((0.25, 5814, False, 893.0), (1.0, 23360, False, 3612.0),
                                 (0.25, 5814, True, 321.5), (1.0, 23360, True, 522.2))]
+    rows += [dict(width_m=0.25, depth_m=d, frozen=False, status="ok", grains=g, cpu_per_sim_s=c, engine="reference")
+             for d, g, c in ((0.15, 1747, 208.3), (0.6, 6987, 1040.8))]
     rows.append(dict(width_m=0.5, depth_m=0.5, frozen=True, status="bed failed: x", engine="reference"))
     write_csv(tmp_path / "bed_size_cost.csv", rows, bench_size.COLUMNS)
     lines = []
@@ -116,6 +119,7 @@ def test_plot_cost_draws_one_line_per_engine_and_freezing(tmp_path, monkeypatch)
     monkeypatch.setattr(matplotlib.axes.Axes, "plot",
                         lambda self, x, y, *a, **k: lines.append((list(x), list(y), k["label"])) or real_plot(self, x, y, *a, **k))
     bench_size.plot_cost([tmp_path / "bed_size_cost.csv"], tmp_path / "cost.png")
-    assert lines == [([5814, 23360], [893.0, 3612.0], "reference, every grain"),
-                     ([5814, 23360], [321.5, 522.2], "reference, frozen far bed")]
+    assert lines == [([5814, 23360], [893.0, 3612.0], "reference, every grain, widths at 0.5 m deep"),
+                     ([1747, 5814, 6987], [208.3, 893.0, 1040.8], "reference, every grain, depths at 0.25 m wide"),
+                     ([5814, 23360], [321.5, 522.2], "reference, frozen far bed, widths at 0.5 m deep")]
     assert (tmp_path / "cost.png").stat().st_size > 5000
