@@ -229,12 +229,17 @@ def _job_scene(job):
                       stop_at_rest=sw.get("rest", True))
 
 
+def job_key(job: dict) -> str:
+    """What identifies a job across benchmark runs (everything but its cost estimate)."""
+    return json.dumps({k: v for k, v in job.items() if k != "cost"}, sort_keys=True)
+
+
 def run_job(job: dict) -> dict:
     """One benchmark row (a failed run is a row with status = error)."""
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
     sw = job.get("switches", {})
     num = job["numerics"]
-    row = dict(group=job["group"], scene=job["scene"], engine=job["engine"], frozen=bool(sw.get("freeze", False)),
+    row = dict(_job=job_key(job), group=job["group"], scene=job["scene"], engine=job["engine"], frozen=bool(sw.get("freeze", False)),
                variant=job.get("variant", ""),
                dt_s=num.get("dt_s"), iterations=num.get("iterations"),
                collision_slop_m=num.get("collision_slop_m"), collision_bias=num.get("collision_bias"),
@@ -267,6 +272,8 @@ def run_job(job: dict) -> dict:
 
 
 def plan_jobs(plan: Plan) -> list[dict]:
+    """The benchmark's runs, the time-against-error grid first (an interrupted benchmark has
+    it), then the frozen configurations, the skip and the width groups."""
     base = dict(width_m=plan.width_m, depth_m=plan.depth_m, t_max_s=plan.t_max_s, repeats=plan.repeats)
     jobs = []
     for dt in sorted(plan.ref_dts):
@@ -274,6 +281,16 @@ def plan_jobs(plan: Plan) -> list[dict]:
             for seed in plan.seeds:
                 jobs.append(dict(base, group="grid", scene=label, engine="reference", seed=seed,
                                  numerics=_numerics("reference", dt), cost=1.0 / dt))
+    for cfg in plan.pymunk:
+        for label in plan.scenes:
+            for seed in plan.seeds:
+                jobs.append(dict(base, group="grid", scene=label, engine="pymunk", seed=seed,
+                                 numerics=_numerics("pymunk", cfg), cost=cfg[1] / cfg[0] * 1e-3))
+    for engine, cfg in plan.frozen:
+        for label in plan.scenes:
+            for seed in plan.seeds:
+                jobs.append(dict(base, group="grid", scene=label, engine=engine, seed=seed,
+                                 numerics=_numerics(engine, cfg), switches=dict(freeze=True), cost=0.0))
     if plan.skip_study:
         on = dict(freeze=True, freefall=True, rest=True, record_all=False, cache=True)
         flips = {"all_on": {}, "no_freeze": {"freeze": False}, "no_freefall": {"freefall": False},
@@ -291,16 +308,6 @@ def plan_jobs(plan: Plan) -> list[dict]:
                     jobs.append(dict(base, group="width", scene=DEFAULT_SCENE, engine="pymunk", seed=seed,
                                      variant=f"x{factor}_{variant}", width_m=plan.width_m * factor, numerics={},
                                      switches=dict(freeze=freeze), cost=0.0))
-    for cfg in plan.pymunk:
-        for label in plan.scenes:
-            for seed in plan.seeds:
-                jobs.append(dict(base, group="grid", scene=label, engine="pymunk", seed=seed,
-                                 numerics=_numerics("pymunk", cfg), cost=cfg[1] / cfg[0] * 1e-3))
-    for engine, cfg in plan.frozen:
-        for label in plan.scenes:
-            for seed in plan.seeds:
-                jobs.append(dict(base, group="grid", scene=label, engine=engine, seed=seed,
-                                 numerics=_numerics(engine, cfg), switches=dict(freeze=True), cost=0.0))
     return jobs
 
 
@@ -316,30 +323,48 @@ def run_jobs(jobs, workers: int, log=print, partial=None) -> list[dict]:
     """Settle the beds once (on the executor), then run every job; rows in job order.
 
     partial: a path; the rows done so far (with their tracks) are pickled there after
-    every run, so that an interrupted benchmark can still be summarised (``finish``)."""
+    every run, so that an interrupted benchmark can still be summarised (``finish``), and
+    run again it runs only the jobs without an ok row there (resumed)."""
     from .executor import map_tasks, run_tasks
 
-    beds = sorted({(DEFAULT_SCENE, j["seed"], j["width_m"], j["depth_m"]) for j in jobs})
     rows = [None] * len(jobs)
+    done = {r.get("_job"): r for r in _load(partial) if r.get("status") == "ok"} if partial else {}
+    for i, j in enumerate(jobs):
+        rows[i] = done.get(job_key(j))
+    todo = [i for i, r in enumerate(rows) if r is None]
+    if len(todo) < len(jobs):
+        log(f"resumed: {len(jobs) - len(todo)} of {len(jobs)} runs already in {partial}")
+    beds = sorted({(DEFAULT_SCENE, jobs[i]["seed"], jobs[i]["width_m"], jobs[i]["depth_m"]) for i in todo})
     t0 = time.perf_counter()
     map_tasks(_prepare_bed, beds, workers=workers)
     log(f"beds ready ({len(beds)}) after {time.perf_counter() - t0:.0f} s")
-    results = run_tasks(run_job, jobs, workers=workers)
+    results = run_tasks(run_job, [jobs[i] for i in todo], workers=workers)
     try:
-        for k, (i, r, exc) in enumerate(results, 1):
+        for k, (q, r, exc) in enumerate(results, 1):
             if exc is not None:  # run_job turns a failed run into a row: this is a lost worker
                 raise exc
+            i = todo[q]
             rows[i] = r
             what = r["variant"] or (f"dt {r['dt_s']:.3g} it {r['iterations']}" if r["engine"] == "pymunk"
                                     else f"dt {r['dt_s']:.3g}")
             depth = f"{r['final_depth_m'] * 100:5.2f} cm" if r["status"] == "ok" else r.get("error", "")
-            log(f"[{k}/{len(jobs)} {time.perf_counter() - t0:5.0f} s] {r['group']} {r['scene']} {r['engine']} "
+            log(f"[{k}/{len(todo)} {time.perf_counter() - t0:5.0f} s] {r['group']} {r['scene']} {r['engine']} "
                 f"{what} seed {r['seed']}: {depth} in {r.get('wall_s') or 0:.2f} s")
             if partial is not None:
                 _dump(partial, [x for x in rows if x is not None])
     finally:
         results.close()
     return rows
+
+
+def _load(path) -> list:
+    """The rows pickled at path by _dump ([] if there are none)."""
+    import pickle
+
+    if path is None or not Path(path).exists():
+        return []
+    with open(path, "rb") as f:
+        return pickle.load(f)
 
 
 def _dump(path, rows) -> None:
@@ -427,9 +452,19 @@ def run_sizes(plan: Plan, out, log=print) -> None:
     its costs are compared with each other."""
     from .bench_size import plot_awake, series
 
+    import csv
+
     for engine in ("pymunk", "reference"):
         where = Path(out) / f"size_{engine}"
         where.mkdir(parents=True, exist_ok=True)
+        table = where / "bed_size_cost.csv"
+        if table.exists():   # a resumed benchmark: a complete series is not measured again
+            with open(table, newline="") as f:
+                have = {(float(r["width_m"]), float(r["depth_m"]), r["frozen"]) for r in csv.DictReader(f)
+                        if r["status"] == "ok"}
+            if all((w, d, fr) in have for w, d in plan.sizes for fr in ("false", "true")):
+                log(f"size series ({engine}): already in {table}")
+                continue
         _, awake = series(plan.sizes, engine=engine, t_s=plan.size_t_s, out=where, log=log)
         if awake:
             plot_awake([where / "awake.csv"], where / "awake.png")
@@ -438,14 +473,11 @@ def run_sizes(plan: Plan, out, log=print) -> None:
 def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
     """Errors, tables, plot, overhead and README from the rows (default: DIR/rows.pkl of a
     benchmark that was interrupted; its missing runs are simply absent)."""
-    import pickle
-
     out = Path(out)
     again = t0 is None
     t0 = time.perf_counter() if t0 is None else t0
     if rows is None:
-        with open(out / "rows.pkl", "rb") as f:
-            rows = pickle.load(f)
+        rows = _load(out / "rows.pkl")
     ref_dt = min(plan.ref_dts)
     attach_errors(rows, ref_dt)
     write_csv(out / "time_vs_error.csv", rows, COLUMNS, nonfinite="")

@@ -439,7 +439,8 @@ def _add_bench_command(sub) -> None:
     p = sub.add_parser("bench", help="run time against error: pymunk settings against a converged "
                        "reference; skipping on/off; loop overhead", description=bench.__doc__.split("\n\n")[0])
     p.add_argument("--quick", action="store_true", help="small beds (0.10 x 0.08 m), a reduced grid (~5 min on 2 cores)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (run again into the same "
+                   "folder, an interrupted benchmark goes on: DIR/rows.pkl keeps the runs done)")
     p.add_argument("--workers", type=int, default=2, help="processes (default: 2)")
     p.add_argument("--seeds", type=int, default=3, help="bed seeds 0..N-1 (default: 3)")
     p.add_argument("--repeats", type=int, default=1, help="timing repeats per run, median (default: 1)")

@@ -123,3 +123,55 @@ def test_plot_cost_draws_one_line_per_engine_and_freezing(tmp_path, monkeypatch)
                      ([1747, 5814, 6987], [208.3, 893.0, 1040.8], "reference, every grain, depths at 0.25 m wide"),
                      ([5814, 23360], [321.5, 522.2], "reference, frozen far bed, widths at 0.5 m deep")]
     assert (tmp_path / "cost.png").stat().st_size > 5000
+
+
+def test_an_interrupted_benchmark_resumes_from_its_rows(tmp_path, monkeypatch):
+    """run_jobs with a partial file runs only the jobs without an ok row there: a second call
+    runs nothing, a failed row is run again; rows come back in job order."""
+    plan = bench.Plan(width_m=0.06, depth_m=0.05, seeds=(0, 1), scenes=("bead",), pymunk=[(1 / 2000, 10, None, None)],
+                      ref_dts=(5e-6,), skip_study=False, width_study=False, overhead=False)
+    jobs = bench.plan_jobs(plan)
+    calls = []
+
+    def fake_run_job(job):
+        calls.append(bench.job_key(job))
+        return dict(_job=bench.job_key(job), group=job["group"], scene=job["scene"], engine=job["engine"],
+                    seed=job["seed"], variant="", dt_s=job["numerics"]["dt_s"], iterations=10, status="ok",
+                    final_depth_m=0.05, wall_s=1.0)
+
+    monkeypatch.setattr(bench, "run_job", fake_run_job)
+    monkeypatch.setattr(bench, "_prepare_bed", lambda args: args)
+    partial = tmp_path / "rows.pkl"
+    first = bench.run_jobs(jobs, 1, log=lambda m: None, partial=partial)
+    assert len(calls) == len(jobs) == 4 and [r["_job"] for r in first] == [bench.job_key(j) for j in jobs]
+    calls.clear()
+    logs = []
+    again = bench.run_jobs(jobs, 1, log=logs.append, partial=partial)
+    assert calls == [] and again == first and "resumed: 4 of 4 runs" in logs[0]
+    rows = bench._load(partial)
+    rows[2]["status"] = "error"
+    bench._dump(partial, rows)
+    third = bench.run_jobs(jobs, 1, log=lambda m: None, partial=partial)
+    assert calls == [bench.job_key(jobs[2])] and [r["_job"] for r in third] == [bench.job_key(j) for j in jobs]
+
+
+def test_the_grid_comes_before_the_skip_and_width_groups():
+    groups = [j["group"] for j in bench.plan_jobs(bench.full_plan())]
+    assert groups == sorted(groups, key=["grid", "skip", "width"].index)
+
+
+def test_a_complete_size_series_is_not_measured_again(tmp_path, monkeypatch):
+    from pymgran import bench_size
+    from pymgran.tables import write_csv
+
+    plan = bench.Plan(width_m=0.06, depth_m=0.05, seeds=(0,), scenes=("bead",), pymunk=[], sizes=((0.06, 0.05), (0.12, 0.05)))
+    measured = []
+    monkeypatch.setattr(bench_size, "series", lambda sizes, engine, **kw: measured.append(engine) or ([], []))
+    rows = [dict(width_m=w, depth_m=0.05, frozen=fr, status="ok", engine="pymunk") for w in (0.06, 0.12) for fr in (False, True)]
+    for engine in ("pymunk", "reference"):
+        (tmp_path / f"size_{engine}").mkdir()
+    write_csv(tmp_path / "size_pymunk" / "bed_size_cost.csv", rows, bench_size.COLUMNS)
+    write_csv(tmp_path / "size_reference" / "bed_size_cost.csv", rows[:3], bench_size.COLUMNS)   # one bed short
+    logs = []
+    bench.run_sizes(plan, tmp_path, log=logs.append)
+    assert measured == ["reference"] and any("size series (pymunk): already in" in m for m in logs)
