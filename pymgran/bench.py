@@ -450,9 +450,9 @@ def run_sizes(plan: Plan, out, log=print) -> None:
     """The bed-size series (bench_size.py) for each engine, frozen and not, into
     DIR/size_<engine>/ (bed_size_cost.csv, awake.csv, awake.png), in this one process:
     its costs are compared with each other."""
-    from .bench_size import plot_awake, series
-
     import csv
+
+    from .bench_size import plot_awake, series
 
     for engine in ("pymunk", "reference"):
         where = Path(out) / f"size_{engine}"

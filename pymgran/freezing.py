@@ -74,31 +74,35 @@ NEAR_MAX_CELLS = 1_000_000
 
 @njit(cache=True)
 def _near(pos, reach, movers, cell):
-    m = movers.shape[0]
+    ok = np.empty(movers.shape[0], np.bool_)   # a NaN or infinite mover is within no finite reach
     x0, x1, y0, y1 = np.inf, -np.inf, np.inf, -np.inf
-    for k in range(m):
-        x0, x1 = min(x0, movers[k, 0]), max(x1, movers[k, 0])
-        y0, y1 = min(y0, movers[k, 1]), max(y1, movers[k, 1])
-    if not (x1 >= x0 and y1 >= y0 and x1 - x0 < np.inf and y1 - y0 < np.inf):   # NaN or inf movers
-        x0, x1, y0, y1 = 0.0, 0.0, 0.0, 0.0
+    for k in range(movers.shape[0]):
+        ok[k] = np.isfinite(movers[k, 0]) and np.isfinite(movers[k, 1])
+        if ok[k]:
+            x0, x1 = min(x0, movers[k, 0]), max(x1, movers[k, 0])
+            y0, y1 = min(y0, movers[k, 1]), max(y1, movers[k, 1])
+    idx = np.flatnonzero(ok)
+    m = idx.shape[0]
+    if m == 0:
+        return np.zeros(pos.shape[0], np.bool_)
     while (int((x1 - x0) / cell) + 1) * (int((y1 - y0) / cell) + 1) > NEAR_MAX_CELLS:
         cell *= 2.0
     ncx, ncy = int((x1 - x0) / cell) + 1, int((y1 - y0) / cell) + 1
     first = np.zeros(ncx * ncy + 1, np.int64)
     where = np.empty(m, np.int64)
-    for k in range(m):
-        fx, fy = (movers[k, 0] - x0) / cell, (movers[k, 1] - y0) / cell
-        cx = min(int(fx), ncx - 1) if fx > 0.0 else 0
-        cy = min(int(fy), ncy - 1) if fy > 0.0 else 0
-        where[k] = cy * ncx + cx
-        first[where[k] + 1] += 1
+    for q in range(m):
+        k = idx[q]
+        cx = min(int((movers[k, 0] - x0) / cell), ncx - 1)
+        cy = min(int((movers[k, 1] - y0) / cell), ncy - 1)
+        where[q] = cy * ncx + cx
+        first[where[q] + 1] += 1
     for c in range(ncx * ncy):
         first[c + 1] += first[c]
     order = np.empty(m, np.int64)
     fill = first[:-1].copy()
-    for k in range(m):
-        order[fill[where[k]]] = k
-        fill[where[k]] += 1
+    for q in range(m):
+        order[fill[where[q]]] = idx[q]
+        fill[where[q]] += 1
     out = np.zeros(pos.shape[0], np.bool_)
     for i in range(pos.shape[0]):
         fx, fy = (pos[i, 0] - x0) / cell, (pos[i, 1] - y0) / cell

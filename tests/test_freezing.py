@@ -83,10 +83,11 @@ def test_near_moving_with_movers_far_apart_grows_its_cells():
     assert got[500:].any() and got[:500].any()
 
 
-def test_near_moving_with_a_nan_mover_still_finds_the_others():
-    movers = np.array([[np.nan, 0.0], [0.0, 0.0]])
-    pos = np.array([[0.005, 0.0], [0.5, 0.5]])
-    assert fz.near_moving(pos, np.full(2, 0.002), movers, 0.002, 0.0047).tolist() == [True, False]
+def test_near_moving_with_nan_and_infinite_movers_still_finds_the_others():
+    movers = np.array([[np.nan, 0.0], [0.3, 0.2], [np.inf, 0.1], [0.0, -np.inf]])
+    pos = np.array([[0.305, 0.2], [0.5, 0.5], [0.0, 0.0]])
+    assert fz.near_moving(pos, np.full(3, 0.002), movers, 0.002, 0.0047).tolist() == [True, False, False]
+    assert not fz.near_moving(pos, np.full(3, 0.002), movers[[0, 2, 3]], 0.002, 0.0047).any()
 
 
 def test_near_moving_measures_surface_gaps():
