@@ -7,6 +7,7 @@ exits with code 3; no traceback for either.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import math
 import os
@@ -345,12 +346,19 @@ def cmd_sweep(args) -> int:
                   + " ".join(f"{k}={v}" for k, v in t.params.items()))
         print(f"{len(sweep.tasks)} scenes, {sum(t.hash in done for t in sweep.tasks)} done")
         return 0
-    # a polite kill (SIGTERM) stops the runs in flight like Ctrl-C does, instead of orphaning them
+    with _sigterm_as_interrupt():
+        return _sweep(args, sweep, out)
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """A polite kill (SIGTERM) stops the runs in flight like Ctrl-C does, instead of
+    orphaning the worker processes (sweeps and the benchmark)."""
     old_term = None
     if threading.current_thread() is threading.main_thread():
         old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        return _sweep(args, sweep, out)
+        yield
     finally:
         if old_term is not None:
             signal.signal(signal.SIGTERM, old_term)
@@ -405,7 +413,8 @@ def cmd_bench(args) -> int:
     if args.no_frozen:
         plan.frozen = ()
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
-    res = bench.run_benchmark(plan, args.out, args.workers, log=lambda m: print(m, file=sys.stderr, flush=True))
+    with _sigterm_as_interrupt():
+        res = bench.run_benchmark(plan, args.out, args.workers, log=lambda m: print(m, file=sys.stderr, flush=True))
     rec = res["recommended"]
     if rec:
         print(f"recommended: dt 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations"
