@@ -181,13 +181,12 @@ def test_a_complete_size_series_is_not_measured_again(tmp_path, monkeypatch):
 def test_a_killed_benchmark_stops_its_workers_and_resumes(tmp_path):
     """SIGTERM to `pymgran bench`: exit 130, no worker process left running (they used to go
     on, orphaned), the runs done kept in rows.pkl for the next run into the same folder."""
-    import os
     import signal
     import subprocess
     import sys
     import time
 
-    from test_sweep import _live_in_group
+    from test_sweep import assert_group_gone, kill_group
 
     out = tmp_path / "b"
     argv = [sys.executable, "-m", "pymgran.cli", "bench", "--quick", "--out", str(out), "--workers", "2", "--seeds", "1",
@@ -200,14 +199,7 @@ def test_a_killed_benchmark_stops_its_workers_and_resumes(tmp_path):
         assert proc.poll() is None, proc.stderr.read()
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(timeout=30) == 130
-        deadline = time.monotonic() + 10
-        while _live_in_group(proc.pid) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not _live_in_group(proc.pid)
+        assert_group_gone(proc.pid, 10)
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
+        kill_group(proc)
     assert len(bench._load(out / "rows.pkl")) >= 1

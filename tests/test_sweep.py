@@ -366,19 +366,29 @@ def test_interrupted_sweep_stops_its_workers_and_keeps_its_rows(tmp_path):
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=10) == 130
         assert b"interrupted" in proc.stderr.read()
-        deadline = time.monotonic() + 5
-        while _live_in_group(proc.pid) and time.monotonic() < deadline:
-            time.sleep(0.05)
-        assert not _live_in_group(proc.pid)  # no worker of it still runs
+        assert_group_gone(proc.pid, 5)  # no worker of it still runs
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        proc.wait()
+        kill_group(proc)
     rows = read_rows(out)
     assert len(rows) >= 1 and all(r["status"] == "ok" for r in rows)
     assert out.read_text().endswith("\n")
+
+
+def assert_group_gone(pgid, timeout_s):
+    """Within timeout_s, no process of the group pgid is left alive (its workers stopped)."""
+    deadline = time.monotonic() + timeout_s
+    while _live_in_group(pgid) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _live_in_group(pgid)
+
+
+def kill_group(proc):
+    """Cleanup: SIGKILL what is left of proc's process group, then reap proc."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    proc.wait()
 
 
 def _live_in_group(pgid):
