@@ -214,6 +214,7 @@ def main(argv=None) -> int:
     ap.add_argument("--forces", action="store_true", help="also record the forces on the intruder and compare "
                     "the fits with the measured force")
     a = ap.parse_args(argv)
+    dt_s = study.step(a) or DEFAULT_DT_S
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
     ns, n_seeds = study.sizes_and_seed_count(a)
@@ -221,7 +222,6 @@ def main(argv=None) -> int:
     bad = [k for k in kinds if k not in KINDS]
     if bad:
         raise SystemExit(f"--kinds: unknown {', '.join(bad)}; known: {', '.join(KINDS)}")
-    dt_s = a.dt or DEFAULT_DT_S
     jobs = []
     for kind in kinds:
         for n in ns:

@@ -33,13 +33,13 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 1, 1)
     a = ap.parse_args(argv)
-    cell = study.cell_size(a)
+    cell, dt = study.cell_size(a), study.step(a)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
     ns, n_seeds = study.sizes_and_seed_count(a)
     grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0],
             "bed.seed": study.seeds(n_seeds)}
-    rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers, dt_s=a.dt, cell=cell,
+    rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers, dt_s=dt, cell=cell,
                                          scheduler=a.scheduler)
 
     long_rows = []

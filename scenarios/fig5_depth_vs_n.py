@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     ap.add_argument("--from-csv", metavar="CSV", help="summarise and draw this sweep table's ok rows; run nothing")
     study.add_size_options(ap, "sizes N", NS, QUICK_NS, 5, 1)
     a = ap.parse_args(argv)
-    cell = study.cell_size(a)
+    cell, dt = study.cell_size(a), study.step(a)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
     ns, n_seeds = study.sizes_and_seed_count(a)
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     else:
         grid, cases = sweep_spec(ns, seeds, a.h0)
         rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases,
-                                          dt_s=a.dt, cell=cell, scheduler=a.scheduler)
+                                          dt_s=dt, cell=cell, scheduler=a.scheduler)
     summary, fits = summarise(rows)
 
     # the jets also on their own scale, beside the main panel (the study's inset)

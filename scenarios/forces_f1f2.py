@@ -72,6 +72,7 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 4, 1)
     a = ap.parse_args(argv)
+    dt = study.step(a)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
     ns, n_seeds = study.sizes_and_seed_count(a)
@@ -83,8 +84,8 @@ def main(argv=None) -> int:
         for n in ns:
             for seed in study.seeds(n_seeds):
                 scene = study.make_scene(a.quick, kind=kind, seed=seed, h0_m=a.h0, n=n)
-                if a.dt and not a.quick:
-                    scene = scene.replace(pymunk=dataclasses.replace(scene.pymunk, dt_s=a.dt))
+                if dt:
+                    scene = scene.replace(pymunk=dataclasses.replace(scene.pymunk, dt_s=dt))
                 jobs.append((scene.to_dict(), str(out / "runs" / run_name(scene))))
                 keys.append((kind, n, seed))
 

@@ -55,14 +55,14 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 10, 2)
     a = ap.parse_args(argv)
-    cell = study.cell_size(a)
+    cell, dt = study.cell_size(a), study.step(a)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
     ns, n_seeds = study.sizes_and_seed_count(a)
     cases = [{"intruder.kind": list(study.KINDS), "intruder.n": n, "drop.h0_m": a.h0,
               "bed.seed": study.seeds(n_seeds, start=i * n_seeds)} for i, n in enumerate(ns)]
     rows, runs, failed = study.run_sweep(out, "rotation_stats", a.quick, None, a.workers, cases=cases,
-                                         dt_s=a.dt, cell=cell, scheduler=a.scheduler)
+                                         dt_s=dt, cell=cell, scheduler=a.scheduler)
     rows.sort(key=lambda r: (study.KINDS.index(r["intruder"]), int(r["n"]), int(r["seed"])))
 
     count_rows, run_rows = [], []

@@ -83,6 +83,15 @@ def cell_size(args) -> tuple[float, float] | None:
     return size
 
 
+def step(args) -> float | None:
+    """The --dt option, s (None: the Scene's step); it does not go with --quick (whose
+    numerics are the smoke test's: it would be ignored)."""
+    dt = getattr(args, "dt", None)
+    if dt is not None and args.quick:
+        raise SystemExit(f"--dt does not go with --quick (its step is the smoke test's {QUICK_DT_S:g} s)")
+    return dt
+
+
 def out_dir(args, script_file: str) -> Path:
     out = Path(args.out) if args.out else RENDERS / Path(script_file).stem
     out.mkdir(parents=True, exist_ok=True)

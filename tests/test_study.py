@@ -65,3 +65,15 @@ def test_scheduler_option_only_where_runs_go_through_the_sweep():
 def test_a_cell_out_of_range_is_a_one_line_error(tmp_path):
     with pytest.raises(SystemExit, match=r"^fig: sweep spec .*cell.width_m must be in \[0.02, 5\], got -1.0$"):
         study.run_sweep(tmp_path, "fig", False, {"bed.seed": [0]}, 1, cell=(-1.0, 0.5))
+
+
+@pytest.mark.parametrize("script", ["fig3_paths", "fig5_depth_vs_n", "rotation_stats", "drag_law", "forces_f1f2"])
+def test_dt_refused_with_quick(script, tmp_path):
+    """--quick keeps the smoke test's step: a --dt beside it would be ignored, so it is an error
+    before anything runs."""
+    import importlib
+
+    main = importlib.import_module(script).main
+    with pytest.raises(SystemExit, match=r"^--dt does not go with --quick"):
+        main(["--quick", "--dt", "1e-4", "--out", str(tmp_path / "out")])
+    assert not (tmp_path / "out").exists()
