@@ -7,16 +7,14 @@ exits with code 3; no traceback for either.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import math
 import os
-import signal
 import sys
-import threading
 from pathlib import Path
 
 from .errors import PymgranError, SceneError
+from .executor import sigterm_as_interrupt
 
 DEFAULT_RENDERS = Path("renders")
 
@@ -346,26 +344,8 @@ def cmd_sweep(args) -> int:
                   + " ".join(f"{k}={v}" for k, v in t.params.items()))
         print(f"{len(sweep.tasks)} scenes, {sum(t.hash in done for t in sweep.tasks)} done")
         return 0
-    with _sigterm_as_interrupt():
+    with sigterm_as_interrupt():
         return _sweep(args, sweep, out)
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt():
-    """A polite kill (SIGTERM) stops the runs in flight like Ctrl-C does, instead of
-    orphaning the worker processes (sweeps and the benchmark)."""
-    old_term = None
-    if threading.current_thread() is threading.main_thread():
-        old_term = signal.signal(signal.SIGTERM, _raise_interrupt)
-    try:
-        yield
-    finally:
-        if old_term is not None:
-            signal.signal(signal.SIGTERM, old_term)
-
-
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
 
 
 def _sweep(args, sweep, out) -> int:
@@ -413,7 +393,7 @@ def cmd_bench(args) -> int:
     if args.no_frozen:
         plan.frozen = ()
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
-    with _sigterm_as_interrupt():
+    with sigterm_as_interrupt():
         res = bench.run_benchmark(plan, args.out, args.workers, log=lambda m: print(m, file=sys.stderr, flush=True))
     rec = res["recommended"]
     if rec:

@@ -3,7 +3,8 @@ dask.distributed cluster, results yielded as they finish.
 
 ``run_tasks(fn, tasks, workers=N)`` runs on ``N`` local processes (spawned, Ctrl-C
 ignored in them and their progress bars off; a run in flight is stopped when the
-caller stops iterating); ``scheduler="tcp://HOST:PORT"`` sends the same tasks to
+caller stops iterating, and a SIGTERM to the caller stops them as Ctrl-C does);
+``scheduler="tcp://HOST:PORT"`` sends the same tasks to
 a running Dask cluster, whose workers need pymgran installed. ``workers=1`` runs
 in this process, in order. ``fn`` must be a module-level function and the tasks
 picklable. Every item is ``(index, result, exception)``: a task that raised, or
@@ -13,8 +14,10 @@ a failed task means. Used by sweeps, the benchmark and the scenario scripts.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
 
 from .tables import SweepError
@@ -24,6 +27,25 @@ def _quiet_worker():
     """Process-pool workers: Ctrl-C is for the parent, which stops them; no bars."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     os.environ["PYMGRAN_NO_PROGRESS"] = "1"
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """A polite kill (SIGTERM) raises KeyboardInterrupt in the main thread, so the runs in
+    flight stop as on Ctrl-C and what was asked to be written is kept, instead of the
+    process dying and orphaning its worker processes."""
+    old = None
+    if threading.current_thread() is threading.main_thread():
+        old = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:   # (a generator holding this may be finalised in another thread)
+        if old is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, old)
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _in_process(fn, tasks) -> Iterator[tuple[int, object, BaseException | None]]:
@@ -36,10 +58,16 @@ def _in_process(fn, tasks) -> Iterator[tuple[int, object, BaseException | None]]
 
 def _local(fn, tasks, workers: int):
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import ProcessPoolExecutor
 
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_quiet_worker)
+    with sigterm_as_interrupt():
+        yield from _pool(fn, tasks, ProcessPoolExecutor(max_workers=workers, initializer=_quiet_worker,
+                                                         mp_context=multiprocessing.get_context("spawn")))
+
+
+def _pool(fn, tasks, ex):
+    from concurrent.futures import as_completed
+
     clean = False
     try:
         futures = {ex.submit(fn, t): i for i, t in enumerate(tasks)}

@@ -48,3 +48,31 @@ def test_write_csv_round_trip(tmp_path):
     p = write_csv(tmp_path / "t.csv", [{"a": 1.5, "b": "x,y"}, {"a": None}], ["a", "b"])
     assert read_rows(p) == [{"a": "1.5", "b": "x,y"}, {"a": "", "b": ""}]
     assert not (tmp_path / "t.csv.part").exists()
+
+
+def test_sigterm_to_the_caller_stops_the_local_workers(tmp_path):
+    """A SIGTERM to a script mapping tasks over local processes stops its workers with it (they
+    went on, orphaned, when the parent simply died)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from test_sweep import _live_in_group, assert_group_gone, kill_group
+
+    code = "import time\nfrom pymgran.executor import map_tasks\nmap_tasks(time.sleep, [120] * 4, workers=2)\n"
+    err = tmp_path / "stderr"
+    with open(err, "wb") as f:   # a file, not a pipe: orphaned workers would hold a pipe open
+        proc = subprocess.Popen([sys.executable, "-c", code], stderr=f, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while len(_live_in_group(proc.pid)) < 3 and time.monotonic() < deadline:  # the caller + 2 workers
+            time.sleep(0.05)
+        assert len(_live_in_group(proc.pid)) >= 3 and proc.poll() is None, err.read_text()
+        time.sleep(0.5)   # the workers have taken their tasks
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=20)
+        assert_group_gone(proc.pid, 10)
+        assert "KeyboardInterrupt" in err.read_text()
+    finally:
+        kill_group(proc)
