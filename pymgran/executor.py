@@ -58,37 +58,32 @@ def _in_process(fn, tasks) -> Iterator[tuple[int, object, BaseException | None]]
 
 def _local(fn, tasks, workers: int):
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with sigterm_as_interrupt():
-        yield from _pool(fn, tasks, ProcessPoolExecutor(max_workers=workers, initializer=_quiet_worker,
-                                                         mp_context=multiprocessing.get_context("spawn")))
-
-
-def _pool(fn, tasks, ex):
-    from concurrent.futures import as_completed
-
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                             initializer=_quiet_worker)
     clean = False
-    try:
-        futures = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
-        for fut in as_completed(futures):
-            try:
-                yield futures[fut], fut.result(), None
-            except Exception as exc:  # the task raised, or its process died (BrokenProcessPool)
-                yield futures[fut], None, exc
-        clean = True
-    finally:
-        if clean:
-            ex.shutdown(wait=True)
-        elif hasattr(ex, "terminate_workers"):  # interrupted (Python >= 3.14)
-            ex.terminate_workers()
-        else:  # interrupted: stop the runs in flight rather than wait for them
-            procs = list((getattr(ex, "_processes", None) or {}).values())  # shutdown forgets them
-            ex.shutdown(wait=False, cancel_futures=True)
-            for proc in procs:
-                proc.terminate()
-            for proc in procs:
-                proc.join(timeout=2)
+    with sigterm_as_interrupt():
+        try:
+            futures = {ex.submit(fn, t): i for i, t in enumerate(tasks)}
+            for fut in as_completed(futures):
+                try:
+                    yield futures[fut], fut.result(), None
+                except Exception as exc:  # the task raised, or its process died (BrokenProcessPool)
+                    yield futures[fut], None, exc
+            clean = True
+        finally:
+            if clean:
+                ex.shutdown(wait=True)
+            elif hasattr(ex, "terminate_workers"):  # interrupted (Python >= 3.14)
+                ex.terminate_workers()
+            else:  # interrupted: stop the runs in flight rather than wait for them
+                procs = list((getattr(ex, "_processes", None) or {}).values())  # shutdown forgets them
+                ex.shutdown(wait=False, cancel_futures=True)
+                for proc in procs:
+                    proc.terminate()
+                for proc in procs:
+                    proc.join(timeout=2)
 
 
 def _dask(fn, tasks, address: str, keys):
