@@ -211,14 +211,17 @@ class RunControl:
     intruder is at rest when no bead of it has moved more than
     ``rest_displacement_m`` over the last ``rest_window_s``, i.e. its mean speed
     over the window is below rest_displacement_m / rest_window_s (default
-    5e-5 m / 0.5 s = 1e-4 m/s, issue 12: a bead creeping at 0.3 mm/s is not at rest).
+    5e-6 m / 0.05 s = 1e-4 m/s: a bead creeping at 0.3 mm/s is not at rest). The
+    window is short because the glass's static friction holds a stopped intruder:
+    runs continued past such a stop move on by micrometres (docs/performance.md,
+    "Rest without waiting").
     """
 
     t_max_s: float = 2.0
     sample_hz: float = 1000.0
     stop_at_rest: bool = True
-    rest_window_s: float = 0.5
-    rest_displacement_m: float = 5e-5
+    rest_window_s: float = 0.05
+    rest_displacement_m: float = 5e-6
 
     def __post_init__(self):
         check_range("run.t_max_s", self.t_max_s, 0.0, 1000.0)

@@ -68,3 +68,14 @@ class RestDetector(Observer):
         if dev < self.displacement_m and self.stop:
             return "rest"
         return None
+
+    def scan(self, t: np.ndarray, pos: np.ndarray) -> int | None:
+        """Feed a recorded track (t (samples,) s, pos (samples, beads, 2) m) sample by
+        sample; the index of the sample at which a run would have stopped at rest
+        (None: never). A detector made with stop=False measures the whole track."""
+        from ..engines.base import State
+
+        for i, (ti, p) in enumerate(zip(t, pos)):
+            if self.observe(State(float(ti), i, p, np.zeros_like(p))) is not None:
+                return i
+        return None

@@ -24,19 +24,19 @@ def _detector(**kw):
     return RestDetector(rc.rest_window_s, rc.rest_displacement_m, DT, **kw)
 
 
-def test_default_rest_is_1e_4_m_s_over_half_a_second():
+def test_default_rest_is_1e_4_m_s_over_50_ms():
     rc = RunControl()
-    assert rc.rest_window_s == 0.5 and rc.rest_displacement_m / rc.rest_window_s == pytest.approx(1e-4)
+    assert rc.rest_window_s == 0.05 and rc.rest_displacement_m / rc.rest_window_s == pytest.approx(1e-4)
 
 
 def test_a_bead_creeping_at_0_3_mm_s_is_not_at_rest_and_reports_its_speed():
     t = np.arange(2000) * DT
-    creep = 3e-4  # m/s, the creep issue 12 measured on single beads
+    creep = 3e-4  # m/s, the creep of single beads under a glass without static friction
     track = np.stack([np.column_stack([0.1 + 0 * t, 0.05 - creep * t])], axis=1)  # (samples, 1, 2)
     det = _detector()
     assert _feed(det, track) is None and det.rest_time_s is None
-    assert det.window_s == pytest.approx(0.5)
-    assert det.displacement_max_m == pytest.approx(creep * 0.5, rel=1e-9)
+    assert det.window_s == pytest.approx(0.05)
+    assert det.displacement_max_m == pytest.approx(creep * 0.05, rel=1e-9)
     assert det.speed_m_s == pytest.approx(creep, rel=1e-9)
 
 
@@ -45,7 +45,7 @@ def test_a_still_bead_is_at_rest_after_one_window():
     track[:300, 0, 1] += np.linspace(0.02, 0.01, 300)  # falls, then stops dead at sample 300
     det = _detector()
     i = _feed(det, track)
-    assert i == 300 + 500  # stops once a whole still window has passed
+    assert i == 300 + 50  # stops once a whole still window has passed
     assert det.rest_time_s == pytest.approx(0.300)
     assert det.speed_m_s == pytest.approx(0.0, abs=1e-12)
 
@@ -53,12 +53,32 @@ def test_a_still_bead_is_at_rest_after_one_window():
 def test_measuring_only_never_stops_and_keeps_the_last_window():
     track = np.tile([[[0.1, 0.05]]], (800, 1, 1))
     track[-100:, 0, 0] += np.linspace(0, 1e-4, 100)  # a 0.1 mm slip at the end
-    det = _detector(stop=False)
+    det = RestDetector(0.5, 5e-5, DT, stop=False)
     assert _feed(det, track) is None
     assert det.displacement_max_m == pytest.approx(1e-4, rel=1e-9)
     assert det.speed_m_s == pytest.approx(2e-4, rel=1e-9)
-    short = _detector()
+    short = RestDetector(0.5, 5e-5, DT)
     assert _feed(short, track[:100]) is None and short.speed_m_s is None  # no full window yet
+
+
+@pytest.mark.parametrize("speed, at_rest", [(1.5e-4, False), (0.5e-4, True)])
+def test_the_default_window_parts_creep_on_either_side_of_1e_4_m_s(speed, at_rest):
+    t = np.arange(1000) * DT
+    track = np.column_stack([0.1 + 0 * t, 0.05 - speed * t])[:, None, :]
+    track[:200, 0, 1] += np.linspace(0.02, 0.0, 200)  # falls fast, then creeps
+    i = _feed(_detector(), track)
+    if at_rest:   # found as soon as one window of creep has passed
+        assert i == 199 + 50   # the fall ends at sample 199
+    else:
+        assert i is None
+
+
+def test_scan_stops_a_recorded_track_where_the_run_would_have_stopped():
+    track = np.tile([[[0.1, 0.05]]], (400, 1, 1))
+    track[:120, 0, 1] += np.linspace(0.01, 0.0, 120)
+    t = np.arange(len(track)) * DT
+    assert _detector().scan(t, track) == _feed(_detector(), track) == 119 + 50
+    assert _detector().scan(t[:150], track[:150]) is None
 
 
 def _grid_bed(width=0.1, depth=0.05, r=2.35e-3):
