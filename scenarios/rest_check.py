@@ -10,13 +10,13 @@ window). Per run the CSV gives that stop time, y_F and the tilt there and at the
 of the track, and the largest displacement of any bead from where it stood at the
 stop, over the rest of the track: how much a run stopped there would have missed.
 The summary gives per scene the largest later displacement, the mean and largest
-|y_F(end) - y_F(stop)| and the mean stop time, with the runs that never came to rest
-within the track or touched the floor or a wall counted apart.
+|y_F(end) - y_F(stop)| and the mean stop time over the runs that came to rest within
+the track; those that did not, and those that touched the floor or a wall, are counted.
 
 Writes OUT/rest_check.csv (appended as runs finish; run again, it runs only what is
 missing) and OUT/summary.txt.
 Run:  python scenarios/rest_check.py --seeds 16 --dt 2.5e-4 --out renders/rest_check
-      python scenarios/rest_check.py --engine reference --seeds 4 --out renders/rest_check_ref
+      python scenarios/rest_check.py --engine reference --bed small --scenes bead,jet15x1 --out renders/rest_check_ref
       python scenarios/rest_check.py --quick --out /tmp/rc   (smoke test: seed 0, the bead, 8 x 6 cm bed)
 """
 
@@ -38,11 +38,15 @@ COLUMNS = ("scene", "seed", "engine", "dt_s", "window_s", "displacement_m", "t_e
            "y_end_m", "tilt_stop_deg", "tilt_end_deg", "later_displacement_m", "limited", "cpu_time_s")
 
 
-def make_scene(label: str, seed: int, engine: str, dt: float | None, t_max: float, quick: bool):
+BEDS = {"default": None, "small": (0.08, 0.08), "quick": (0.08, 0.06)}   # (width, depth) m; None: the Scene's
+
+
+def make_scene(label: str, seed: int, engine: str, dt: float | None, t_max: float, bed: str):
     from pymgran.numerics import PymunkNumerics, ReferenceNumerics
     from pymgran.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
 
-    kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.06, seed=seed)) if quick else dict(bed=Bed(seed=seed))
+    size = BEDS[bed]
+    kw = dict(bed=Bed(seed=seed)) if size is None else dict(cell=Cell(width_m=size[0]), bed=Bed(depth_m=size[1], seed=seed))
     if dt is not None:
         kw.update(pymunk=PymunkNumerics(dt_s=dt)) if engine == "pymunk" else kw.update(reference=ReferenceNumerics(dt_s=dt))
     return Scene(intruder=Intruder(**pairs.SCENES[label]), drop=Drop(h0_m=H0_M), engine=engine,
@@ -68,12 +72,12 @@ def later_check(kind: str, t, pos, radius: float, surface_y: float, window_s: fl
 
 
 def run_one(task) -> dict:
-    label, seed, engine, dt, t_max, window_s, displacement_m, quick = task
+    label, seed, engine, dt, t_max, window_s, displacement_m, bed_kind = task
     from pymgran.bed import get_bed
     from pymgran.observers import TrackRecorder
     from pymgran.simulate import simulate
 
-    scene = make_scene(label, seed, engine, dt, t_max, quick)
+    scene = make_scene(label, seed, engine, dt, t_max, bed_kind)
     bed = get_bed(scene)
     rec = TrackRecorder()
     c = time.process_time()
@@ -93,11 +97,11 @@ def summary(rows) -> list[str]:
              "  |dtilt| max (deg)"]
     for label in dict.fromkeys(r["scene"] for r in rows):
         mine = [r for r in rows if r["scene"] == label]
-        ok = [r for r in mine if math.isfinite(r["stop_s"]) and not r["limited"]]
+        ok = [r for r in mine if math.isfinite(r["stop_s"])]   # a wall-limited run's stop is a stop all the same
         never = sum(not math.isfinite(r["stop_s"]) for r in mine)
         lim = sum(bool(r["limited"]) for r in mine)
         if not ok:
-            lines.append(f"{label:11s} {len(mine):5d} {never:6d} {lim:8d}  (no run at rest and unlimited)")
+            lines.append(f"{label:11s} {len(mine):5d} {never:6d} {lim:8d}  (no run at rest)")
             continue
         dy = np.abs([r["y_end_m"] - r["y_stop_m"] for r in ok]) * 1e6
         later = max(r["later_displacement_m"] for r in ok) * 1e6
@@ -127,6 +131,8 @@ def main(argv=None) -> int:
     ap.add_argument("--t-max", type=float, default=0.5, help="simulated time after the impact, s")
     ap.add_argument("--window", type=float, default=0.05, help="rest window under test, s")
     ap.add_argument("--displacement", type=float, default=5e-6, help="rest displacement under test, m")
+    ap.add_argument("--bed", choices=("default", "small"), default="default",
+                    help="default: the Scene's 0.25 x 0.25 m bed; small: the cross-check's 8 x 8 cm bed")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="renders/rest_check", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, 8 x 6 cm bed")
@@ -145,10 +151,11 @@ def main(argv=None) -> int:
     path = os.path.join(args.out, "rest_check.csv")
     done = read(path) if os.path.exists(path) else []
     have = {(r["scene"], r["seed"]) for r in done}
-    tasks = [(label, seed, args.engine, args.dt, args.t_max, args.window, args.displacement, args.quick)
+    bed = "quick" if args.quick else args.bed
+    tasks = [(label, seed, args.engine, args.dt, args.t_max, args.window, args.displacement, bed)
              for label in scenes for seed in seeds if (label, seed) not in have]
     for seed in dict.fromkeys(t[1] for t in tasks):   # settle each bed once, before the workers share the cache
-        get_bed(make_scene(scenes[0], seed, args.engine, args.dt, args.t_max, args.quick))
+        get_bed(make_scene(scenes[0], seed, args.engine, args.dt, args.t_max, bed))
     t0 = time.perf_counter()
     with open(path, "a", newline="") as f:
         writer = csv.DictWriter(f, COLUMNS)

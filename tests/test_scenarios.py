@@ -306,3 +306,14 @@ def test_bed_size_cost(tmp_path):
     assert (out / "awake.png").stat().st_size > 1000
     assert_picture(out / "cost.png")
     assert "per simulated second" in stdout
+
+
+def test_rest_check(tmp_path):
+    out = tmp_path / "rest_check"
+    stdout = run_script("rest_check", out, "--workers", "1", "--t-max", "0.3")
+    cols, rows = read_csv(out / "rest_check.csv")
+    assert cols[:3] == ["scene", "seed", "engine"] and len(rows) == 1
+    r = rows[0]
+    assert 0 < float(r["stop_s"]) < float(r["t_end_s"]) == pytest.approx(0.3, abs=2e-3)
+    assert 0 <= float(r["later_displacement_m"]) < 1e-3 and positive(r["y_stop_m"])
+    assert "bead seed 0" in stdout and (out / "summary.txt").read_text().startswith("scene")
