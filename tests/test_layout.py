@@ -1,5 +1,5 @@
 """The repository's own descriptions match it: the README's test command is what CI
-runs, and the README's Layout section names every module of the package."""
+runs, and docs/layout.md names every module of the package."""
 
 import re
 from pathlib import Path
@@ -17,14 +17,14 @@ def test_readme_test_command_is_what_ci_runs():
 
 
 def test_layout_names_every_module():
-    text = (ROOT / "README.md").read_text()
-    layout = text[text.index("## Layout"):]
-    layout = layout[:layout.index("```", layout.index("```") + 3)]
+    text = (ROOT / "docs" / "layout.md").read_text()
+    layout = text[text.index("```"):]
+    layout = layout[:layout.index("```", 3)]
     named = set(re.findall(r"[\w]+\.py|[\w]+/", layout))
     package = ROOT / "pymgran"
     missing = [str(p.relative_to(package)) for p in sorted(package.rglob("*.py"))
                if p.name != "__init__.py" and p.parent.name not in ("observers", "render")
                and p.name not in named]
-    assert not missing, f"README Layout does not name {missing}"
+    assert not missing, f"docs/layout.md does not name {missing}"
     for folder in ("engines/", "observers/", "render/", "data/", "scenarios/", "tests/", "docs/"):
         assert folder in named, folder
