@@ -1,4 +1,4 @@
-"""Run time against bed size (issue 13, part 3): the default scene (a rigid rod of 15
+"""Run time against bed size: the default scene (a rigid rod of 15
 from H0 = 0.15 m, the default glass law) on beds of several widths and depths, one
 process, one seed, the same numerics: CPU seconds per simulated second over the first
 ``--t`` s after release, the bed's settling time, and how many grains move (faster than

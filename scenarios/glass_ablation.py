@@ -17,7 +17,7 @@ of y_F, final tilt, creep speed over the last 0.5 s, floor / wall / not-at-rest
 counts) and OUT/screen.png.
 
 The bed (0.25 m x 0.25 m) and the numerics (pymunk 2.5e-4 s, 60 iterations: the
-screening numerics the issue allows) are the same for every variant; rest means no
+screening numerics of the study's figures) are the same for every variant; rest means no
 bead moved more than 50 um in 0.5 s (<= 0.1 mm/s); t_max 2.5 s. --quick is a smoke
 test (small bed, two seeds, short runs): not a result.
 """

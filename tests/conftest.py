@@ -1,4 +1,4 @@
-"""Shared fixtures: small, fast scenes and a per-session bed cache."""
+"""Shared fixtures: small, fast scenes and a bed cache of the test run's own."""
 
 import os
 
@@ -9,7 +9,7 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
 @pytest.fixture(scope="session", autouse=True)
 def bed_cache(tmp_path_factory):
-    """Every test session settles its own beds into a fresh cache."""
+    """Every pytest run (each xdist worker) settles its own beds into a fresh cache."""
     path = tmp_path_factory.mktemp("cache")
     old = os.environ.get("PYMGRAN_CACHE")
     os.environ["PYMGRAN_CACHE"] = str(path)

@@ -82,8 +82,8 @@ def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_facto
         m = sc.materials
         sc = sc.replace(materials=dataclasses.replace(
             m, eps=dataclasses.replace(m.eps, youngs_pa=m.eps.youngs_pa * eps_youngs_factor)))
-    # the rest these tolerances were measured with (the pre-issue-12 default, 0.5 mm over 0.1 s): under
-    # today's 1e-4 m/s over 0.5 s the jet 5x1 on seed 3 still creeps at t_max (both engines' beds creep)
+    # the rest these tolerances were measured with (the default before the janssen glass, 0.5 mm over 0.1 s): under
+    # 1e-4 m/s over 0.5 s (a former default window) the jet 5x1 on seed 3 still creeps at t_max (both engines' beds creep)
     # each glass law with its own calibrated beta (data/calibration.json)
     return sc.replace(engine=engine, run=RunControl(t_max_s=T_MAX_S, rest_window_s=0.1, rest_displacement_m=5e-4),
                       glass=Glass(law=glass),

@@ -1,7 +1,7 @@
 """The study's figure scripts (scenarios/fig*.py, rotation_stats.py, forces_f1f2.py) end to end in --quick mode.
 
 Each script runs as a user runs it (``python scenarios/NAME.py --quick --out DIR``,
-one worker) on the session's fresh bed cache; the tests check the exit code,
+one worker) on the test run's fresh bed cache; the tests check the exit code,
 the CSV columns and rows, and that every PNG holds a picture. The quick runs are
 smoke tests (small bed, cheap numerics): no number of them is a result, so only
 their form and physical sense are checked. About a minute for the file on 2 cores.

@@ -326,7 +326,7 @@ def test_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
             if out.exists() and out.read_bytes().count(b"\n") >= 2:  # the header and a first row
                 break
             time.sleep(0.02)
-    finally:  # the sweep, its workers, everything in its session
+    finally:  # the sweep, its workers, its whole process group
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     before = out.read_text()
