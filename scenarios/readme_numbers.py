@@ -25,11 +25,15 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 START, END = "<!-- headline:start -->", "<!-- headline:end -->"
-QUICK = ["--n", "5", "--bed-width", "0.08", "--bed-depth", "0.06"]
+QUICK = ["--n", "5", "--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--fast"]
 
 
-def run_headline(extra: list[str]) -> tuple[str, dict, float]:
-    """Run ``pymgran run EXTRA`` in a fresh interpreter: (its summary line, result.json, wall s)."""
+def run_headline(extra: list[str]) -> tuple[str, dict, float, bool]:
+    """Run ``pymgran run EXTRA`` in a fresh interpreter: (its summary line, result.json, wall s,
+    whether it poured a bed: a new file in the bed cache)."""
+    from pymgran.bed import cache_dir
+
+    cached = set(cache_dir().glob("*")) if cache_dir().exists() else set()
     cmd = [sys.executable, "-c", "import sys; from pymgran.cli import main; sys.exit(main())", "run", *extra]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
@@ -39,10 +43,12 @@ def run_headline(extra: list[str]) -> tuple[str, dict, float]:
     summary = next(ln for ln in proc.stdout.splitlines() if ": final depth " in ln)
     wrote = next(ln for ln in proc.stdout.splitlines() if ln.startswith("wrote "))
     result = Path(next(p for p in wrote[len("wrote "):].split(", ") if p.endswith("result.json")))
-    return summary, json.loads(result.read_text()), wall_s
+    poured = bool(set(cache_dir().glob("*")) - cached)
+    return summary, json.loads(result.read_text()), wall_s, poured
 
 
-def block(summary: str, res: dict, command: str, wall_s: float, date: str, cores: int | None) -> str:
+def block(summary: str, res: dict, command: str, wall_s: float, poured: bool, renders: bool, date: str,
+          cores: int | None) -> str:
     """The headline block's text (markers included) from a run's summary line and result.json."""
     tilt = "-" if res["final_tilt_deg"] is None else f"{res['final_tilt_deg']:.1f} deg ({res['turn_side']})"
     limited = [w for w, flag in (("floor", res["reached_floor"]), ("wall", res["reached_wall"])) if flag]
@@ -61,7 +67,7 @@ def block(summary: str, res: dict, command: str, wall_s: float, date: str, cores
         f"floor- or wall-limited: {', '.join(limited) or 'no'})",
         f"- {res['steps']} steps of {res['dt_s']:g} s; bed {res['bed_particles']} grains, phi {res['phi']:.3f}",
         f"- the run {res['wall_time_s']:.0f} s of wall; the whole command {wall_s:.0f} s "
-        "(bed from the cache or poured, renders)",
+        f"({'the bed poured' if poured else 'the bed from the cache'}{', the renders' if renders else ''})",
         END,
     ])
 
@@ -88,9 +94,10 @@ def main(argv=None) -> int:
     rewrite(text, "")  # the block is there before minutes are spent on the run
     extra = (QUICK if args.quick else []) + (["--out", args.out] if args.out else []) + \
         (["--overwrite"] if args.overwrite else [])
-    summary, res, wall_s = run_headline(extra)
+    summary, res, wall_s, poured = run_headline(extra)
     command = " ".join(["pymgran run", *extra])
-    new = rewrite(text, block(summary, res, command, wall_s, datetime.date.today().isoformat(), os.cpu_count()))
+    new = rewrite(text, block(summary, res, command, wall_s, poured, not args.out, datetime.date.today().isoformat(),
+                              os.cpu_count()))
     readme.write_text(new)
     print(f"readme_numbers: rewrote the headline block of {readme} ({summary})")
     return 0
