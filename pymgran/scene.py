@@ -66,7 +66,7 @@ class Glass:
       largest tilt of a contact between the study's spheres in its 5.0 mm gap).
     A rigid rod's rotation is held below F_max times its beads' mean distance from
     its centre of mass; a disc's spin is free (its glass contact is a point).
-    Default janssen: the ablation of docs/glass_friction.md (README) chose it."""
+    Default janssen: the ablation of docs/glass_friction.md chose it."""
 
     law: str = "janssen"
     weight_fraction: float = 0.0
