@@ -82,22 +82,25 @@ def rewrite(text: str, new_block: str) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--readme", default=str(ROOT / "README.md"), help="the README to rewrite (default: the repository's)")
+    p.add_argument("--readme", default=str(ROOT / "README.md"),
+                   help="the README to rewrite (default: the repository's)")
     p.add_argument("--out", help="run folder (default: the run's default folder, with its renders)")
     p.add_argument("--overwrite", action="store_true", help="replace a run already in the folder")
-    p.add_argument("--quick", action="store_true", help="smoke test: a rod of 5 on an 8 x 6 cm bed (not the headline)")
+    p.add_argument("--quick", action="store_true",
+                   help="smoke test: a rod of 5 on an 8 x 6 cm bed (not the headline)")
     args = p.parse_args(argv)
     readme = Path(args.readme)
     if args.quick and readme.resolve() == (ROOT / "README.md").resolve():
-        p.error("--quick writes a smoke test's numbers: give --readme another file, not the repository's README")
+        p.error("--quick writes a smoke test's numbers: give --readme another file, "
+                "not the repository's README")
     text = readme.read_text()
     rewrite(text, "")  # the block is there before minutes are spent on the run
     extra = (QUICK if args.quick else []) + (["--out", args.out] if args.out else []) + \
         (["--overwrite"] if args.overwrite else [])
     summary, res, wall_s, poured = run_headline(extra)
     command = " ".join(["pymgran run", *extra])
-    new = rewrite(text, block(summary, res, command, wall_s, poured, not args.out, datetime.date.today().isoformat(),
-                              os.cpu_count()))
+    today = datetime.date.today().isoformat()
+    new = rewrite(text, block(summary, res, command, wall_s, poured, not args.out, today, os.cpu_count()))
     readme.write_text(new)
     print(f"readme_numbers: rewrote the headline block of {readme} ({summary})")
     return 0

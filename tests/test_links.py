@@ -33,7 +33,8 @@ def broken(page: Path) -> list[str]:
 
 
 def pages() -> list[Path]:
-    return [p for p in [ROOT / "README.md", ROOT / "CHANGELOG.md"] if p.exists()] + sorted((ROOT / "docs").glob("*.md"))
+    top = [p for p in (ROOT / "README.md", ROOT / "CHANGELOG.md") if p.exists()]
+    return top + sorted((ROOT / "docs").glob("*.md"))
 
 
 def test_every_relative_link_leads_somewhere():
@@ -50,4 +51,5 @@ def test_broken_links_are_found(tmp_path):
     page.write_text("[ok](there.md) ![ok](pic.png) [ok](there.md#a-heading-with-words) [web](https://x.org/y)\n"
                     "[gone](missing.md) ![gone](img/none.png) [bad anchor](there.md#nope) [self](#nope)\n"
                     "```\n[in code](not/checked.md)\n```\n")
-    assert [b.split(": ", 1)[1] for b in broken(page)] == ["missing.md", "img/none.png", "there.md#nope", "#nope"]
+    found = [b.split(": ", 1)[1] for b in broken(page)]
+    assert found == ["missing.md", "img/none.png", "there.md#nope", "#nope"]
