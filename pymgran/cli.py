@@ -441,6 +441,28 @@ def _add_bench_command(sub) -> None:
     p.set_defaults(func=cmd_bench)
 
 
+def cmd_export(args) -> int:
+    """``pymgran export lammps``: the scene's LAMMPS deck (export_lammps.py)."""
+    from .export_lammps import write_deck
+
+    if args.engine == "pymunk":
+        raise SceneError("--engine: the LAMMPS deck mirrors the reference engine; give --engine reference or none")
+    args.engine = "reference"   # --dt is the reference's
+    data, script, deck = write_deck(build_scene(args), args.out)
+    print(f"lammps deck: {deck.n_atoms} atoms of {deck.n_types} types, dt {deck.dt_s:.4g} s, {deck.steps} steps; "
+          f"wrote {data}, {script} (run: cd {script.parent} && lmp -in {script.name})")
+    return 0
+
+
+def _add_export_command(sub) -> None:
+    p = sub.add_parser("export", help="write the scene for another simulator (lammps: data file + input script)")
+    targets = p.add_subparsers(dest="target", required=True, parser_class=_Parser)
+    q = targets.add_parser("lammps", help="a LAMMPS deck of the reference engine's scene (docs/lammps.md)")
+    _add_scene_options(q)
+    q.add_argument("--out", required=True, metavar="DIR", help="folder for data.lammps and in.lammps")
+    q.set_defaults(func=cmd_export)
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pymgran", description="Rods and granular jets penetrating a light granular "
                      "bed (2D Hele-Shaw cell, SI units).")
@@ -479,6 +501,7 @@ def make_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_bed)
     _add_sweep_command(sub)
     _add_bench_command(sub)
+    _add_export_command(sub)
     return parser
 
 
