@@ -119,7 +119,8 @@ def build_deck(scene, bed=None) -> Deck:
                      f"{p.pos[i, 1]:.12g} 0" for i in range(n))
     vels = "\n".join(f"{i + 1} {p.vel[i, 0]:.12g} {p.vel[i, 1]:.12g} 0 0 0 {p.omega[i]:.12g}" for i in range(n))
     data = (f"pymgran scene {scene.name} ({scene.hash()}): {nb} bed grains, {n - nb} intruder beads; SI units\n\n"
-            f"{n} atoms\n{n_types} atom types\n\n{box[0]:.12g} {box[1]:.12g} xlo xhi\n{box[2]:.12g} {box[3]:.12g} ylo yhi\n"
+            f"{n} atoms\n{n_types} atom types\n\n{box[0]:.12g} {box[1]:.12g} xlo xhi\n"
+            f"{box[2]:.12g} {box[3]:.12g} ylo yhi\n"
             f"{box[4]:.12g} {box[5]:.12g} zlo zhi\n\nAtoms # sphere\n\n{rows}\n\nVelocities\n\n{vels}\n")
     steps = max(1, int(round(scene.run.t_max_s / eng.dt)))
     script = _script(scene, eng, n_types, type_rate, rigid, steps)

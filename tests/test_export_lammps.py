@@ -51,7 +51,8 @@ def test_deck_holds_the_scenes_particles_masses_box_and_dt(kind, n):
     assert np.allclose(layout.bead_mass, 0.48e-3 if kind == "rigid" else 0.44e-3)
     assert np.all(a[: len(bed), 1] == 1) and np.all(a[len(bed):, 1] == 2)
     x0, x1, y0, y1, _, _ = deck.box
-    assert (x0, x1, y0) == (0.0, scene.cell.width_m, 0.0) and f"xplane 0.0 {scene.cell.width_m:.12g}" in deck.script
+    assert (x0, x1, y0) == (0.0, scene.cell.width_m, 0.0)
+    assert f"xplane 0.0 {scene.cell.width_m:.12g}" in deck.script
     r = 0.5 * a[:, 2]
     assert np.all(a[:, 4] - r >= x0 - 1e-9) and np.all(a[:, 4] + r <= x1 + 1e-9) and np.all(a[:, 5] + r < y1)
     dt = time_step(scene, layout)[0]
@@ -142,7 +143,8 @@ def test_lammps_runs_the_bead_along_the_reference_track(friction, tmp_path):
       steel-EPS) of the normal impulse. Allowed: a quarter of that budget, 0.1 of the change of
       velocity, and 0.01 of the displacement (the position integrates the velocity difference,
       which grows from 0 over the window)."""
-    pytest.importorskip("lammps", reason="the LAMMPS Python package is not installed (pip install 'pymgran[lammps]')")
+    pytest.importorskip("lammps", reason="the LAMMPS Python package is not installed "
+                        "(pip install 'pymgran[lammps]')")
     from pymgran.export_lammps import _engine
 
     scene = _scene("jet", 1, friction=friction)
