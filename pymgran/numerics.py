@@ -3,7 +3,7 @@ work a scene skips. Engine settings only: what is simulated is in scene.py."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from .errors import SceneError, check_int, check_range
 
@@ -82,9 +82,12 @@ PYMUNK_DT_MAX_S = 1e-4
 class ReferenceNumerics:
     """Hertz / velocity-Verlet settings (engines/reference.py, material_map.py).
 
-    dt_s = None picks dt from the stiffest contact pair the scene can produce
-    (its Hertz contact time at the largest expected impact speed /
-    steps_per_contact); a dt_s above the stability bound is run with a warning.
+    dt_s = None picks dt from the contact pairs (each pair's Hertz contact time at its
+    largest expected impact speed / steps_per_contact): with adaptive_dt, the stiffest
+    pair that can come into contact within the next stretch of steps (a bead near a
+    wall, two intruder beads near each other; engines/reference.py), else the stiffest
+    the scene can produce. A dt_s is used as given, fixed; above the stability bound it
+    is run with a warning.
 
     alpha_kg_s = None: the normal dashpot of each material pair is chosen so that
     a head-on binary collision at ``restitution_speed_m_s`` has the restitution
@@ -109,10 +112,15 @@ class ReferenceNumerics:
     restitution_speed_m_s: float = 1.0
     friction: bool = True
     skin_m: float = 5e-4
+    #: (repr=False: the settled bed's cache key is the repr of these settings, and the bed
+    #: settles at the fixed step whatever this says, reference_relax.settling_scene)
+    adaptive_dt: bool = field(default=True, repr=False)
 
     def __post_init__(self):
         if self.dt_s is not None:
             check_range("reference.dt_s", self.dt_s, 0.0, 0.01)
+        if not isinstance(self.adaptive_dt, bool):
+            raise SceneError(f"reference.adaptive_dt must be true or false, got {self.adaptive_dt!r}")
         check_int("reference.steps_per_contact", self.steps_per_contact, 5, 10000)
         if self.alpha_kg_s is not None:
             check_range("reference.alpha_kg_s", self.alpha_kg_s, 0.0, 100.0, lo_open=False)

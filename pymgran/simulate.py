@@ -179,6 +179,7 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
     tx = track.pos[..., 0]
     wall_gap = float(min(np.min(tx - radius - xl), np.min(xr - tx - radius)))
     at_rest = outcome.reason == "rest"
+    dt_lo, dt_hi = engine.dt_range
     result = {
         "engine": engine.name,
         "intruder": it.kind,
@@ -208,7 +209,12 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
         "rest_speed_m_s": rest.speed_m_s,
         "sim_time_s": outcome.state.t,
         "steps": outcome.steps,
-        "dt_s": engine.dt,
+        # dt_s: the step, if it was one fixed step; dt_range_s: the shortest and longest taken (an
+        # adaptive reference step varies, dt_s is then null); steps: clock steps of the sample clock,
+        # integrator_steps: the engine's own (an adaptive step splits a clock step into several)
+        "dt_s": engine.dt if dt_lo == dt_hi else None,
+        "dt_range_s": [dt_lo, dt_hi],
+        "integrator_steps": engine.integrator_steps,
         "wall_time_s": outcome.wall_time_s,
         "bed_particles": len(bed),
         "phi": bed.phi,

@@ -68,7 +68,9 @@ class Engine:
     """What every engine offers; the optional parts are declared here, off by default.
 
     Required: name, dt (s), time (s), steps, bed_count, step(n), state(bed); prepare_bed
-    (the bed at rest under the engine's contacts, default as it is).
+    (the bed at rest under the engine's contacts, default as it is). dt is the clock
+    step (time = steps dt); an engine may split a step into shorter ones (dt_range,
+    integrator_steps).
     Optional: a known stability bound of dt (stability_bound, s; inf when the
     engine knows none); freezing bed grains (supports_freezing), for the rule of
     freezing.py: set_frozen, frozen, the bulk reads of the last step's contact
@@ -104,6 +106,16 @@ class Engine:
     supports_forces: bool = False
     #: True if enable_energy_ledger / energy_ledger are implemented (observers/ledger.py)
     supports_energy_ledger: bool = False
+
+    @property
+    def dt_range(self) -> tuple[float, float]:
+        """(shortest, longest) integrator step taken so far, s (an engine with a fixed step: (dt, dt))."""
+        return (self.dt, self.dt)
+
+    @property
+    def integrator_steps(self) -> int:
+        """The integrator's own steps so far (an engine that splits its steps: more than steps)."""
+        return self.steps
 
     @classmethod
     def prepare_bed(cls, scene, bed, use_cache: bool = True):

@@ -22,9 +22,14 @@ pymunk engine; it reads the same Scene and returns the same State.
   reference.skin_m, rebuilt when some particle has moved skin / 2.
 * Bed: the pymunk bed brought to rest under these contacts and cached with its
   contact history (reference_relax.py; prepare_bed).
-* Time step: reference.dt_s, or the Hertz contact time of the stiffest pair at
-  its largest expected impact speed / reference.steps_per_contact; a dt above
-  the stability bound runs with a RuntimeWarning naming the bound.
+* Time step: reference.dt_s (fixed), or the Hertz contact time of a pair at its
+  largest expected impact speed / reference.steps_per_contact: with
+  reference.adaptive_dt (the default) the clock step dt is that of the stiffest
+  pair always in play (EPS-EPS, EPS-wall, intruder-EPS, a chain's bonds) and each
+  clock step is split into m equal kernel steps while a stiffer pair (the intruder
+  on a wall, two intruder beads) can come into contact within the next stretch
+  (_substeps); else (or with no such pair) dt is that of the stiffest pair of the
+  scene. A dt above the stability bound runs with a RuntimeWarning naming the bound.
 Why this design (numba, costs): docs/model.md.
 """
 
@@ -57,6 +62,23 @@ from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST,
 BOND_DAMPING_RATIO = 0.5
 #: the stability bound of the bond mode is taken with this safety factor
 BOND_BOUND_FACTOR = 0.8
+#: the pairs that touch only when the intruder comes near (adaptive step, _substeps)
+REACH_PAIRS = ("intruder-wall", "intruder-intruder")
+#: the adaptive step is chosen anew at least every this long (s) of simulated time
+REACH_SPAN_S = 1e-4
+
+
+def clock_step(steady_s: float, fine_s: float) -> float:
+    """The adaptive step's clock step (s) from the steady pairs' step and the stiffest reach
+    pair's: steady_s, whose fine mode runs at steady_s / ceil(steady_s / fine_s), or the largest
+    whole multiple of fine_s not above it, whose fine mode runs at fine_s; whichever gives up
+    the smaller fraction of its longer step in its worse mode."""
+    whole = math.floor(steady_s / fine_s * (1 + 1e-12))
+    if whole < 1:
+        return steady_s
+    lost_fine = 1.0 - steady_s / math.ceil(steady_s / fine_s * (1 - 1e-12)) / fine_s
+    lost_steady = 1.0 - whole * fine_s / steady_s
+    return steady_s if lost_fine <= lost_steady else whole * fine_s
 
 
 class ReferenceEngine(Engine):
@@ -178,7 +200,18 @@ class ReferenceEngine(Engine):
         self.stability_bound = min(bounds.values())
         self.bound_pair = min(bounds, key=bounds.get)
 
-        dt = float(num.dt_s) if num.dt_s is not None else self.default_dt
+        # -- the time step: the clock step dt and the pairs checked for reach (_substeps)
+        spc = num.steps_per_contact
+        steady = {name: t for name, t in times.items() if name not in REACH_PAIRS}
+        if kind == "flexible" and k > 1:
+            steady["flexible-bond"] = t_bond   # the bond mode's half period: as a contact time
+        self.adaptive = bool(num.adaptive_dt and num.dt_s is None and steady)
+        self._reach_dt = {name: times[name] / spc for name in REACH_PAIRS if name in times and self.adaptive}
+        if self.adaptive:
+            dt = clock_step(min(steady.values()) / spc, min(self._reach_dt.values(), default=math.inf))
+        else:
+            dt = float(num.dt_s) if num.dt_s is not None else self.default_dt
+        self._touch_i, self._touch_j = np.triu_indices(k, 2 if kind == "flexible" else 1)
         if dt > self.stability_bound:
             warnings.warn(
                 f"reference.dt_s = {dt:.3g} s is above the stability bound {self.stability_bound:.3g} s "
@@ -188,12 +221,11 @@ class ReferenceEngine(Engine):
         self.dt = dt
         self.time = 0.0
         self.steps = 0
+        self._kernel_steps = 0
         self.rebuilds = 0
-        h = 0.5 * dt
-        decay, kick = half_kick_factors(beta / mass, h)
-        if kind == "rigid":
-            rb[RB_DECAY_V], rb[RB_KICK_V] = half_kick_factors(k_v, h)
-            rb[RB_DECAY_W], rb[RB_KICK_W] = half_kick_factors(k_w, h)
+        self.substeps = 0          # kernel steps per clock step now (0: not set yet, _set_substeps)
+        self._dt_used = (math.inf, 0.0)
+        self._stretch = max(1, int(round(REACH_SPAN_S / dt))) if self.adaptive else None
         rigid = Rigid(rb, rb_first, np.ascontiguousarray(rb_off, float))
         g_const, g_per_load = (np.array(a, float) for a in particle_limits(scene, bed.mass, layout.bead_mass))
         if kind == "rigid":   # the rod is one body: its beads' limits act on it (glass.py)
@@ -209,12 +241,14 @@ class ReferenceEngine(Engine):
         self.beta = beta
         self.particles = Particles(pos=x, vel=v, angle=th, omega=w, force=np.zeros((n, 2)), torque=np.zeros(n),
                                    inv_mass=inv_m, inv_inertia=inv_I, radius=rad, material=matid, group=group,
-                                   moves=dyn, decay=decay, kick=kick, pos_at_build=x.copy(), glass_const=g_const,
-                                   glass_per_load=g_per_load, load=np.zeros(n), **not_frozen(n))
+                                   moves=dyn, decay=np.ones(n), kick=np.zeros(n), pos_at_build=x.copy(),
+                                   glass_const=g_const, glass_per_load=g_per_load, load=np.zeros(n),
+                                   **not_frozen(n))   # decay, kick: _set_substeps
         self.walls, self.tables, self.rigid, self.chain = walls, tables, rigid, chain
         self._frozen_all = self.particles.frozen   # frozen bed grains (set_frozen; the kernel wakes them)
         self._live = None   # the particles a frozen run visits (reference_kernel.LiveSet; set_frozen)
         self.numerics = Numerics(dt, float(g), self.friction, self.skin)
+        self._set_substeps(1)
         if kind == "rigid":
             place_rigid(self.particles, rigid)
         history = empty_pair_list()
@@ -249,26 +283,96 @@ class ReferenceEngine(Engine):
 
     # -- running ------------------------------------------------------------
     def step(self, n: int = 1) -> None:
+        """n clock steps of dt; with the adaptive step, in stretches of at most REACH_SPAN_S,
+        each of its clock steps split into the kernel steps _substeps asks for."""
         if n <= 0:
             return
         for k in self.freeze_chunks(n):   # n at once unless a freeze rule is attached (base.Engine)
-            if self._frozen_all.any():
-                if self._book is not None:
-                    raise RuntimeError("the reference engine's energy ledger does not run with frozen bed grains "
-                                       "(skip.freeze_bed): turn one of them off")
-                self._list, self._live, rebuilds, woken = run_frozen(
-                    int(k), self.particles, self.walls, self._list, self.tables, self.rigid, self.chain,
-                    self.numerics, self._tally, self._live)
-            elif self._book is None:
-                self._list, rebuilds = run(int(k), self.particles, self.walls, self._list, self.tables, self.rigid,
-                                           self.chain, self.numerics, self._tally)
+            while k > 0:
+                s = k if self._stretch is None else min(k, self._stretch)
+                if self.adaptive:
+                    self._set_substeps(self._substeps(s * self.dt))
+                self._run(s * self.substeps)
+                lo, hi = self._dt_used
+                self._dt_used = (min(lo, self.numerics.dt), max(hi, self.numerics.dt))
+                self.steps += s
+                self._kernel_steps += s * self.substeps
+                self.time = self.steps * self.dt
+                k -= s
+
+    def _run(self, k: int) -> None:
+        """k kernel steps of numerics.dt."""
+        if self._frozen_all.any():
+            if self._book is not None:
+                raise RuntimeError("the reference engine's energy ledger does not run with frozen bed grains "
+                                   "(skip.freeze_bed): turn one of them off")
+            self._list, self._live, rebuilds, woken = run_frozen(
+                int(k), self.particles, self.walls, self._list, self.tables, self.rigid, self.chain,
+                self.numerics, self._tally, self._live)
+        elif self._book is None:
+            self._list, rebuilds = run(int(k), self.particles, self.walls, self._list, self.tables, self.rigid,
+                                       self.chain, self.numerics, self._tally)
+        else:
+            self._list, rebuilds = run_booked(int(k), self.particles, self.walls, self._list, self.tables,
+                                              self.rigid, self.chain, self.numerics, self._tally, self._book,
+                                              self.bed_count, self._book_scratch)
+        self.rebuilds += int(rebuilds)
+
+    # -- the adaptive step --------------------------------------------------------
+    def _substeps(self, span_s: float) -> int:
+        """Kernel steps per clock step for the next span_s (s): dt over the shortest step of
+        the REACH_PAIRS that can come into contact within span_s, rounded up (1: none can).
+        A bead can reach a wall, or two beads each other (the pairs the Verlet list may hold),
+        when their gap is below (speed + g span_s) span_s + the bead radius (the margin for
+        what the contacts can add to the speed in span_s); speeds are the beads' own (a rigid
+        rod's include its spin), relative for two beads."""
+        pos, vel = self._intruder()
+        r = self.layout.radius
+        need = self.dt
+        for name, dt_pair in self._reach_dt.items():
+            if dt_pair >= need:
+                continue
+            if name == "intruder-wall":
+                gap = np.minimum(np.minimum(pos[:, 0], self.width - pos[:, 0]), pos[:, 1]) - r
+                speed, margin = np.hypot(vel[:, 0], vel[:, 1]), r
             else:
-                self._list, rebuilds = run_booked(int(k), self.particles, self.walls, self._list, self.tables,
-                                                  self.rigid, self.chain, self.numerics, self._tally, self._book,
-                                                  self.bed_count, self._book_scratch)
-            self.rebuilds += int(rebuilds)
-            self.steps += k
-            self.time = self.steps * self.dt
+                i, j = self._touch_i, self._touch_j
+                d, dv = pos[i] - pos[j], vel[i] - vel[j]
+                gap = np.hypot(d[:, 0], d[:, 1]) - r[i] - r[j]
+                speed, margin = np.hypot(dv[:, 0], dv[:, 1]), r[i]
+            if np.any(gap < (speed + self.g * span_s) * span_s + margin):
+                need = dt_pair
+        return max(1, math.ceil(self.dt / need * (1 - 1e-12)))
+
+    def _set_substeps(self, m: int) -> None:
+        """Run m kernel steps of dt / m per clock step from now on: the half-kick factors of
+        the new h = dt / (2 m). Called between two full steps only: the step that ended at t
+        closed with the old h's half kick of a(t), the next opens with the new h's half kick of
+        the same a(t), so each step is velocity Verlet (time-reversible, symplectic) at its
+        own h and a change costs an energy error of the order of either step's own,
+        (omega h)^2 / 4 of the contact energy (omega: the stiffest contact's frequency)."""
+        if m == self.substeps:
+            return
+        self.substeps = m
+        dt = self.dt / m
+        h = 0.5 * dt
+        p, rb = self.particles, self.rigid.body
+        p.decay[:], p.kick[:] = half_kick_factors(self.beta / self.mass, h)
+        if self.kind == "rigid":
+            k_v, k_w = self._k_v_body
+            rb[RB_DECAY_V], rb[RB_KICK_V] = half_kick_factors(k_v, h)
+            rb[RB_DECAY_W], rb[RB_KICK_W] = half_kick_factors(k_w, h)
+        self.numerics = self.numerics._replace(dt=dt)
+
+    @property
+    def integrator_steps(self) -> int:
+        return self._kernel_steps
+
+    @property
+    def dt_range(self) -> tuple[float, float]:
+        """(shortest, longest) kernel step taken so far, s ((dt, dt) before the first step)."""
+        lo, hi = self._dt_used
+        return (self.dt, self.dt) if hi == 0.0 else (lo, hi)
 
     # -- freezing: the bulk reads of freezing.py's rule ----------------------------
     @property

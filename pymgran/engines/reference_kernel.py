@@ -461,12 +461,14 @@ def _sum_rigid(p, rigid):
 
 
 @njit(cache=True, inline="always")
-def _kick_one(p, g, i):
-    """Half kick of particle i: exact damped update, then the glass's Coulomb projection."""
-    v, f, inv_m, dh, ph = p.vel, p.force, p.inv_mass, p.decay, p.kick
+def _kick_v(v, f, inv_m, dh, ph, gc, gpl, load, g, i):
+    """Half kick of particle i on plain arrays (Particles' vel, force, inv_mass, decay, kick,
+    glass_const, glass_per_load, load): exact damped update, then the glass's Coulomb
+    projection; returns the projection's velocity change (sx, sy). (Taken out of the named
+    tuple before the loop: reading them through it in the loop cost 2-3x.)"""
     vx = v[i, 0] * dh[i] + f[i, 0] * inv_m[i] * ph[i]
     vy = v[i, 1] * dh[i] + (f[i, 1] * inv_m[i] - g) * ph[i]
-    fmax = p.glass_const[i] + p.glass_per_load[i] * p.load[i]
+    fmax = gc[i] + gpl[i] * load[i]
     sx = 0.0
     sy = 0.0
     if fmax > 0.0:
@@ -478,6 +480,12 @@ def _kick_one(p, g, i):
     v[i, 0] = vx
     v[i, 1] = vy
     return sx, sy
+
+
+@njit(cache=True, inline="always")
+def _kick_one(p, g, i):
+    """_kick_v of particle i of p (the few-particle loops)."""
+    return _kick_v(p.vel, p.force, p.inv_mass, p.decay, p.kick, p.glass_const, p.glass_per_load, p.load, g, i)
 
 
 @njit(cache=True, inline="always")
@@ -528,7 +536,9 @@ def _kick(p, rigid, g, h, static, rows, nrows):
     """Half kick of the particles rows[:nrows] (sorted): the exact solution of dv/dt = g - k v
     + F/m over h with F constant, then static glass friction (_coulomb), its intruder
     impulses into static (tally)."""
-    w, tq, inv_I = p.omega, p.torque, p.inv_inertia
+    w, tq, inv_I, moves = p.omega, p.torque, p.inv_inertia, p.moves
+    v, f, inv_m, dh, ph, gc, gpl, load = p.vel, p.force, p.inv_mass, p.decay, p.kick, p.glass_const, \
+        p.glass_per_load, p.load
     n = p.pos.shape[0]
     # the tallied beads in a loop of their own: the tally's writes in the bed's loop cost it 5x
     first = n - static.shape[0] + 1 if static.shape[0] > 0 else n
@@ -536,8 +546,8 @@ def _kick(p, rigid, g, h, static, rows, nrows):
         i = rows[q]
         if i >= first:
             break
-        if p.moves[i]:
-            _kick_one(p, g, i)
+        if moves[i]:
+            _kick_v(v, f, inv_m, dh, ph, gc, gpl, load, g, i)
             w[i] += tq[i] * inv_I[i] * h
     for i in range(first, n):
         if p.moves[i]:
@@ -573,20 +583,22 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
     static = tally.static
     tallying = tally.contact.shape[0] > 0
     x, v, w, th, xb, inv_I, tq = p.pos, p.vel, p.omega, p.angle, p.pos_at_build, p.inv_inertia, p.torque
+    f, inv_m, dh, ph, gc, gpl, load, moves = p.force, p.inv_mass, p.decay, p.kick, p.glass_const, \
+        p.glass_per_load, p.load, p.moves
     h = 0.5 * dt
     n = x.shape[0]
     lim2 = 0.25 * num.skin * num.skin
     first = n - tally.contact.shape[0] if tallying else n
-    # first half kick and drift, fused (one pass over the particles)
-    # the tallied beads in a loop of their own, as in _kick; the bed's loop spells out what
-    # _kick_drift does: through the inlined helper (a tuple returned) it ran 1.6x slower
+    # first half kick and drift, fused (one pass over the particles), on the arrays taken out
+    # of p above; the tallied beads in a loop of their own, as in _kick; the bed's loop spells
+    # out what _kick_drift does: through the inlined helper (a tuple returned) it ran 1.6x slower
     dmax = 0.0
     for q in range(nrows):
         i = rows[q]
         if i >= first:
             break
-        if p.moves[i]:
-            _kick_one(p, g, i)
+        if moves[i]:
+            _kick_v(v, f, inv_m, dh, ph, gc, gpl, load, g, i)
             x[i, 0] += v[i, 0] * dt
             x[i, 1] += v[i, 1] * dt
             if inv_I[i] != 0.0:

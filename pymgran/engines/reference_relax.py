@@ -150,11 +150,11 @@ def _settled_path(key: str):
 
 def settling_scene(scene):
     """The scene the bed settles in: one EPS bead as the intruder (held away: the step is
-    the bed's own, the EPS-wall contact's), the default step."""
+    the bed's own, the EPS-wall contact's), the default step, fixed."""
     from ..scene import Intruder
 
     return scene.replace(intruder=Intruder(kind="jet", rows=1, columns=1, material="eps"),
-                         reference=dataclasses.replace(scene.reference, dt_s=None))
+                         reference=dataclasses.replace(scene.reference, dt_s=None, adaptive_dt=False))
 
 
 def settled_contacts(scene, pos, radius, mass) -> Contacts | None:

@@ -9,7 +9,7 @@ import pytest
 
 from pymgran import contact, material_map
 from pymgran.bed import BedState
-from pymgran.engines.reference import ReferenceEngine
+from pymgran.engines.reference import ReferenceEngine, clock_step
 from pymgran.freefall import damped_distance, damped_velocity
 from pymgran.intruder import layout_intruder, rigid_rod_moment, rod_offsets
 from pymgran.scene import Drop, Glass, Intruder, ReferenceNumerics, Scene, SceneError
@@ -159,6 +159,102 @@ def test_default_dt_from_the_stiffest_pair_and_warning_above_the_bound():
         ReferenceNumerics(steps_per_contact=2)
     with pytest.raises(SceneError, match="reference.friction"):
         ReferenceNumerics(friction="yes")
+
+
+def one_grain_engine(bead_pos, bead_vel, grain_pos, **numerics):
+    """A steel bead and one EPS grain, frictionless, undamped (alpha = beta = 0, no glass), in a
+    cell whose gravity is negligible (1e-6 m/s^2): a bed, so that the adaptive step has its
+    steady pairs (EPS-EPS, EPS-wall, steel-EPS) and the steel-wall pair to check for reach."""
+    scene = undamped(Scene(intruder=Intruder(kind="jet", rows=1, columns=1),
+                           drop=Drop(h0_m=0.0, gravity_m_s2=1e-6), engine="reference", glass=Glass(law="none"),
+                           reference=ReferenceNumerics(friction=False, alpha_kg_s=0.0, **numerics)))
+    eps, w = scene.materials.eps, scene.cell.width_m
+    bed = BedState(np.array([grain_pos], float), np.array([eps.radius_m]), np.array([eps.mass_kg]), 0.0, 0.0,
+                   (0.0, w, 0.0))
+    lay = layout_intruder(scene, BedState.empty(w))
+    lay = dataclasses.replace(lay, pos=np.array([bead_pos], float), velocity=np.array(bead_vel, float))
+    return scene, ReferenceEngine(scene, bed, lay)
+
+
+def run_to_the_wall(**numerics):
+    """The bead 2.65 mm from the right wall at 1 m/s towards it, to and back from the wall, one clock
+    step at a time: (engine, kernel steps per clock step, the bead's wall overlap after each, m)."""
+    scene, eng = one_grain_engine([0.245, 0.05], [1.0, 0.0], [0.1, 0.05], **numerics)
+    r, w = eng.layout.radius[0], scene.cell.width_m
+    m, overlap = [], []
+    for _ in range(int(round(0.016 / eng.dt))):
+        eng.step(1)
+        m.append(eng.integrator_steps - sum(m))
+        overlap.append(eng.state().intruder_pos[0, 0] + r - w)
+    return eng, np.array(m), np.array(overlap)
+
+
+def test_adaptive_step_shortens_before_the_bead_reaches_the_wall():
+    eng, m, overlap = run_to_the_wall()
+    wall = eng.pairs["intruder-wall"].contact_time() / 20
+    steady = min(eng.pairs[k].contact_time() for k in ("eps-eps", "eps-wall", "intruder-eps")) / 20
+    assert eng.dt == pytest.approx(steady, rel=1e-12) and eng.dt > 3 * wall   # the clock step: steady pairs'
+    touching = np.flatnonzero(overlap > 0)
+    first = touching[0]
+    assert first > 100 and m[0] == 1   # far from the wall: one kernel step per clock step
+    # every kernel step while the bead touches the wall, and in the clock step before, is at most
+    # the steel-wall pair's step
+    assert np.all(eng.dt / m[first - 1: touching[-1] + 1] <= wall * (1 + 1e-12))
+    assert m[-1] == 1   # back out of reach: the long step again
+    assert eng.dt_range == pytest.approx((eng.dt / m.max(), eng.dt), rel=1e-12)
+    assert eng.time == pytest.approx(len(m) * eng.dt, rel=1e-12) and eng.integrator_steps == m.sum()
+    vel = eng.state().intruder_vel[0]
+    assert vel[0] == pytest.approx(-1.0, rel=1e-5)   # elastic: all kinetic again
+
+
+def test_clock_step_gives_up_the_smaller_fraction():
+    # a fine pair 3.6x faster: the steady step, fine mode at steady / 4 (6 % short of fine)
+    assert clock_step(3.372, 0.931) == 3.372
+    # 5.2x faster (steel-steel): 5 fine steps, the steady mode 3 % short, the fine one exact
+    assert clock_step(3.372, 0.652) == pytest.approx(5 * 0.652, rel=1e-12)
+    assert clock_step(3.372, 4.0) == 3.372 and clock_step(3.372, math.inf) == 3.372
+
+
+def test_explicit_dt_is_not_adapted():
+    eng, m, overlap = run_to_the_wall(dt_s=3e-6)
+    assert overlap.max() > 0 and np.all(m == 1)   # through the wall contact at the one step
+    assert eng.dt == 3e-6 and eng.dt_range == (3e-6, 3e-6) and eng.integrator_steps == eng.steps
+
+
+def test_energy_is_conserved_across_step_changes_in_a_collision():
+    """A frictionless, undamped steel-EPS collision at 1 m/s with the kernel step switched between
+    dt and dt / 4 at every clock step. Velocity Verlet at step h conserves a shadow energy that
+    differs from the energy by at most (omega h)^2 / 4 of the collision energy (harmonic oscillator;
+    omega: the Hertz contact's tangent frequency at its deepest overlap); a change of h between
+    two full steps keeps the error within the larger h's bound."""
+    v = 1.0
+    r_s = Scene().materials.steel.radius_m
+    r_e = Scene().materials.eps.radius_m
+    scene, eng = one_grain_engine([0.1 - r_s - r_e - 2e-5, 0.05], [v, 0.0], [0.1, 0.05])
+    pair = eng.pairs["intruder-eps"]
+    eng.adaptive = False   # the switches made here: the bead is far from the walls
+    m_s, m_e = eng.layout.bead_mass[0], scene.materials.eps.mass_kg
+
+    def energy():
+        st = eng.state(bed=True)
+        d = r_s + r_e - np.linalg.norm(st.intruder_pos[0] - st.bed_pos[0])
+        ke = 0.5 * m_s * np.sum(st.intruder_vel ** 2) + 0.5 * m_e * np.sum(st.bed_vel ** 2)
+        return ke + 0.4 * pair.k_n * max(d, 0.0) ** 2.5, d
+
+    e0, _ = energy()
+    en, ov = [], []
+    for k in range(300):
+        eng._set_substeps(4 if k % 2 else 1)
+        eng.step(1)
+        e, d = energy()
+        en.append(e)
+        ov.append(d)
+    ov = np.array(ov)
+    assert (ov > 0).sum() > 10 and ov[-1] < 0   # through the whole contact
+    assert eng.dt_range == pytest.approx((eng.dt / 4, eng.dt), rel=1e-12)
+    omega = math.sqrt(1.5 * pair.k_n * math.sqrt(ov.max()) / pair.m_star)
+    bound = (omega * eng.dt) ** 2 / 4 * 0.5 * pair.m_star * v * v
+    assert np.max(np.abs(np.array(en) - e0)) < bound
 
 
 # --------------------------------------------------------------------- wall damping, walls

@@ -1,0 +1,62 @@
+"""The reference kernel's half-kick loops, ns per particle, on the default scene's bed.
+
+    python scenarios/bench_reference_kick.py [--calls 200] [--repeats 7]
+
+The default scene (rigid rod of 15 on the 0.25 x 0.25 m bed, the bed from $PYMGRAN_CACHE),
+with the rod held still where the layout puts it; times the kernel's second half kick (_kick,
+the whole bed) and the first half kick fused with the drift (_step, no list rebuild:
+the bed is at rest) over --calls calls, median of --repeats. Prints ns per particle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
+
+import numpy as np  # noqa: E402
+
+from pymgran.bed import get_bed  # noqa: E402
+from pymgran.engines import reference_kernel as rk  # noqa: E402
+from pymgran.scene import Scene  # noqa: E402
+from pymgran.simulate import build_run  # noqa: E402
+
+
+def per_particle_ns(call, calls, repeats, n):
+    call()   # compile / load
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(calls):
+            call()
+        times.append(time.perf_counter() - t)
+    return 1e9 * statistics.median(times) / (calls * n)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calls", type=int, default=200)
+    ap.add_argument("--repeats", type=int, default=7)
+    args = ap.parse_args(argv)
+    scene = Scene(engine="reference")
+    eng, _ = build_run(scene, get_bed(scene))
+    p, num = eng.particles, eng.numerics
+    eng.rigid.body[[rk.RB_VX, rk.RB_VY, rk.RB_OMEGA]] = 0.0   # held: no list rebuild in the timed steps
+    rk.place_rigid(p, eng.rigid)
+    n = len(p.radius)
+    rows = np.arange(n)
+    tally = rk.new_tally(0)
+    kick = per_particle_ns(lambda: rk._kick(p, eng.rigid, num.g, 0.5 * num.dt, tally.static, rows, n),
+                           args.calls, args.repeats, n)
+    step = per_particle_ns(lambda: rk._step(p, eng.walls, eng._list, eng.tables, eng.rigid, eng.chain, num,
+                                            tally, rows, n), args.calls, args.repeats, n)
+    print(f"{n} particles, {args.calls} calls, median of {args.repeats}: second half kick {kick:.1f} ns per "
+          f"particle, first half kick + drift {step:.1f} ns per particle")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
