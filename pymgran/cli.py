@@ -50,7 +50,8 @@ def _add_scene_options(p):
     p.add_argument("--phi", type=float, help="target bulk area fraction of the bed (default: none, "
                    "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88)")
     p.add_argument("--dt", type=float, help="time step, s (default pymunk: 1e-4, finer for impacts "
-                   "faster than 1.76 m/s, see PymunkNumerics; reference: from the stiffest contact)")
+                   "faster than 1.76 m/s, see PymunkNumerics; reference: adaptive, from the contact pairs "
+                   "in play; a given dt is fixed)")
     p.add_argument("--iterations", type=int, help="pymunk solver iterations (default: 60)")
     p.add_argument("--fast", action="store_true", help="pymunk preview numerics (dt 2.5e-4 s, 30 iterations: "
                    "about 5x cheaper, a single bead goes ~40%% too deep)")

@@ -5,7 +5,8 @@
 The default scene (rigid rod of 15 on the 0.25 x 0.25 m bed, the bed from $PYMGRAN_CACHE),
 with the rod held still where the layout puts it; times the kernel's second half kick (_kick,
 the whole bed) and the first half kick fused with the drift (_step, no list rebuild:
-the bed is at rest) over --calls calls, median of --repeats. Prints ns per particle.
+the bed is at rest) over --calls calls in one compiled loop, median of --repeats (process CPU time: the machine is shared). Prints
+ns per particle.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import time
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
 import numpy as np  # noqa: E402
+from numba import njit  # noqa: E402
 
 from pymgran.bed import get_bed  # noqa: E402
 from pymgran.engines import reference_kernel as rk  # noqa: E402
@@ -25,14 +27,26 @@ from pymgran.scene import Scene  # noqa: E402
 from pymgran.simulate import build_run  # noqa: E402
 
 
+@njit
+def _kicks(calls, p, rigid, g, h, static, rows, n):
+    for _ in range(calls):   # inside compiled code: no unboxing of the state per call
+        rk._kick(p, rigid, g, h, static, rows, n)
+
+
+@njit
+def _steps(calls, p, walls, pl, tables, rigid, chain, num, tally, rows, n):
+    for _ in range(calls):
+        pl, _ = rk._step(p, walls, pl, tables, rigid, chain, num, tally, rows, n)
+    return pl
+
+
 def per_particle_ns(call, calls, repeats, n):
-    call()   # compile / load
+    call(1)   # compile
     times = []
     for _ in range(repeats):
-        t = time.perf_counter()
-        for _ in range(calls):
-            call()
-        times.append(time.perf_counter() - t)
+        t = time.process_time()
+        call(calls)
+        times.append(time.process_time() - t)
     return 1e9 * statistics.median(times) / (calls * n)
 
 
@@ -49,9 +63,9 @@ def main(argv=None) -> int:
     n = len(p.radius)
     rows = np.arange(n)
     tally = rk.new_tally(0)
-    kick = per_particle_ns(lambda: rk._kick(p, eng.rigid, num.g, 0.5 * num.dt, tally.static, rows, n),
+    kick = per_particle_ns(lambda c: _kicks(c, p, eng.rigid, num.g, 0.5 * num.dt, tally.static, rows, n),
                            args.calls, args.repeats, n)
-    step = per_particle_ns(lambda: rk._step(p, eng.walls, eng._list, eng.tables, eng.rigid, eng.chain, num,
+    step = per_particle_ns(lambda c: _steps(c, p, eng.walls, eng._list, eng.tables, eng.rigid, eng.chain, num,
                                             tally, rows, n), args.calls, args.repeats, n)
     print(f"{n} particles, {args.calls} calls, median of {args.repeats}: second half kick {kick:.1f} ns per "
           f"particle, first half kick + drift {step:.1f} ns per particle")
