@@ -37,6 +37,7 @@ import math
 import numpy as np
 import pymunk
 import pymunk.batch as pb
+from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _cp
 
 from ..forces import rigid_share
@@ -45,6 +46,7 @@ from ..freezing import pair_sums
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from .base import Engine, IntruderForces, State
+from .chipmunk_kernel import body_index, contact_loads, damping_forces, id_table, set_limits
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
@@ -104,6 +106,8 @@ def add_discs(space, pos, radius, mass, friction, elasticity):
 
 
 _STRIDES: dict = {}
+_SET_MAX_FORCE = int(_ffi.cast("uintptr_t", _ffi.addressof(_cp, "cpConstraintSetMaxForce")))
+_NO_REC = np.zeros((0, 2))     # contact_loads' records when only touching is asked
 
 
 def _stride(fields, arbiters: bool = False) -> int:
@@ -128,9 +132,7 @@ class BodyBatch:
         self.buf = pb.Buffer()
         self.arb_buf = pb.Buffer()
         self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
-        # body ids are handles (pointer-sized, not a counter): map them by a sorted search
-        self._order = np.argsort(self.ids)
-        self._sorted_ids = self.ids[self._order]
+        self._table = id_table(self.ids)     # body ids are handles (pointer-sized, not a counter)
         self._full = self._out = None
         self.refresh()
 
@@ -148,10 +150,7 @@ class BodyBatch:
         self.identity = bool(np.all(self.perm == np.arange(len(self.ids))))
 
     def get(self, fields) -> np.ndarray:
-        self.buf.clear()
-        pb.get_space_bodies(self.space, fields, self.buf)
-        stride = _stride(fields)
-        a = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, stride)
+        a = self.native(fields)
         return a[: len(self.perm)] if self.identity else a[self.perm]
 
     def touching(self) -> np.ndarray:
@@ -159,49 +158,64 @@ class BodyBatch:
         return self.contacts()[0]
 
     def arbiters(self, fields) -> tuple:
-        """One batch read of the last step's arbiters: (idx, ours, rec): ours (2m,) marks the
-        arbiters' body ids (A, B, A, B, ...) that are our bodies, idx our index of each of
-        those, rec (m, floats) the fields' floats per arbiter (None if it has none). Valid
-        until the next space.step or refresh (its own buffer: body reads leave it alone)."""
+        """One batch read of the last step's arbiters: (who, rec): who (2m,) our index of each
+        arbiter's body A and B (A, B, A, B, ...; -1: not ours), rec (m, floats) the fields'
+        floats per arbiter (None if it has none). Valid until the next space.step or refresh
+        (its own buffer: body reads leave it alone)."""
         buf = self.arb_buf
         buf.clear()
         pb.get_space_arbiters(self.space, fields, buf)
-        idx, ours = self._ours(np.frombuffer(buf.int_buf(), dtype=np.uintp))
         stride = _stride(fields, arbiters=True)
         rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, stride) if stride else None
-        return idx, ours, rec
+        return self.who(np.frombuffer(buf.int_buf(), dtype=np.uintp)), rec
 
     def contacts(self, impulses: bool = False, read: tuple | None = None):
         """(touching, impulse) of our bodies in the last step, from one arbiter read:
         which had a contact, and (if asked, else None) the sum of |total impulse| of
-        their contacts, N s. read: that step's arbiters() with TOTAL_IMPULSE first among
-        its floats, if already read (the force tally's), else they are read here."""
-        idx, ours, rec = self.arbiters(_PAIR_IMPULSE if impulses else _PAIR) if read is None else read
-        out = np.zeros(len(self.ids), dtype=bool)
-        out[idx] = True
-        if not impulses:
-            return out, None
-        j = rec[:, 0:2]
-        mag = np.repeat(np.hypot(j[:, 0], j[:, 1]), 2)[ours]   # each arbiter loads both its bodies
-        # Chipmunk lists the arbiters in its hash set's order, which follows the shapes' memory
-        # addresses: sum in a sorted order so that a run repeats bit for bit
-        order = np.lexsort((mag, idx))
-        return out, np.bincount(idx[order], weights=mag[order], minlength=len(self.ids))
+        their contacts, N s, in an order that does not depend on Chipmunk's (it lists the
+        arbiters in its hash set's order, which follows the shapes' memory addresses), so that
+        a run repeats bit for bit. read: that step's arbiters() with TOTAL_IMPULSE first
+        among its floats, if already read (the force tally's), else they are read here."""
+        who, rec = self.arbiters(_PAIR_IMPULSE if impulses else _PAIR) if read is None else read
+        n = len(self.ids)
+        out, load = np.zeros(n, dtype=bool), np.zeros(n)
+        contact_loads(who, _NO_REC if rec is None else rec, n, impulses, out, load)
+        return out, (load if impulses else None)
+
+    def who(self, ids: np.ndarray) -> np.ndarray:
+        """Our index of each native body id (-1: not of this batch)."""
+        out = np.empty(len(ids), dtype=np.int64)
+        body_index(*self._table, ids, out)
+        return out
 
     def _ours(self, ids: np.ndarray):
         """(our indices, mask) of the native body ids that belong to this batch."""
-        k = np.minimum(np.searchsorted(self._sorted_ids, ids), len(self.ids) - 1)
-        ours = self._sorted_ids[k] == ids
-        return self._order[k[ours]], ours
+        who = self.who(ids)
+        ours = who >= 0
+        return who[ours], ours
 
-    def set(self, fields, values: np.ndarray) -> None:
-        shape = (self.n_native, values.shape[1])
-        if self._full is None or self._full.shape != shape:   # one buffer, reused every step
+    def native(self, fields) -> np.ndarray:
+        """The fields of every body of the space in Chipmunk's order (our body j: row perm[j])."""
+        self.buf.clear()
+        pb.get_space_bodies(self.space, fields, self.buf)
+        return np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, _stride(fields))
+
+    def out_buffer(self, width: int) -> np.ndarray:
+        """The write buffer (n_native, width) of push, reused: zeros for the records not ours."""
+        shape = (self.n_native, width)
+        if self._full is None or self._full.shape != shape:
             self._full = np.zeros(shape)
             self._out = pb.Buffer()
             self._out.set_float_buf(self._full.ravel())      # a view: writes to _full reach Chipmunk
-        self._full[self.perm] = values
+        return self._full
+
+    def push(self, fields) -> None:
+        """Write out_buffer's records to the space's bodies."""
         pb.set_space_bodies(self.space, fields, self._out)
+
+    def set(self, fields, values: np.ndarray) -> None:
+        self.out_buffer(values.shape[1])[self.perm] = values
+        self.push(fields)
 
 
 class ForceTally:
@@ -250,8 +264,9 @@ class ForceTally:
         next step's glass update reuses."""
         e = self.e
         read = e.batch.arbiters(_ARB_FORCE)
-        idx, ours, rec = read                          # rec: J, point on A, point on B
-        flat = np.flatnonzero(ours)
+        who, rec = read                                # rec: J, point on A, point on B
+        flat = np.flatnonzero(who >= 0)
+        idx = who[flat]
         mine = idx >= e.bed_count
         row, side = np.divmod(flat[mine], 2)           # the arbiter, and whether our bead is its A or B
         body = idx[mine] - e.bed_count
@@ -542,18 +557,22 @@ class PymunkEngine(Engine):
             self._glass_joints.append((pivot, gear))
         self._glass_slot = None   # body index -> its slot in _glass_joints (set_frozen)
         self._glass_ptrs = [p._constraint for p, _ in self._glass_joints]
-        self._gear_ptrs = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
+        addr = [int(_ffi.cast("uintptr_t", p)) for p in self._glass_ptrs]
+        self._glass_addr = np.array(addr, dtype=np.uint64)
+        self._glass_live = np.ones(len(idx), dtype=bool)    # the joint is in the space (its grain not frozen)
+        gears = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
+        self._gear_slot = np.array([k for k, _ in gears], dtype=np.int64)
+        self._gear_addr = np.array([int(_ffi.cast("uintptr_t", g)) for _, g in gears], dtype=np.uint64)
         self._set_glass_limits(self._glass_const * self._glass_phi)
 
     def _set_glass_limits(self, limits: np.ndarray) -> None:
         """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), through
-        Chipmunk's own setter (pymunk's property costs 3x more per call; pymunk < 8)."""
-        set_max = _cp.cpConstraintSetMaxForce
+        Chipmunk's own setter in one compiled loop (chipmunk_kernel.set_limits); the joints of
+        frozen grains (not in the space) are left as they are: a grain's limit is set anew
+        before each step while it is awake."""
         self._glass_limit = limits     # N, per glass body (the force tally reads the intruder's)
-        for ptr, f in zip(self._glass_ptrs, limits.tolist()):
-            set_max(ptr, f)
-        for k, ptr in self._gear_ptrs:
-            set_max(ptr, float(limits[k] * self._glass_torque_arm[k]))
+        set_limits(_SET_MAX_FORCE, self._glass_addr, self._glass_live, np.ascontiguousarray(limits, float),
+                   self._gear_slot, self._gear_addr, self._glass_torque_arm)
 
     def glass_limits(self, load_n: np.ndarray) -> np.ndarray:
         """F_max of the glass-friction bodies (N) for contact loads L (N, one per body)."""
@@ -588,15 +607,16 @@ class PymunkEngine(Engine):
             self._set_glass_limits(self.glass_limits(impulse / self.dt) * self._glass_phi)
         if not self.damped:
             return
-        v = self.batch.get(_VEL)        # (vx, vy, w) at the start of the step
-        g = self._gterm * ~touching[:, None]
-        f = self._inertia * (g - v * self._lose)
-        f[self._still] = 0.0
-        self.batch.set(_FORCE, f)
+        batch = self.batch
+        vel = batch.native(_VEL)        # (vx, vy, w) at the start of the step, Chipmunk's order
+        f = np.empty((len(batch.perm), 3))
+        damping_forces(vel, batch.perm, self._inertia, self._gterm, self._lose, touching, self._still, f,
+                       batch.out_buffer(3))
+        batch.push(_FORCE)
         if self._tally is not None:
             self._tally.f_applied[:] = f[self.bed_count:]
         if self._ledger is not None:
-            self._ledger.before(v, f)
+            self._ledger.before(vel[batch.perm], f)
 
     # -- the energy ledger -----------------------------------------------------
     _ledger: PymunkLedger | None = None
@@ -651,6 +671,8 @@ class PymunkEngine(Engine):
             b = self.bed_bodies[i]
             k = slot.get(int(i))
             pivot = None if k is None else self._glass_joints[k][0]
+            if k is not None:
+                self._glass_live[k] = not mask[i]
             if mask[i]:   # a static grain needs no glass
                 if pivot is not None:
                     self.space.remove(pivot)
@@ -687,9 +709,7 @@ class PymunkEngine(Engine):
         pb.get_space_arbiters(self.space, _PAIR_IMPULSE, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2) / self.dt
-        idx, ours = self.batch._ours(ids)
-        who = np.full(len(ids), -1, dtype=np.int64)
-        who[ours] = idx
+        who = self.batch.who(ids)
         a, b = who[0::2], who[1::2]
         static = np.concatenate([self._frozen, np.zeros(self.n_intr_bodies, bool), [True]])   # [-1]: not ours
         live = ~(static[a] & static[b])

@@ -9,7 +9,8 @@ import pytest
 from conftest import small_scene
 
 from pymgran.bed import BedState, get_bed
-from pymgran.engines.chipmunk import PymunkEngine
+from pymgran.engines.chipmunk import _PAIR_IMPULSE, PymunkEngine
+from pymgran.engines.chipmunk_kernel import damping_forces
 from pymgran.freefall import damped_velocity
 from pymgran.intruder import layout_intruder
 from pymgran.magnets import joint_rotary_stiffness
@@ -166,3 +167,88 @@ def test_engine_step_follows_the_impact_speed():
         v = lay.max_speed
         assert eng.dt == pytest.approx(min(1e-4, 0.075 * lay.radius[0] / v))
     assert eng.dt < 8e-5  # 2 m: ~2.3 m/s at impact (the wall damping caps the fall speed near m g / beta)
+
+
+@pytest.fixture(scope="module")
+def loaded_bed():
+    """The small rigid-rod scene a few ms after impact: a bed with contacts of many sizes."""
+    scene = small_scene()
+    bed = get_bed(scene)
+    eng = PymunkEngine(scene, bed, layout_intruder(scene, bed))
+    eng.step(60)
+    return eng
+
+
+def test_contact_loads_do_not_depend_on_the_arbiters_order(loaded_bed):
+    """Each body's load is the sum of |J| over its arbiters in ascending order (bit for bit the
+    sum of the arbiters sorted by body and |J|), whatever order and side the arbiters come in."""
+    batch = loaded_bed.batch
+    who, rec = batch.arbiters(_PAIR_IMPULSE)
+    touching, load = batch.contacts(True, (who, rec))
+    pairs = who.reshape(-1, 2)
+    assert np.bincount(pairs[pairs >= 0], minlength=len(batch.ids)).max() >= 4   # bodies with several contacts
+    mag = np.repeat(np.hypot(rec[:, 0], rec[:, 1]), 2)
+    ours = who >= 0
+    order = np.lexsort((mag[ours], who[ours]))
+    expect = np.bincount(who[ours][order], weights=mag[ours][order], minlength=len(batch.ids))
+    assert np.array_equal(load, expect) and np.array_equal(touching, np.bincount(who[ours], minlength=len(load)) > 0)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        p = rng.permutation(len(rec))
+        flip = rng.random(len(rec)) < 0.5                 # A and B swapped: the same contact
+        pw = np.where(flip[:, None], pairs[p][:, ::-1], pairs[p]).ravel()
+        t2, l2 = batch.contacts(True, (pw, rec[p].copy()))
+        assert np.array_equal(l2, load) and np.array_equal(t2, touching)
+
+
+def test_body_ids_map_to_the_batch_order(loaded_bed):
+    batch = loaded_bed.batch
+    rng = np.random.default_rng(2)
+    p = rng.permutation(len(batch.ids))
+    others = np.array([loaded_bed.space.static_body.id, 16, 2 ** 60 + 32], dtype=np.uintp)
+    assert np.array_equal(batch.who(batch.ids[p]), p)
+    assert np.array_equal(batch.who(others), [-1, -1, -1])
+
+
+def test_glass_limits_reach_the_joints_of_awake_bodies_only():
+    """_set_glass_limits writes every glass pivot's max_force (and the rod's gear: x its arm);
+    a frozen grain's pivot, out of the space, keeps the value it had."""
+    scene = small_scene()
+    bed = get_bed(scene)
+    eng = PymunkEngine(scene, bed, layout_intruder(scene, bed))
+    pivots = [p for p, _ in eng._glass_joints]
+    gears = [(k, g) for k, (_, g) in enumerate(eng._glass_joints) if g is not None]
+    assert len(gears) == 1 and len(pivots) == eng.bed_count + 1
+    first = np.linspace(1.0, 2.0, len(pivots))
+    eng._set_glass_limits(first)
+    mask = np.zeros(eng.bed_count, dtype=bool)
+    mask[::3] = True
+    eng.set_frozen(mask)
+    second = first + 10.0
+    eng._set_glass_limits(second)
+    frozen = np.zeros(len(pivots), dtype=bool)
+    frozen[eng._glass_idx < eng.bed_count] = mask[eng._glass_idx[eng._glass_idx < eng.bed_count]]
+    got = np.array([p.max_force for p in pivots])
+    assert np.array_equal(got, np.where(frozen, first, second))
+    k, gear = gears[0]
+    assert gear.max_force == second[k] * eng._glass_torque_arm[k]
+    eng.set_frozen(np.zeros(eng.bed_count, dtype=bool))
+    eng._set_glass_limits(first)
+    assert np.array_equal([p.max_force for p in pivots], first)
+
+
+def test_damping_forces_in_chipmunks_order():
+    """The compiled force write is numpy's formula bit for bit, scattered to Chipmunk's order."""
+    rng = np.random.default_rng(3)
+    n = 50
+    perm = rng.permutation(n + 7)[:n]
+    vel = rng.normal(size=(n + 7, 3))
+    inertia, gterm, lose = (rng.random((n, 3)) for _ in range(3))
+    gterm[:, 1] *= -1.0
+    touching, still = rng.random(n) < 0.5, rng.random(n) < 0.2
+    f, native = np.empty((n, 3)), np.zeros((n + 7, 3))
+    damping_forces(vel, perm, inertia, gterm, lose, touching, still, f, native)
+    expect = inertia * (gterm * ~touching[:, None] - vel[perm] * lose)
+    expect[still] = 0.0
+    assert np.array_equal(f, expect) and np.array_equal(native[perm], expect)
+    assert not native[np.setdiff1d(np.arange(n + 7), perm)].any()
