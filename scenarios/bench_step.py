@@ -9,7 +9,7 @@ Per repeat, over ``--steps`` steps each: ``PymunkEngine.step`` and a bare ``spac
 each on the last step's arbiters: the batch arbiter read, the per-body contact loads
 (BodyBatch.contacts), the glass joints' limits (glass_limits and _set_glass_limits), and the
 damping forces (the rest of apply_wall_damping: velocity read, forces, batch write).
-Prints the median ms per step of each and the ratio engine step / space.step.
+Prints the median CPU ms per step of each and the ratio engine step / space.step.
 --state PATH: save the full state after the warm-up steps (npz) to compare two versions bit for bit.
 """
 
@@ -29,10 +29,10 @@ from pymgran.scene import Scene
 
 
 def per_step_ms(fn, steps: int) -> float:
-    t = time.perf_counter()
+    t = time.process_time()      # CPU time: steadier than wall time on a shared machine
     for _ in range(steps):
         fn()
-    return 1e3 * (time.perf_counter() - t) / steps
+    return 1e3 * (time.process_time() - t) / steps
 
 
 def main(argv=None) -> None:
@@ -69,7 +69,7 @@ def main(argv=None) -> None:
     med["loads after the read"] = med["contact loads"] - med["arbiter read"]
     med["damping forces (rest)"] = (med["apply_wall_damping"] - med["contact loads"] - med["glass limits"])
     print(f"bed {len(bed)} grains, dt {dt:g} s, {scene.pymunk.iterations} iterations, "
-          f"{a.repeats} repeats x {a.steps} steps, medians, ms per step")
+          f"{a.repeats} repeats x {a.steps} steps, medians, CPU ms per step")
     for k, v in med.items():
         print(f"  {k:24s} {v:8.3f}")
     print(f"  engine.step / space.step {med['engine.step'] / med['space.step']:.3f}; "

@@ -16,8 +16,8 @@ material (cell.wall_friction, cell.wall_elasticity).
 
 Glass-wall friction f = -beta v is applied exactly for any dt, through the
 per-body force that Chipmunk adds in its velocity update, so that the contact
-solver sees it (one batch read of all velocities and one batch write of all
-forces per step; no per-body Python callback). Chipmunk's update is
+solver sees it (one compiled pass per step reads every velocity and writes every
+force: chipmunk_kernel.damping_forces; no per-body Python callback). Chipmunk's update is
 v_end = v + (g + F/m) dt + (contact impulses)/m; the exact damped update is
 v D + g dt phi + (impulses)/m with D = exp(-k dt), phi = (1 - D)/(k dt), k = beta/m;
 so before each step every body gets
@@ -32,6 +32,7 @@ not after the step: docs/model.md.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -46,11 +47,11 @@ from ..freezing import pair_sums
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from .base import Engine, IntruderForces, State
+from . import chipmunk_kernel as ck
 from .chipmunk_kernel import body_index, contact_loads, damping_forces, id_table, set_limits
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
-_FORCE = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
 _PAIR = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 _PAIR_IMPULSE = _PAIR | pb.ArbiterFields.TOTAL_IMPULSE
 _ARB_FORCE = _PAIR_IMPULSE | pb.ArbiterFields.POINT_A_1 | pb.ArbiterFields.POINT_B_1
@@ -64,6 +65,7 @@ def make_space(numerics, gravity: float) -> pymunk.Space:
     space.collision_slop = float(numerics.collision_slop_m)
     space.collision_bias = float(numerics.collision_bias)
     space.damping = 1.0
+    space.sleep_time_threshold = math.inf   # no sleeping: chipmunk_kernel writes forces without waking bodies
     return space
 
 
@@ -106,7 +108,6 @@ def add_discs(space, pos, radius, mass, friction, elasticity):
 
 
 _STRIDES: dict = {}
-_SET_MAX_FORCE = int(_ffi.cast("uintptr_t", _ffi.addressof(_cp, "cpConstraintSetMaxForce")))
 _NO_REC = np.zeros((0, 2))     # contact_loads' records when only touching is asked
 
 
@@ -116,6 +117,27 @@ def _stride(fields, arbiters: bool = False) -> int:
     if key not in _STRIDES:
         _STRIDES[key] = (pb.get_arbiter_layout if arbiters else pb.get_body_layout)(fields).float_stride
     return _STRIDES[key]
+
+
+def _addresses(ptrs) -> np.ndarray:
+    """The addresses of cffi pointers, uint64."""
+    return np.array([int(_ffi.cast("uintptr_t", p)) for p in ptrs], dtype=np.uint64)
+
+
+@functools.cache
+def check_layout() -> None:
+    """Check chipmunk_kernel's field positions in Chipmunk's cpBody and cpConstraint on a scratch
+    body and joint, both ways (pymunk's setters read in place, in-place writes read by its getters)."""
+    body = pymunk.Body(1.0, 1.0)
+    joint = pymunk.PivotJoint(pymunk.Body(body_type=pymunk.Body.STATIC), body, (0.0, 0.0))
+    body.velocity, body.angular_velocity, joint.max_force = (1.25, -2.5), 3.75, 4.125
+    b = _ffi.cast("double *", body._body)
+    c = _ffi.cast("double *", joint._constraint)
+    seen = (b[ck.BODY_V], b[ck.BODY_V + 1], b[ck.BODY_W], c[ck.CONSTRAINT_MAX_FORCE])
+    b[ck.BODY_F], b[ck.BODY_F + 1], b[ck.BODY_T] = 5.5, -6.25, 7.125
+    if seen != (1.25, -2.5, 3.75, 4.125) or (tuple(body.force), body.torque) != ((5.5, -6.25), 7.125):
+        raise RuntimeError(f"pymunk {pymunk.version}: Chipmunk's cpBody/cpConstraint layout is not the one "
+                           "engines/chipmunk_kernel.py reads and writes (made for pymunk >=7.4,<8)")
 
 
 class BodyBatch:
@@ -150,7 +172,10 @@ class BodyBatch:
         self.identity = bool(np.all(self.perm == np.arange(len(self.ids))))
 
     def get(self, fields) -> np.ndarray:
-        a = self.native(fields)
+        self.buf.clear()
+        pb.get_space_bodies(self.space, fields, self.buf)
+        stride = _stride(fields)
+        a = np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, stride)
         return a[: len(self.perm)] if self.identity else a[self.perm]
 
     def touching(self) -> np.ndarray:
@@ -194,28 +219,14 @@ class BodyBatch:
         ours = who >= 0
         return who[ours], ours
 
-    def native(self, fields) -> np.ndarray:
-        """The fields of every body of the space in Chipmunk's order (our body j: row perm[j])."""
-        self.buf.clear()
-        pb.get_space_bodies(self.space, fields, self.buf)
-        return np.frombuffer(self.buf.float_buf(), dtype=np.float64).reshape(-1, _stride(fields))
-
-    def out_buffer(self, width: int) -> np.ndarray:
-        """The write buffer (n_native, width) of push, reused: zeros for the records not ours."""
-        shape = (self.n_native, width)
-        if self._full is None or self._full.shape != shape:
+    def set(self, fields, values: np.ndarray) -> None:
+        shape = (self.n_native, values.shape[1])
+        if self._full is None or self._full.shape != shape:   # one buffer, reused every step
             self._full = np.zeros(shape)
             self._out = pb.Buffer()
             self._out.set_float_buf(self._full.ravel())      # a view: writes to _full reach Chipmunk
-        return self._full
-
-    def push(self, fields) -> None:
-        """Write out_buffer's records to the space's bodies."""
+        self._full[self.perm] = values
         pb.set_space_bodies(self.space, fields, self._out)
-
-    def set(self, fields, values: np.ndarray) -> None:
-        self.out_buffer(values.shape[1])[self.perm] = values
-        self.push(fields)
 
 
 class ForceTally:
@@ -465,6 +476,8 @@ class PymunkEngine(Engine):
         self._frozen = np.zeros(self.bed_count, dtype=bool)
         self._still = np.zeros(len(bodies), dtype=bool)   # frozen bodies: velocity held at 0
         self.batch = BodyBatch(space, bodies)
+        check_layout()
+        self._body_addr = _addresses(b._body for b in bodies)   # (vx, vy, w) in, force and torque out
         self.n_intr_bodies = len(intr_bodies)
         k_v = np.concatenate([beta_bed / bed.mass, k_v_intr])
         k_w = np.concatenate([np.zeros(self.bed_count), k_w_intr])
@@ -557,21 +570,19 @@ class PymunkEngine(Engine):
             self._glass_joints.append((pivot, gear))
         self._glass_slot = None   # body index -> its slot in _glass_joints (set_frozen)
         self._glass_ptrs = [p._constraint for p, _ in self._glass_joints]
-        addr = [int(_ffi.cast("uintptr_t", p)) for p in self._glass_ptrs]
-        self._glass_addr = np.array(addr, dtype=np.uint64)
+        self._glass_addr = _addresses(self._glass_ptrs)
         self._glass_live = np.ones(len(idx), dtype=bool)    # the joint is in the space (its grain not frozen)
         gears = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
         self._gear_slot = np.array([k for k, _ in gears], dtype=np.int64)
-        self._gear_addr = np.array([int(_ffi.cast("uintptr_t", g)) for _, g in gears], dtype=np.uint64)
+        self._gear_addr = _addresses(g for _, g in gears)
         self._set_glass_limits(self._glass_const * self._glass_phi)
 
     def _set_glass_limits(self, limits: np.ndarray) -> None:
-        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), through
-        Chipmunk's own setter in one compiled loop (chipmunk_kernel.set_limits); the joints of
-        frozen grains (not in the space) are left as they are: a grain's limit is set anew
-        before each step while it is awake."""
+        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), in one compiled
+        loop (chipmunk_kernel.set_limits); the joints of frozen grains (not in the space) are left
+        as they are: a grain's limit is set anew before each step while it is awake."""
         self._glass_limit = limits     # N, per glass body (the force tally reads the intruder's)
-        set_limits(_SET_MAX_FORCE, self._glass_addr, self._glass_live, np.ascontiguousarray(limits, float),
+        set_limits(self._glass_addr, self._glass_live, np.ascontiguousarray(limits, float),
                    self._gear_slot, self._gear_addr, self._glass_torque_arm)
 
     def glass_limits(self, load_n: np.ndarray) -> np.ndarray:
@@ -600,23 +611,20 @@ class PymunkEngine(Engine):
         """Set every body's force for the coming step to the exact glass-wall friction
         (see the module docstring), and with the Janssen glass law each joint's limit
         from the last step's contact impulses: the engine's only per-step work besides
-        space.step (one batch read of velocities and arbiters, one batch write). read: the
-        last step's arbiters if already read (BodyBatch.contacts)."""
+        space.step (one batch read of the arbiters, compiled passes over them, the joints
+        and the bodies: chipmunk_kernel). read: the last step's arbiters if already read
+        (BodyBatch.contacts)."""
         touching, impulse = self.batch.contacts(self.janssen, read)
         if self.janssen:
             self._set_glass_limits(self.glass_limits(impulse / self.dt) * self._glass_phi)
         if not self.damped:
             return
-        batch = self.batch
-        vel = batch.native(_VEL)        # (vx, vy, w) at the start of the step, Chipmunk's order
-        f = np.empty((len(batch.perm), 3))
-        damping_forces(vel, batch.perm, self._inertia, self._gterm, self._lose, touching, self._still, f,
-                       batch.out_buffer(3))
-        batch.push(_FORCE)
+        v, f = np.empty((len(self._body_addr), 3)), np.empty((len(self._body_addr), 3))
+        damping_forces(self._body_addr, self._inertia, self._gterm, self._lose, touching, self._still, v, f)
         if self._tally is not None:
             self._tally.f_applied[:] = f[self.bed_count:]
         if self._ledger is not None:
-            self._ledger.before(vel[batch.perm], f)
+            self._ledger.before(v, f)
 
     # -- the energy ledger -----------------------------------------------------
     _ledger: PymunkLedger | None = None

@@ -5,9 +5,11 @@
   arbiters, added in ascending order of |J|: the same arbiters give the same bits whatever
   order Chipmunk lists them in (it follows memory addresses), the sum that sorting the
   arbiters by (body, |J|) and adding them in turn gives;
-- set_limits: each glass joint's max_force through Chipmunk's own setter
-  (cpConstraintSetMaxForce, called through its C address), skipping the joints not in the space;
-- damping_forces: the glass-wall damping force of every body, written in Chipmunk's order.
+- set_limits: each glass joint's maxForce, skipping the joints not in the space;
+- damping_forces: every body's velocity read and its glass-wall damping force and torque written.
+The last two read and write Chipmunk's structs in place (cffi does not know their layout:
+the field positions below). Chipmunk's setters also wake the bodies (cpBodyActivate), which only
+its sleeping reads: sleeping is off (pymunk's default, make_space).
 """
 
 from __future__ import annotations
@@ -20,16 +22,19 @@ from numba import njit, types
 from numba.extending import intrinsic
 
 
+#: positions of fields in Chipmunk's structs, in doubles from the struct's start (64-bit builds;
+#: chipmunk.check_layout verifies them against pymunk's getters and setters)
+BODY_V, BODY_F, BODY_W, BODY_T = 10, 12, 15, 16     # cpBody: v (x, y), f (x, y), w, t
+CONSTRAINT_MAX_FORCE = 6                            # cpConstraint: maxForce
+
+
 @intrinsic
-def _call_ptr_double(typingctx, fn, ptr, value):
-    """fn(ptr, value) for the C function void fn(void *, double) at address fn; fn, ptr: uint64."""
-    sig = types.void(types.uint64, types.uint64, types.float64)
+def _doubles(typingctx, addr):
+    """The address addr (uint64) as a float64 pointer."""
+    sig = types.CPointer(types.float64)(types.uint64)
 
     def codegen(context, builder, signature, args):
-        vp = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [vp, ir.DoubleType()])
-        builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [builder.inttoptr(args[1], vp), args[2]])
-        return context.get_dummy_value()
+        return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
 
     return sig, codegen
 
@@ -118,27 +123,27 @@ def contact_loads(who, rec, n, impulses, touching, load):
 
 
 @njit(cache=True)
-def set_limits(setter, ptrs, live, limits, gear_slot, gear_ptrs, arm):
-    """setter(ptrs[k], limits[k]) for the live joints k, and setter(gear_ptrs[g], limits[s] arm[s])
-    (s = gear_slot[g]) for the live gears; setter, ptrs: C addresses (uint64)."""
+def set_limits(ptrs, live, limits, gear_slot, gear_ptrs, arm):
+    """maxForce of the constraints at ptrs (uint64 addresses) = limits where live, and of those at
+    gear_ptrs = limits[s] arm[s] (s = gear_slot[g]) where live[s]."""
     for k in range(len(ptrs)):
         if live[k]:
-            _call_ptr_double(setter, ptrs[k], limits[k])
+            _doubles(ptrs[k])[CONSTRAINT_MAX_FORCE] = limits[k]
     for g in range(len(gear_ptrs)):
         s = gear_slot[g]
         if live[s]:
-            _call_ptr_double(setter, gear_ptrs[g], limits[s] * arm[s])
+            _doubles(gear_ptrs[g])[CONSTRAINT_MAX_FORCE] = limits[s] * arm[s]
 
 
 @njit(cache=True)
-def damping_forces(vel, perm, inertia, gterm, lose, touching, still, f, native):
-    """f[j] = inertia[j] (gterm[j] [not touching[j]] - v[j] lose[j]), 0 if still[j], per record
-    (vx, vy, w) -> (fx, fy, torque); v[j] = vel[perm[j]] (Chipmunk's order), and the same f into
-    native[perm[j]]."""
-    for j in range(len(perm)):
-        p = perm[j]
+def damping_forces(bodies, inertia, gterm, lose, touching, still, v, f):
+    """For the bodies at addresses bodies (uint64): v[j] = their (vx, vy, w), then
+    f[j] = inertia[j] (gterm[j] [not touching[j]] - v[j] lose[j]) (0 if still[j]) per record
+    (vx, vy, w) -> (fx, fy, torque), written as the bodies' force and torque."""
+    for j in range(len(bodies)):
+        p = _doubles(bodies[j])
+        v[j, 0], v[j, 1], v[j, 2] = p[BODY_V], p[BODY_V + 1], p[BODY_W]
         t = 0.0 if touching[j] else 1.0
         for c in range(3):
-            x = 0.0 if still[j] else inertia[j, c] * (gterm[j, c] * t - vel[p, c] * lose[j, c])
-            f[j, c] = x
-            native[p, c] = x
+            f[j, c] = 0.0 if still[j] else inertia[j, c] * (gterm[j, c] * t - v[j, c] * lose[j, c])
+        p[BODY_F], p[BODY_F + 1], p[BODY_T] = f[j, 0], f[j, 1], f[j, 2]

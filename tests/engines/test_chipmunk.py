@@ -237,18 +237,23 @@ def test_glass_limits_reach_the_joints_of_awake_bodies_only():
     assert np.array_equal([p.max_force for p in pivots], first)
 
 
-def test_damping_forces_in_chipmunks_order():
-    """The compiled force write is numpy's formula bit for bit, scattered to Chipmunk's order."""
+def test_damping_forces_read_and_write_the_bodies(loaded_bed):
+    """The compiled pass reads each body's velocity and writes numpy's formula bit for bit as
+    its force and torque (as pymunk's getters see them)."""
+    eng = loaded_bed
+    bodies = eng.bed_bodies + eng.intruder_bodies
     rng = np.random.default_rng(3)
-    n = 50
-    perm = rng.permutation(n + 7)[:n]
-    vel = rng.normal(size=(n + 7, 3))
-    inertia, gterm, lose = (rng.random((n, 3)) for _ in range(3))
-    gterm[:, 1] *= -1.0
-    touching, still = rng.random(n) < 0.5, rng.random(n) < 0.2
-    f, native = np.empty((n, 3)), np.zeros((n + 7, 3))
-    damping_forces(vel, perm, inertia, gterm, lose, touching, still, f, native)
-    expect = inertia * (gterm * ~touching[:, None] - vel[perm] * lose)
+    v0 = np.array([(*b.velocity, b.angular_velocity) for b in bodies])
+    w = rng.normal(size=len(bodies))
+    for b, x in zip(bodies, w):
+        b.angular_velocity = x       # a spin of every body, not only of the few that turn
+    touching, still = rng.random(len(bodies)) < 0.5, rng.random(len(bodies)) < 0.2
+    v, f = np.empty((len(bodies), 3)), np.empty((len(bodies), 3))
+    damping_forces(eng._body_addr, eng._inertia, eng._gterm, eng._lose, touching, still, v, f)
+    expect_v = np.column_stack([v0[:, :2], w])
+    expect = eng._inertia * (eng._gterm * ~touching[:, None] - expect_v * eng._lose)
     expect[still] = 0.0
-    assert np.array_equal(f, expect) and np.array_equal(native[perm], expect)
-    assert not native[np.setdiff1d(np.arange(n + 7), perm)].any()
+    got = np.array([(*b.force, b.torque) for b in bodies])
+    assert np.array_equal(v, expect_v) and np.array_equal(f, expect) and np.array_equal(got, expect)
+    for b, x in zip(bodies, v0[:, 2]):
+        b.angular_velocity = x
