@@ -257,3 +257,13 @@ def test_damping_forces_read_and_write_the_bodies(loaded_bed):
     assert np.array_equal(v, expect_v) and np.array_equal(f, expect) and np.array_equal(got, expect)
     for b, x in zip(bodies, v0[:, 2]):
         b.angular_velocity = x
+
+
+@pytest.mark.parametrize("field", ["BODY_V", "BODY_W", "BODY_F", "BODY_T", "CONSTRAINT_MAX_FORCE"])
+def test_layout_check_catches_a_wrong_field_position(monkeypatch, field):
+    from pymgran.engines import chipmunk, chipmunk_kernel
+
+    chipmunk.check_layout.__wrapped__()                # the positions in use pass
+    monkeypatch.setattr(chipmunk_kernel, field, getattr(chipmunk_kernel, field) + 1)
+    with pytest.raises(RuntimeError, match="layout"):
+        chipmunk.check_layout.__wrapped__()
