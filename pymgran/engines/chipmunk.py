@@ -46,8 +46,8 @@ from ..freefall import relax_factor
 from ..freezing import pair_sums
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
-from .base import Engine, IntruderForces, State
 from . import chipmunk_kernel as ck
+from .base import Engine, IntruderForces, State
 from .chipmunk_kernel import body_index, contact_loads, damping_forces, id_table, set_limits
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
@@ -146,8 +146,8 @@ class BodyBatch:
     Chipmunk's batch iteration lists the dynamic bodies first, then the static
     ones (the space's own static body, and bed grains while frozen); removing a
     body from the dynamic list reorders it. ``refresh`` re-reads the order by
-    body id after any change of body type. ``set`` writes zeros for records that
-    are not ours, so it is for velocities only."""
+    body id after any change of body type. (Writes go to the bodies' structs directly:
+    chipmunk_kernel.)"""
 
     def __init__(self, space: pymunk.Space, bodies: list[pymunk.Body]):
         self.space = space
@@ -155,7 +155,6 @@ class BodyBatch:
         self.arb_buf = pb.Buffer()
         self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
         self._table = id_table(self.ids)     # body ids are handles (pointer-sized, not a counter)
-        self._full = self._out = None
         self.refresh()
 
     def refresh(self) -> None:
@@ -167,8 +166,6 @@ class BodyBatch:
         self.perm[idx] = np.flatnonzero(ours)
         if int(ours.sum()) != len(self.ids):
             raise RuntimeError("a body of this batch is not in the space")
-        self.n_native = len(native)
-        self._full = None   # the native order changed: rebuild the write buffer (zeros for bodies not ours)
         self.identity = bool(np.all(self.perm == np.arange(len(self.ids))))
 
     def get(self, fields) -> np.ndarray:
@@ -218,15 +215,6 @@ class BodyBatch:
         who = self.who(ids)
         ours = who >= 0
         return who[ours], ours
-
-    def set(self, fields, values: np.ndarray) -> None:
-        shape = (self.n_native, values.shape[1])
-        if self._full is None or self._full.shape != shape:   # one buffer, reused every step
-            self._full = np.zeros(shape)
-            self._out = pb.Buffer()
-            self._out.set_float_buf(self._full.ravel())      # a view: writes to _full reach Chipmunk
-        self._full[self.perm] = values
-        pb.set_space_bodies(self.space, fields, self._out)
 
 
 class ForceTally:
