@@ -16,8 +16,8 @@ material (cell.wall_friction, cell.wall_elasticity).
 
 Glass-wall friction f = -beta v is applied exactly for any dt, through the
 per-body force that Chipmunk adds in its velocity update, so that the contact
-solver sees it (one batch read of all velocities and one batch write of all
-forces per step; no per-body Python callback). Chipmunk's update is
+solver sees it (one compiled pass per step reads every velocity and writes every
+force: chipmunk_kernel.damping_forces; no per-body Python callback). Chipmunk's update is
 v_end = v + (g + F/m) dt + (contact impulses)/m; the exact damped update is
 v D + g dt phi + (impulses)/m with D = exp(-k dt), phi = (1 - D)/(k dt), k = beta/m;
 so before each step every body gets
@@ -32,11 +32,13 @@ not after the step: docs/model.md.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import pymunk
 import pymunk.batch as pb
+from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _cp
 
 from ..forces import rigid_share
@@ -44,11 +46,12 @@ from ..freefall import relax_factor
 from ..freezing import pair_sums
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
+from . import chipmunk_kernel as ck
 from .base import Engine, IntruderForces, State
+from .chipmunk_kernel import body_index, contact_loads, damping_forces, id_table, set_limits
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
-_FORCE = pb.BodyFields.FORCE | pb.BodyFields.TORQUE
 _PAIR = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 _PAIR_IMPULSE = _PAIR | pb.ArbiterFields.TOTAL_IMPULSE
 _ARB_FORCE = _PAIR_IMPULSE | pb.ArbiterFields.POINT_A_1 | pb.ArbiterFields.POINT_B_1
@@ -62,6 +65,7 @@ def make_space(numerics, gravity: float) -> pymunk.Space:
     space.collision_slop = float(numerics.collision_slop_m)
     space.collision_bias = float(numerics.collision_bias)
     space.damping = 1.0
+    space.sleep_time_threshold = math.inf   # no sleeping: chipmunk_kernel writes forces without waking bodies
     return space
 
 
@@ -104,6 +108,7 @@ def add_discs(space, pos, radius, mass, friction, elasticity):
 
 
 _STRIDES: dict = {}
+_NO_REC = np.zeros((0, 2))     # contact_loads' records when only touching is asked
 
 
 def _stride(fields, arbiters: bool = False) -> int:
@@ -114,24 +119,42 @@ def _stride(fields, arbiters: bool = False) -> int:
     return _STRIDES[key]
 
 
+def _addresses(ptrs) -> np.ndarray:
+    """The addresses of cffi pointers, uint64."""
+    return np.array([int(_ffi.cast("uintptr_t", p)) for p in ptrs], dtype=np.uint64)
+
+
+@functools.cache
+def check_layout() -> None:
+    """Check chipmunk_kernel's field positions in Chipmunk's cpBody and cpConstraint on a scratch
+    body and joint, both ways (pymunk's setters read in place, in-place writes read by its getters)."""
+    body = pymunk.Body(1.0, 1.0)
+    joint = pymunk.PivotJoint(pymunk.Body(body_type=pymunk.Body.STATIC), body, (0.0, 0.0))
+    body.velocity, body.angular_velocity, joint.max_force = (1.25, -2.5), 3.75, 4.125
+    b = _ffi.cast("double *", body._body)
+    c = _ffi.cast("double *", joint._constraint)
+    seen = (b[ck.BODY_V], b[ck.BODY_V + 1], b[ck.BODY_W], c[ck.CONSTRAINT_MAX_FORCE])
+    b[ck.BODY_F], b[ck.BODY_F + 1], b[ck.BODY_T] = 5.5, -6.25, 7.125
+    if seen != (1.25, -2.5, 3.75, 4.125) or (tuple(body.force), body.torque) != ((5.5, -6.25), 7.125):
+        raise RuntimeError(f"pymunk {pymunk.version}: Chipmunk's cpBody/cpConstraint layout is not the one "
+                           "engines/chipmunk_kernel.py reads and writes (made for pymunk >=7.4,<8)")
+
+
 class BodyBatch:
     """Bulk access to a fixed list of bodies of a space, in our own order.
 
     Chipmunk's batch iteration lists the dynamic bodies first, then the static
     ones (the space's own static body, and bed grains while frozen); removing a
     body from the dynamic list reorders it. ``refresh`` re-reads the order by
-    body id after any change of body type. ``set`` writes zeros for records that
-    are not ours, so it is for velocities only."""
+    body id after any change of body type. (Writes go to the bodies' structs directly:
+    chipmunk_kernel.)"""
 
     def __init__(self, space: pymunk.Space, bodies: list[pymunk.Body]):
         self.space = space
         self.buf = pb.Buffer()
         self.arb_buf = pb.Buffer()
         self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
-        # body ids are handles (pointer-sized, not a counter): map them by a sorted search
-        self._order = np.argsort(self.ids)
-        self._sorted_ids = self.ids[self._order]
-        self._full = self._out = None
+        self._table = id_table(self.ids)     # body ids are handles (pointer-sized, not a counter)
         self.refresh()
 
     def refresh(self) -> None:
@@ -143,8 +166,6 @@ class BodyBatch:
         self.perm[idx] = np.flatnonzero(ours)
         if int(ours.sum()) != len(self.ids):
             raise RuntimeError("a body of this batch is not in the space")
-        self.n_native = len(native)
-        self._full = None   # the native order changed: rebuild the write buffer (zeros for bodies not ours)
         self.identity = bool(np.all(self.perm == np.arange(len(self.ids))))
 
     def get(self, fields) -> np.ndarray:
@@ -159,49 +180,41 @@ class BodyBatch:
         return self.contacts()[0]
 
     def arbiters(self, fields) -> tuple:
-        """One batch read of the last step's arbiters: (idx, ours, rec): ours (2m,) marks the
-        arbiters' body ids (A, B, A, B, ...) that are our bodies, idx our index of each of
-        those, rec (m, floats) the fields' floats per arbiter (None if it has none). Valid
-        until the next space.step or refresh (its own buffer: body reads leave it alone)."""
+        """One batch read of the last step's arbiters: (who, rec): who (2m,) our index of each
+        arbiter's body A and B (A, B, A, B, ...; -1: not ours), rec (m, floats) the fields'
+        floats per arbiter (None if it has none). Valid until the next space.step or refresh
+        (its own buffer: body reads leave it alone)."""
         buf = self.arb_buf
         buf.clear()
         pb.get_space_arbiters(self.space, fields, buf)
-        idx, ours = self._ours(np.frombuffer(buf.int_buf(), dtype=np.uintp))
         stride = _stride(fields, arbiters=True)
         rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, stride) if stride else None
-        return idx, ours, rec
+        return self.who(np.frombuffer(buf.int_buf(), dtype=np.uintp)), rec
 
     def contacts(self, impulses: bool = False, read: tuple | None = None):
         """(touching, impulse) of our bodies in the last step, from one arbiter read:
         which had a contact, and (if asked, else None) the sum of |total impulse| of
-        their contacts, N s. read: that step's arbiters() with TOTAL_IMPULSE first among
-        its floats, if already read (the force tally's), else they are read here."""
-        idx, ours, rec = self.arbiters(_PAIR_IMPULSE if impulses else _PAIR) if read is None else read
-        out = np.zeros(len(self.ids), dtype=bool)
-        out[idx] = True
-        if not impulses:
-            return out, None
-        j = rec[:, 0:2]
-        mag = np.repeat(np.hypot(j[:, 0], j[:, 1]), 2)[ours]   # each arbiter loads both its bodies
-        # Chipmunk lists the arbiters in its hash set's order, which follows the shapes' memory
-        # addresses: sum in a sorted order so that a run repeats bit for bit
-        order = np.lexsort((mag, idx))
-        return out, np.bincount(idx[order], weights=mag[order], minlength=len(self.ids))
+        their contacts, N s, in an order that does not depend on Chipmunk's (it lists the
+        arbiters in its hash set's order, which follows the shapes' memory addresses), so that
+        a run repeats bit for bit. read: that step's arbiters() with TOTAL_IMPULSE first
+        among its floats, if already read (the force tally's), else they are read here."""
+        who, rec = self.arbiters(_PAIR_IMPULSE if impulses else _PAIR) if read is None else read
+        n = len(self.ids)
+        out, load = np.zeros(n, dtype=bool), np.zeros(n)
+        contact_loads(who, _NO_REC if rec is None else rec, n, impulses, out, load)
+        return out, (load if impulses else None)
+
+    def who(self, ids: np.ndarray) -> np.ndarray:
+        """Our index of each native body id (-1: not of this batch)."""
+        out = np.empty(len(ids), dtype=np.int64)
+        body_index(*self._table, ids, out)
+        return out
 
     def _ours(self, ids: np.ndarray):
         """(our indices, mask) of the native body ids that belong to this batch."""
-        k = np.minimum(np.searchsorted(self._sorted_ids, ids), len(self.ids) - 1)
-        ours = self._sorted_ids[k] == ids
-        return self._order[k[ours]], ours
-
-    def set(self, fields, values: np.ndarray) -> None:
-        shape = (self.n_native, values.shape[1])
-        if self._full is None or self._full.shape != shape:   # one buffer, reused every step
-            self._full = np.zeros(shape)
-            self._out = pb.Buffer()
-            self._out.set_float_buf(self._full.ravel())      # a view: writes to _full reach Chipmunk
-        self._full[self.perm] = values
-        pb.set_space_bodies(self.space, fields, self._out)
+        who = self.who(ids)
+        ours = who >= 0
+        return who[ours], ours
 
 
 class ForceTally:
@@ -250,8 +263,9 @@ class ForceTally:
         next step's glass update reuses."""
         e = self.e
         read = e.batch.arbiters(_ARB_FORCE)
-        idx, ours, rec = read                          # rec: J, point on A, point on B
-        flat = np.flatnonzero(ours)
+        who, rec = read                                # rec: J, point on A, point on B
+        flat = np.flatnonzero(who >= 0)
+        idx = who[flat]
         mine = idx >= e.bed_count
         row, side = np.divmod(flat[mine], 2)           # the arbiter, and whether our bead is its A or B
         body = idx[mine] - e.bed_count
@@ -450,6 +464,8 @@ class PymunkEngine(Engine):
         self._frozen = np.zeros(self.bed_count, dtype=bool)
         self._still = np.zeros(len(bodies), dtype=bool)   # frozen bodies: velocity held at 0
         self.batch = BodyBatch(space, bodies)
+        check_layout()
+        self._body_addr = _addresses(b._body for b in bodies)   # (vx, vy, w) in, force and torque out
         self.n_intr_bodies = len(intr_bodies)
         k_v = np.concatenate([beta_bed / bed.mass, k_v_intr])
         k_w = np.concatenate([np.zeros(self.bed_count), k_w_intr])
@@ -542,18 +558,20 @@ class PymunkEngine(Engine):
             self._glass_joints.append((pivot, gear))
         self._glass_slot = None   # body index -> its slot in _glass_joints (set_frozen)
         self._glass_ptrs = [p._constraint for p, _ in self._glass_joints]
-        self._gear_ptrs = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
+        self._glass_addr = _addresses(self._glass_ptrs)
+        self._glass_live = np.ones(len(idx), dtype=bool)    # the joint is in the space (its grain not frozen)
+        gears = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
+        self._gear_slot = np.array([k for k, _ in gears], dtype=np.int64)
+        self._gear_addr = _addresses(g for _, g in gears)
         self._set_glass_limits(self._glass_const * self._glass_phi)
 
     def _set_glass_limits(self, limits: np.ndarray) -> None:
-        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), through
-        Chipmunk's own setter (pymunk's property costs 3x more per call; pymunk < 8)."""
-        set_max = _cp.cpConstraintSetMaxForce
+        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), in one compiled
+        loop (chipmunk_kernel.set_limits); the joints of frozen grains (not in the space) are left
+        as they are: a grain's limit is set anew before each step while it is awake."""
         self._glass_limit = limits     # N, per glass body (the force tally reads the intruder's)
-        for ptr, f in zip(self._glass_ptrs, limits.tolist()):
-            set_max(ptr, f)
-        for k, ptr in self._gear_ptrs:
-            set_max(ptr, float(limits[k] * self._glass_torque_arm[k]))
+        set_limits(self._glass_addr, self._glass_live, np.ascontiguousarray(limits, float),
+                   self._gear_slot, self._gear_addr, self._glass_torque_arm)
 
     def glass_limits(self, load_n: np.ndarray) -> np.ndarray:
         """F_max of the glass-friction bodies (N) for contact loads L (N, one per body)."""
@@ -581,18 +599,16 @@ class PymunkEngine(Engine):
         """Set every body's force for the coming step to the exact glass-wall friction
         (see the module docstring), and with the Janssen glass law each joint's limit
         from the last step's contact impulses: the engine's only per-step work besides
-        space.step (one batch read of velocities and arbiters, one batch write). read: the
-        last step's arbiters if already read (BodyBatch.contacts)."""
+        space.step (one batch read of the arbiters, compiled passes over them, the joints
+        and the bodies: chipmunk_kernel). read: the last step's arbiters if already read
+        (BodyBatch.contacts)."""
         touching, impulse = self.batch.contacts(self.janssen, read)
         if self.janssen:
             self._set_glass_limits(self.glass_limits(impulse / self.dt) * self._glass_phi)
         if not self.damped:
             return
-        v = self.batch.get(_VEL)        # (vx, vy, w) at the start of the step
-        g = self._gterm * ~touching[:, None]
-        f = self._inertia * (g - v * self._lose)
-        f[self._still] = 0.0
-        self.batch.set(_FORCE, f)
+        v, f = np.empty((len(self._body_addr), 3)), np.empty((len(self._body_addr), 3))
+        damping_forces(self._body_addr, self._inertia, self._gterm, self._lose, touching, self._still, v, f)
         if self._tally is not None:
             self._tally.f_applied[:] = f[self.bed_count:]
         if self._ledger is not None:
@@ -651,6 +667,8 @@ class PymunkEngine(Engine):
             b = self.bed_bodies[i]
             k = slot.get(int(i))
             pivot = None if k is None else self._glass_joints[k][0]
+            if k is not None:
+                self._glass_live[k] = not mask[i]
             if mask[i]:   # a static grain needs no glass
                 if pivot is not None:
                     self.space.remove(pivot)
@@ -687,9 +705,7 @@ class PymunkEngine(Engine):
         pb.get_space_arbiters(self.space, _PAIR_IMPULSE, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2) / self.dt
-        idx, ours = self.batch._ours(ids)
-        who = np.full(len(ids), -1, dtype=np.int64)
-        who[ours] = idx
+        who = self.batch.who(ids)
         a, b = who[0::2], who[1::2]
         static = np.concatenate([self._frozen, np.zeros(self.n_intr_bodies, bool), [True]])   # [-1]: not ours
         live = ~(static[a] & static[b])

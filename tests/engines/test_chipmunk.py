@@ -9,7 +9,8 @@ import pytest
 from conftest import small_scene
 
 from pymgran.bed import BedState, get_bed
-from pymgran.engines.chipmunk import PymunkEngine
+from pymgran.engines.chipmunk import _PAIR_IMPULSE, PymunkEngine
+from pymgran.engines.chipmunk_kernel import damping_forces
 from pymgran.freefall import damped_velocity
 from pymgran.intruder import layout_intruder
 from pymgran.magnets import joint_rotary_stiffness
@@ -166,3 +167,103 @@ def test_engine_step_follows_the_impact_speed():
         v = lay.max_speed
         assert eng.dt == pytest.approx(min(1e-4, 0.075 * lay.radius[0] / v))
     assert eng.dt < 8e-5  # 2 m: ~2.3 m/s at impact (the wall damping caps the fall speed near m g / beta)
+
+
+@pytest.fixture(scope="module")
+def loaded_bed():
+    """The small rigid-rod scene a few ms after impact: a bed with contacts of many sizes."""
+    scene = small_scene()
+    bed = get_bed(scene)
+    eng = PymunkEngine(scene, bed, layout_intruder(scene, bed))
+    eng.step(60)
+    return eng
+
+
+def test_contact_loads_do_not_depend_on_the_arbiters_order(loaded_bed):
+    """Each body's load is the sum of |J| over its arbiters in ascending order (bit for bit the
+    sum of the arbiters sorted by body and |J|), whatever order and side the arbiters come in."""
+    batch = loaded_bed.batch
+    who, rec = batch.arbiters(_PAIR_IMPULSE)
+    touching, load = batch.contacts(True, (who, rec))
+    pairs = who.reshape(-1, 2)
+    assert np.bincount(pairs[pairs >= 0], minlength=len(batch.ids)).max() >= 4   # bodies with several contacts
+    mag = np.repeat(np.hypot(rec[:, 0], rec[:, 1]), 2)
+    ours = who >= 0
+    order = np.lexsort((mag[ours], who[ours]))
+    expect = np.bincount(who[ours][order], weights=mag[ours][order], minlength=len(batch.ids))
+    assert np.array_equal(load, expect) and np.array_equal(touching, np.bincount(who[ours], minlength=len(load)) > 0)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        p = rng.permutation(len(rec))
+        flip = rng.random(len(rec)) < 0.5                 # A and B swapped: the same contact
+        pw = np.where(flip[:, None], pairs[p][:, ::-1], pairs[p]).ravel()
+        t2, l2 = batch.contacts(True, (pw, rec[p].copy()))
+        assert np.array_equal(l2, load) and np.array_equal(t2, touching)
+
+
+def test_body_ids_map_to_the_batch_order(loaded_bed):
+    batch = loaded_bed.batch
+    rng = np.random.default_rng(2)
+    p = rng.permutation(len(batch.ids))
+    others = np.array([loaded_bed.space.static_body.id, 16, 2 ** 60 + 32], dtype=np.uintp)
+    assert np.array_equal(batch.who(batch.ids[p]), p)
+    assert np.array_equal(batch.who(others), [-1, -1, -1])
+
+
+def test_glass_limits_reach_the_joints_of_awake_bodies_only():
+    """_set_glass_limits writes every glass pivot's max_force (and the rod's gear: x its arm);
+    a frozen grain's pivot, out of the space, keeps the value it had."""
+    scene = small_scene()
+    bed = get_bed(scene)
+    eng = PymunkEngine(scene, bed, layout_intruder(scene, bed))
+    pivots = [p for p, _ in eng._glass_joints]
+    gears = [(k, g) for k, (_, g) in enumerate(eng._glass_joints) if g is not None]
+    assert len(gears) == 1 and len(pivots) == eng.bed_count + 1
+    first = np.linspace(1.0, 2.0, len(pivots))
+    eng._set_glass_limits(first)
+    mask = np.zeros(eng.bed_count, dtype=bool)
+    mask[::3] = True
+    eng.set_frozen(mask)
+    second = first + 10.0
+    eng._set_glass_limits(second)
+    frozen = np.zeros(len(pivots), dtype=bool)
+    frozen[eng._glass_idx < eng.bed_count] = mask[eng._glass_idx[eng._glass_idx < eng.bed_count]]
+    got = np.array([p.max_force for p in pivots])
+    assert np.array_equal(got, np.where(frozen, first, second))
+    k, gear = gears[0]
+    assert gear.max_force == second[k] * eng._glass_torque_arm[k]
+    eng.set_frozen(np.zeros(eng.bed_count, dtype=bool))
+    eng._set_glass_limits(first)
+    assert np.array_equal([p.max_force for p in pivots], first)
+
+
+def test_damping_forces_read_and_write_the_bodies(loaded_bed):
+    """The compiled pass reads each body's velocity and writes numpy's formula bit for bit as
+    its force and torque (as pymunk's getters see them)."""
+    eng = loaded_bed
+    bodies = eng.bed_bodies + eng.intruder_bodies
+    rng = np.random.default_rng(3)
+    v0 = np.array([(*b.velocity, b.angular_velocity) for b in bodies])
+    w = rng.normal(size=len(bodies))
+    for b, x in zip(bodies, w):
+        b.angular_velocity = x       # a spin of every body, not only of the few that turn
+    touching, still = rng.random(len(bodies)) < 0.5, rng.random(len(bodies)) < 0.2
+    v, f = np.empty((len(bodies), 3)), np.empty((len(bodies), 3))
+    damping_forces(eng._body_addr, eng._inertia, eng._gterm, eng._lose, touching, still, v, f)
+    expect_v = np.column_stack([v0[:, :2], w])
+    expect = eng._inertia * (eng._gterm * ~touching[:, None] - expect_v * eng._lose)
+    expect[still] = 0.0
+    got = np.array([(*b.force, b.torque) for b in bodies])
+    assert np.array_equal(v, expect_v) and np.array_equal(f, expect) and np.array_equal(got, expect)
+    for b, x in zip(bodies, v0[:, 2]):
+        b.angular_velocity = x
+
+
+@pytest.mark.parametrize("field", ["BODY_V", "BODY_W", "BODY_F", "BODY_T", "CONSTRAINT_MAX_FORCE"])
+def test_layout_check_catches_a_wrong_field_position(monkeypatch, field):
+    from pymgran.engines import chipmunk, chipmunk_kernel
+
+    chipmunk.check_layout.__wrapped__()                # the positions in use pass
+    monkeypatch.setattr(chipmunk_kernel, field, getattr(chipmunk_kernel, field) + 1)
+    with pytest.raises(RuntimeError, match="layout"):
+        chipmunk.check_layout.__wrapped__()
