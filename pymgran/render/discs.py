@@ -27,7 +27,7 @@ import numpy as np
 
 from .look import Look
 
-__all__ = ["draw_discs", "draw_solid_disc", "disc_reference", "BACKENDS", "SUB_Q", "RADIUS_Q", "SPRITE_MAX_R"]
+__all__ = ["draw_discs", "TileRedraw", "draw_solid_disc", "disc_reference", "BACKENDS", "SUB_Q", "RADIUS_Q", "SPRITE_MAX_R"]
 
 BACKENDS = ("numba", "numpy")
 SUB_Q = 4          # sub-pixel offset quantum: 1/4 px (position error <= 1/8 px)
@@ -164,14 +164,13 @@ def _bank(look: Look) -> _SpriteBank:
 
 
 @numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
-def _analytic_disc_nb(img2, cx, cy, r, k, fill, rim, fa, ra, rf):  # pragma: no cover - jitted
-    H = img2.shape[0]
-    W = img2.shape[1] // 3
+def _analytic_disc_nb(img2, cx, cy, r, k, fill, rim, fa, ra, rf, x_lo, x_hi, y_lo, y_hi):  # pragma: no cover
+    """The formula per pixel, over the pixels of columns [x_lo, x_hi) and rows [y_lo, y_hi) only."""
     ro = r + 0.5
-    x0 = max(int(math.floor(cx - ro)), 0)
-    x1 = min(int(math.ceil(cx + ro)), W)
-    y0 = max(int(math.floor(cy - ro)), 0)
-    y1 = min(int(math.ceil(cy + ro)), H)
+    x0 = max(int(math.floor(cx - ro)), x_lo)
+    x1 = min(int(math.ceil(cx + ro)), x_hi)
+    y0 = max(int(math.floor(cy - ro)), y_lo)
+    y1 = min(int(math.ceil(cy + ro)), y_hi)
     if x0 >= x1 or y0 >= y1:
         return
     ro2 = ro * ro
@@ -209,72 +208,140 @@ def _analytic_disc_nb(img2, cx, cy, r, k, fill, rim, fa, ra, rf):  # pragma: no 
             img2[y, j + 1] = np.uint8(img2[y, j + 1] * b + (f1 + g1 * w) * a + 0.5)
             img2[y, j + 2] = np.uint8(img2[y, j + 2] * b + (f2 + g2 * w) * a + 0.5)
 
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _footprint_nb(cx, cy, r, b, sub_q, side, half):  # pragma: no cover - jitted
+    """Where a disc lands: ``(s, c0, r0, c1, r1)``, its sprite (-1: per pixel, -2: not drawn)
+    and the pixel box [c0, c1) x [r0, r1) it may touch (unclipped)."""
+    if not (r > 0.0) or not (abs(cx) < 1e9) or not (abs(cy) < 1e9):
+        return -2, 0, 0, 0, 0  # also NaN
+    if b < 0:
+        ro = r + 0.5
+        return -1, int(math.floor(cx - ro)), int(math.floor(cy - ro)), int(math.ceil(cx + ro)), \
+            int(math.ceil(cy + ro))
+    ix = int(math.floor(cx))
+    iy = int(math.floor(cy))
+    qx = int((cx - ix) * sub_q + 0.5)
+    qy = int((cy - iy) * sub_q + 0.5)
+    if qx == sub_q:
+        qx = 0
+        ix += 1
+    if qy == sub_q:
+        qy = 0
+        iy += 1
+    s = b + qy * sub_q + qx
+    P = side[s]
+    c0 = ix - half[s]
+    r0 = iy - half[s]
+    return s, c0, r0, c0 + P, r0 + P
+
+
+@numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
+def _disc_nb(img2, i, u, v, rpx, kind, base, sub_q, off, side, half, row_off, span, inv_a, col_a,
+             fill, rim, fa, ra, rf, x_lo, x_hi, y_lo, y_hi):  # pragma: no cover - jitted
+    """Disc ``i`` composited over the pixels of columns [x_lo, x_hi) and rows [y_lo, y_hi)."""
+    s, c0, r0, c1, r1 = _footprint_nb(u[i], v[i], rpx[i], base[i], sub_q, side, half)
+    if s == -2:
+        return
+    if s == -1:
+        _analytic_disc_nb(img2, u[i], v[i], rpx[i], kind[i], fill, rim, fa, ra, rf, x_lo, x_hi, y_lo, y_hi)
+        return
+    P = side[s]
+    j0 = 0 if c0 >= x_lo else x_lo - c0
+    j1 = P if c1 <= x_hi else x_hi - c0
+    k0 = 0 if r0 >= y_lo else y_lo - r0
+    k1 = P if r1 <= y_hi else y_hi - r0
+    if j0 >= j1 or k0 >= k1:
+        return
+    o = off[s]
+    stride = 3 * P
+    ro = row_off[s]
+    for ky in range(k0, k1):
+        lo = span[ro + ky, 0]
+        hi = span[ro + ky, 1]
+        if lo < j0:
+            lo = j0
+        if hi > j1:
+            hi = j1
+        if lo >= hi:
+            continue
+        so = o + ky * stride
+        dst = img2[r0 + ky, 3 * (c0 + lo):3 * (c0 + hi)]
+        ia = inv_a[so + 3 * lo:so + 3 * hi]
+        ca = col_a[so + 3 * lo:so + 3 * hi]
+        for jj in range(dst.shape[0]):
+            dst[jj] = np.uint8(dst[jj] * ia[jj] + ca[jj] + np.float32(0.5))
+
+
 @numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
 def _discs_nb(img2, u, v, rpx, kind, order, base, sub_q, off, side, half, row_off, span,
               inv_a, col_a, fill, rim, fa, ra, rf):  # pragma: no cover - jitted
     H = img2.shape[0]
     W = img2.shape[1] // 3
     for ii in range(order.shape[0]):
+        _disc_nb(img2, order[ii], u, v, rpx, kind, base, sub_q, off, side, half, row_off, span, inv_a, col_a,
+                 fill, rim, fa, ra, rf, 0, W, 0, H)
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _mark_nb(dirty, tile, W, H, c0, r0, c1, r1):  # pragma: no cover - jitted
+    c0, r0, c1, r1 = max(c0, 0), max(r0, 0), min(c1, W), min(r1, H)
+    if c0 < c1 and r0 < r1:
+        for ty in range(r0 // tile, (r1 - 1) // tile + 1):
+            for tx in range(c0 // tile, (c1 - 1) // tile + 1):
+                dirty[ty, tx] = True
+
+
+@numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
+def _redraw_nb(img2, ground2, u, v, rpx, kind, order, base, sub_q, off, side, half, row_off, span,
+               inv_a, col_a, fill, rim, fa, ra, rf, foot, uv, dirty, tile):  # pragma: no cover - jitted
+    """Bring ``img2`` (holding the discs of footprints ``foot``, (n, 5), and centres ``uv``) to
+    the discs at ``u``, ``v``: mark dirty every tile a changed footprint touches (before or
+    after), copy ``ground2`` into the dirty tiles and draw there, in ``order``, every disc
+    overlapping them, clipped to each tile.  Returns the number of dirty tiles."""
+    H = img2.shape[0]
+    W = img2.shape[1] // 3
+    for i in range(u.shape[0]):
+        s, c0, r0, c1, r1 = _footprint_nb(u[i], v[i], rpx[i], base[i], sub_q, side, half)
+        if s == foot[i, 0] and c0 == foot[i, 1] and r0 == foot[i, 2] and (
+                s != -1 or (u[i] == uv[i, 0] and v[i] == uv[i, 1])):
+            continue
+        if foot[i, 0] != -2:
+            _mark_nb(dirty, tile, W, H, foot[i, 1], foot[i, 2], foot[i, 3], foot[i, 4])
+        if s != -2:
+            _mark_nb(dirty, tile, W, H, c0, r0, c1, r1)
+        foot[i, 0], foot[i, 1], foot[i, 2], foot[i, 3], foot[i, 4] = s, c0, r0, c1, r1
+        uv[i, 0], uv[i, 1] = u[i], v[i]
+    n_dirty = 0
+    for ty in range(dirty.shape[0]):
+        for tx in range(dirty.shape[1]):
+            if dirty[ty, tx]:
+                n_dirty += 1
+                y0, y1 = ty * tile, min((ty + 1) * tile, H)
+                x0, x1 = 3 * tx * tile, 3 * min((tx + 1) * tile, W)
+                img2[y0:y1, x0:x1] = ground2[y0:y1, x0:x1]
+    if n_dirty == 0:
+        return 0
+    for ii in range(order.shape[0]):
         i = order[ii]
-        r = rpx[i]
-        cx = u[i]
-        cy = v[i]
-        if not (r > 0.0) or not (abs(cx) < 1e9) or not (abs(cy) < 1e9):
-            continue  # also skips NaN
-        b = base[i]
-        if b < 0:
-            _analytic_disc_nb(img2, cx, cy, r, kind[i], fill, rim, fa, ra, rf)
+        if foot[i, 0] == -2:
             continue
-        ix = int(math.floor(cx))
-        iy = int(math.floor(cy))
-        qx = int((cx - ix) * sub_q + 0.5)
-        qy = int((cy - iy) * sub_q + 0.5)
-        if qx == sub_q:
-            qx = 0
-            ix += 1
-        if qy == sub_q:
-            qy = 0
-            iy += 1
-        s = b + qy * sub_q + qx
-        P = side[s]
-        hw = half[s]
-        c0 = ix - hw
-        r0 = iy - hw
-        j0 = 0 if c0 >= 0 else -c0
-        j1 = P if c0 + P <= W else W - c0
-        k0 = 0 if r0 >= 0 else -r0
-        k1 = P if r0 + P <= H else H - r0
-        if j0 >= j1 or k0 >= k1:
+        c0, r0, c1, r1 = max(foot[i, 1], 0), max(foot[i, 2], 0), min(foot[i, 3], W), min(foot[i, 4], H)
+        if c0 >= c1 or r0 >= r1:
             continue
-        o = off[s]
-        stride = 3 * P
-        ro = row_off[s]
-        for ky in range(k0, k1):
-            lo = span[ro + ky, 0]
-            hi = span[ro + ky, 1]
-            if lo < j0:
-                lo = j0
-            if hi > j1:
-                hi = j1
-            if lo >= hi:
-                continue
-            so = o + ky * stride
-            dst = img2[r0 + ky, 3 * (c0 + lo):3 * (c0 + hi)]
-            ia = inv_a[so + 3 * lo:so + 3 * hi]
-            ca = col_a[so + 3 * lo:so + 3 * hi]
-            for jj in range(dst.shape[0]):
-                dst[jj] = np.uint8(dst[jj] * ia[jj] + ca[jj] + np.float32(0.5))
+        for ty in range(r0 // tile, (r1 - 1) // tile + 1):
+            for tx in range(c0 // tile, (c1 - 1) // tile + 1):
+                if dirty[ty, tx]:
+                    _disc_nb(img2, i, u, v, rpx, kind, base, sub_q, off, side, half, row_off, span, inv_a,
+                             col_a, fill, rim, fa, ra, rf, tx * tile, min((tx + 1) * tile, W), ty * tile,
+                             min((ty + 1) * tile, H))
+    return n_dirty
 
 
-def draw_discs(img, u, v, rpx, kind, order, look: Look, backend: str = "numba") -> None:
-    """Composite discs ``order`` (indices) at pixel coordinates ``u``, ``v`` (float64), radii
-    ``rpx`` px, styles ``look.tables[...][kind]`` over the C-contiguous (H, W, 3) uint8 ``img``."""
+def _plan(rpx, kind, look: Look) -> tuple:
+    """``(rpx_draw, kernel arguments after order)``: each disc's sprite (or -1: per pixel) and the
+    sprite bank and style tables the kernels read; the sprites are drawn at the quantised radius."""
     tab = look.tables
-    if backend == "numpy":
-        disc_reference(img, u, v, rpx, kind, order, tab)
-        return
-    if backend != "numba":
-        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
     bank = _bank(look)
     with np.errstate(invalid="ignore"):
         rq = np.rint(np.nan_to_num(rpx, nan=0.0, posinf=1e9) * RADIUS_Q)
@@ -283,11 +350,67 @@ def draw_discs(img, u, v, rpx, kind, order, look: Look, backend: str = "numba") 
     kk = kind.astype(np.int64)
     bank.ensure(kk[ok], rq[ok])
     base = np.where(ok, bank.lut[kk, rq], -1)
-    rpx_draw = np.where(ok, rq / RADIUS_Q, rpx)  # the sprites are drawn at the quantised radius
-    img2 = img.reshape(img.shape[0], img.shape[1] * 3)
-    _discs_nb(img2, u, v, rpx_draw, kind, order, base, SUB_Q, bank.off, bank.side, bank.half,
-              bank.row_off, bank.span, bank.inv_a, bank.col_a, tab["fill"], tab["rim"], tab["fill_alpha"],
-              tab["rim_alpha"], tab["rim_frac"])
+    rpx_draw = np.where(ok, rq / RADIUS_Q, rpx)
+    return rpx_draw, (base, SUB_Q, bank.off, bank.side, bank.half, bank.row_off, bank.span, bank.inv_a,
+                      bank.col_a, tab["fill"], tab["rim"], tab["fill_alpha"], tab["rim_alpha"], tab["rim_frac"])
+
+
+def draw_discs(img, u, v, rpx, kind, order, look: Look, backend: str = "numba") -> None:
+    """Composite discs ``order`` (indices) at pixel coordinates ``u``, ``v`` (float64), radii
+    ``rpx`` px, styles ``look.tables[...][kind]`` over the C-contiguous (H, W, 3) uint8 ``img``."""
+    if backend == "numpy":
+        disc_reference(img, u, v, rpx, kind, order, look.tables)
+        return
+    if backend != "numba":
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    rpx_draw, args = _plan(rpx, kind, look)
+    _discs_nb(img.reshape(img.shape[0], img.shape[1] * 3), u, v, rpx_draw, kind, order, *args)
+
+
+class TileRedraw:
+    """Discs drawn frame after frame into one image, redrawn only where they changed.
+
+    The image is cut into ``tile_px`` square tiles; a tile is redrawn (``ground`` copied
+    in, then every disc overlapping it, in ``order``, clipped to it) when a disc's
+    footprint (sprite and pixel offset, or centre for per-pixel discs) touching it
+    changed, appeared or vanished, or when :meth:`touch` marked it.  Every pixel sees
+    the same composite operations as a full redraw, so the image equals
+    :func:`draw_discs` over ``ground`` exactly.  ``dirty`` holds the tiles redrawn by
+    the last :meth:`draw`.
+    """
+
+    def __init__(self, ground: np.ndarray, rpx, kind, order, look: Look, tile_px: int = 16) -> None:
+        if not (ground.ndim == 3 and ground.shape[2] == 3 and ground.dtype == np.uint8):
+            raise ValueError(f"ground must be a uint8 (H, W, 3) image, got {ground.dtype} {ground.shape}")
+        if int(tile_px) < 1:
+            raise ValueError(f"tile_px must be >= 1, got {tile_px!r}")
+        self.tile = int(tile_px)
+        H, W = ground.shape[:2]
+        self.ground = np.ascontiguousarray(ground)
+        self.img = self.ground.copy()
+        self.kind = np.ascontiguousarray(kind, dtype=np.uint8)
+        self.order = np.ascontiguousarray(order, dtype=np.int64)
+        self.rpx, self._args = _plan(np.asarray(rpx, np.float64), self.kind, look)
+        n = self.kind.shape[0]
+        self.foot = np.full((n, 5), -2, np.int64)
+        self.uv = np.zeros((n, 2), np.float64)
+        self.dirty = np.ones((-(-H // self.tile), -(-W // self.tile)), np.bool_)
+        self._pending = self.dirty.copy()
+
+    def touch(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        """Have the next :meth:`draw` redraw rows [r0, r1) x columns [c0, c1) (e.g. under an overlay)."""
+        H, W = self.img.shape[:2]
+        _mark_nb(self._pending, self.tile, W, H, int(c0), int(r0), int(c1), int(r1))
+
+    def draw(self, u, v) -> np.ndarray:
+        """The image with the discs at pixel coordinates ``u``, ``v`` (float64); returns it (owned)."""
+        self.dirty[...] = self._pending
+        self._pending[...] = False
+        H, W = self.img.shape[:2]
+        _redraw_nb(self.img.reshape(H, W * 3), self.ground.reshape(H, W * 3), np.ascontiguousarray(u, np.float64),
+                   np.ascontiguousarray(v, np.float64), self.rpx, self.kind, self.order, *self._args, self.foot,
+                   self.uv, self.dirty, self.tile)
+        return self.img
 
 
 def draw_solid_disc(img, u: float, v: float, r: float, rgb) -> None:
@@ -296,4 +419,5 @@ def draw_solid_disc(img, u: float, v: float, r: float, rgb) -> None:
     c = np.asarray(rgb, np.float32).reshape(1, 3)
     one = np.ones(1, np.float32)
     img2 = img.reshape(img.shape[0], img.shape[1] * 3)
-    _analytic_disc_nb(img2, float(u), float(v), float(r), 0, c, c, one, one, np.zeros(1, np.float32))
+    _analytic_disc_nb(img2, float(u), float(v), float(r), 0, c, c, one, one, np.zeros(1, np.float32),
+                      0, img.shape[1], 0, img.shape[0])

@@ -18,7 +18,7 @@ import numpy as np
 
 from .camera import default_view
 from .look import DEFAULT_LOOK, Look
-from .raster import render_frame
+from .raster import FixedFrames, render_frame
 from .record import as_record
 from .text import draw_overlay
 from .view import View, view_at
@@ -27,24 +27,32 @@ __all__ = ["diff_step", "difference_accumulate", "normalise_montage", "montage_i
            "snapshot_strip", "save_png"]
 
 
-@numba.njit(cache=True, nogil=True)
-def _diff_step_nb(img, prev, acc, first, thr):  # pragma: no cover - jitted
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _diff_step_nb(img, prev, acc, first, thr, dirty, tile):  # pragma: no cover - jitted
     H, W = acc.shape
-    for r in range(H):
-        for c in range(W):
-            g = np.float32((np.uint32(img[r, c, 0]) * 77 + np.uint32(img[r, c, 1]) * 150
-                            + np.uint32(img[r, c, 2]) * 29) >> 8)
-            if not first:
-                d = abs(g - prev[r, c])
-                if d >= thr:
-                    acc[r, c] += d
-            prev[r, c] = g
+    for ty in range(dirty.shape[0]):
+        for tx in range(dirty.shape[1]):
+            if not dirty[ty, tx]:
+                continue
+            for r in range(ty * tile, min((ty + 1) * tile, H)):
+                for c in range(tx * tile, min((tx + 1) * tile, W)):
+                    g = np.float32((np.uint32(img[r, c, 0]) * 77 + np.uint32(img[r, c, 1]) * 150
+                                    + np.uint32(img[r, c, 2]) * 29) >> 8)
+                    if not first:
+                        d = abs(g - prev[r, c])
+                        if d >= thr:
+                            acc[r, c] += d
+                    prev[r, c] = g
 
 
-def diff_step(img: np.ndarray, prev: np.ndarray, acc: np.ndarray, first: bool, threshold: float = 0.0) -> None:
+def diff_step(img: np.ndarray, prev: np.ndarray, acc: np.ndarray, first: bool, threshold: float = 0.0,
+              dirty: np.ndarray | None = None, tile_px: int = 0) -> None:
     """One frame of the montage: ``acc += |g - prev|`` where that is ``>= threshold`` (not
-    for the ``first`` frame), then ``prev = g``; ``img`` (H, W, 3) uint8, ``prev``/``acc`` (H, W) float32."""
-    _diff_step_nb(img, prev, acc, bool(first), np.float32(threshold))
+    for the ``first`` frame), then ``prev = g``; ``img`` (H, W, 3) uint8, ``prev``/``acc`` (H, W) float32.
+    ``dirty``: only the ``tile_px`` square tiles marked there (the others are unchanged since the last frame)."""
+    if dirty is None or first:
+        dirty, tile_px = np.ones((1, 1), np.bool_), max(acc.shape)
+    _diff_step_nb(img, prev, acc, bool(first), np.float32(threshold), dirty, int(tile_px))
 
 
 def _fixed_view(rec, view) -> View:
@@ -76,11 +84,10 @@ def difference_accumulate(
         raise ValueError(f"capture_every must be >= 1, got {capture_every}")
     acc = np.zeros((vw.height_px, vw.width_px), np.float32)
     prev = np.zeros_like(acc)
-    buf = np.empty(vw.shape, np.uint8)
+    frames = FixedFrames(rec, vw, look)
     stop = rec.n_frames if stop is None else min(int(stop), rec.n_frames)
     for k, i in enumerate(range(int(start), stop, step)):
-        render_frame(rec, i, vw, look, markers=False, overlay=False, out=buf)
-        diff_step(buf, prev, acc, k == 0, threshold)
+        diff_step(frames.frame(i), prev, acc, k == 0, threshold, frames.dirty, frames.tile_px)
     return acc
 
 

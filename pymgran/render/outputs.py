@@ -25,7 +25,7 @@ from ..states import States, load_states
 from .camera import DEFAULT_PX_PER_MM, follow_views, impact_view, intruder_positions, snapshot_view
 from .look import DEFAULT_LOOK, Look
 from .montage import diff_step, difference_accumulate, montage_image, save_png, snapshot_strip
-from .raster import render_frame
+from .raster import FixedFrames, render_frame
 from .record import as_record
 from .text import draw_overlay
 from .view import view_at
@@ -186,14 +186,19 @@ def render_outputs(record, *, video=None, montage=None, snapshots=None,
         def frames():
             buf = np.empty(vw0.shape, np.uint8)
             prev = np.zeros(vw0.shape[:2], np.float32)
+            still = FixedFrames(rec, fixed, look) if opt.view == "fixed" else None
             for i in range(0, rec.n_frames, int(opt.every)):
                 t0 = time.perf_counter()
                 if clock["yield_at"] is not None:
                     clock["encode"] += t0 - clock["yield_at"]
                 vw = view_at(views, i)
-                render_frame(rec, i, vw, look, markers=False, overlay=False, out=buf)
-                if acc is not None:  # the study's frame subtraction, on the bare frame
-                    diff_step(buf, prev, acc, i == 0, opt.montage_threshold)
+                if still is not None:  # redrawn where beads moved only; equal to render_frame's
+                    bare = still.frame(i)
+                    if acc is not None:  # the study's frame subtraction, on the bare frame
+                        diff_step(bare, prev, acc, i == 0, opt.montage_threshold, still.dirty, still.tile_px)
+                    np.copyto(buf, bare)
+                else:
+                    render_frame(rec, i, vw, look, markers=False, overlay=False, out=buf)
                 if opt.overlay or opt.markers:
                     mk = rec.markers_at(i) if (opt.markers and rec.markers) else None
                     draw_overlay(buf, vw, rec.t[i] if opt.overlay else None, mk, look, scalebar=opt.overlay)

@@ -12,13 +12,13 @@ import numpy as np
 
 from .camera import default_view
 from .cells import draw_cell, paint
-from .discs import draw_discs
+from .discs import TileRedraw, draw_discs
 from .look import DEFAULT_LOOK, Look
 from .record import as_record
 from .text import draw_overlay
 from .view import View, view_at
 
-__all__ = ["rasterize", "render_frame"]
+__all__ = ["rasterize", "render_frame", "FixedFrames", "bead_px", "layer_order"]
 
 
 def rasterize(
@@ -70,9 +70,7 @@ def rasterize(
         if out.shape != (H, W, 3) or out.dtype != np.uint8 or not out.flags.c_contiguous:
             raise ValueError(f"out must be a C-contiguous uint8 array of shape {(H, W, 3)}")
     if clear:
-        paint(out, look.background)
-        if cell is not None or surface_y is not None:
-            draw_cell(out, view, cell, surface_y, look)
+        _paint_ground(out, view, look, cell, surface_y)
 
     pos = np.asarray(pos)
     if pos.ndim != 2 or pos.shape[1] != 2:
@@ -88,23 +86,76 @@ def rasterize(
     kind = np.asarray(kind)
     if kind.shape != (n,):
         raise ValueError(f"kind must have shape ({n},), got {kind.shape}")
+    kind = _styled_kinds(kind, look)
+
+    u, v = bead_px(pos, view)
+    draw_discs(out, u, v, radius * view.px_per_m, kind, layer_order(kind, look), look, backend)
+    return out
+
+
+def bead_px(pos, view: View) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel coordinates (float64 columns ``u``, rows ``v``) of (n, 2) positions in metres."""
+    s = view.px_per_m
+    return ((pos[:, 0].astype(np.float64) - view.x0_m) * s,
+            (view.y0_m + view.height_m - pos[:, 1].astype(np.float64)) * s)
+
+
+def layer_order(kind: np.ndarray, look: Look) -> np.ndarray:
+    """Drawing order: by layer (bed first), record order within a layer."""
+    layer = look.tables["layer"][kind]
+    if layer.min() == layer.max():
+        return np.arange(kind.shape[0], dtype=np.int64)
+    return np.argsort(layer, kind="stable").astype(np.int64, copy=False)
+
+
+def _styled_kinds(kind: np.ndarray, look: Look) -> np.ndarray:
+    """``kind`` as uint8, checked to have a style in ``look``."""
     tab = look.tables
     if kind.min() < 0 or int(kind.max()) >= len(tab["defined"]) or not tab["defined"][kind].all():
         bad = sorted(set(np.unique(kind).tolist()) - set(look.styles))
         raise ValueError(f"kind codes {bad} have no style in the look")
-    kind = np.ascontiguousarray(kind, dtype=np.uint8)
+    return np.ascontiguousarray(kind, dtype=np.uint8)
 
-    s = view.px_per_m
-    u = (pos[:, 0].astype(np.float64) - view.x0_m) * s
-    v = (view.y0_m + view.height_m - pos[:, 1].astype(np.float64)) * s
-    rpx = radius * s
-    layer = tab["layer"][kind]
-    if layer.min() == layer.max():
-        order = np.arange(n, dtype=np.int64)
-    else:
-        order = np.argsort(layer, kind="stable").astype(np.int64, copy=False)
-    draw_discs(out, u, v, rpx, kind, order, look, backend)
+
+def _paint_ground(out, view: View, look: Look, cell, surface_y) -> np.ndarray:
+    """The image behind the beads: background, and the cell if given."""
+    paint(out, look.background)
+    if cell is not None or surface_y is not None:
+        draw_cell(out, view, cell, surface_y, look)
     return out
+
+
+class FixedFrames:
+    """Bare frames (cell and beads, no overlay) of one record in one fixed view, each drawn
+    over the last, redrawn only in the tiles where a bead moved (:class:`~.discs.TileRedraw`):
+    every frame equals :func:`rasterize` of it exactly.  ``dirty`` (tiles of ``tile_px``)
+    holds where the last :meth:`frame` redrew."""
+
+    def __init__(self, record, view: View, look: Look | None = None, *, tile_px: int = 16) -> None:
+        self.rec = as_record(record)
+        self.look = DEFAULT_LOOK if look is None else look
+        self.view = view
+        rec = self.rec
+        kind = _styled_kinds(np.asarray(rec.kind), self.look)
+        rpx = np.asarray(rec.radius, np.float64) * view.px_per_m
+        under = _paint_ground(np.empty(view.shape, np.uint8), view, self.look, rec.cell, rec.surface_y)
+        self.redraw = TileRedraw(under, rpx, kind, layer_order(kind, self.look), self.look, tile_px)
+
+    @property
+    def dirty(self) -> np.ndarray:
+        return self.redraw.dirty
+
+    @property
+    def tile_px(self) -> int:
+        return self.redraw.tile
+
+    def frame(self, i: int) -> np.ndarray:
+        """Frame ``i`` (the internal buffer: copy it or draw on it and :meth:`touch` what you drew)."""
+        return self.redraw.draw(*bead_px(self.rec.pos[i], self.view))
+
+    def touch(self, r0: int, r1: int, c0: int, c1: int) -> None:
+        """Rows [r0, r1) x columns [c0, c1) were drawn over: redraw them next frame."""
+        self.redraw.touch(r0, r1, c0, c1)
 
 
 def render_frame(
