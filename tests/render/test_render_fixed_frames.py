@@ -35,7 +35,7 @@ def scene(n_frames=40, seed=2):
     s = np.arange(n_frames) / (n_frames - 1)
     for k in range(3):  # the rod, falling and drifting
         pos[:, nb + k] = np.column_stack([0.03 + 0.01 * s, 0.07 - k * d - 0.04 * s ** 2])
-    pos[:, nb + 3] = np.column_stack([0.06 - 0.01 * s, 0.05 + 0.0 * s])  # large disc, drawn per pixel
+    pos[:, nb + 3] = np.column_stack([0.06 + 0.0 * s, 0.05 - 0.002 * s])  # large, per pixel; 1/8 px a frame
     pos[:, nb + 4] = np.column_stack([0.075 + 0.02 * s, 0.045 + 0.0 * s])  # leaves the view on the right
     pos[10:15, 7] = np.nan  # a bed bead vanishes for 5 frames
     kind = np.zeros(n, np.uint8)
