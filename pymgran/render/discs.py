@@ -210,77 +210,91 @@ def _analytic_disc_nb(img2, cx, cy, r, k, fill, rim, fa, ra, rf, x_lo, x_hi, y_l
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
-def _footprint_nb(cx, cy, r, b, sub_q, side, half):  # pragma: no cover - jitted
-    """Where a disc lands: ``(s, c0, r0, c1, r1)``, its sprite (-1: per pixel, -2: not drawn)
-    and the pixel box [c0, c1) x [r0, r1) it may touch (unclipped)."""
-    if not (r > 0.0) or not (abs(cx) < 1e9) or not (abs(cy) < 1e9):
-        return -2, 0, 0, 0, 0  # also NaN
-    if b < 0:
-        ro = r + 0.5
-        return -1, int(math.floor(cx - ro)), int(math.floor(cy - ro)), int(math.ceil(cx + ro)), \
-            int(math.ceil(cy + ro))
-    ix = int(math.floor(cx))
-    iy = int(math.floor(cy))
-    qx = int((cx - ix) * sub_q + 0.5)
-    qy = int((cy - iy) * sub_q + 0.5)
-    if qx == sub_q:
-        qx = 0
-        ix += 1
-    if qy == sub_q:
-        qy = 0
-        iy += 1
-    s = b + qy * sub_q + qx
-    P = side[s]
-    c0 = ix - half[s]
-    r0 = iy - half[s]
-    return s, c0, r0, c0 + P, r0 + P
-
-
-@numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
-def _disc_nb(img2, i, u, v, rpx, kind, base, sub_q, off, side, half, row_off, span, inv_a, col_a,
-             fill, rim, fa, ra, rf, x_lo, x_hi, y_lo, y_hi):  # pragma: no cover - jitted
-    """Disc ``i`` composited over the pixels of columns [x_lo, x_hi) and rows [y_lo, y_hi)."""
-    s, c0, r0, c1, r1 = _footprint_nb(u[i], v[i], rpx[i], base[i], sub_q, side, half)
-    if s == -2:
-        return
-    if s == -1:
-        _analytic_disc_nb(img2, u[i], v[i], rpx[i], kind[i], fill, rim, fa, ra, rf, x_lo, x_hi, y_lo, y_hi)
-        return
-    P = side[s]
-    j0 = 0 if c0 >= x_lo else x_lo - c0
-    j1 = P if c1 <= x_hi else x_hi - c0
-    k0 = 0 if r0 >= y_lo else y_lo - r0
-    k1 = P if r1 <= y_hi else y_hi - r0
-    if j0 >= j1 or k0 >= k1:
-        return
-    o = off[s]
-    stride = 3 * P
-    ro = row_off[s]
-    for ky in range(k0, k1):
-        lo = span[ro + ky, 0]
-        hi = span[ro + ky, 1]
-        if lo < j0:
-            lo = j0
-        if hi > j1:
-            hi = j1
-        if lo >= hi:
+def _footprints_nb(u, v, rpx, base, sub_q, side, half, foot):  # pragma: no cover - jitted
+    """Where each disc lands: ``foot[i] = (s, c0, r0, c1, r1)``, its sprite (-1: per pixel,
+    -2: not drawn) and the pixel box [c0, c1) x [r0, r1) it may touch (unclipped)."""
+    for i in range(u.shape[0]):
+        cx, cy, r = u[i], v[i], rpx[i]
+        if not (r > 0.0) or not (abs(cx) < 1e9) or not (abs(cy) < 1e9):  # also NaN
+            foot[i, 0], foot[i, 1], foot[i, 2], foot[i, 3], foot[i, 4] = -2, 0, 0, 0, 0
             continue
-        so = o + ky * stride
-        dst = img2[r0 + ky, 3 * (c0 + lo):3 * (c0 + hi)]
-        ia = inv_a[so + 3 * lo:so + 3 * hi]
-        ca = col_a[so + 3 * lo:so + 3 * hi]
-        for jj in range(dst.shape[0]):
-            dst[jj] = np.uint8(dst[jj] * ia[jj] + ca[jj] + np.float32(0.5))
+        if base[i] < 0:
+            ro = r + 0.5
+            foot[i, 0], foot[i, 1], foot[i, 2] = -1, int(math.floor(cx - ro)), int(math.floor(cy - ro))
+            foot[i, 3], foot[i, 4] = int(math.ceil(cx + ro)), int(math.ceil(cy + ro))
+            continue
+        ix = int(math.floor(cx))
+        iy = int(math.floor(cy))
+        qx = int((cx - ix) * sub_q + 0.5)
+        qy = int((cy - iy) * sub_q + 0.5)
+        if qx == sub_q:
+            qx = 0
+            ix += 1
+        if qy == sub_q:
+            qy = 0
+            iy += 1
+        sp = base[i] + qy * sub_q + qx
+        P = side[sp]
+        foot[i, 0], foot[i, 1], foot[i, 2] = sp, ix - half[sp], iy - half[sp]
+        foot[i, 3], foot[i, 4] = ix - half[sp] + P, iy - half[sp] + P
 
 
 @numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
-def _discs_nb(img2, u, v, rpx, kind, order, base, sub_q, off, side, half, row_off, span,
-              inv_a, col_a, fill, rim, fa, ra, rf):  # pragma: no cover - jitted
+def _draw_nb(img2, foot, u, v, rpx, kind, order, off, side, row_off, span, inv_a, col_a,
+             fill, rim, fa, ra, rf, dirty, tile):  # pragma: no cover - jitted
+    """Composite the discs ``order`` at footprints ``foot`` over the tiles (``tile`` px
+    square) marked in ``dirty``, each clipped to each tile: blitted from its sprite, or
+    shaded per pixel by the formula (sprite -1).  One tile over the image draws it all."""
     H = img2.shape[0]
     W = img2.shape[1] // 3
     for ii in range(order.shape[0]):
-        _disc_nb(img2, order[ii], u, v, rpx, kind, base, sub_q, off, side, half, row_off, span, inv_a, col_a,
-                 fill, rim, fa, ra, rf, 0, W, 0, H)
+        i = order[ii]
+        s = foot[i, 0]
+        if s == -2:
+            continue
+        c0, r0 = foot[i, 1], foot[i, 2]
+        bx0, by0, bx1, by1 = max(c0, 0), max(r0, 0), min(foot[i, 3], W), min(foot[i, 4], H)
+        if bx0 >= bx1 or by0 >= by1:
+            continue
+        for ty in range(by0 // tile, (by1 - 1) // tile + 1):
+            tx, tx_end = bx0 // tile, (bx1 - 1) // tile
+            while tx <= tx_end:  # each run of dirty tiles in this row of tiles is one clip
+                if not dirty[ty, tx]:
+                    tx += 1
+                    continue
+                t0 = tx
+                while tx < tx_end and dirty[ty, tx + 1]:
+                    tx += 1
+                x_lo, x_hi = t0 * tile, min((tx + 1) * tile, W)
+                y_lo, y_hi = ty * tile, min((ty + 1) * tile, H)
+                tx += 1
+                if s == -1:
+                    _analytic_disc_nb(img2, u[i], v[i], rpx[i], kind[i], fill, rim, fa, ra, rf,
+                                      x_lo, x_hi, y_lo, y_hi)
+                    continue
+                P = side[s]
+                j0 = 0 if c0 >= x_lo else x_lo - c0
+                j1 = P if c0 + P <= x_hi else x_hi - c0
+                k0 = 0 if r0 >= y_lo else y_lo - r0
+                k1 = P if r0 + P <= y_hi else y_hi - r0
+                o = off[s]
+                stride = 3 * P
+                ro = row_off[s]
+                for ky in range(k0, k1):
+                    lo = span[ro + ky, 0]
+                    hi = span[ro + ky, 1]
+                    if lo < j0:
+                        lo = j0
+                    if hi > j1:
+                        hi = j1
+                    if lo >= hi:
+                        continue
+                    so = o + ky * stride
+                    dst = img2[r0 + ky, 3 * (c0 + lo):3 * (c0 + hi)]
+                    ia = inv_a[so + 3 * lo:so + 3 * hi]
+                    ca = col_a[so + 3 * lo:so + 3 * hi]
+                    for jj in range(dst.shape[0]):
+                        dst[jj] = np.uint8(dst[jj] * ia[jj] + ca[jj] + np.float32(0.5))
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
@@ -292,56 +306,46 @@ def _mark_nb(dirty, tile, W, H, c0, r0, c1, r1):  # pragma: no cover - jitted
                 dirty[ty, tx] = True
 
 
-@numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
-def _redraw_nb(img2, ground2, u, v, rpx, kind, order, base, sub_q, off, side, half, row_off, span,
-               inv_a, col_a, fill, rim, fa, ra, rf, foot, uv, dirty, tile):  # pragma: no cover - jitted
-    """Bring ``img2`` (holding the discs of footprints ``foot``, (n, 5), and centres ``uv``) to
-    the discs at ``u``, ``v``: mark dirty every tile a changed footprint touches (before or
-    after), copy ``ground2`` into the dirty tiles and draw there, in ``order``, every disc
-    overlapping them, clipped to each tile.  Returns the number of dirty tiles."""
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _changed_nb(img2, ground2, foot, new, uv, u, v, dirty, tile):  # pragma: no cover - jitted
+    """Mark dirty every tile a changed footprint touches (``foot``, centres ``uv``: what
+    ``img2`` holds; ``new``: at ``u``, ``v``; per-pixel discs compare centres), take the
+    new ones into ``foot``/``uv``, and copy ``ground2`` into the dirty tiles.  Returns their count."""
     H = img2.shape[0]
     W = img2.shape[1] // 3
-    for i in range(u.shape[0]):
-        s, c0, r0, c1, r1 = _footprint_nb(u[i], v[i], rpx[i], base[i], sub_q, side, half)
-        if s == foot[i, 0] and c0 == foot[i, 1] and r0 == foot[i, 2] and (
+    for i in range(foot.shape[0]):
+        s = new[i, 0]
+        if s == foot[i, 0] and new[i, 1] == foot[i, 1] and new[i, 2] == foot[i, 2] and (
                 s != -1 or (u[i] == uv[i, 0] and v[i] == uv[i, 1])):
             continue
         if foot[i, 0] != -2:
             _mark_nb(dirty, tile, W, H, foot[i, 1], foot[i, 2], foot[i, 3], foot[i, 4])
         if s != -2:
-            _mark_nb(dirty, tile, W, H, c0, r0, c1, r1)
-        foot[i, 0], foot[i, 1], foot[i, 2], foot[i, 3], foot[i, 4] = s, c0, r0, c1, r1
+            _mark_nb(dirty, tile, W, H, new[i, 1], new[i, 2], new[i, 3], new[i, 4])
+        for k in range(5):
+            foot[i, k] = new[i, k]
         uv[i, 0], uv[i, 1] = u[i], v[i]
     n_dirty = 0
     for ty in range(dirty.shape[0]):
-        for tx in range(dirty.shape[1]):
-            if dirty[ty, tx]:
-                n_dirty += 1
-                y0, y1 = ty * tile, min((ty + 1) * tile, H)
-                x0, x1 = 3 * tx * tile, 3 * min((tx + 1) * tile, W)
-                img2[y0:y1, x0:x1] = ground2[y0:y1, x0:x1]
-    if n_dirty == 0:
-        return 0
-    for ii in range(order.shape[0]):
-        i = order[ii]
-        if foot[i, 0] == -2:
-            continue
-        c0, r0, c1, r1 = max(foot[i, 1], 0), max(foot[i, 2], 0), min(foot[i, 3], W), min(foot[i, 4], H)
-        if c0 >= c1 or r0 >= r1:
-            continue
-        for ty in range(r0 // tile, (r1 - 1) // tile + 1):
-            for tx in range(c0 // tile, (c1 - 1) // tile + 1):
-                if dirty[ty, tx]:
-                    _disc_nb(img2, i, u, v, rpx, kind, base, sub_q, off, side, half, row_off, span, inv_a,
-                             col_a, fill, rim, fa, ra, rf, tx * tile, min((tx + 1) * tile, W), ty * tile,
-                             min((ty + 1) * tile, H))
+        tx = 0
+        while tx < dirty.shape[1]:  # each run of dirty tiles, row by row
+            if not dirty[ty, tx]:
+                tx += 1
+                continue
+            t0 = tx
+            while tx + 1 < dirty.shape[1] and dirty[ty, tx + 1]:
+                tx += 1
+            n_dirty += tx + 1 - t0
+            x0, x1 = 3 * t0 * tile, 3 * min((tx + 1) * tile, W)
+            for y in range(ty * tile, min((ty + 1) * tile, H)):
+                img2[y, x0:x1] = ground2[y, x0:x1]
+            tx += 1
     return n_dirty
 
 
 def _plan(rpx, kind, look: Look) -> tuple:
-    """``(rpx_draw, kernel arguments after order)``: each disc's sprite (or -1: per pixel) and the
-    sprite bank and style tables the kernels read; the sprites are drawn at the quantised radius."""
-    tab = look.tables
+    """``(rpx_draw, base, bank)``: each disc's first sprite (-1: shaded per pixel) in the
+    look's sprite bank (grown as needed); sprites are drawn at the quantised radius."""
     bank = _bank(look)
     with np.errstate(invalid="ignore"):
         rq = np.rint(np.nan_to_num(rpx, nan=0.0, posinf=1e9) * RADIUS_Q)
@@ -349,10 +353,13 @@ def _plan(rpx, kind, look: Look) -> tuple:
     rq = np.where(ok, rq, 0).astype(np.int64)
     kk = kind.astype(np.int64)
     bank.ensure(kk[ok], rq[ok])
-    base = np.where(ok, bank.lut[kk, rq], -1)
-    rpx_draw = np.where(ok, rq / RADIUS_Q, rpx)
-    return rpx_draw, (base, SUB_Q, bank.off, bank.side, bank.half, bank.row_off, bank.span, bank.inv_a,
-                      bank.col_a, tab["fill"], tab["rim"], tab["fill_alpha"], tab["rim_alpha"], tab["rim_frac"])
+    return np.where(ok, rq / RADIUS_Q, rpx), np.where(ok, bank.lut[kk, rq], -1), bank
+
+
+def _draw(img2, foot, u, v, rpx_draw, kind, order, bank, tab, dirty, tile) -> None:
+    _draw_nb(img2, foot, u, v, rpx_draw, kind, order, bank.off, bank.side, bank.row_off, bank.span,
+             bank.inv_a, bank.col_a, tab["fill"], tab["rim"], tab["fill_alpha"], tab["rim_alpha"],
+             tab["rim_frac"], dirty, tile)
 
 
 def draw_discs(img, u, v, rpx, kind, order, look: Look, backend: str = "numba") -> None:
@@ -363,8 +370,11 @@ def draw_discs(img, u, v, rpx, kind, order, look: Look, backend: str = "numba") 
         return
     if backend != "numba":
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    rpx_draw, args = _plan(rpx, kind, look)
-    _discs_nb(img.reshape(img.shape[0], img.shape[1] * 3), u, v, rpx_draw, kind, order, *args)
+    rpx_draw, base, bank = _plan(rpx, kind, look)
+    foot = np.empty((u.shape[0], 5), np.int64)
+    _footprints_nb(u, v, rpx_draw, base, SUB_Q, bank.side, bank.half, foot)
+    img2 = img.reshape(img.shape[0], img.shape[1] * 3)
+    _draw(img2, foot, u, v, rpx_draw, kind, order, bank, look.tables, np.ones((1, 1), np.bool_), max(img.shape[:2]))
 
 
 class TileRedraw:
@@ -390,9 +400,11 @@ class TileRedraw:
         self.img = self.ground.copy()
         self.kind = np.ascontiguousarray(kind, dtype=np.uint8)
         self.order = np.ascontiguousarray(order, dtype=np.int64)
-        self.rpx, self._args = _plan(np.asarray(rpx, np.float64), self.kind, look)
+        self.tab = look.tables
+        self.rpx, self.base, self.bank = _plan(np.asarray(rpx, np.float64), self.kind, look)
         n = self.kind.shape[0]
         self.foot = np.full((n, 5), -2, np.int64)
+        self._new = np.empty_like(self.foot)
         self.uv = np.zeros((n, 2), np.float64)
         self.dirty = np.ones((-(-H // self.tile), -(-W // self.tile)), np.bool_)
         self._pending = self.dirty.copy()
@@ -404,12 +416,17 @@ class TileRedraw:
 
     def draw(self, u, v) -> np.ndarray:
         """The image with the discs at pixel coordinates ``u``, ``v`` (float64); returns it (owned)."""
+        u = np.ascontiguousarray(u, np.float64)
+        v = np.ascontiguousarray(v, np.float64)
         self.dirty[...] = self._pending
         self._pending[...] = False
         H, W = self.img.shape[:2]
-        _redraw_nb(self.img.reshape(H, W * 3), self.ground.reshape(H, W * 3), np.ascontiguousarray(u, np.float64),
-                   np.ascontiguousarray(v, np.float64), self.rpx, self.kind, self.order, *self._args, self.foot,
-                   self.uv, self.dirty, self.tile)
+        img2 = self.img.reshape(H, W * 3)
+        _footprints_nb(u, v, self.rpx, self.base, SUB_Q, self.bank.side, self.bank.half, self._new)
+        if _changed_nb(img2, self.ground.reshape(H, W * 3), self.foot, self._new, self.uv, u, v, self.dirty,
+                       self.tile):
+            _draw(img2, self.foot, u, v, self.rpx, self.kind, self.order, self.bank, self.tab, self.dirty,
+                  self.tile)
         return self.img
 
 
