@@ -386,7 +386,7 @@ class TileRedraw:
     changed, appeared or vanished, or when :meth:`touch` marked it.  Every pixel sees
     the same composite operations as a full redraw, so the image equals
     :func:`draw_discs` over ``ground`` exactly.  ``dirty`` holds the tiles redrawn by
-    the last :meth:`draw`.
+    the last :meth:`draw`, ``pending`` those marked for the next.
     """
 
     def __init__(self, ground: np.ndarray, rpx, kind, order, look: Look, tile_px: int = 16) -> None:
@@ -407,19 +407,19 @@ class TileRedraw:
         self._new = np.empty_like(self.foot)
         self.uv = np.zeros((n, 2), np.float64)
         self.dirty = np.ones((-(-H // self.tile), -(-W // self.tile)), np.bool_)
-        self._pending = self.dirty.copy()
+        self.pending = self.dirty.copy()
 
     def touch(self, r0: int, r1: int, c0: int, c1: int) -> None:
         """Have the next :meth:`draw` redraw rows [r0, r1) x columns [c0, c1) (e.g. under an overlay)."""
         H, W = self.img.shape[:2]
-        _mark_nb(self._pending, self.tile, W, H, int(c0), int(r0), int(c1), int(r1))
+        _mark_nb(self.pending, self.tile, W, H, int(c0), int(r0), int(c1), int(r1))
 
     def draw(self, u, v) -> np.ndarray:
         """The image with the discs at pixel coordinates ``u``, ``v`` (float64); returns it (owned)."""
         u = np.ascontiguousarray(u, np.float64)
         v = np.ascontiguousarray(v, np.float64)
-        self.dirty[...] = self._pending
-        self._pending[...] = False
+        self.dirty[...] = self.pending
+        self.pending[...] = False
         H, W = self.img.shape[:2]
         img2 = self.img.reshape(H, W * 3)
         _footprints_nb(u, v, self.rpx, self.base, SUB_Q, self.bank.side, self.bank.half, self._new)

@@ -29,7 +29,7 @@ from .raster import FixedFrames, render_frame
 from .record import as_record
 from .text import draw_overlay
 from .view import view_at
-from .video import write_mp4
+from .video import H264Stream, yuv420
 
 __all__ = ["RenderOptions", "RenderReport", "render_outputs", "motion_end_index", "default_snapshot_times",
            "parse_times", "DEFAULT_PRESET", "DEFAULT_CRF", "DEFAULT_PX_PER_MM"]
@@ -87,9 +87,13 @@ class RenderReport:
     montage: str | None = None
     snapshots: str | None = None
     snapshot_times_s: list = field(default_factory=list)
-    raster_s: float = 0.0          # rasterising + overlay (+ montage accumulation), all frames
-    encode_s: float = 0.0          # waiting on the encoder (pipe + ffmpeg), all frames
-    total_s: float = 0.0           # everything, including the montage and snapshot PNGs
+    raster_s: float = 0.0          # drawing, montage step, overlay, yuv conversion, all frames
+    encode_s: float = 0.0          # waiting on the encoder (pipe, ffmpeg's start and last frames)
+    montage_s: float = 0.0         # the montage PNG after the frames (normalising, writing)
+    snapshots_s: float = 0.0       # the snapshot strip (rendering its panels, writing)
+    total_s: float = 0.0           # everything, from reading the record to the last PNG
+    #: per-frame stages summed over the frames, s: bare frame, montage step, overlay, yuv, pipe
+    frame_stages_s: dict = field(default_factory=dict)
 
     @property
     def ms_per_frame(self) -> float:
@@ -162,6 +166,7 @@ def render_outputs(record, *, video=None, montage=None, snapshots=None,
     states file (memory-mapped), or anything ``as_record`` accepts.
     ``video``, ``montage``, ``snapshots``: output paths, or None to skip.
     """
+    wall0 = time.perf_counter()
     opt = RenderOptions() if options is None else options
     look = opt.look
     if isinstance(record, (str, os.PathLike)) and (Path(record).is_dir() or str(record).endswith(".npz")):
@@ -173,53 +178,63 @@ def render_outputs(record, *, video=None, montage=None, snapshots=None,
     if rec.n_frames == 0:
         raise ValueError("the record has no frame")
     rep = RenderReport()
-    wall0 = time.perf_counter()
     fixed = impact_view(rec, opt.px_per_mm) if (video or montage) else None
     acc = None
     if video:
         views = follow_views(rec, opt.px_per_mm) if opt.view == "follow" else fixed
-        want_acc = montage is not None and opt.view == "fixed"
         vw0 = view_at(views, 0)
-        acc = np.zeros((vw0.height_px, vw0.width_px), np.float32) if want_acc else None
-        clock = {"raster": 0.0, "yield_at": None, "encode": 0.0}
-
-        def frames():
-            buf = np.empty(vw0.shape, np.uint8)
-            prev = np.zeros(vw0.shape[:2], np.float32)
-            still = FixedFrames(rec, fixed, look) if opt.view == "fixed" else None
+        H, W = vw0.height_px, vw0.width_px
+        still = FixedFrames(rec, fixed, look) if opt.view == "fixed" else None
+        acc = np.zeros((H, W), np.float32) if (montage is not None and still is not None) else None
+        prev = np.zeros((H, W), np.float32)
+        buf = np.empty(vw0.shape, np.uint8)
+        yuv = np.empty(H * W * 3 // 2, np.uint8)
+        clock = dict.fromkeys(("bare", "montage_step", "overlay", "yuv", "pipe"), 0.0)
+        t_start = time.perf_counter()
+        with H264Stream(video, W, H, opt.fps, crf=opt.crf, preset=opt.preset) as stream:
             for i in range(0, rec.n_frames, int(opt.every)):
                 t0 = time.perf_counter()
-                if clock["yield_at"] is not None:
-                    clock["encode"] += t0 - clock["yield_at"]
                 vw = view_at(views, i)
+                touched = [] if still is not None else None
                 if still is not None:  # redrawn where beads moved only; equal to render_frame's
-                    bare = still.frame(i)
-                    if acc is not None:  # the study's frame subtraction, on the bare frame
-                        diff_step(bare, prev, acc, i == 0, opt.montage_threshold, still.dirty, still.tile_px)
-                    np.copyto(buf, bare)
+                    img = still.frame(i)
                 else:
-                    render_frame(rec, i, vw, look, markers=False, overlay=False, out=buf)
-                if opt.overlay or opt.markers:
-                    mk = rec.markers_at(i) if (opt.markers and rec.markers) else None
-                    draw_overlay(buf, vw, rec.t[i] if opt.overlay else None, mk, look, scalebar=opt.overlay)
+                    img = render_frame(rec, i, vw, look, markers=False, overlay=False, out=buf)
                 t1 = time.perf_counter()
-                clock["raster"] += t1 - t0
-                clock["yield_at"] = t1
-                yield buf
-
-        t_start = time.perf_counter()
-        n = write_mp4(video, frames(), fps=opt.fps, crf=opt.crf, preset=opt.preset)
+                if acc is not None:  # the study's frame subtraction, on the bare frame
+                    diff_step(img, prev, acc, i == 0, opt.montage_threshold, still.dirty, still.tile_px)
+                t2 = time.perf_counter()
+                if opt.overlay or opt.markers:  # drawn into the frame, redrawn under next time
+                    mk = rec.markers_at(i) if (opt.markers and rec.markers) else None
+                    draw_overlay(img, vw, rec.t[i] if opt.overlay else None, mk, look, scalebar=opt.overlay,
+                                 touched=touched)
+                t3 = time.perf_counter()
+                if still is not None:
+                    for rect in touched:
+                        still.touch(*rect)
+                    yuv420(img, yuv, still.changed(), still.tile_px)  # only where this frame differs
+                else:
+                    yuv420(img, yuv)
+                t4 = time.perf_counter()
+                stream.write(yuv)
+                t5 = time.perf_counter()
+                for k, dt in zip(clock, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
+                    clock[k] += dt
         t_total = time.perf_counter() - t_start
-        rep.frames, rep.width_px, rep.height_px = n, vw0.width_px, vw0.height_px
-        rep.raster_s = clock["raster"]
-        rep.encode_s = t_total - clock["raster"]  # the pipe, the last frames' flush, opening ffmpeg
+        rep.frames, rep.width_px, rep.height_px = stream.frames, W, H
+        rep.frame_stages_s = clock
+        rep.raster_s = sum(v for k, v in clock.items() if k != "pipe")
+        rep.encode_s = t_total - rep.raster_s  # the pipe, opening ffmpeg, its last frames at closing
         rep.video = os.fspath(video)
         rep.video_bytes = os.path.getsize(video)
+    t_montage = time.perf_counter()
     if montage:
         if acc is None:
             acc = difference_accumulate(rec, fixed, look, capture_every=int(opt.every),
                                         threshold=opt.montage_threshold)
         rep.montage = save_png(montage, montage_image(acc, fixed, look))
+    t_snap = time.perf_counter()
+    rep.montage_s = t_snap - t_montage
     if snapshots:
         times = list(opt.snapshot_times) if opt.snapshot_times else default_snapshot_times(rec, opt.snapshot_count)
         t_max = float(rec.t[-1])
@@ -232,5 +247,6 @@ def render_outputs(record, *, video=None, montage=None, snapshots=None,
         rep.snapshots = save_png(snapshots, strip)
         rep.snapshot_times_s = [float(rec.t[rec.frame_index(t)]) for t in times]
     rep.total_s = time.perf_counter() - wall0
+    rep.snapshots_s = rep.total_s - (t_snap - wall0)
     return rep
 

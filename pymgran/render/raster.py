@@ -157,6 +157,11 @@ class FixedFrames:
         """Rows [r0, r1) x columns [c0, c1) were drawn over: redraw them next frame."""
         self.redraw.touch(r0, r1, c0, c1)
 
+    def changed(self) -> np.ndarray:
+        """The tiles that differ from the last frame's image, if everything drawn over either
+        was :meth:`touch`-ed: those redrawn and those touched since."""
+        return self.redraw.dirty | self.redraw.pending
+
 
 def render_frame(
     record,

@@ -74,10 +74,11 @@ def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
     return np.asarray(mask, np.float32) / np.float32(255), x0, y0
 
 
-def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 1) -> np.ndarray:
+def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 1, touched=None) -> np.ndarray:
     """Draw ``text`` with its digits' top-left at pixel ``(row, col)`` (clipped); returns ``img``.
 
-    Composited "over": ``out = out (1 - a) + rgb a``, ``a`` Pillow's coverage.
+    Composited "over": ``out = out (1 - a) + rgb a``, ``a`` Pillow's coverage.  ``touched``:
+    a list the drawn rectangle ``(r0, r1, c0, c1)`` is appended to.
     """
     scale = max(1, int(scale))
     alpha, dx, dy = _text_alpha(text, scale)
@@ -87,18 +88,22 @@ def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 
     c0, c1 = max(left, 0), min(left + alpha.shape[1], W)
     if r0 >= r1 or c0 >= c1:
         return img
+    if touched is not None:
+        touched.append((r0, r1, c0, c1))
     a = alpha[r0 - top:r1 - top, c0 - left:c1 - left, None]
     sub = img[r0:r1, c0:c1]
     sub[...] = (sub * (1 - a) + np.asarray(rgb, np.float32) * a + np.float32(0.5)).astype(np.uint8)
     return img
 
 
-def _box(img, r0, r1, c0, c1, rgb) -> None:
+def _box(img, r0, r1, c0, c1, rgb, touched) -> None:
     H, W = img.shape[:2]
     r0, r1 = max(int(r0), 0), min(int(r1), H)
     c0, c1 = max(int(c0), 0), min(int(c1), W)
     if r0 < r1 and c0 < c1:
         paint(img[r0:r1, c0:c1], rgb)
+        if touched is not None:
+            touched.append((r0, r1, c0, c1))
 
 
 def _fmt_ms(t_s: float) -> str:
@@ -134,6 +139,7 @@ def draw_overlay(
     look: Look | None = None,
     *,
     scalebar: bool = True,
+    touched: list | None = None,
 ) -> np.ndarray:
     """Draw the time stamp, the scale bar and markers onto ``img`` in place.
 
@@ -141,7 +147,8 @@ def draw_overlay(
     stamp).  The scale bar (``look.scalebar_m``; shorter if it would not fit)
     goes bottom-left with its length written above it.  ``markers``: name ->
     (x, y) m of this frame, dots coloured by ``look.markers`` with a thin ring;
-    points with NaN are skipped.  Returns ``img``.
+    points with NaN are skipped.  ``touched``: a list every drawn rectangle ``(r0, r1, c0, c1)``
+    (rows, columns; may reach outside the image) is appended to.  Returns ``img``.
     """
     look = DEFAULT_LOOK if look is None else look
     H, W = img.shape[:2]
@@ -154,14 +161,17 @@ def draw_overlay(
             if xy.size != 2 or not np.all(np.isfinite(xy)):
                 continue
             u, v = view.to_px(xy)
+            if touched is not None:
+                ro = rad + 1.2 + 0.5
+                touched.append((math.floor(v - ro), math.ceil(v + ro), math.floor(u - ro), math.ceil(u + ro)))
             draw_solid_disc(img, u, v, rad + 1.2, look.marker_ring)
             draw_solid_disc(img, u, v, rad, look.marker_colour(str(name)))
     if t_s is not None:
         text = _fmt_ms(t_s)
         tw, th = text_size(text, sc)
         if look.text_box is not None:
-            _box(img, m - sc - 1, m + th + sc + 1, m - sc - 1, m + tw + sc + 1, look.text_box)
-        draw_text(img, text, m, m, look.text, sc)
+            _box(img, m - sc - 1, m + th + sc + 1, m - sc - 1, m + tw + sc + 1, look.text_box, touched)
+        draw_text(img, text, m, m, look.text, sc, touched)
     if scalebar:
         L = _scalebar_length(look, view)
         if L > 0:
@@ -173,7 +183,8 @@ def draw_overlay(
             text_row = top_bar - sc * 2 - th
             c0 = m
             if look.text_box is not None:
-                _box(img, text_row - sc - 1, bot + sc + 1, c0 - sc - 1, c0 + max(lpx, tw) + sc + 1, look.text_box)
-            _box(img, top_bar, bot, c0, c0 + lpx, look.text)
-            draw_text(img, label, text_row, c0 + max(0, (lpx - tw) // 2), look.text, sc)
+                _box(img, text_row - sc - 1, bot + sc + 1, c0 - sc - 1, c0 + max(lpx, tw) + sc + 1, look.text_box,
+                     touched)
+            _box(img, top_bar, bot, c0, c0 + lpx, look.text, touched)
+            draw_text(img, label, text_row, c0 + max(0, (lpx - tw) // 2), look.text, sc, touched)
     return img

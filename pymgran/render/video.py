@@ -11,6 +11,7 @@ import os
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 
+import numba
 import numpy as np
 
 from .look import DEFAULT_LOOK, Look
@@ -19,7 +20,67 @@ from .raster import render_frame
 from .record import as_record
 from .view import View, view_at
 
-__all__ = ["write_mp4", "render_video", "iter_frames", "probe", "VideoInfo"]
+__all__ = ["write_mp4", "H264Stream", "yuv420", "render_video", "iter_frames", "probe", "VideoInfo"]
+
+
+def _bt601(weights, scale: float, div: int) -> tuple[int, int, int]:
+    return tuple(int(round(w * scale / 255 * 65536 / div)) for w in weights)
+
+
+#: ITU-R BT.601 limited range ("TV"): Y = 16 + 219 (0.299 R + 0.587 G + 0.114 B) / 255, U and V
+#: 128 + 224 (B - Y') / (1.772 255) and 128 + 224 (R - Y') / (1.402 255), in 16-bit fixed point
+#: (U and V from the sums of 2 x 2 pixels), as ffmpeg's default RGB -> yuv420p conversion
+_KY = _bt601((0.299, 0.587, 0.114), 219, 1)
+_KU = _bt601((-0.168736, -0.331264, 0.5), 224, 4)
+_KV = _bt601((0.5, -0.418688, -0.081312), 224, 4)
+
+
+@numba.njit(cache=True, nogil=True, boundscheck=False)
+def _yuv420_nb(img2, out, tiles, tile, ky0, ky1, ky2, ku0, ku1, ku2, kv0, kv1, kv2):  # pragma: no cover
+    H, W = img2.shape[0], img2.shape[1] // 3
+    cw = W // 2
+    uo = H * W
+    vo = uo + (H // 2) * cw
+    for ty in range(tiles.shape[0]):
+        for tx in range(tiles.shape[1]):
+            if not tiles[ty, tx]:
+                continue
+            c0, c1 = tx * tile, min((tx + 1) * tile, W)
+            for r in range(ty * tile, min((ty + 1) * tile, H)):
+                row = img2[r]
+                o = r * W
+                for c in range(c0, c1):
+                    out[o + c] = np.uint8((1081344 + np.int32(row[3 * c]) * ky0 + np.int32(row[3 * c + 1]) * ky1
+                                           + np.int32(row[3 * c + 2]) * ky2) >> 16)
+            for r in range(ty * tile, min((ty + 1) * tile, H), 2):
+                a = img2[r]
+                b = img2[r + 1]
+                o = (r // 2) * cw
+                for c in range(c0 // 2, c1 // 2):
+                    j = 6 * c
+                    sr = np.int32(a[j]) + np.int32(a[j + 3]) + np.int32(b[j]) + np.int32(b[j + 3])
+                    sg = np.int32(a[j + 1]) + np.int32(a[j + 4]) + np.int32(b[j + 1]) + np.int32(b[j + 4])
+                    sb = np.int32(a[j + 2]) + np.int32(a[j + 5]) + np.int32(b[j + 2]) + np.int32(b[j + 5])
+                    out[uo + o + c] = np.uint8((8421376 + sr * ku0 + sg * ku1 + sb * ku2) >> 16)
+                    out[vo + o + c] = np.uint8((8421376 + sr * kv0 + sg * kv1 + sb * kv2) >> 16)
+
+
+def yuv420(img: np.ndarray, out: np.ndarray | None = None, tiles: np.ndarray | None = None,
+           tile_px: int = 0) -> np.ndarray:
+    """A uint8 (H, W, 3) RGB image (even H and W) as planar yuv420p bytes (flat, H W 3 / 2):
+    BT.601 limited range, chroma the mean of each 2 x 2 block.  With ``tiles`` (a mask of
+    even ``tile_px`` square tiles) only those tiles of ``out`` are brought up to date."""
+    H, W = img.shape[:2]
+    if H % 2 or W % 2:
+        raise ValueError(f"yuv420 needs even sizes, got {H} x {W}")
+    if out is None:
+        out = np.empty(H * W * 3 // 2, np.uint8)
+    if tiles is None:
+        tiles, tile_px = np.ones((1, 1), np.bool_), max(H, W)
+    elif int(tile_px) < 2 or int(tile_px) % 2:
+        raise ValueError(f"tile_px must be even and >= 2, got {tile_px!r}")
+    _yuv420_nb(img.reshape(H, W * 3), out, tiles, int(tile_px), *_KY, *_KU, *_KV)
+    return out
 
 
 def _prepare(frame, odd: str) -> np.ndarray:
@@ -44,6 +105,47 @@ def _prepare(frame, odd: str) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
+class H264Stream:
+    """An H.264 / yuv420p MP4 fed planar yuv420p frames (:func:`yuv420`) through a pipe to the
+    ffmpeg of ``imageio-ffmpeg`` (libx264 at ``crf`` and ``preset``), which encodes while the
+    caller draws the next frame.  ``width_px`` and ``height_px`` must be even."""
+
+    def __init__(self, path, width_px: int, height_px: int, fps: float = 30, *, crf: int = 18,
+                 preset: str = "medium") -> None:
+        import imageio_ffmpeg
+
+        fps = float(fps)
+        if not fps > 0:
+            raise ValueError(f"fps must be > 0, got {fps}")
+        if width_px % 2 or height_px % 2 or width_px < 2 or height_px < 2:
+            raise ValueError(f"width_px and height_px must be even and >= 2, got {width_px} x {height_px}")
+        path = os.fspath(path)
+        os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+        self.size = int(width_px) * int(height_px) * 3 // 2
+        self.frames = 0
+        self._gen = imageio_ffmpeg.write_frames(
+            path, (int(width_px), int(height_px)), pix_fmt_in="yuv420p", pix_fmt_out="yuv420p", fps=fps,
+            quality=None, codec="libx264", macro_block_size=1, ffmpeg_log_level="error",
+            output_params=["-crf", str(int(crf)), "-preset", str(preset)])
+        self._gen.send(None)
+
+    def write(self, yuv: np.ndarray) -> None:
+        """One frame: flat uint8 yuv420p (``width_px height_px 3 / 2`` bytes), written before returning."""
+        if yuv.dtype != np.uint8 or yuv.size != self.size or not yuv.flags.c_contiguous:
+            raise ValueError(f"a frame must be {self.size} contiguous uint8 (yuv420p), got {yuv.dtype} {yuv.shape}")
+        self._gen.send(yuv)
+        self.frames += 1
+
+    def close(self) -> None:
+        self._gen.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def write_mp4(
     path,
     frames: Iterable[np.ndarray],
@@ -60,51 +162,35 @@ def write_mp4(
     (``odd="crop"``).  Grey (H, W) frames are expanded to RGB, an alpha
     channel is dropped.  ``crf`` is x264's constant rate factor (lower =
     better; 18 is visually lossless for these scenes).  Frames are consumed
-    one at a time; nothing is opened until the first frame arrives, and an
-    empty iterable raises ``ValueError``.
+    one at a time (converted by :func:`yuv420`, sent to :class:`H264Stream`);
+    nothing is opened until the first frame arrives, and an empty iterable
+    raises ``ValueError``.
     """
-    import imageio.v2 as iio2
-
     if odd not in ("pad", "crop"):
         raise ValueError(f"odd must be 'pad' or 'crop', got {odd!r}")
-    fps = float(fps)
-    if not fps > 0:
+    if not float(fps) > 0:
         raise ValueError(f"fps must be > 0, got {fps}")
-    path = os.fspath(path)
-    parent = os.path.dirname(os.path.abspath(path))
-    os.makedirs(parent, exist_ok=True)
-    writer = None
+    stream = None
     shape0 = None
-    n = 0
+    buf = None
     try:
         for frame in frames:
             raw_shape = np.shape(frame)
             if shape0 is None:
                 shape0 = raw_shape
             elif raw_shape != shape0:
-                raise ValueError(f"frame {n} has shape {raw_shape}, the first frame had {shape0}")
+                raise ValueError(f"frame {stream.frames} has shape {raw_shape}, the first frame had {shape0}")
             img = _prepare(frame, odd)
-            if writer is None:
-                writer = iio2.get_writer(
-                    path,
-                    format="FFMPEG",
-                    mode="I",
-                    fps=fps,
-                    codec="libx264",
-                    pixelformat="yuv420p",
-                    macro_block_size=1,  # sizes are made even here; no rescaling
-                    quality=None,
-                    ffmpeg_params=["-crf", str(int(crf)), "-preset", str(preset)],
-                    ffmpeg_log_level="error",
-                )
-            writer.append_data(img)
-            n += 1
+            if stream is None:
+                stream = H264Stream(path, img.shape[1], img.shape[0], fps, crf=crf, preset=preset)
+            buf = yuv420(img, buf)
+            stream.write(buf)
     finally:
-        if writer is not None:
-            writer.close()
-    if n == 0:
+        if stream is not None:
+            stream.close()
+    if stream is None:
         raise ValueError("write_mp4 got no frames")
-    return n
+    return stream.frames
 
 
 def iter_frames(

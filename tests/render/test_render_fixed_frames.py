@@ -2,15 +2,20 @@
 
 Each frame drawn over the last, redrawn only in the tiles where a bead moved, must
 equal the straightforward drawing (:func:`rasterize` over a cleared image) pixel for
-pixel, and so must the montage accumulated from it.
+pixel, and so must the montage accumulated from it and the yuv420p frames
+render_outputs sends to the encoder (overlay drawn into the frame, converted only
+where the frame changed).
 """
 
 import numpy as np
 import pytest
 
 from pymgran.render import View, rasterize
-from pymgran.render.montage import diff_step, difference_accumulate
-from pymgran.render.raster import FixedFrames
+from pymgran.render import outputs
+from pymgran.render.camera import impact_view
+from pymgran.render.montage import diff_step, difference_accumulate, montage_image
+from pymgran.render.raster import FixedFrames, render_frame
+from pymgran.render.video import yuv420
 
 VIEW = View(0.0, 0.0, 0.08, 0.064, 200, 160)  # 2.5 px/mm
 
@@ -45,7 +50,8 @@ def scene(n_frames=40, seed=2):
     radius = np.full(n, d / 2)
     radius[nb + 3] = 0.008  # 20 px: over the sprites' 16 px
     rec = dict(t=np.arange(n_frames) * 1e-3, pos=pos.astype(np.float32), radius=radius.astype(np.float32),
-               kind=kind, cell=(0.001, 0.079, 0.001))
+               kind=kind, cell=(0.001, 0.079, 0.001), surface_y=0.04,
+               markers={"tip": pos[:, nb + 2], "centre": pos[:, nb + 1], "tail": pos[:, nb]})
     return rec
 
 
@@ -84,3 +90,61 @@ def test_montage_of_incremental_frames_equals_full_redraws():
     fast = difference_accumulate(rec, VIEW, capture_every=2, threshold=16.0)
     assert acc.max() > 100  # the rod's path
     assert np.array_equal(fast, acc)
+
+
+def test_frames_sent_to_the_encoder_equal_full_redraws(tmp_path, monkeypatch):
+    rec = scene(n_frames=30)
+    sent = []
+    write = outputs.H264Stream.write
+    monkeypatch.setattr(outputs.H264Stream, "write", lambda self, yuv: (sent.append(yuv.copy()), write(self, yuv)))
+    opt = outputs.RenderOptions(px_per_mm=2.5, montage_threshold=16.0)
+    rep = outputs.render_outputs(rec, video=tmp_path / "a.mp4", montage=tmp_path / "m.png", options=opt)
+    view = impact_view(rec, 2.5)
+    assert rep.frames == len(sent) == 30 and (rep.width_px, rep.height_px) == (view.width_px, view.height_px)
+    acc = np.zeros((view.height_px, view.width_px), np.float32)
+    prev = np.zeros_like(acc)
+    for i in range(30):
+        diff_step(render_frame(rec, i, view, markers=False, overlay=False), prev, acc, i == 0, 16.0)
+        full_frame = render_frame(rec, i, view)  # beads, cell, time stamp, scale bar, markers
+        assert np.array_equal(sent[i], yuv420(full_frame)), f"frame {i}"
+    import imageio.v3 as iio
+
+    assert np.array_equal(iio.imread(tmp_path / "m.png")[..., :3], montage_image(acc, view))
+
+
+def test_yuv420_tiles_update_only_the_marked_tiles():
+    rng = np.random.default_rng(5)
+    a = rng.integers(0, 256, (36, 52, 3)).astype(np.uint8)
+    b = a.copy()
+    b[3:9, 20:29] = rng.integers(0, 256, (6, 9, 3))  # inside tile rows 0-1, columns 2-3 of 8 px
+    out = yuv420(a)
+    tiles = np.zeros((5, 7), np.bool_)
+    tiles[0:2, 2:4] = True
+    yuv420(b, out, tiles, 8)
+    assert np.array_equal(out, yuv420(b))
+    with pytest.raises(ValueError, match="even"):
+        yuv420(a[:35])
+
+
+def test_yuv420_is_ffmpegs_conversion_within_a_level_or_two(tmp_path):
+    """BT.601 limited range as ffmpeg converts rgb24 to yuv420p: luma within 1 level; chroma, inside
+    flat blocks (ffmpeg's chroma filter blurs the edges, its fixed point rounds otherwise), within 2."""
+    import subprocess
+
+    import imageio_ffmpeg
+
+    rng = np.random.default_rng(6)
+    img = np.repeat(np.repeat(rng.integers(0, 256, (6, 8, 3)), 8, 0), 8, 1).astype(np.uint8)  # 8 x 8 blocks
+    (tmp_path / "a.rgb").write_bytes(img.tobytes())
+    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+                    "-s", "64x48", "-i", str(tmp_path / "a.rgb"), "-pix_fmt", "yuv420p", "-f", "rawvideo",
+                    str(tmp_path / "a.yuv")], check=True)
+    ref = np.frombuffer((tmp_path / "a.yuv").read_bytes(), np.uint8).astype(int)
+    ours = yuv420(img).astype(int)
+    y = 48 * 64
+    assert np.abs(ours[:y] - ref[:y]).max() <= 1
+    inner = np.zeros((24, 32), bool)  # chroma inside the blocks, away from where ffmpeg's filter blurs
+    for k in (1, 2):
+        inner[k::4, 1::4] = inner[k::4, 2::4] = True
+    for plane in (ours[y:y + 768] - ref[y:y + 768], ours[y + 768:] - ref[y + 768:]):
+        assert np.abs(plane.reshape(24, 32)[inner]).max() <= 2
