@@ -23,7 +23,8 @@ VIEW = View(0.0, 0.0, 0.08, 0.064, 200, 160)  # 2.5 px/mm
 def scene(n_frames=40, seed=2):
     """A bed of 4.7 mm beads (most at rest, some jiggling by a fraction of a pixel, a few
     flowing), a falling rod of 3 steel beads, a large disc drawn per pixel, one bead
-    that vanishes (NaN) for a while and one that leaves the view."""
+    that vanishes (NaN) for a while and one that leaves the view; markers on the rod and
+    one jumping about over the bed."""
     rng = np.random.default_rng(seed)
     d = 0.0047
     xs, ys = np.meshgrid(np.arange(0.002, 0.08, d * 1.02), np.arange(0.002, 0.04, d * 0.9))
@@ -49,9 +50,10 @@ def scene(n_frames=40, seed=2):
     kind[nb + 4] = 3
     radius = np.full(n, d / 2)
     radius[nb + 3] = 0.008  # 20 px: over the sprites' 16 px
+    tip = np.column_stack([rng.uniform(0.005, 0.075, n_frames), rng.uniform(0.045, 0.06, n_frames)])  # jumps
     rec = dict(t=np.arange(n_frames) * 1e-3, pos=pos.astype(np.float32), radius=radius.astype(np.float32),
                kind=kind, cell=(0.001, 0.079, 0.001), surface_y=0.04,
-               markers={"tip": pos[:, nb + 2], "centre": pos[:, nb + 1], "tail": pos[:, nb]})
+               markers={"tip": tip, "centre": pos[:, nb + 1], "tail": pos[:, nb]})
     return rec
 
 
