@@ -8,13 +8,16 @@
 2. ``--run``: a whole run of the default scene (rigid rod N = 15 on the
    0.25 x 0.15 m bed) rendered as ``pymgran run`` does: the cost of frame
    capture per frame (reading the bed and streaming it to states.npz), then
-   MP4 + montage + snapshots from the states file, with the ms per frame of
-   rasterising and of encoding and the MP4 size, for several x264 presets.
+   MP4 + montage + snapshots from the states file: medians over ``--repeats``
+   renders of the ms per frame of rasterising (with its stages where the report
+   has them: bare frame, montage step, overlay, yuv conversion, pipe) and of
+   encoding, the seconds of the montage and snapshot PNGs and the total, and
+   the MP4 size, for several x264 presets.
    ``--run-dir DIR`` renders an existing run folder instead of simulating one
    (the bed comes from the cache, $PYMGRAN_CACHE/beds/).
 
     python scenarios/bench_render.py [--frames 50] [--backend numba|numpy]
-    python scenarios/bench_render.py --run [--run-dir DIR] [--presets medium,veryfast]
+    python scenarios/bench_render.py --run [--run-dir DIR] [--presets veryfast,ultrafast] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -96,21 +99,40 @@ def bench_capture(scene, samples: int = 200) -> dict:
     return {"grains": len(bed), "state_ms": 1e3 * (t1 - t0) / samples, "capture_ms": 1e3 * (t2 - t1) / samples}
 
 
-def bench_run(run_dir: str | None, presets: list[str]) -> None:
+def _stages(states, out: str, preset: str) -> dict:
+    """One render of the three products as ``pymgran run`` does, and one of the snapshots alone;
+    the per-stage seconds (the montage stage derived from the total where the report has none)."""
+    from pymgran.render.outputs import RenderOptions, render_outputs
+
+    opt = RenderOptions(preset=preset)
+    rep = render_outputs(states, video=os.path.join(out, f"{preset}.mp4"), montage=os.path.join(out, "montage.png"),
+                         snapshots=os.path.join(out, "snaps.png"), options=opt)
+    t0 = time.perf_counter()
+    render_outputs(states, snapshots=os.path.join(out, "snaps_only.png"), options=opt)
+    snaps = time.perf_counter() - t0
+    st = {"frames": rep.frames, "size": f"{rep.width_px}x{rep.height_px}", "mp4_mb": rep.video_bytes / 1e6,
+          "raster": rep.raster_s, "encode": rep.encode_s, "snapshots": getattr(rep, "snapshots_s", snaps),
+          "total": rep.total_s}
+    st["montage"] = getattr(rep, "montage_s", rep.total_s - rep.raster_s - rep.encode_s - snaps)
+    for k, v in getattr(rep, "frame_stages_s", {}).items():
+        st["frame." + k] = v
+    return st
+
+
+def bench_run(run_dir: str | None, presets: list[str], repeats: int = 3) -> None:
     import tempfile
 
-    from pymgran.render.outputs import RenderOptions, render_outputs
     from pymgran.states import load_states
     from pymgran.scene import Scene
     from pymgran.simulate import simulate
 
-    scene = Scene()
-    cap = bench_capture(scene)
-    print(f"default scene {scene.name}, {cap['grains']} grains: a state read without the bed "
-          f"{cap['state_ms']:.3f} ms, with the bed + streaming it to states.npz {cap['capture_ms']:.3f} ms "
-          f"-> capture adds {cap['capture_ms'] - cap['state_ms']:.3f} ms per frame")
     tmp = None
     if run_dir is None:
+        scene = Scene()
+        cap = bench_capture(scene)
+        print(f"default scene {scene.name}, {cap['grains']} grains: a state read without the bed "
+              f"{cap['state_ms']:.3f} ms, with the bed + streaming it to states.npz {cap['capture_ms']:.3f} ms "
+              f"-> capture adds {cap['capture_ms'] - cap['state_ms']:.3f} ms per frame")
         tmp = tempfile.TemporaryDirectory()
         run_dir = tmp.name
         res = simulate(scene, run_dir, progress=False, capture_hz=1000.0)
@@ -119,17 +141,19 @@ def bench_run(run_dir: str | None, presets: list[str]) -> None:
               f"({1e3 * res['wall_time_s'] / fr['count']:.2f} ms per captured frame), capture observer "
               f"{1e3 * fr['capture_wall_s'] / fr['count']:.3f} ms/frame")
     states = load_states(run_dir)
-    print(f"states.npz: {states.record.n_frames} frames, {os.path.getsize(states.path) / 1e6:.1f} MB")
+    print(f"states.npz: {states.record.n_frames} frames, {os.path.getsize(states.path) / 1e6:.1f} MB; "
+          f"medians over {repeats} renders (after one warm-up)")
     with tempfile.TemporaryDirectory() as out:
         for preset in presets:
-            rep = render_outputs(states, video=os.path.join(out, f"{preset}.mp4"),
-                                 montage=os.path.join(out, "montage.png"), snapshots=os.path.join(out, "snaps.png"),
-                                 options=RenderOptions(preset=preset))
-            f = rep.frames
-            print(f"  preset {preset:>9}: {rep.width_px}x{rep.height_px}, {f} frames: raster+overlay+montage "
-                  f"{1e3 * rep.raster_s / f:.2f} ms/frame, encode {1e3 * rep.encode_s / f:.2f} ms/frame, "
-                  f"total {rep.ms_per_frame:.2f} ms/frame; MP4 {rep.video_bytes / 1e6:.2f} MB; all three "
-                  f"products {rep.total_s:.2f} s")
+            _stages(states, out, preset)  # warm-up: numba's cache, the sprite bank, the font
+            runs = [_stages(states, out, preset) for _ in range(repeats)]
+            med = {k: float(np.median([r[k] for r in runs])) for k in runs[0] if k not in ("size",)}
+            f = runs[0]["frames"]
+            per = "".join(f", {k[6:]} {1e3 * med[k] / f:.2f}" for k in med if k.startswith("frame."))
+            print(f"  preset {preset:>9}: {runs[0]['size']}, {f} frames; ms/frame: raster {1e3 * med['raster'] / f:.2f}"
+                  f" + encode {1e3 * med['encode'] / f:.2f}" + (f" ({per[2:]})" if per else "")
+                  + f"; montage {med['montage']:.3f} s, snapshots {med['snapshots']:.3f} s, total {med['total']:.2f} s; "
+                  f"MP4 {med['mp4_mb']:.2f} MB")
     if tmp is not None:
         tmp.cleanup()
 
@@ -140,10 +164,11 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", default="numba", choices=["numba", "numpy"])
     ap.add_argument("--run", action="store_true", help="benchmark a whole default run (capture + render + encode)")
     ap.add_argument("--run-dir", help="with --run: render this run folder instead of simulating")
-    ap.add_argument("--presets", default="medium,veryfast", help="with --run: x264 presets to compare")
+    ap.add_argument("--presets", default="veryfast,ultrafast", help="with --run: x264 presets to compare")
+    ap.add_argument("--repeats", type=int, default=3, help="with --run: renders per preset (medians)")
     args = ap.parse_args(argv)
     if args.run or args.run_dir:
-        bench_run(args.run_dir, [p for p in args.presets.split(",") if p])
+        bench_run(args.run_dir, [p for p in args.presets.split(",") if p], args.repeats)
         return 0
     backend = args.backend
     print(f"backend: {backend}; {N_DISCS} discs of {D_M * 1e3:.1f} mm; {W_PX}x{H_PX} px; "

@@ -57,14 +57,31 @@ def _font(scale: int) -> ImageFont.FreeTypeFont:
     return ImageFont.load_default(size=round(TEXT_H * scale * _EM_PER_PX))
 
 
+@lru_cache(maxsize=1024)
+def _step(a: str, b: str, scale: int) -> float:
+    """The pen's advance from character ``a`` to the next, ``b`` (kerning included), px."""
+    font = _font(scale)
+    return font.getlength(a + b) - font.getlength(b)
+
+
+def _pens(text: str, scale: int) -> list[float]:
+    """The pen position of each character of ``text`` and, last, the text's length (px)."""
+    pens = [0.0]
+    for a, b in zip(text, text[1:]):
+        pens.append(pens[-1] + _step(a, b, scale))
+    pens.append(pens[-1] + _font(scale).getlength(text[-1]))
+    return pens
+
+
 @lru_cache(maxsize=256)
 def text_size(text: str, scale: int = 1) -> tuple[int, int]:
     """``(width_px, height_px)`` of ``text`` drawn by :func:`draw_text` (the height: digits)."""
-    return (int(math.ceil(_font(max(1, int(scale))).getlength(text))), TEXT_H * max(1, int(scale)))
+    scale = max(1, int(scale))
+    return (int(math.ceil(_pens(text, scale)[-1])) if text else 0, TEXT_H * scale)
 
 
 @lru_cache(maxsize=256)
-def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
+def _pillow_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
     """Pillow's anti-aliased coverage (h, w) float32 in 0..1 of ``text``, and the offsets
     (left, top) of its box from the start of the baseline."""
     font = _font(scale)
@@ -72,6 +89,26 @@ def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
     mask = Image.new("L", (max(x1 - x0, 1), max(y1 - y0, 1)), 0)
     ImageDraw.Draw(mask).text((-x0, -y0), text, fill=255, font=font, anchor="ls")
     return np.asarray(mask, np.float32) / np.float32(255), x0, y0
+
+
+@lru_cache(maxsize=256)
+def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
+    """:func:`_pillow_alpha` of ``text``, put together from its characters' (each rendered once)
+    at their pen positions where those are whole pixels (the default font's are): the
+    coverage of each pixel the largest of the glyphs', as Pillow composes them."""
+    pens = _pens(text, scale) if text else [0.0]
+    if len(text) < 2 or any(p != int(p) for p in pens):
+        return _pillow_alpha(text, scale)
+    glyphs = [(_pillow_alpha(c, scale), int(p)) for c, p in zip(text, pens)]
+    x0 = min(p + gx for (_, gx, _), p in glyphs)
+    y0 = min(gy for (_, _, gy), _ in glyphs)
+    x1 = max(p + gx + a.shape[1] for (a, gx, _), p in glyphs)
+    y1 = max(gy + a.shape[0] for (a, _, gy), _ in glyphs)
+    out = np.zeros((y1 - y0, x1 - x0), np.float32)
+    for (a, gx, gy), p in glyphs:
+        sub = out[gy - y0:gy - y0 + a.shape[0], p + gx - x0:p + gx - x0 + a.shape[1]]
+        np.maximum(sub, a, out=sub)
+    return out, x0, y0
 
 
 def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 1, touched=None) -> np.ndarray:

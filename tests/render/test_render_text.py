@@ -48,3 +48,20 @@ def test_overlay_stays_in_its_bands(height_px):
     assert changed.size > 0
     assert all(r < top or r >= height_px - bottom for r in changed)
     assert changed.min() < top and changed.max() >= height_px - bottom
+
+
+@pytest.mark.parametrize("scale", [1, 2, 3, 4])
+def test_text_put_together_from_glyphs_is_pillows(scale):
+    """Stamps and labels are composed from glyphs rendered once; the result must be Pillow's
+    own rendering of the whole string, pixel for pixel, and its width Pillow's."""
+    texts = [T._fmt_ms(ms * 1e-3) for ms in list(range(0, 1000, 7)) + [12.5, 3.3, 1999]]
+    texts += [T._fmt_len(m) for m in (0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001)]
+    for text in texts:
+        ref, rx, ry = T._pillow_alpha(text, scale)
+        got, gx, gy = T._text_alpha(text, scale)
+        a = np.zeros((80, 400), np.float32)
+        b = np.zeros_like(a)
+        a[40 + ry:40 + ry + ref.shape[0], 10 + rx:10 + rx + ref.shape[1]] = ref
+        b[40 + gy:40 + gy + got.shape[0], 10 + gx:10 + gx + got.shape[1]] = got
+        assert np.array_equal(a, b), text
+        assert T.text_size(text, scale)[0] == int(np.ceil(T._font(scale).getlength(text))), text
