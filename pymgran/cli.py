@@ -163,7 +163,8 @@ def _add_render_options(p, *, run: bool):
     g.add_argument("--montage-threshold", type=float, default=16.0, metavar="GREY", help="montage: changes "
                    "under this many grey levels between frames are not counted (default: 16; 0: all)")
     g.add_argument("--no-markers", action="store_true", help="no tip / centre / tail markers")
-    g.add_argument("--preset", default=None, help="x264 preset (default: veryfast)")
+    g.add_argument("--preset", default=None,
+                   help="x264 preset (default: ultrafast; veryfast: a file ~3x smaller, ~1.6x the encoding)")
     g.add_argument("--crf", type=int, default=None, help="x264 constant rate factor, lower is better "
                    "(default: 20)")
 

@@ -2,12 +2,16 @@
 
 From a recorded run only (a states file, :mod:`pymgran.states`, or anything
 :func:`~.record.as_record` accepts); ``pymgran run`` and ``pymgran render RUN_DIR``
-both end in :func:`render_outputs`.  One pass over the frames: each is
-rasterised once, the montage's difference taken from the bare frame (fixed view
-only: subtracting frames of a moving window is meaningless), then the overlay is
-drawn and the frame streamed to the encoder (H.264, yuv420p, CRF 20, x264 preset
-``veryfast``), which encodes while the next frame is rasterised.  Views:
-:mod:`.camera`; the snapshot strip uses a fixed window around the intruder's path.
+both end in :func:`render_outputs`.  One pass over the frames: in the fixed view
+each frame is drawn over the last, redrawn only in the tiles where a bead moved
+(:class:`~.raster.FixedFrames`), the montage's difference taken over those tiles
+of the bare frame (fixed view only: subtracting frames of a moving window is
+meaningless), the overlay drawn into the frame (its tiles redrawn next frame),
+the frame converted to yuv420p where it changed and streamed to the encoder
+(H.264, CRF 20, x264 preset ``ultrafast``), which encodes while the next frame
+is drawn.  Every frame sent equals the straightforward drawing
+(tests/render/test_render_fixed_frames.py).  Views: :mod:`.camera`; the snapshot
+strip uses a fixed window around the intruder's path.
 """
 
 from __future__ import annotations
@@ -34,7 +38,7 @@ from .video import H264Stream, yuv420
 __all__ = ["RenderOptions", "RenderReport", "render_outputs", "motion_end_index", "default_snapshot_times",
            "parse_times", "DEFAULT_PRESET", "DEFAULT_CRF", "DEFAULT_PX_PER_MM"]
 
-DEFAULT_PRESET = "veryfast"
+DEFAULT_PRESET = "ultrafast"
 DEFAULT_CRF = 20
 
 

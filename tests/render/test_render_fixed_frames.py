@@ -98,7 +98,8 @@ def test_frames_sent_to_the_encoder_equal_full_redraws(tmp_path, monkeypatch):
     rec = scene(n_frames=30)
     sent = []
     write = outputs.H264Stream.write
-    monkeypatch.setattr(outputs.H264Stream, "write", lambda self, yuv: (sent.append(yuv.copy()), write(self, yuv)))
+    monkeypatch.setattr(outputs.H264Stream, "write",
+                        lambda self, yuv: (sent.append(yuv.copy()), write(self, yuv)))
     opt = outputs.RenderOptions(px_per_mm=2.5, montage_threshold=16.0)
     rep = outputs.render_outputs(rec, video=tmp_path / "a.mp4", montage=tmp_path / "m.png", options=opt)
     view = impact_view(rec, 2.5)
