@@ -150,10 +150,11 @@ def bench_run(run_dir: str | None, presets: list[str], repeats: int = 3) -> None
             med = {k: float(np.median([r[k] for r in runs])) for k in runs[0] if k not in ("size",)}
             f = runs[0]["frames"]
             per = "".join(f", {k[6:]} {1e3 * med[k] / f:.2f}" for k in med if k.startswith("frame."))
-            print(f"  preset {preset:>9}: {runs[0]['size']}, {f} frames; ms/frame: raster {1e3 * med['raster'] / f:.2f}"
-                  f" + encode {1e3 * med['encode'] / f:.2f}" + (f" ({per[2:]})" if per else "")
-                  + f"; montage {med['montage']:.3f} s, snapshots {med['snapshots']:.3f} s, total {med['total']:.2f} s; "
-                  f"MP4 {med['mp4_mb']:.2f} MB")
+            print(f"  preset {preset:>9}: {runs[0]['size']}, {f} frames; ms/frame: raster "
+                  f"{1e3 * med['raster'] / f:.2f} + encode {1e3 * med['encode'] / f:.2f}"
+                  + (f" ({per[2:]})" if per else "")
+                  + f"; montage {med['montage']:.3f} s, snapshots {med['snapshots']:.3f} s, "
+                  f"total {med['total']:.2f} s; MP4 {med['mp4_mb']:.2f} MB")
     if tmp is not None:
         tmp.cleanup()
 
