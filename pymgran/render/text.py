@@ -57,14 +57,31 @@ def _font(scale: int) -> ImageFont.FreeTypeFont:
     return ImageFont.load_default(size=round(TEXT_H * scale * _EM_PER_PX))
 
 
+@lru_cache(maxsize=1024)
+def _step(a: str, b: str, scale: int) -> float:
+    """The pen's advance from character ``a`` to the next, ``b`` (kerning included), px."""
+    font = _font(scale)
+    return font.getlength(a + b) - font.getlength(b)
+
+
+def _pens(text: str, scale: int) -> list[float]:
+    """The pen position of each character of ``text`` and, last, the text's length (px)."""
+    pens = [0.0]
+    for a, b in zip(text, text[1:]):
+        pens.append(pens[-1] + _step(a, b, scale))
+    pens.append(pens[-1] + _font(scale).getlength(text[-1]))
+    return pens
+
+
 @lru_cache(maxsize=256)
 def text_size(text: str, scale: int = 1) -> tuple[int, int]:
     """``(width_px, height_px)`` of ``text`` drawn by :func:`draw_text` (the height: digits)."""
-    return (int(math.ceil(_font(max(1, int(scale))).getlength(text))), TEXT_H * max(1, int(scale)))
+    scale = max(1, int(scale))
+    return (int(math.ceil(_pens(text, scale)[-1])) if text else 0, TEXT_H * scale)
 
 
 @lru_cache(maxsize=256)
-def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
+def _pillow_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
     """Pillow's anti-aliased coverage (h, w) float32 in 0..1 of ``text``, and the offsets
     (left, top) of its box from the start of the baseline."""
     font = _font(scale)
@@ -74,10 +91,31 @@ def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
     return np.asarray(mask, np.float32) / np.float32(255), x0, y0
 
 
-def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 1) -> np.ndarray:
+@lru_cache(maxsize=256)
+def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
+    """:func:`_pillow_alpha` of ``text``, put together from its characters' (each rendered once)
+    at their pen positions where those are whole pixels (the default font's are): the
+    coverage of each pixel the largest of the glyphs', as Pillow composes them."""
+    pens = _pens(text, scale) if text else [0.0]
+    if len(text) < 2 or any(p != int(p) for p in pens):
+        return _pillow_alpha(text, scale)
+    glyphs = [(_pillow_alpha(c, scale), int(p)) for c, p in zip(text, pens)]
+    x0 = min(p + gx for (_, gx, _), p in glyphs)
+    y0 = min(gy for (_, _, gy), _ in glyphs)
+    x1 = max(p + gx + a.shape[1] for (a, gx, _), p in glyphs)
+    y1 = max(gy + a.shape[0] for (a, _, gy), _ in glyphs)
+    out = np.zeros((y1 - y0, x1 - x0), np.float32)
+    for (a, gx, gy), p in glyphs:
+        sub = out[gy - y0:gy - y0 + a.shape[0], p + gx - x0:p + gx - x0 + a.shape[1]]
+        np.maximum(sub, a, out=sub)
+    return out, x0, y0
+
+
+def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 1, touched=None) -> np.ndarray:
     """Draw ``text`` with its digits' top-left at pixel ``(row, col)`` (clipped); returns ``img``.
 
-    Composited "over": ``out = out (1 - a) + rgb a``, ``a`` Pillow's coverage.
+    Composited "over": ``out = out (1 - a) + rgb a``, ``a`` Pillow's coverage.  ``touched``:
+    a list the drawn rectangle ``(r0, r1, c0, c1)`` is appended to.
     """
     scale = max(1, int(scale))
     alpha, dx, dy = _text_alpha(text, scale)
@@ -87,18 +125,22 @@ def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 
     c0, c1 = max(left, 0), min(left + alpha.shape[1], W)
     if r0 >= r1 or c0 >= c1:
         return img
+    if touched is not None:
+        touched.append((r0, r1, c0, c1))
     a = alpha[r0 - top:r1 - top, c0 - left:c1 - left, None]
     sub = img[r0:r1, c0:c1]
     sub[...] = (sub * (1 - a) + np.asarray(rgb, np.float32) * a + np.float32(0.5)).astype(np.uint8)
     return img
 
 
-def _box(img, r0, r1, c0, c1, rgb) -> None:
+def _box(img, r0, r1, c0, c1, rgb, touched) -> None:
     H, W = img.shape[:2]
     r0, r1 = max(int(r0), 0), min(int(r1), H)
     c0, c1 = max(int(c0), 0), min(int(c1), W)
     if r0 < r1 and c0 < c1:
         paint(img[r0:r1, c0:c1], rgb)
+        if touched is not None:
+            touched.append((r0, r1, c0, c1))
 
 
 def _fmt_ms(t_s: float) -> str:
@@ -134,6 +176,7 @@ def draw_overlay(
     look: Look | None = None,
     *,
     scalebar: bool = True,
+    touched: list | None = None,
 ) -> np.ndarray:
     """Draw the time stamp, the scale bar and markers onto ``img`` in place.
 
@@ -141,7 +184,8 @@ def draw_overlay(
     stamp).  The scale bar (``look.scalebar_m``; shorter if it would not fit)
     goes bottom-left with its length written above it.  ``markers``: name ->
     (x, y) m of this frame, dots coloured by ``look.markers`` with a thin ring;
-    points with NaN are skipped.  Returns ``img``.
+    points with NaN are skipped.  ``touched``: a list every drawn rectangle ``(r0, r1, c0, c1)``
+    (rows, columns; may reach outside the image) is appended to.  Returns ``img``.
     """
     look = DEFAULT_LOOK if look is None else look
     H, W = img.shape[:2]
@@ -154,14 +198,17 @@ def draw_overlay(
             if xy.size != 2 or not np.all(np.isfinite(xy)):
                 continue
             u, v = view.to_px(xy)
+            if touched is not None:
+                ro = rad + 1.2 + 0.5
+                touched.append((math.floor(v - ro), math.ceil(v + ro), math.floor(u - ro), math.ceil(u + ro)))
             draw_solid_disc(img, u, v, rad + 1.2, look.marker_ring)
             draw_solid_disc(img, u, v, rad, look.marker_colour(str(name)))
     if t_s is not None:
         text = _fmt_ms(t_s)
         tw, th = text_size(text, sc)
         if look.text_box is not None:
-            _box(img, m - sc - 1, m + th + sc + 1, m - sc - 1, m + tw + sc + 1, look.text_box)
-        draw_text(img, text, m, m, look.text, sc)
+            _box(img, m - sc - 1, m + th + sc + 1, m - sc - 1, m + tw + sc + 1, look.text_box, touched)
+        draw_text(img, text, m, m, look.text, sc, touched)
     if scalebar:
         L = _scalebar_length(look, view)
         if L > 0:
@@ -173,7 +220,8 @@ def draw_overlay(
             text_row = top_bar - sc * 2 - th
             c0 = m
             if look.text_box is not None:
-                _box(img, text_row - sc - 1, bot + sc + 1, c0 - sc - 1, c0 + max(lpx, tw) + sc + 1, look.text_box)
-            _box(img, top_bar, bot, c0, c0 + lpx, look.text)
-            draw_text(img, label, text_row, c0 + max(0, (lpx - tw) // 2), look.text, sc)
+                _box(img, text_row - sc - 1, bot + sc + 1, c0 - sc - 1, c0 + max(lpx, tw) + sc + 1, look.text_box,
+                     touched)
+            _box(img, top_bar, bot, c0, c0 + lpx, look.text, touched)
+            draw_text(img, label, text_row, c0 + max(0, (lpx - tw) // 2), look.text, sc, touched)
     return img
