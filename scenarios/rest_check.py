@@ -72,7 +72,9 @@ def later_check(kind: str, t, pos, radius: float, surface_y: float, window_s: fl
 
 
 def run_one(task) -> dict:
-    label, seed, engine, dt, t_max, window_s, displacement_m, bed_kind = task
+    label, seed, engine, dt, t_max, window_s, displacement_m, bed_kind, out = task
+    import numpy as np
+
     from pymgran.bed import get_bed
     from pymgran.observers import TrackRecorder
     from pymgran.simulate import simulate
@@ -84,17 +86,28 @@ def run_one(task) -> dict:
     res = simulate(scene, None, bed=bed, observers=[rec], progress=False)
     cpu = time.process_time() - c
     radius = float(scene.intruder_material.radius_m)
+    os.makedirs(os.path.join(out, "tracks"), exist_ok=True)   # to test another window without running again
+    np.savez_compressed(os.path.join(out, "tracks", f"{label}_seed{seed}.npz"), t=rec.t, pos=rec.pos,
+                        radius=radius, surface_y=bed.surface_y)
     row = later_check(scene.intruder.kind, rec.t, rec.pos, radius, bed.surface_y, window_s, displacement_m)
     return dict(scene=label, seed=seed, engine=engine, dt_s=res["dt_s"], window_s=window_s,
                 displacement_m=displacement_m, limited=int(res["reached_floor"] or res["reached_wall"]),
                 cpu_time_s=cpu, **row)
 
 
+def mean_sem(x, scale: float) -> str:
+    """'mean +- standard error' of x x scale (the error blank for one value)."""
+    import numpy as np
+
+    sem = np.std(x, ddof=1) / math.sqrt(len(x)) if len(x) > 1 else math.nan
+    return f"{np.mean(x) * scale:7.2f} +- {sem * scale:4.2f}"
+
+
 def summary(rows) -> list[str]:
     import numpy as np
 
     lines = ["scene        runs  never  limited  stop (s) mean  later disp. max (um)  |dy_F| mean / max (um)"
-             "  |dtilt| max (deg)"]
+             "  |dtilt| max (deg)  y_F at stop (cm)  y_F(end) - y_F(stop), mean (um)"]
     for label in dict.fromkeys(r["scene"] for r in rows):
         mine = [r for r in rows if r["scene"] == label]
         ok = [r for r in mine if math.isfinite(r["stop_s"])]   # a wall-limited run's stop is a stop all the same
@@ -103,13 +116,16 @@ def summary(rows) -> list[str]:
         if not ok:
             lines.append(f"{label:11s} {len(mine):5d} {never:6d} {lim:8d}  (no run at rest)")
             continue
-        dy = np.abs([r["y_end_m"] - r["y_stop_m"] for r in ok]) * 1e6
+        shift = np.array([r["y_end_m"] - r["y_stop_m"] for r in ok])
+        dy = np.abs(shift) * 1e6
+        y_stop = np.array([r["y_stop_m"] for r in ok])
         later = max(r["later_displacement_m"] for r in ok) * 1e6
         tilt = [abs(r["tilt_end_deg"] - r["tilt_stop_deg"]) for r in ok if r["tilt_end_deg"] not in (None, "")
                 and math.isfinite(r["tilt_end_deg"])]
         lines.append(f"{label:11s} {len(mine):5d} {never:6d} {lim:8d}  {np.mean([r['stop_s'] for r in ok]):13.3f}"
                      f"  {later:20.2f}  {dy.mean():10.2f} / {dy.max():8.2f}"
-                     f"  {max(tilt) if tilt else math.nan:17.3f}")
+                     f"  {max(tilt) if tilt else math.nan:17.3f}  {mean_sem(y_stop, 100)}"
+                     f"  {np.mean(shift) * 1e6:+9.2f}")
     return lines
 
 
@@ -152,7 +168,7 @@ def main(argv=None) -> int:
     done = read(path) if os.path.exists(path) else []
     have = {(r["scene"], r["seed"]) for r in done}
     bed = "quick" if args.quick else args.bed
-    tasks = [(label, seed, args.engine, args.dt, args.t_max, args.window, args.displacement, bed)
+    tasks = [(label, seed, args.engine, args.dt, args.t_max, args.window, args.displacement, bed, args.out)
              for label in scenes for seed in seeds if (label, seed) not in have]
     for seed in dict.fromkeys(t[1] for t in tasks):   # settle each bed once, before the workers share the cache
         get_bed(make_scene(scenes[0], seed, args.engine, args.dt, args.t_max, bed))
