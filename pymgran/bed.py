@@ -34,7 +34,7 @@ from .progress import LogTicker, progress_bar
 
 #: bump when a bed made from the same scene would change (the cache key holds it; history:
 #: docs/performance.md)
-BED_FORMAT_VERSION = 5
+BED_FORMAT_VERSION = 6
 SETTLE_DT_S = 5e-4
 SETTLE_ITERATIONS = 20
 SETTLE_MAX_S = 4.0
@@ -238,7 +238,8 @@ def _initial_column(scene, rng, n, base_y: float = 0.0):
     y = base_y + ((iy + 1.0) * spacing).ravel()[:n] + rng.uniform(-jitter, jitter, n)
     pos = np.column_stack([x, y])
     radius = 0.5 * diam
-    mass = eps.mass_kg * (diam / d) ** 3
+    q = diam / d
+    mass = eps.mass_kg * q * q * q   # not q ** 3: numpy's power calls libm's pow, which rounds by CPU
     return pos, radius, mass
 
 

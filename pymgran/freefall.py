@@ -15,11 +15,27 @@ import numpy as np
 from scipy.optimize import brentq
 
 
+#: |x| up to which expm1 is the series (1/16: the 12th term is below 1e-20 of the sum)
+EXPM1_SERIES_MAX = 1.0 / 16.0
+_INV_FACTORIALS = tuple(1.0 / math.factorial(n) for n in range(1, 12))
+
+
+def expm1(x):
+    """exp(x) - 1: for |x| <= EXPM1_SERIES_MAX its Taylor series to x^11 by Horner (+ and *
+    only: the same bits on every CPU, error ~1 ulp; libm's expm1 rounds ~1 argument in 2000
+    differently by CPU, docs/reproducibility.md), libm's beyond."""
+    x = np.asarray(x, dtype=float)
+    p = np.full_like(x, _INV_FACTORIALS[-1])
+    for c in _INV_FACTORIALS[-2::-1]:
+        p = p * x + c
+    return np.where(np.abs(x) <= EXPM1_SERIES_MAX, p * x, np.expm1(x))
+
+
 def relax_factor(k, dt):
     """phi(k dt) = (1 - exp(-k dt)) / (k dt), which -> 1 as k -> 0 (numpy-safe)."""
     x = np.asarray(k, dtype=float) * dt
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.where(x > 1e-12, -np.expm1(-x) / np.where(x > 1e-12, x, 1.0), 1.0 - 0.5 * x)
+        out = np.where(x > 1e-12, -expm1(-x) / np.where(x > 1e-12, x, 1.0), 1.0 - 0.5 * x)
     return out
 
 

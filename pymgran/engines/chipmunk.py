@@ -40,7 +40,7 @@ import pymunk.batch as pb
 from pymunk._chipmunk_cffi import lib as _cp
 
 from ..forces import rigid_share
-from ..freefall import relax_factor
+from ..freefall import expm1, relax_factor
 from ..freezing import pair_sums
 from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
@@ -459,7 +459,7 @@ class PymunkEngine(Engine):
         moments = np.array([b.moment for b in bodies])
         # F = inertia * (gravity term - v * (1 - D) / dt), per record (vx, vy, w) -> (fx, fy, torque)
         self._inertia = np.column_stack([masses, masses, moments])
-        self._lose = np.column_stack([-np.expm1(-k_v * dt), -np.expm1(-k_v * dt), -np.expm1(-k_w * dt)]) / dt
+        self._lose = np.column_stack([-expm1(-k_v * dt), -expm1(-k_v * dt), -expm1(-k_w * dt)]) / dt
         self._gterm = np.zeros((len(bodies), 3))
         self._gterm[:, 1] = -g * (relax_factor(k_v, dt) - 1.0)
         self._add_glass_friction(bodies, bed, layout, k_v, k_w)

@@ -23,8 +23,9 @@ import numpy as np
 from numba import njit
 
 from ..contact import normal_force
-from ..freefall import relax_factor
+from ..freefall import expm1, relax_factor
 from .neighbours import rebuild_verlet_list
+from .portable_math import sincos
 
 #: tangential spring stiffness / tangent normal stiffness (friction on)
 KT_RATIO = 2.0 / 7.0
@@ -72,7 +73,7 @@ RB_SIZE = 19
 def half_kick_factors(k, h):
     """(D, h phi) of the half kick over h (s) at damping rate k (1/s)."""
     k = np.asarray(k, dtype=float)
-    return np.exp(-k * h), h * relax_factor(k, h)
+    return 1.0 + expm1(-k * h), h * relax_factor(k, h)
 
 
 def new_tally(k: int) -> Tally:
@@ -414,10 +415,10 @@ def _bonds(p, chain):
     for q in range(chain.bonds.shape[0]):
         i = chain.bonds[q]
         j = i + 1
-        uix = -math.sin(th[i])
-        uiy = math.cos(th[i])
-        ujx = -math.sin(th[j])
-        ujy = math.cos(th[j])
+        si, uiy = sincos(th[i])
+        sj, ujy = sincos(th[j])
+        uix = -si
+        ujx = -sj
         # anchor of i towards the tail, of j towards the tip: x_i + ra u_i, x_j - ra u_j
         gx = x[i, 0] + ra * uix - x[j, 0] + ra * ujx
         gy = x[i, 1] + ra * uiy - x[j, 1] + ra * ujy
@@ -552,8 +553,7 @@ def _kick(p, rigid, g, h, static, rows, nrows):
 def place_rigid(p, rigid):
     """Bead positions and velocities of the rigid rod from its pose."""
     rb, x, v, w = rigid.body, p.pos, p.vel, p.omega
-    c = math.cos(rb[RB_ANGLE])
-    s = math.sin(rb[RB_ANGLE])
+    s, c = sincos(rb[RB_ANGLE])
     for q in range(rigid.offsets.shape[0]):
         i = rigid.first + q
         rx = c * rigid.offsets[q, 0] - s * rigid.offsets[q, 1]

@@ -33,6 +33,7 @@ import numpy as np
 from numba import njit
 
 from ..contact import normal_force
+from .portable_math import sincos
 from .reference_kernel import (KT_RATIO, RB_DECAY_V, RB_DECAY_W, RB_FX, RB_FY, RB_GLASS_FMAX, RB_INV_INERTIA,
                                RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_TORQUE, RB_VX, RB_VY,
                                RB_X, RB_Y, _coulomb, _wall_overlap, run)
@@ -208,8 +209,9 @@ def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
     for q in range(chain.bonds.shape[0]):
         i = chain.bonds[q]
         j = i + 1
-        uix, uiy = -math.sin(th[i]), math.cos(th[i])
-        ujx, ujy = -math.sin(th[j]), math.cos(th[j])
+        si, uiy = sincos(th[i])
+        sj, ujy = sincos(th[j])
+        uix, ujx = -si, -sj
         # the dashpot force the kernel applied (its gap velocity at the half step, as in _bonds)
         # against the relative velocity of the two anchors at the end of the step
         ghx = save[i, 0] - save[i, 5] * ra * uiy - save[j, 0] - save[j, 5] * ra * ujy
@@ -261,8 +263,10 @@ def stored(p, walls, pl, chain, friction):
     for q in range(chain.bonds.shape[0]):
         i = chain.bonds[q]
         j = i + 1
-        gx = x[i, 0] - ra * math.sin(th[i]) - x[j, 0] - ra * math.sin(th[j])
-        gy = x[i, 1] + ra * math.cos(th[i]) - x[j, 1] + ra * math.cos(th[j])
+        si, ci = sincos(th[i])
+        sj, cj = sincos(th[j])
+        gx = x[i, 0] - ra * si - x[j, 0] - ra * sj
+        gy = x[i, 1] + ra * ci - x[j, 1] + ra * cj
         ub += 0.5 * chain.k_bond * (gx * gx + gy * gy) + 0.5 * chain.k_rot * (th[j] - th[i]) ** 2
     return u, ut, ub
 

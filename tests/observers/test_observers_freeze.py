@@ -111,7 +111,8 @@ def test_a_run_with_freezing_ends_at_rest_and_reports_it():
     scene = scene.replace(skip=Skipping(freeze_bed=True))
     res = simulate(scene, None, progress=False)
     assert res["at_rest"] and 0 < res["final_depth_m"] < 0.06
-    assert 0.1 < res["frozen_fraction_mean"] < 1.0
+    # some of the bed froze, never all of it (how much is chaos: 0.06-0.11 on two CPU settings)
+    assert 0.0 < res["frozen_fraction_mean"] < 1.0
 
 
 @pytest.mark.slow

@@ -1,0 +1,44 @@
+"""Same seed, same bits under other CPU settings (scenarios/repro_check.py; docs/reproducibility.md).
+
+The slow test pours a small bed and runs both engines in fresh processes, once as the machine
+is and once with numba compiling for a generic x86-64, numpy's SIMD dispatch at its baseline,
+OpenBLAS on an SSE3 core and another hash seed: the code that is ours must not depend on them.
+glibc's libm dispatch (FMA or not) is left out: Chipmunk's and libm's sin/cos differ there,
+which docs/reproducibility.md measures.
+"""
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+SCRIPT = Path(__file__).parent.parent / "scenarios" / "repro_check.py"
+spec = importlib.util.spec_from_file_location("repro_check", SCRIPT)
+repro_check = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(repro_check)
+
+
+def test_the_digest_sees_one_ulp(tmp_path):
+    pos = np.random.default_rng(0).uniform(0, 0.08, (50, 2))
+    np.savez(tmp_path / "a.npz", pos=pos)
+    np.savez(tmp_path / "b.npz", pos=pos.copy())
+    pos[17, 1] = np.nextafter(pos[17, 1], 1.0)
+    np.savez(tmp_path / "c.npz", pos=pos)
+    a, b, c = (repro_check.digest(tmp_path / f"{k}.npz", ("pos",)) for k in "abc")
+    assert a == b and a != c
+
+
+def test_the_table_marks_what_differs():
+    r = {"default": {"bed": "x", "pymunk": "y"}, "other": {"bed": "x", "pymunk": "z"}}
+    lines = repro_check.table(r, ("pymunk",)).splitlines()
+    assert lines[2] == "| default | yes | yes |" and lines[3] == "| other | yes | NO |"
+
+
+@pytest.mark.slow
+def test_our_code_gives_the_same_bits_on_another_cpu_setting(tmp_path):
+    other = {k: v for k, v in repro_check.SETTINGS["all"].items() if k != "GLIBC_TUNABLES"}
+    here = repro_check.run_setting({}, tmp_path / "here")
+    there = repro_check.run_setting(other, tmp_path / "there")
+    for key in ("bed", *repro_check.ENGINES):
+        assert here[key] == there[key], f"{key}: the bits depend on {other}"
