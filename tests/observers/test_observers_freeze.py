@@ -79,8 +79,10 @@ def test_grains_loaded_past_their_glass_limit_wake_and_give_way(engine):
         touch = np.hypot(*(st.bed_pos - st.intruder_pos[0]).T) < bed.radius + 0.00235 + 1e-4
         assert not np.any(eng.frozen[touch])                    # nothing the bead rests on is frozen
         touched |= touch
-    moved = start.bed_pos[:, 1] - eng.state(bed=True).bed_pos[:, 1]
-    assert np.any(touched & frozen0 & (moved > 1e-4))          # frozen ones among them, pushed down > 0.1 mm
+    moved = np.hypot(*(eng.state(bed=True).bed_pos - start.bed_pos).T)
+    # frozen ones among them, pushed > 0.1 mm (which way the bead shoves them is chaos: down on
+    # one bed, up and aside on another)
+    assert np.any(touched & frozen0 & (moved > 1e-4))
 
 
 def test_frozen_pymunk_grains_are_static_and_wake_with_their_mass():
