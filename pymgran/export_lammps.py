@@ -78,12 +78,17 @@ def _check(scene) -> None:
 
 
 def _engine(scene, bed):
-    """The ReferenceEngine of the scene (the deck's particles and constants)."""
+    """The ReferenceEngine of the scene (the deck's particles and constants), at a fixed
+    step: LAMMPS runs one dt throughout, so the deck takes the stiffest pair's (the
+    reference's step with reference.adaptive_dt off, or the given reference.dt_s)."""
+    import dataclasses
+
     from .bed import get_bed
     from .engines.reference import ReferenceEngine
     from .intruder import layout_intruder
 
     bed = get_bed(scene) if bed is None else bed
+    scene = scene.replace(reference=dataclasses.replace(scene.reference, adaptive_dt=False))
     return ReferenceEngine(scene, bed, layout_intruder(scene, bed))
 
 
