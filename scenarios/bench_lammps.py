@@ -28,16 +28,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 from pymgran import __version__  # noqa: E402
 from pymgran.export_lammps import _engine, run_deck, write_deck  # noqa: E402
 from pymgran.scene import Glass, Intruder, Scene  # noqa: E402
-
-
-def cpu_name() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return "unknown CPU"
+from bench_reference import cpu_name  # noqa: E402  (scenarios/: the CPU named the same way)
 
 
 def main(argv=None) -> int:
