@@ -266,8 +266,9 @@ def test_numerics_pair(tmp_path):
     assert cols[:4] == ["scene", "seed", "numerics", "final_depth_m"] and "floor_limited" in cols
     assert sorted((r["scene"], r["numerics"]) for r in rows) == [("bead", "1e-4/60"), ("bead", "2.5e-4/60")]
     assert all(positive(r["final_depth_m"]) and r["stop_reason"] == "rest" for r in rows)
-    steps = {r["numerics"]: int(r["steps"]) for r in rows}
-    assert 2.0 < steps["1e-4/60"] / steps["2.5e-4/60"] < 3.0     # 2.5x fewer steps, up to the stop at rest
+    for r in rows:   # each setting steps at its own dt up to its stop (the rest window's end, 50 ms on)
+        dt = float(r["numerics"].split("/")[0])
+        assert int(r["steps"]) * dt == pytest.approx(float(r["stop_time_s"]) + 0.05, abs=2e-3)
     assert (out / "summary.txt").read_text().splitlines()[1].split()[:2] == ["bead", "1"]
 
 
