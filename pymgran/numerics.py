@@ -149,6 +149,12 @@ class Skipping:
     Off by default: the paired bias measurement (scenarios/freeze_bias.py) misses the
     criterion (|bias| within one standard error and below 2 %) for the single bead,
     and pymunk runs slower with it (docs/performance.md, "Bed freezing").
+
+    static_far_bed: the far bed is static until reached (far_bed.py): every grain
+    farther than ``far_reach_m`` from the intruder starts static, and wakes for good
+    when an intruder bead or an awake grain faster than ``mover_speed_m_s`` comes
+    within ``far_reach_m`` of it; checked every ``check_interval_s``. Excludes
+    freeze_bed.
     """
 
     freeze_bed: bool = False
@@ -162,10 +168,17 @@ class Skipping:
     mover_speed_m_s: float = 1e-3
     skin_m: float = 0.0047
     check_interval_s: float = 1e-4
+    static_far_bed: bool = False
+    #: static_far_bed: a static grain wakes when a mover's surface comes this close to its own (m)
+    far_reach_m: float = 0.02
 
     def __post_init__(self):
-        if not isinstance(self.freeze_bed, bool):
-            raise SceneError(f"skip.freeze_bed must be true or false, got {self.freeze_bed!r}")
+        for name in ("freeze_bed", "static_far_bed"):
+            if not isinstance(getattr(self, name), bool):
+                raise SceneError(f"skip.{name} must be true or false, got {getattr(self, name)!r}")
+        if self.freeze_bed and self.static_far_bed:
+            raise SceneError("skip.freeze_bed and skip.static_far_bed are two rules for one bed: turn one off")
+        check_range("skip.far_reach_m", self.far_reach_m, 0.0, 1.0)
         check_range("skip.rest_speed_m_s", self.rest_speed_m_s, 0.0, 10.0, lo_open=False)
         if self.margin is not None:
             check_range("skip.margin", self.margin, 0.0, 1.0, lo_open=False, hi_open=True)

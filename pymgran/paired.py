@@ -33,7 +33,8 @@ SCENES = {
 }
 AWAKE_EVERY_S = 0.01
 RESULT_COLUMNS = ("final_depth_m", "final_tilt_deg", "stop_reason", "stop_time_s", "steps", "wall_time_s", "cpu_time_s",
-                  "floor_limited", "wall_limited", "frozen_fraction_mean", "bed_particles", "awake")
+                  "floor_limited", "wall_limited", "frozen_fraction_mean", "bed_particles", "awake",
+                  "shadow_displacement_m", "shadow_speed_m_s")
 
 
 def columns(arm_col: str) -> tuple:
@@ -63,17 +64,49 @@ class AwakeLog:
         pass
 
 
-def run_row(scene, label: str, seed: int, arm_col: str, arm) -> dict:
-    """Run one scene on its cached bed; the CSV row (an unstable run: a row that says so)."""
+class ShadowLog:
+    """An extra observer for an unfrozen run: far_bed.FarBedShadow run beside it (the
+    grains the static far bed would hold, and what they did)."""
+
+    needs_bed = False
+    interval = 1
+
+    def __init__(self, scene, bed):
+        from pymgran.far_bed import FarBedShadow
+
+        self.scene, self.bed, self.make = scene, bed, FarBedShadow
+        self.shadow = None
+
+    def start(self, engine, scene, layout):
+        self.shadow = self.make(self.scene.skip, self.bed.radius, float(np.max(layout.radius)))
+        self.shadow.start(engine)
+        engine.attach_freezer(self.shadow, self.scene.skip.check_steps(engine.dt))
+
+    def observe(self, state):
+        return None
+
+    def finish(self, state):
+        pass
+
+
+def run_row(scene, label: str, seed: int, arm_col: str, arm, shadow: bool = False) -> dict:
+    """Run one scene on its cached bed; the CSV row (an unstable run: a row that says so).
+    shadow: in a run without a freeze rule, run the static far bed's rule beside it
+    (ShadowLog: columns shadow_displacement_m, shadow_speed_m_s)."""
     from pymgran.bed import get_bed
     from pymgran.errors import StabilityError
     from pymgran.simulate import simulate
 
-    log = AwakeLog(scene.run.sample_hz, scene.skip.freeze_bed)
+    skip = scene.skip
+    log = AwakeLog(scene.run.sample_hz, skip.freeze_bed or skip.static_far_bed)
+    bed = get_bed(scene)
+    extra = [log]
+    if shadow and not (skip.freeze_bed or skip.static_far_bed):
+        extra.append(ShadowLog(scene, bed))
     head = {"scene": label, "seed": seed, arm_col: arm}
     t, c = time.perf_counter(), time.process_time()
     try:
-        res = simulate(scene, None, bed=get_bed(scene), observers=[log], progress=False)
+        res = simulate(scene, None, bed=bed, observers=extra, progress=False)
     except StabilityError as exc:
         return dict(head, final_depth_m=math.nan, final_tilt_deg=math.nan, stop_reason=f"unstable: {exc}",
                     stop_time_s=math.nan, steps=0, wall_time_s=time.perf_counter() - t,
@@ -83,7 +116,15 @@ def run_row(scene, label: str, seed: int, arm_col: str, arm) -> dict:
                                              "steps", "frozen_fraction_mean", "bed_particles")},
                 wall_time_s=time.perf_counter() - t, cpu_time_s=time.process_time() - c,
                 floor_limited=int(res["reached_floor"]),
-                wall_limited=int(res["reached_wall"]), awake=" ".join(f"{a}:{b}" for a, b in log.rows))
+                wall_limited=int(res["reached_wall"]), awake=" ".join(f"{a}:{b}" for a, b in log.rows),
+                **shadow_columns(extra[-1] if len(extra) > 1 else None))
+
+
+def shadow_columns(log) -> dict:
+    """The shadow's numbers for the CSV (blank without a shadow)."""
+    if log is None:
+        return {"shadow_displacement_m": "", "shadow_speed_m_s": ""}
+    return {"shadow_displacement_m": log.shadow.max_displacement_m, "shadow_speed_m_s": log.shadow.max_speed_m_s}
 
 
 def read_rows(path, arm_col: str, arm_type: Callable = str) -> list[dict]:

@@ -86,7 +86,7 @@ def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture
     layout: the intruder's (default: ``layout_intruder(scene, bed)``; returned as
     ``observers.layout``). The rest detector measures in every run and
     stops it only with ``scene.run.stop_at_rest``; the far bed is frozen with
-    ``scene.skip.freeze_bed`` when the engine can freeze; capture_hz: frames for
+    ``scene.skip.freeze_bed`` or ``static_far_bed`` when the engine can freeze; capture_hz: frames for
     rendering, into states_path (None: in memory); forces: record the forces on the
     intruder at every sample (observers.forces; costs a little per step, nothing when
     off); observers: extra, run last."""
@@ -96,7 +96,8 @@ def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture
     rest = RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz, stop=rc.stop_at_rest)
     obs = RunObservers(
         layout=layout, guard=StabilityGuard(scene, bed), track=TrackRecorder(), rest=rest,
-        freezer=BedFreezer(scene, bed) if scene.skip.freeze_bed and len(bed) and engine.supports_freezing else None,
+        freezer=(BedFreezer(scene, bed) if (scene.skip.freeze_bed or scene.skip.static_far_bed) and len(bed)
+                 and engine.supports_freezing else None),
         reach=BedReach(bed) if len(bed) else None,
         progress=ProgressObserver(rc.t_max_s, scene.name, rest=rest, surface_y=bed.surface_y) if progress else None,
         capture=None if capture_hz is None else FrameCapture(states_path, bed, capture_hz),
@@ -115,7 +116,7 @@ def no_skip(scene: Scene) -> tuple:
     Off: the frozen far bed, stop at rest (the run goes to t_max), the bed cache.
     The analytic free fall is not a Scene switch (intruder.layout_intruder always
     skips the fall); the benchmark measures it with ``bench.run_scene(freefall=False)``."""
-    scene = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=False),
+    scene = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=False, static_far_bed=False),
                           run=dataclasses.replace(scene.run, stop_at_rest=False))
     return scene, get_bed(scene, use_cache=False)
 

@@ -40,7 +40,7 @@ SCENES = pairs.SCENES
 H0_M = 0.15
 
 
-def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine: str = "pymunk"):
+def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine: str = "pymunk", rule: str = "load"):
     from pymgran.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, RunControl, Scene, Skipping
 
     kw = {}
@@ -49,14 +49,18 @@ def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine
         kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08, seed=seed), run=short)
     else:   # the reference (~100x pymunk's steps) with the cross-check's run control too
         kw = dict(bed=Bed(seed=seed), **(dict(run=short) if engine == "reference" else {}))
-    sc = Scene(intruder=Intruder(**SCENES[label]), drop=Drop(h0_m=H0_M), skip=Skipping(freeze_bed=freeze),
+    skip = Skipping(static_far_bed=freeze) if rule == "far" else Skipping(freeze_bed=freeze)
+    sc = Scene(intruder=Intruder(**SCENES[label]), drop=Drop(h0_m=H0_M), skip=skip,
                engine=engine, **kw)
-    return sc.replace(pymunk=PymunkNumerics.fast()) if fast else sc
+    if fast is True:
+        return sc.replace(pymunk=PymunkNumerics.fast())
+    return sc.replace(pymunk=PymunkNumerics(dt_s=float(fast))) if fast else sc
 
 
 def run_one(task):
-    label, seed, freeze, bed_kind, fast, engine = task
-    return pairs.run_row(make_scene(label, seed, freeze, bed_kind, fast, engine), label, seed, "freeze", int(freeze))
+    label, seed, freeze, bed_kind, fast, engine, rule = task
+    return pairs.run_row(make_scene(label, seed, freeze, bed_kind, fast, engine, rule), label, seed, "freeze",
+                         int(freeze), shadow=rule == "far")
 
 
 def paired(rows, key):
@@ -65,7 +69,17 @@ def paired(rows, key):
 
 
 def summary(rows) -> list[str]:
-    return pairs.summary(rows, "freeze", 0, 1, ("off", "frozen"))
+    """The paired table; with the far rule's shadow columns, per scene the largest
+    displacement and speed of a grain while the rule would have held it static."""
+    lines = pairs.summary(rows, "freeze", 0, 1, ("off", "frozen"))
+    shadow = [r for r in rows if r.get("shadow_displacement_m") not in (None, "", "None")]
+    for label in dict.fromkeys(r["scene"] for r in shadow):
+        mine = [r for r in shadow if r["scene"] == label]
+        d = max(float(r["shadow_displacement_m"]) for r in mine)
+        v = max(float(r["shadow_speed_m_s"]) for r in mine)
+        lines.append(f"{label}: in {len(mine)} unfrozen runs, a grain the far rule would hold static moved at most "
+                     f"{d * 1e6:.1f} um (speed at most {v * 1e3:.2f} mm/s) while it held it")
+    return lines
 
 
 def main(argv=None) -> int:
@@ -75,6 +89,10 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated, of {', '.join(SCENES)}")
     ap.add_argument("--bed", choices=("small", "default"), default="small")
     ap.add_argument("--fast", action="store_true", help="pymunk 2.5e-4 s, 30 iterations")
+    ap.add_argument("--dt", type=float, help="pymunk step, s (60 iterations; instead of --fast)")
+    ap.add_argument("--rule", choices=("load", "far"), default="load",
+                    help="load: skip.freeze_bed (freezing.py); far: skip.static_far_bed (far_bed.py), whose "
+                         "unfrozen runs also report what the grains it would hold static did (shadow columns)")
     ap.add_argument("--engine", choices=("pymunk", "reference"), default="pymunk")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="renders/freeze_bias", help="output folder")
@@ -87,10 +105,11 @@ def main(argv=None) -> int:
     if bad:
         ap.error(f"--scenes: unknown {', '.join(bad)}; allowed: {', '.join(SCENES)}")
     seeds = [args.first_seed] if args.quick else list(range(args.first_seed, args.first_seed + args.seeds))
+    fast = args.dt if args.dt is not None else args.fast
     for seed in seeds:   # settle each bed once, before the workers share the cache
-        get_bed(make_scene(scenes[0], seed, False, args.bed, args.fast, args.engine))
+        get_bed(make_scene(scenes[0], seed, False, args.bed, fast, args.engine))
     t0 = time.perf_counter()
-    tasks = [(label, seed, freeze, args.bed, args.fast, args.engine) for label in scenes for seed in seeds
+    tasks = [(label, seed, freeze, args.bed, fast, args.engine, args.rule) for label in scenes for seed in seeds
              for freeze in (False, True)]
     rows = pairs.run_study("freeze_bias", run_one, tasks, args.out, "freeze", int,
                            lambda t: (t[0], t[1], int(t[2])), args.workers)

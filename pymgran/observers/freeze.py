@@ -1,6 +1,7 @@
-"""Bed freezing in a run: attaches freezing.py's rule to the engine and records it.
+"""Bed freezing in a run: attaches the scene's freeze rule to the engine and records it.
 
-The rule (freezing.FreezeRule) runs inside the engine's step loop, every
+The rule (freezing.FreezeRule for skip.freeze_bed, far_bed.FarBedRule for
+skip.static_far_bed) runs inside the engine's step loop, every
 Scene.skip.check_interval_s (engines/base.py Engine.attach_freezer); this
 observer only builds it at the start and, at every sample, records the number of
 awake (not frozen) grains, for the frozen fraction of result.json and the
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..far_bed import FarBedRule
 from ..freezing import FreezeRule
 from ..glass import particle_limits
 from .base import Observer
@@ -31,11 +33,16 @@ class BedFreezer(Observer):
 
     def start(self, engine, scene, layout):
         self.engine = engine
-        const, coeff = particle_limits(self.scene, self.bed_mass, layout.bead_mass)
-        nb = engine.bed_count
-        self.rule = FreezeRule(self.scene.skip, const[:nb], coeff[:nb], self.bed_mass, self.bed_radius,
-                               float(np.max(layout.radius)), self.scene.drop.gravity_m_s2, engine.dt)
-        engine.attach_freezer(self.rule, self.scene.skip.check_steps(engine.dt))
+        skip = self.scene.skip
+        if skip.static_far_bed:
+            self.rule = FarBedRule(skip, self.bed_radius, float(np.max(layout.radius)))
+            self.rule.start(engine)
+        else:
+            const, coeff = particle_limits(self.scene, self.bed_mass, layout.bead_mass)
+            nb = engine.bed_count
+            self.rule = FreezeRule(skip, const[:nb], coeff[:nb], self.bed_mass, self.bed_radius,
+                                   float(np.max(layout.radius)), self.scene.drop.gravity_m_s2, engine.dt)
+        engine.attach_freezer(self.rule, skip.check_steps(engine.dt))
 
     def observe(self, state):
         n = int((~self.engine.frozen).sum())
