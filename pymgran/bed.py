@@ -17,6 +17,8 @@ Why friction, why the window speed, measured settling times: docs/performance.md
 
 from __future__ import annotations
 
+import ast
+import functools
 import hashlib
 import json
 import math
@@ -32,8 +34,8 @@ from scipy.spatial import cKDTree
 from .errors import BedError, SceneError
 from .progress import LogTicker, progress_bar
 
-#: bump when a bed made from the same scene would change (the cache key holds it; history:
-#: docs/performance.md)
+#: bump when a bed made from the same scene would change for a reason the key does not see
+#: (it holds this, and the source text of POUR_CODE: pour_code_hash; history: docs/performance.md)
 BED_FORMAT_VERSION = 6
 SETTLE_DT_S = 5e-4
 SETTLE_ITERATIONS = 20
@@ -57,6 +59,19 @@ LAYER_SKIN_D = 6.0
 CACHE_ENV = "PYMGRAN_CACHE"
 #: how far (in radii) a grain of a bed file may press into a wall or the floor
 WALL_OVERLAP_TOLERANCE = 0.05
+#: the code that pours, settles and measures a bed, whose source text the cache key hashes
+#: (pour_code_hash): per file (relative to the package), its top-level definitions or class
+#: methods ("Class.method"). Definitions, not whole files: an edit to the run's code in
+#: engines/chipmunk.py does not throw away beds that took minutes to pour. A new helper of
+#: these goes in this list (tests/test_bed.py checks that every one they name is listed).
+POUR_CODE = (
+    ("bed.py", ("layered", "_initial_column", "settle_limits", "_settle", "_pour_layers", "generate_bed",
+                "free_surface", "bulk_phi")),
+    ("engines/chipmunk.py", ("WALL_RADIUS_FACTOR", "make_space", "use_spatial_hash", "add_walls", "add_discs",
+                             "_STRIDES", "_stride", "BodyBatch.__init__", "BodyBatch.refresh", "BodyBatch.get",
+                             "BodyBatch.who", "BodyBatch._ours")),
+    ("engines/chipmunk_kernel.py", ("_GOLD", "_slot", "id_table", "_fill", "body_index")),
+)
 
 
 @dataclass(frozen=True)
@@ -130,8 +145,53 @@ def max_overlap(pos, radius) -> float:
 
 
 # -- the cache key ---------------------------------------------------------------
+def _definitions(text: str, names, where: str) -> list[str]:
+    """The source text of the named top-level definitions (or "Class.method") of a module's text."""
+    tree = ast.parse(text)
+    top = {}
+    for node in tree.body:
+        if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
+            top[node.name] = node
+        elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+                if isinstance(t, ast.Name):
+                    top[t.id] = node
+    out = []
+    for name in names:
+        head, _, method = name.partition(".")
+        node = top.get(head)
+        if node is not None and method:
+            node = next((n for n in node.body if isinstance(n, ast.FunctionDef) and n.name == method), None)
+        if node is None:
+            raise RuntimeError(f"bed.POUR_CODE names {name!r}, which {where} does not define")
+        decorators = [ast.get_source_segment(text, d) for d in getattr(node, "decorator_list", ())]
+        out.append("\n".join(["@" + d for d in decorators] + [ast.get_source_segment(text, node)]))
+    return out
+
+
+def _pour_sources() -> list[tuple[str, str]]:
+    """(file, text) of each source file of POUR_CODE."""
+    root = Path(__file__).parent
+    return [(rel, (root / rel).read_text(encoding="utf-8")) for rel, _ in POUR_CODE]
+
+
+@functools.cache
+def pour_code_hash() -> str:
+    """sha256 (16 hex digits) of the source text of POUR_CODE's definitions and of pymunk's
+    version: the code that pours a bed. Computed once per process."""
+    import pymunk
+
+    names = dict(POUR_CODE)
+    h = hashlib.sha256(f"pymunk {pymunk.version}".encode())
+    for rel, text in _pour_sources():
+        for name, src in zip(names[rel], _definitions(text, names[rel], rel)):
+            h.update(f"\0{rel}:{name}\0{src}".encode())
+    return h.hexdigest()[:16]
+
+
 def bed_key(scene, deposition_friction: float | None = None) -> str:
-    """Hash of everything that shapes a bed."""
+    """Hash of everything that shapes a bed: the scene's settings, the settling constants
+    and the pouring code's source text (pour_code_hash)."""
     eps = scene.materials.eps
     b = scene.bed
     shaping = dict(version=BED_FORMAT_VERSION, width=scene.cell.width_m, depth=b.depth_m, seed=b.seed,
@@ -141,7 +201,7 @@ def bed_key(scene, deposition_friction: float | None = None) -> str:
                    wall_friction=scene.cell.wall_friction,
                    settle=(SETTLE_DT_S, SETTLE_ITERATIONS, SETTLE_MAX_S, SETTLE_REST_SPEED_M_S, SETTLE_FINAL_MAX_S,
                            SETTLE_REST_WINDOW_S, SETTLE_REF_DEPTH_M, SETTLE_ACCEPT_SPEED_M_S),
-                   slop=scene.pymunk.collision_slop_m)
+                   slop=scene.pymunk.collision_slop_m, code=pour_code_hash())
     if layered(scene):
         shaping["layers"] = (LAYERED_ABOVE_M, LAYER_M, LAYER_SKIN_D)
     return hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest()[:16]

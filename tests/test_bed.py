@@ -160,3 +160,79 @@ def test_a_bed_poured_in_layers_is_at_rest_uniform_and_keyed_apart(tmp_path, mon
         sel = (bed.pos[:, 1] >= lo) & (bed.pos[:, 1] < lo + 0.02)
         n_expected = 0.08 * 0.02 * bed.phi / (np.pi * (d / 2) ** 2)
         assert abs(sel.sum() - n_expected) < 0.2 * n_expected   # no gap or pile-up at a layer's seam
+
+
+def test_the_key_holds_the_pouring_code_and_nothing_else(monkeypatch):
+    """Without a pour: an edit to a pouring definition's text changes the key, the same text
+    gives the same key, an edit elsewhere in the same files (the run's code) does not."""
+    from pymgran.scene import Scene
+
+    real = bedmod._pour_sources()
+    texts = dict(real)
+
+    def key_with(rel, old, new):
+        assert old in texts[rel]
+        edited = [(r, t.replace(old, new, 1) if r == rel else t) for r, t in real]
+        monkeypatch.setattr(bedmod, "_pour_sources", lambda: edited)
+        bedmod.pour_code_hash.cache_clear()
+        return bedmod.bed_key(Scene())
+
+    try:
+        bedmod.pour_code_hash.cache_clear()
+        base = bedmod.bed_key(Scene())
+        assert bedmod.bed_key(Scene()) == base and key_with("bed.py", "", "") == base
+        # the pour itself, a pymunk helper it calls, the kernel that orders its bodies
+        assert key_with("bed.py", "space.damping = 0.5", "space.damping = 0.6") != base
+        assert key_with("engines/chipmunk.py", "space.collision_bias = ", "space.collision_bias = 1.0 * ") != base
+        assert key_with("engines/chipmunk_kernel.py", "(x >> np.uint64(4))", "(x >> np.uint64(5))") != base
+        # the run's code and the bed files' checks are not the pour
+        assert key_with("engines/chipmunk.py", "class PymunkEngine(Engine):",
+                        "class PymunkEngine(Engine):\n    edited = True") == base
+        assert key_with("bed.py", "def load_bed(path) -> BedState:", "def load_bed(path, x=0) -> BedState:") == base
+        assert key_with("engines/chipmunk_kernel.py", "def contact_loads(", "def contact_loads_(") == base
+        # a listed definition that no longer exists is an error, not a silent key
+        with pytest.raises(RuntimeError, match="'_settle'"):
+            key_with("bed.py", "def _settle(", "def _settle_renamed(")
+    finally:
+        monkeypatch.undo()
+        bedmod.pour_code_hash.cache_clear()
+    assert bedmod.bed_key(Scene()) == base
+
+
+def test_every_definition_the_pour_names_is_in_the_key():
+    """Each top-level function, class or constant of the listed files that a listed
+    definition names (directly, or by a local import) is listed too; bed.py's settling
+    constants are in the key's settings instead."""
+    import ast
+    from pathlib import Path
+
+    root = Path(bedmod.__file__).parent
+    trees = {rel: ast.parse((root / rel).read_text()) for rel, _ in bedmod.POUR_CODE}
+    top = {}
+    for rel, tree in trees.items():
+        for node in tree.body:
+            names = [node.name] if isinstance(node, (ast.FunctionDef, ast.ClassDef)) else \
+                [t.id for t in getattr(node, "targets", [getattr(node, "target", None)]) if isinstance(t, ast.Name)]
+            for name in names:
+                top[name] = node
+    entries = [n for _, names in bedmod.POUR_CODE for n in names]
+    listed = set(entries) | {n.split(".")[0] for n in entries}   # "Class.method": the class is named
+
+    def body(name):
+        head, _, method = name.partition(".")
+        node = top[head]
+        return next(n for n in node.body if getattr(n, "name", None) == method) if method else node
+
+    def named(node):
+        for n in ast.walk(node):
+            if isinstance(n, ast.Name):
+                yield n.id
+            elif isinstance(n, ast.ImportFrom):
+                yield from (a.name for a in n.names)
+
+    # bed_key's settings, the key itself, and the container the pour returns its bed in
+    not_code = set(named(top["bed_key"])) | {"bed_key", "BedState"}
+    missing = {(name, used) for name in entries for used in named(body(name))
+               if used in top and used not in listed and used not in not_code}
+    assert not missing, f"add these to bed.POUR_CODE (or to bed_key's settings): {sorted(missing)}"
+    assert {"_settle", "generate_bed", "make_space", "add_walls", "add_discs", "body_index"} <= listed
