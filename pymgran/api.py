@@ -22,7 +22,7 @@ import numpy as np
 
 from .errors import SceneError
 
-__all__ = ["scene", "run", "render", "Run"]
+__all__ = ["scene", "run", "render", "track_figure", "Run"]
 
 
 def _merge(d: dict, key: str, value, where: str) -> None:
@@ -151,3 +151,12 @@ def render(run_dir, *, video=None, montage=None, snapshots=None, **options):
     except (TypeError, ValueError) as exc:
         raise SceneError(f"render options: {exc}") from None
     return render_outputs(states, video=video, montage=montage, snapshots=snapshots, options=opt)
+
+
+def track_figure(run_dir, path=None) -> Path:
+    """Draw a run folder's track.png (what ``pymgran run`` writes: the path in the cell, the
+    depth and, for rods, the tilt against time; pymgran.render.track_plot) from its
+    track.npz and result.json (``api.run(..., out=...)``); path: default run_dir/track.png."""
+    from .render.track_plot import track_figure as draw
+
+    return draw(run_dir, path)

@@ -282,6 +282,9 @@ def cmd_run(args) -> int:
 
         print(f"{scene.name}: {summary_line(res['energy'])}")
     wrote = [out / "result.json", out / "track.csv", out / "scene.json"] + ([out / "energy.csv"] if "energy" in res else [])
+    from .render.track_plot import track_figure
+
+    wrote.append(track_figure(out))  # the run at a glance, with or without --no-video
     if "frames" in res:
         fr = res["frames"]
         wrote.append(out / fr["file"])

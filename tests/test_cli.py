@@ -85,6 +85,7 @@ def test_run_writes_outputs_and_scene_repeats_it(tmp_path, capsys):
         assert ra[key] == rb[key]
     assert ra["seed"] == 3 and ra["intruder"] == "rigid" and ra["n"] == 3
     assert (a / "track.csv").read_text() == (b / "track.csv").read_text()
+    assert (a / "track.png").stat().st_size > 10_000 and (b / "track.png").is_file()   # with no renders asked
 
 
 def test_bed_command_and_run_on_that_bed(tmp_path):
@@ -123,6 +124,7 @@ def test_run_summary_says_the_limits_in_words(tmp_path, capsys):
     assert main(argv) == 0
     printed = capsys.readouterr().out
     res = json.loads((out / "result.json").read_text())
+    assert (out / "track.png").is_file() and str(out / "track.png") in printed   # --no-video too
     assert not res["at_rest"] and "never came to rest" in printed and "ended on t_max" in printed
     assert ("floor-limited" in printed) == res["reached_floor"]
     assert ("wall-limited" in printed) == res["reached_wall"]

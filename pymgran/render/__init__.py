@@ -8,6 +8,8 @@
 - :mod:`.video` :func:`write_mp4`, :func:`render_video`, :func:`probe`;
 - :mod:`.montage` :func:`difference_montage`, :func:`snapshot_strip`, :func:`save_png`;
 - :mod:`.outputs` :func:`~.outputs.render_outputs`, what ``pymgran run`` / ``render`` write.
+- :mod:`.track_plot` :func:`~.track_plot.track_figure`: a run's track.png, from its track.npz
+  (the one drawing here not made from frames).
 """
 
 from ..states import Record

@@ -175,7 +175,8 @@ def test_render_errors(run_dir, tmp_path, capsys):
 
 def test_default_run_renders_into_its_folder(tmp_path, monkeypatch, capsys):
     """`pymgran run` without --out (here on the small bed) writes the MP4, the
-    montage and the snapshot strip next to its result; --no-video writes none."""
+    montage and the snapshot strip next to its result; --no-video writes none (track.png is
+    not made from frames: every run draws it)."""
     monkeypatch.chdir(tmp_path)
     assert main(["run", *SMALL, "--t-max", "0.06"]) == 0
     capsys.readouterr()
@@ -192,7 +193,7 @@ def test_default_run_renders_into_its_folder(tmp_path, monkeypatch, capsys):
     assert main(["run", *SMALL, "--t-max", "0.02", "--no-video"]) == 0
     # another scene (t_max), so another default folder (pymgran/naming.py): the first run is kept
     d2, = [p for p in (tmp_path / "renders").iterdir() if p != d]
-    assert sorted(p.name for p in d2.iterdir()) == ["result.json", "scene.json", "track.csv", "track.npz"]
+    assert sorted(p.name for p in d2.iterdir()) == ["result.json", "scene.json", "track.csv", "track.npz", "track.png"]
     assert (d / "result.json").is_file()
 
 
