@@ -28,7 +28,13 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _add_scene_options(p):
-    p.add_argument("--engine", choices=["pymunk", "reference"], help="physics engine (default: pymunk)")
+    """The scene flags; --engine and --glass offer what engines.REGISTRY and glass.GLASS_LAWS hold
+    when the parser is built (make_parser, called by main)."""
+    from .engines import REGISTRY
+    from .glass import GLASS_LAWS
+    from .scene import Glass, Scene
+
+    p.add_argument("--engine", choices=list(REGISTRY), help=f"physics engine (default: {Scene.engine})")
     p.add_argument("--intruder", help="rigid | flexible | jet (default: rigid)")
     p.add_argument("--n", type=int, help="beads in the rod, or a jet's column height (default: 15)")
     p.add_argument("--rows", type=int, help="jet: beads tall (a)")
@@ -55,9 +61,10 @@ def _add_scene_options(p):
     p.add_argument("--iterations", type=int, help="pymunk solver iterations (default: 60)")
     p.add_argument("--fast", action="store_true", help="pymunk preview numerics (dt 2.5e-4 s, 30 iterations: "
                    "about 5x cheaper, a single bead goes ~40%% too deep)")
-    p.add_argument("--glass", choices=["none", "constant", "janssen"], help="static glass friction (default: "
-                   "janssen): none = the viscous glass alone; constant = F_max eps m g on EPS; janssen = F_max mu_glass tilt_sine x contact load")
-    p.add_argument("--glass-weight-fraction", type=float, help="eps of --glass constant, F_max / (m g) (>= 0)")
+    laws = "; ".join(f"{name} = {law.help}" for name, law in GLASS_LAWS.items())
+    p.add_argument("--glass", choices=list(GLASS_LAWS), help=f"static glass friction (default: {Glass.law}): {laws}")
+    takers = " / ".join(name for name, law in GLASS_LAWS.items() if law.uses_weight_fraction)
+    p.add_argument("--glass-weight-fraction", type=float, help=f"eps of --glass {takers}, F_max / (m g) (>= 0)")
     p.add_argument("--t-max", type=float, help="longest simulated time, s (default: 2)")
     p.add_argument("--sample-hz", type=float, help="track sample rate, Hz (default: 1000)")
     p.add_argument("--scene", help="a scene.json to run (options given as well override it)")

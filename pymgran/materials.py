@@ -23,6 +23,7 @@ from importlib import resources
 from pathlib import Path
 
 from .errors import SceneError, check_range as _check
+from .glass import glass_law as _glass_law
 
 #: Environment variable naming an alternative calibration file (tests use it).
 CALIBRATION_ENV = "PYMGRAN_CALIBRATION"
@@ -89,7 +90,9 @@ def calibration_path() -> Path:
 
 def load_calibration(glass_law: str, path: Path | None = None) -> dict | None:
     """The calibrated material overrides for one glass law ({material: {field: value}}),
-    or None when the calibration file has none for that law."""
+    or None when the calibration file has none for that law. The law must be one of
+    glass.GLASS_LAWS (SceneError naming them otherwise)."""
+    _glass_law(glass_law)
     path = calibration_path() if path is None else Path(path)
     try:
         laws = json.loads(Path(path).read_text())["glass_laws"]

@@ -15,6 +15,7 @@ import dataclasses
 from pathlib import Path
 
 from .errors import SceneError
+from .glass import glass_law
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -98,7 +99,7 @@ def run_name(scene) -> str:
         diff.discard("bed.target_phi")
     if diff & {"glass.law", "glass.weight_fraction"}:
         g = scene.glass
-        words.append(f"glass-{g.law}" + (num(g.weight_fraction) if g.law == "constant" else ""))
+        words.append(f"glass-{g.law}" + (num(g.weight_fraction) if glass_law(g.law).uses_weight_fraction else ""))
         diff -= {"glass.law", "glass.weight_fraction"}
     for path, word in _ONE_FIELD_WORDS:
         if path in diff:

@@ -17,7 +17,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
+from .engines import REGISTRY as ENGINES  # noqa: F401 (re-exported: the engine names, live)
 from .errors import SceneError, check_int, check_range
+from .glass import GLASS_LAWS, glass_law  # noqa: F401 (GLASS_LAWS re-exported: the law names, live)
 from .numerics import PYMUNK_DT_MAX_S, PymunkNumerics, ReferenceNumerics, Skipping  # noqa: F401 (re-exported)
 from .materials import Material, Materials, default_materials, load_calibration
 
@@ -47,16 +49,13 @@ class Cell:
         check_range("cell.wall_elasticity", self.wall_elasticity, 0.0, 1.0, lo_open=False)
 
 
-GLASS_LAWS = ("none", "constant", "janssen")
-
-
 @dataclass(frozen=True)
 class Glass:
     """Static (Coulomb) friction of the spheres on the two glass plates, added to the
     viscous -beta v of every material, inside the solver of both engines (glass.py).
 
     A body does not move while the in-plane force on it is below F_max and slides
-    with (F - F_max) / m above it:
+    with (F - F_max) / m above it. The laws (glass.GLASS_LAWS, one entry each):
     - none: F_max = 0, the viscous glass alone (the study's model);
     - constant: F_max = weight_fraction m g on every EPS sphere (EPS's charge and
       adhesion on glass; the steel and magnet beads get none);
@@ -73,12 +72,12 @@ class Glass:
     tilt_sine: float = 0.3 / 4.7
 
     def __post_init__(self):
-        if self.law not in GLASS_LAWS:
-            raise SceneError(f"glass.law must be one of {', '.join(GLASS_LAWS)}, got {self.law!r}")
+        law = glass_law(self.law)
         check_range("glass.weight_fraction", self.weight_fraction, 0.0, 100.0, lo_open=False)
         check_range("glass.tilt_sine", self.tilt_sine, 0.0, 1.0, lo_open=False)
-        if self.law != "constant" and self.weight_fraction != 0.0:
-            raise SceneError(f"glass.weight_fraction is for glass.law = 'constant', not {self.law!r}; "
+        if not law.uses_weight_fraction and self.weight_fraction != 0.0:
+            users = " or ".join(repr(n) for n, g in GLASS_LAWS.items() if g.uses_weight_fraction)
+            raise SceneError(f"glass.weight_fraction is for glass.law = {users}, not {self.law!r}; "
                              f"got {self.weight_fraction!r}")
 
 
@@ -232,9 +231,6 @@ class RunControl:
             raise SceneError(f"run.stop_at_rest must be true or false, got {self.stop_at_rest!r}")
 
 
-ENGINES = ("pymunk", "reference")
-
-
 @dataclass(frozen=True)
 class Scene:
     materials: Materials = field(default_factory=lambda: default_materials(Glass.law))
@@ -250,7 +246,7 @@ class Scene:
     skip: Skipping = field(default_factory=Skipping)
 
     def __post_init__(self):
-        if self.engine not in ENGINES:
+        if self.engine not in ENGINES:   # engines.REGISTRY: names only, no engine module imported
             raise SceneError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
         if self.bed.depth_m + self.drop.h0_m + self.intruder_height_m() > self.cell.height_m:
             raise SceneError(

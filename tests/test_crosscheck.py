@@ -164,7 +164,9 @@ if __name__ == "__main__":
 
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
     ap = argparse.ArgumentParser(description="The engine cross-check's table (docs/crosscheck.md).")
-    ap.add_argument("glass", nargs="?", default="none", choices=("none", "constant", "janssen"))
+    from pymgran.glass import GLASS_LAWS as LAWS
+
+    ap.add_argument("glass", nargs="?", default="none", choices=list(LAWS))
     ap.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated, of: {', '.join(SCENES)}")
     ap.add_argument("--seeds", type=int, default=len(SEEDS), help="bed seeds 0..n-1")
     ap.add_argument("--engines", default="reference,pymunk")

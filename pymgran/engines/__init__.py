@@ -10,10 +10,12 @@ from importlib import import_module
 
 from .base import Engine, State
 
-#: Scene.engine -> (module, class) of the engine
+#: Scene.engine -> (module, class) of the engine: the one list of engines (Scene validation
+#: and the CLI's --engine read its names; the module is imported on first use only). A
+#: module with a leading dot is relative to pymgran.engines, any other is absolute.
 REGISTRY = {
-    "pymunk": ("chipmunk", "PymunkEngine"),
-    "reference": ("reference", "ReferenceEngine"),
+    "pymunk": (".chipmunk", "PymunkEngine"),
+    "reference": (".reference", "ReferenceEngine"),
 }
 
 
@@ -22,7 +24,7 @@ def engine_class(name: str) -> type[Engine]:
     if name not in REGISTRY:
         raise ValueError(f"engine must be one of {', '.join(REGISTRY)} (got {name!r})")
     module, cls = REGISTRY[name]
-    return getattr(import_module(f".{module}", __name__), cls)
+    return getattr(import_module(module, __name__), cls)
 
 
 def make_engine(scene, bed, layout) -> Engine:

@@ -108,7 +108,7 @@ def test_two_bead_bounce(engine):
 
 
 def test_registry_and_interface_declarations():
-    assert tuple(REGISTRY) == ENGINE_NAMES                           # what a Scene accepts
+    assert ENGINE_NAMES is REGISTRY                                  # what a Scene accepts
     for name in REGISTRY:
         cls = engine_class(name)
         assert issubclass(cls, Engine) and cls.name == name
