@@ -154,7 +154,7 @@ class HeldContacts:
     def update(self, frozen: np.ndarray, i, j, f) -> None:
         """Drop the rows of grains no longer frozen (both ends), then hold the live
         contacts (i, j, f) whose two ends are now static (j = -1 or frozen, i frozen)
-        and are not held yet."""
+        and are not held yet; rows of one key (a grain on two walls) are summed."""
         if len(self.key):
             a = self.key // (self.n + 1)
             b = self.key % (self.n + 1) - 1
@@ -165,11 +165,15 @@ class HeldContacts:
         static = bed & frozen[np.where(bed, i, 0)] & ((j < 0) | frozen[np.where(bed & (j >= 0), j, 0)])
         if not static.any():
             return
-        k = self._keys(i[static], j[static])
-        k, first = np.unique(k, return_index=True)
+        # a grain in a corner touches two walls, both j = -1: its rows with one key are summed
+        # (in FORCE_QUANTUM steps: the same sum whatever order the engine lists them in)
+        k, inv = np.unique(self._keys(i[static], j[static]), return_inverse=True)
+        q = np.rint(np.asarray(f, float)[static] / FORCE_QUANTUM).astype(np.int64)
+        acc = np.zeros((len(k), 2), np.int64)
+        np.add.at(acc, inv, q)
         new = ~np.isin(k, self.key)
         key = np.concatenate([self.key, k[new]])
-        force = np.concatenate([self.force, np.asarray(f, float)[static][first][new]])
+        force = np.concatenate([self.force, (acc * FORCE_QUANTUM)[new]])
         order = np.argsort(key, kind="stable")
         self.key, self.force = key[order], force[order]
 

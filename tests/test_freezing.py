@@ -225,3 +225,20 @@ def test_an_unset_margin_is_the_engines():
         eng.extra = np.array([0.5 * limit, 0.0])
         rule = fz.FreezeRule(skip, np.full(2, limit), np.zeros(2), np.full(2, m), np.full(2, 0.005), 0.005, G)
         assert rule.check(eng).tolist() == [True, top_freezes]
+
+
+def test_a_grain_on_two_walls_holds_both_contacts_whatever_their_order():
+    """Both wall rows of a corner grain have j = -1: the held force is their sum, the same
+    for either listing order (Chipmunk lists arbiters in memory-address order, which
+    changes from process to process)."""
+    frozen = np.array([True, True])
+    i, j = np.array([0, 0, 1]), np.array([-1, -1, -1])
+    f = np.array([[0.0, 3e-4], [-2e-4, 1e-5], [0.0, 1e-4]])
+    sums = []
+    for order in ([0, 1, 2], [1, 0, 2]):
+        held = fz.HeldContacts(2)
+        held.update(frozen, i[order], j[order], f[order])
+        sums.append(held.sums())
+    F, L = sums[0]
+    assert np.allclose(F[0], f[0] + f[1], rtol=0, atol=1e-14) and np.allclose(F[1], f[2], atol=1e-14)
+    assert np.array_equal(sums[0][0], sums[1][0]) and np.array_equal(sums[0][1], sums[1][1])
