@@ -39,9 +39,8 @@ def test_a_settled_bed_freezes_and_its_frozen_grains_stay_bit_for_bit_still(engi
         eng.step(int(round(0.001 / eng.dt)))
         still &= eng.frozen
     after = eng.state(bed=True)
-    # most of the bed: measured at 0.07 s 63 % or 70 % (pymunk, 30 iterations; which one varies from
-    # process to process, docs/reproducibility.md), 82 % (reference, on the beds before
-    # BED_FORMAT_VERSION 6); the others at their glass limit
+    # most of the bed: measured at 0.07 s 78 % (pymunk, 30 iterations), 82 % (reference, on the
+    # beds before BED_FORMAT_VERSION 6); the others at their glass limit
     assert still.mean() > 0.5
     assert np.array_equal(after.bed_pos[still], before.bed_pos[still]) and np.all(after.bed_vel[still] == 0)
     if engine == "pymunk":
