@@ -37,7 +37,7 @@ from scipy.stats import binomtest
 import study
 
 NS = (5, 10, 15)
-QUICK_NS = (5, 15)
+QUICK_NS = (3, 5)
 COUNT_COLUMNS = ("kind", "n", "runs", "left", "right", "none", "p_value")
 RUN_COLUMNS = ("kind", "n", "seed", "turn_side", "final_tilt_deg", "final_depth_m", "reached_floor",
                "final_buckling_m", "max_buckling_m")

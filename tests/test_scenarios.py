@@ -128,7 +128,7 @@ def test_rotation_stats(tmp_path):
     run_script("rotation_stats", out, "--workers", "1")
     cols, counts = read_csv(out / "rotation_counts.csv")
     assert cols == ["kind", "n", "runs", "left", "right", "none", "p_value"]
-    assert [(r["kind"], r["n"]) for r in counts] == [(k, n) for k in ("rigid", "flexible") for n in ("5", "15", "all")]
+    assert [(r["kind"], r["n"]) for r in counts] == [(k, n) for k in ("rigid", "flexible") for n in ("3", "5", "all")]
     for r in counts:
         runs, left, right, none = (int(r[c]) for c in ("runs", "left", "right", "none"))
         assert runs == (4 if r["n"] == "all" else 2) and left + right + none == runs
@@ -140,8 +140,8 @@ def test_rotation_stats(tmp_path):
     seeds = {}
     for r in runs:
         seeds.setdefault((r["kind"], r["n"]), []).append(int(r["seed"]))
-    assert seeds[("rigid", "5")] == seeds[("flexible", "5")] == [0, 1]
-    assert seeds[("rigid", "15")] == seeds[("flexible", "15")] == [2, 3]
+    assert seeds[("rigid", "3")] == seeds[("flexible", "3")] == [0, 1]
+    assert seeds[("rigid", "5")] == seeds[("flexible", "5")] == [2, 3]
     for r in runs:
         assert positive(r["final_depth_m"])
         if r["kind"] == "flexible":
