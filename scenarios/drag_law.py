@@ -29,7 +29,6 @@ renders/drag_law/ (or --out):
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -197,12 +196,7 @@ def figure(path: Path, rows, summary, out: Path, kinds, ns, quick: bool) -> Path
     cx.legend(fontsize=6)
     for a_ in (bx, cx):
         a_.set_xticks(list(ns))
-    if quick:
-        fig.suptitle(study.QUICK_NOTE, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
-    return path
+    return study.save_figure(fig, path, dpi=90, quick=quick)
 
 
 def main(argv=None) -> int:
@@ -213,11 +207,8 @@ def main(argv=None) -> int:
                     "that have finished (their folders under OUT/runs/), leave the others out")
     ap.add_argument("--forces", action="store_true", help="also record the forces on the intruder and compare "
                     "the fits with the measured force")
-    a = ap.parse_args(argv)
-    dt_s = study.step(a) or DEFAULT_DT_S
-    t0 = time.perf_counter()
-    out = study.out_dir(a, __file__)
-    ns, n_seeds = study.sizes_and_seed_count(a)
+    a, out, ns, n_seeds, _, dt_s, t0 = study.start(ap, argv, __file__)
+    dt_s = dt_s or DEFAULT_DT_S
     kinds = [k.strip() for k in a.kinds.split(",") if k.strip()]
     bad = [k for k in kinds if k not in KINDS]
     if bad:

@@ -65,11 +65,7 @@ def main(argv=None) -> int:
         row[1].set_title("frame differences", fontsize=9)
         for ax in row:
             ax.axis("off")
-    fig.suptitle(f"bed seed {a.seed}" + (f" ({study.QUICK_NOTE})" if a.quick else ""), fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "fig2.png", dpi=150)
-    plt.close(fig)
-    wrote.insert(1, out / "fig2.png")
+    wrote.insert(1, study.save_figure(fig, out / "fig2.png", dpi=150, quick=a.quick, title=f"bed seed {a.seed}"))
     study.done(__file__, t0, wrote)
     return 0
 

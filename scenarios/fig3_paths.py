@@ -16,8 +16,6 @@ and reads each run's track.csv. Writes into renders/fig3_paths/ (or --out):
 
 from __future__ import annotations
 
-import time
-
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -32,11 +30,7 @@ LONG_COLUMNS = ("kind", "n", "seed", "t_s", "point", "x_m", "depth_m")
 def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 1, 1)
-    a = ap.parse_args(argv)
-    cell, dt = study.cell_size(a), study.step(a)
-    t0 = time.perf_counter()
-    out = study.out_dir(a, __file__)
-    ns, n_seeds = study.sizes_and_seed_count(a)
+    a, out, ns, n_seeds, cell, dt, t0 = study.start(ap, argv, __file__)
     grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0],
             "bed.seed": study.seeds(n_seeds)}
     rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers, dt_s=dt, cell=cell,
@@ -69,13 +63,9 @@ def main(argv=None) -> int:
     handles = [plt.Line2D([], [], color="k", ls=s, label=p) for p, s in POINTS.items()]
     axes[0][0].legend(handles=handles, loc="lower left", fontsize=8)
     axes[0][-1].legend(loc="lower right", fontsize=8)
-    if a.quick:
-        fig.suptitle(study.QUICK_NOTE, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "fig3.png", dpi=150)
-    plt.close(fig)
+    png = study.save_figure(fig, out / "fig3.png", dpi=150, quick=a.quick)
     long_csv = study.write_csv(out / "fig3_paths_long.csv", long_rows, LONG_COLUMNS)
-    study.done(__file__, t0, [long_csv, out / "fig3.png", out / "fig3_paths.csv"])
+    study.done(__file__, t0, [long_csv, png, out / "fig3_paths.csv"])
     return 1 if failed else 0
 
 

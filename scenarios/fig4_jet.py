@@ -66,12 +66,9 @@ def main(argv=None) -> int:
     ax2.plot(t_ms, 100 * cols["spread_y_m"], label="vertical")
     ax2.set(xlabel="t (ms)", ylabel="spread of the beads, std (cm)")
     ax2.legend(fontsize=8)
-    fig.suptitle(f"jet {a.rows} x {a.columns}, H0 = {a.h0 * 100:g} cm, bed seed {a.seed}"
-                 + (f" ({study.QUICK_NOTE})" if a.quick else ""), fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "fig4_track.png", dpi=150)
-    plt.close(fig)
-    study.done(__file__, t0, [snap, csv_path, out / "fig4_track.png"])
+    png = study.save_figure(fig, out / "fig4_track.png", dpi=150, quick=a.quick,
+                            title=f"jet {a.rows} x {a.columns}, H0 = {a.h0 * 100:g} cm, bed seed {a.seed}")
+    study.done(__file__, t0, [snap, csv_path, png])
     return 0
 
 

@@ -27,8 +27,6 @@ Writes into renders/fig5_depth_vs_n/ (or --out):
 
 from __future__ import annotations
 
-import time
-
 import matplotlib.pyplot as plt
 import numpy as np
 
@@ -112,11 +110,7 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     ap.add_argument("--from-csv", metavar="CSV", help="summarise and draw this sweep table's ok rows; run nothing")
     study.add_size_options(ap, "sizes N", NS, QUICK_NS, 5, 1)
-    a = ap.parse_args(argv)
-    cell, dt = study.cell_size(a), study.step(a)
-    t0 = time.perf_counter()
-    out = study.out_dir(a, __file__)
-    ns, n_seeds = study.sizes_and_seed_count(a)
+    a, out, ns, n_seeds, cell, dt, t0 = study.start(ap, argv, __file__)
     seeds = study.seeds(n_seeds)
     if a.from_csv:
         from pymgran.sweep import read_rows
@@ -144,9 +138,7 @@ def main(argv=None) -> int:
     inset.set(xlabel="N (beads in one column)", title="jets")
     inset.set_ylim(bottom=0)
     inset.invert_yaxis()
-    fig.tight_layout()
-    fig.savefig(out / "fig5.png", dpi=150)
-    plt.close(fig)
+    png = study.save_figure(fig, out / "fig5.png", dpi=150)
     summary_csv = study.write_csv(out / "fig5_summary.csv", summary, SUMMARY_COLUMNS)
     fits_csv = study.write_csv(out / "fig5_fits.csv", fits, FIT_COLUMNS)
     for r in summary:
@@ -156,7 +148,7 @@ def main(argv=None) -> int:
     for f in fits:
         print(f"  {f['kind']:8s} A = {100 * f['a_m']:.2f} +- {100 * f['a_err_m']:.2f} cm, "
               f"N* = {f['n_star']:.2f} +- {f['n_star_err']:.2f} ({f['runs']} runs, {f['reached_floor']} at the floor)")
-    study.done(__file__, t0, ([] if a.from_csv else [out / "fig5_depth_vs_n.csv"]) + [summary_csv, fits_csv, out / "fig5.png"])
+    study.done(__file__, t0, ([] if a.from_csv else [out / "fig5_depth_vs_n.csv"]) + [summary_csv, fits_csv, png])
     return 1 if failed else 0
 
 

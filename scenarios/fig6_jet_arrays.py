@@ -71,11 +71,9 @@ def main(argv=None) -> int:
     ax.set_title(f"mean +- std over {n_seeds} bed seed(s)" + (f"\n{study.QUICK_NOTE}" if a.quick else ""),
                  fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out / "fig6.png", dpi=150)
-    plt.close(fig)
+    png = study.save_figure(fig, out / "fig6.png", dpi=150)
     summary_csv = study.write_csv(out / "fig6_summary.csv", summary, SUMMARY_COLUMNS)
-    study.done(__file__, t0, [out / "fig6_jet_arrays.csv", summary_csv, out / "fig6.png"])
+    study.done(__file__, t0, [out / "fig6_jet_arrays.csv", summary_csv, png])
     return 1 if failed else 0
 
 

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import time
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -71,11 +70,7 @@ def mean_sem(values) -> tuple[float, float]:
 def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 4, 1)
-    a = ap.parse_args(argv)
-    dt = study.step(a)
-    t0 = time.perf_counter()
-    out = study.out_dir(a, __file__)
-    ns, n_seeds = study.sizes_and_seed_count(a)
+    a, out, ns, n_seeds, _, dt, t0 = study.start(ap, argv, __file__)
     from pymgran.executor import map_tasks
     from pymgran.naming import run_name
 
@@ -148,12 +143,7 @@ def plot(path: Path, rows, summary, jobs, keys, ns, quick: bool) -> Path:
         ax.axhline(0.5, color="0.6", lw=0.6)
         ax.set(xlabel="N", ylabel="fraction of samples", ylim=(0, 1), title=title)
         ax.legend(fontsize=7, frameon=False)
-    if quick:
-        fig.suptitle(study.QUICK_NOTE, fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return study.save_figure(fig, path, dpi=110, quick=quick)
 
 
 if __name__ == "__main__":

@@ -293,10 +293,7 @@ def plot(summary, path: Path, quick: bool) -> None:
         ax.set_ylabel(lab)
     axes[0].axhline(TARGET_M * 100, color="k", lw=0.8, ls=":")
     axes[0].legend(fontsize=8)
-    fig.suptitle("glass-friction ablation" + (f" ({study.QUICK_NOTE})" if quick else ""))
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    study.save_figure(fig, path, dpi=110, quick=quick, title="glass-friction ablation", fontsize=None)
 
 
 def main(argv=None) -> int:

@@ -28,8 +28,6 @@ renders/rotation_stats/ (or --out):
 
 from __future__ import annotations
 
-import time
-
 import matplotlib.pyplot as plt
 import numpy as np
 from scipy.stats import binomtest
@@ -54,11 +52,7 @@ def counts(kind, n, runs) -> dict:
 def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 10, 2)
-    a = ap.parse_args(argv)
-    cell, dt = study.cell_size(a), study.step(a)
-    t0 = time.perf_counter()
-    out = study.out_dir(a, __file__)
-    ns, n_seeds = study.sizes_and_seed_count(a)
+    a, out, ns, n_seeds, cell, dt, t0 = study.start(ap, argv, __file__)
     cases = [{"intruder.kind": list(study.KINDS), "intruder.n": n, "drop.h0_m": a.h0,
               "bed.seed": study.seeds(n_seeds, start=i * n_seeds)} for i, n in enumerate(ns)]
     rows, runs, failed = study.run_sweep(out, "rotation_stats", a.quick, None, a.workers, cases=cases,
@@ -97,17 +91,14 @@ def main(argv=None) -> int:
     axes[2].set_title("flexible rods: buckling", fontsize=9)
     handles = [plt.Line2D([], [], color=colours[n], label=f"N = {n}") for n in ns]
     axes[0].legend(handles=handles, fontsize=8)
-    fig.suptitle(f"H0 = {a.h0 * 100:g} cm, {n_seeds} bed(s) per N"
-                 + (f" ({study.QUICK_NOTE})" if a.quick else ""), fontsize=9)
-    fig.tight_layout()
-    fig.savefig(out / "rotation_stats.png", dpi=150)
-    plt.close(fig)
+    png = study.save_figure(fig, out / "rotation_stats.png", dpi=150, quick=a.quick,
+                            title=f"H0 = {a.h0 * 100:g} cm, {n_seeds} bed(s) per N")
     for c in count_rows:
         p = "-" if c["p_value"] is None else f"{c['p_value']:.3g}"
         print(f"{c['kind']:8s} N = {c['n']!s:3s}: {c['left']} left, {c['right']} right, {c['none']} none "
               f"of {c['runs']}; binomial p = {p}")
     paths = [study.write_csv(out / "rotation_counts.csv", count_rows, COUNT_COLUMNS),
-             study.write_csv(out / "rotation_runs.csv", run_rows, RUN_COLUMNS), out / "rotation_stats.png"]
+             study.write_csv(out / "rotation_runs.csv", run_rows, RUN_COLUMNS), png]
     study.done(__file__, t0, paths)
     return 1 if failed else 0
 

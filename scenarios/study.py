@@ -21,6 +21,7 @@ import csv
 import json
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import matplotlib
 
@@ -96,6 +97,22 @@ def out_dir(args, script_file: str) -> Path:
     out = Path(args.out) if args.out else RENDERS / Path(script_file).stem
     out.mkdir(parents=True, exist_ok=True)
     return out
+
+
+def save_figure(fig, path, *, dpi: int, quick: bool = False, title: str | None = None,
+                fontsize: float | None = 9) -> Path:
+    """Title fig (``title``, with QUICK_NOTE after it in quick mode; neither: no title;
+    fontsize None: matplotlib's), lay it out, write it to path at dpi and close it; returns path."""
+    import matplotlib.pyplot as plt
+
+    note = QUICK_NOTE if quick else None
+    text = f"{title} ({note})" if title and note else title or note
+    if text:
+        fig.suptitle(text, **({} if fontsize is None else {"fontsize": fontsize}))
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
 
 
 def done(script_file: str, t0: float, paths) -> None:
@@ -223,6 +240,29 @@ def sizes_and_seed_count(a) -> tuple[list[int], int]:
     ns, quick_ns, n_seeds, quick_seeds = a._sizes
     sizes = [int(x) for x in a.ns.split(",")] if a.ns else list(quick_ns if a.quick else ns)
     return sizes, a.seeds if a.seeds is not None else (quick_seeds if a.quick else n_seeds)
+
+
+class Start(NamedTuple):
+    """What a script that varies N over bed seeds (add_size_options) starts from."""
+
+    args: argparse.Namespace
+    out: Path                         # the output folder (out_dir)
+    ns: list                          # the N values (sizes_and_seed_count)
+    n_seeds: int                      # bed seeds per point
+    cell: tuple[float, float] | None  # --width / --depth, m (cell_size; None: the figure bed)
+    dt: float | None                  # --dt, s (step; None: the Scene's)
+    t0: float                         # the wall clock at the start (for done)
+
+
+def start(ap, argv, script_file: str) -> Start:
+    """Parse argv with ap (parser + add_size_options), refuse --width / --depth / --dt with
+    --quick, start the wall clock and make the output folder."""
+    a = ap.parse_args(argv)
+    cell, dt = cell_size(a), step(a)
+    t0 = time.perf_counter()
+    out = out_dir(a, script_file)
+    ns, n_seeds = sizes_and_seed_count(a)
+    return Start(a, out, ns, n_seeds, cell, dt, t0)
 
 
 def seeds(count: int, start: int = 0) -> list[int]:

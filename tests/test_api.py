@@ -14,7 +14,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "python_api.md"
 
 def example_code() -> str:
     blocks = re.findall(r"```python\n(.*?)```", DOC.read_text(), re.S)
-    assert len(blocks) == 1, "docs/python_api.md should hold one python example"
+    assert len(blocks) == 2, "docs/python_api.md should hold two python examples: the API's, an observer's"
     return blocks[0]
 
 

@@ -21,6 +21,8 @@ from llvmlite import ir
 from numba import njit, types
 from numba.extending import intrinsic
 
+from .neighbours import insertion_sort
+
 
 #: positions of fields in Chipmunk's structs, in doubles from the struct's start (64-bit builds;
 #: chipmunk.check_layout verifies them against pymunk's getters and setters)
@@ -109,13 +111,7 @@ def contact_loads(who, rec, n, impulses, touching, load):
                 fill[k] += 1
     for i in range(n):
         lo, hi = start[i], start[i + 1]
-        for k in range(lo + 1, hi):      # insertion sort: a body has a handful of contacts
-            x = mag[k]
-            q = k - 1
-            while q >= lo and mag[q] > x:
-                mag[q + 1] = mag[q]
-                q -= 1
-            mag[q + 1] = x
+        insertion_sort(mag, lo, hi)      # a body has a handful of contacts
         s = 0.0
         for k in range(lo, hi):
             s += mag[k]

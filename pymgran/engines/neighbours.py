@@ -195,14 +195,7 @@ def _build(x, x_old, rad, group, mat, skin, tables, old, full):
                 mu[k] = old.mu[q0 + k - a]
                 ft[k] = old_ft[q0 + k - a]
             continue
-        # sort the row (insertion sort: rows hold a handful of partners)
-        for k in range(a + 1, b):
-            v = nbr[k]
-            q = k - 1
-            while q >= a and nbr[q] > v:
-                nbr[q + 1] = nbr[q]
-                q -= 1
-            nbr[q + 1] = v
+        insertion_sort(nbr, a, b)   # rows hold a handful of partners
         for k in range(a, b):
             j = nbr[k]
             mi, mj = mat[i], mat[j]
@@ -216,6 +209,19 @@ def _build(x, x_old, rad, group, mat, skin, tables, old, full):
                         ft[k] = old_ft[q]
                         break
     return PairList(start, nbr, kn, al, mu, ft)
+
+
+@njit(cache=True, inline="always")
+def insertion_sort(a, lo, hi):
+    """Sort a[lo:hi] in place, ascending (stable; the right sort for the handful of entries of
+    one row: a Verlet-list row here, a body's contact impulses in chipmunk_kernel)."""
+    for k in range(lo + 1, hi):
+        v = a[k]
+        q = k - 1
+        while q >= lo and a[q] > v:
+            a[q + 1] = a[q]
+            q -= 1
+        a[q + 1] = v
 
 
 def empty_pair_list() -> PairList:

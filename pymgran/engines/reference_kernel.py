@@ -93,7 +93,7 @@ def no_rod():
 
 
 @njit(cache=True, inline="always")
-def _coulomb(vx, vy, lim):
+def coulomb(vx, vy, lim):
     """Static glass friction as an implicit Coulomb projection of a trial velocity:
     stopped if an impulse of the friction limit cancels it (lim = F_max dt / m, m/s),
     else shortened by lim (glass.py)."""
@@ -145,7 +145,7 @@ def _forces_rows(p, walls, pl, rigid, chain, friction, dt_t, tally, rows, nrows)
 
 
 @njit(cache=True, inline="always")
-def _wall_overlap(x, r, width, s):
+def wall_overlap(x, r, width, s):
     """Overlap (m) and outward normal of a disc at x, radius r, with wall s (0 left x = 0,
     1 right x = width, 2 floor y = 0), as forces() takes them."""
     if s == 0:
@@ -165,7 +165,7 @@ def _wall_contact(p, walls, i, friction, dt_t):
     tqi = 0.0
     load = 0.0
     for s in range(3):   # t = (-n_y, n_x)
-        delta, nx, ny = _wall_overlap(x[i], r, walls.width, s)
+        delta, nx, ny = wall_overlap(x[i], r, walls.width, s)
         if delta <= 0.0:
             walls.ft[i, s] = 0.0
             continue
@@ -473,7 +473,7 @@ def _kick_v(v, f, inv_m, dh, ph, gc, gpl, load, g, i):
     sx = 0.0
     sy = 0.0
     if fmax > 0.0:
-        ux, uy = _coulomb(vx, vy, fmax * inv_m[i] * ph[i])
+        ux, uy = coulomb(vx, vy, fmax * inv_m[i] * ph[i])
         sx = ux - vx
         sy = uy - vy
         vx = ux
@@ -519,8 +519,8 @@ def _kick_rigid(rb, g, static):
     vy = rb[RB_VY] * rb[RB_DECAY_V] + (rb[RB_FY] * rb[RB_INV_MASS] - g) * rb[RB_KICK_V]
     w = rb[RB_OMEGA] * rb[RB_DECAY_W] + rb[RB_TORQUE] * rb[RB_INV_INERTIA] * rb[RB_KICK_W]
     if rb[RB_GLASS_FMAX] > 0.0:
-        ux, uy = _coulomb(vx, vy, rb[RB_GLASS_FMAX] * rb[RB_INV_MASS] * rb[RB_KICK_V])
-        uw, _ = _coulomb(w, 0.0, rb[RB_GLASS_FMAX] * rb[RB_LEVER] * rb[RB_INV_INERTIA] * rb[RB_KICK_W])
+        ux, uy = coulomb(vx, vy, rb[RB_GLASS_FMAX] * rb[RB_INV_MASS] * rb[RB_KICK_V])
+        uw, _ = coulomb(w, 0.0, rb[RB_GLASS_FMAX] * rb[RB_LEVER] * rb[RB_INV_INERTIA] * rb[RB_KICK_W])
         q = static.shape[0] - 1
         if q >= 0:
             static[q, 0] += (ux - vx) / rb[RB_INV_MASS]
@@ -535,7 +535,7 @@ def _kick_rigid(rb, g, static):
 @njit(cache=True)
 def _kick(p, rigid, g, h, static, rows, nrows):
     """Half kick of the particles rows[:nrows] (sorted): the exact solution of dv/dt = g - k v
-    + F/m over h with F constant, then static glass friction (_coulomb), its intruder
+    + F/m over h with F constant, then static glass friction (coulomb), its intruder
     impulses into static (tally)."""
     w, tq, inv_I, moves = p.omega, p.torque, p.inv_inertia, p.moves
     v, f, inv_m, dh, ph, gc, gpl, load = p.vel, p.force, p.inv_mass, p.decay, p.kick, p.glass_const, \

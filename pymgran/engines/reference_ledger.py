@@ -36,7 +36,7 @@ from ..contact import normal_force
 from .portable_math import sincos
 from .reference_kernel import (KT_RATIO, RB_DECAY_V, RB_DECAY_W, RB_FX, RB_FY, RB_GLASS_FMAX, RB_INV_INERTIA,
                                RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_TORQUE, RB_VX, RB_VY,
-                               RB_X, RB_Y, _coulomb, _wall_overlap, run)
+                               RB_X, RB_Y, coulomb, run, wall_overlap)
 
 #: the book's slots, J: glass viscous (bed, intruder), glass static (bed, intruder), normal
 #: dashpots, energy given to tangential forces, bond and rotary dashpots
@@ -54,7 +54,7 @@ def _half_kick(vx, vy, fx, fy, im, g, d, hp, h, fmax):
     visc = -(dvx * (vx + tx) + dvy * (vy + ty))
     ax, ay = tx, ty
     if fmax > 0.0:
-        ax, ay = _coulomb(tx, ty, fmax * im * hp)
+        ax, ay = coulomb(tx, ty, fmax * im * hp)
     return ax, ay, visc, (tx * tx + ty * ty) - (ax * ax + ay * ay)
 
 
@@ -116,7 +116,7 @@ def _rigid_kick(vx, vy, w, fx, fy, tq, rb, g, h, fmax):
     dw = tw - (w + tq * ii * h)
     aw = tw
     if fmax > 0.0:
-        aw, _ = _coulomb(tw, 0.0, fmax * rb[RB_LEVER] * ii * rb[RB_KICK_W])
+        aw, _ = coulomb(tw, 0.0, fmax * rb[RB_LEVER] * ii * rb[RB_KICK_W])
     return ax, ay, aw, 0.5 / im * visc - 0.5 / ii * dw * (w + tw), 0.5 / im * stat + 0.5 / ii * (tw * tw - aw * aw)
 
 
@@ -155,31 +155,28 @@ def _tangential_force(fe, vt_h, gam, lim):
 
 
 @njit(cache=True)
-def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
-    x, rad = p.pos, p.radius
+def _touching(x, rad, width, pl):
+    """The contacts that overlap, in the kernel's order (forces()): each disc's walls 0, 1, 2
+    (wall_overlap), then the pairs of the Verlet list. Returns (ids (c, 3) int64: (i, -1, s)
+    for disc i on wall s, (i, j, k) for pair k of the list; geo (c, 3): the overlap delta, m,
+    and the unit normal (nx, ny) from i toward the wall or j)."""
     n = x.shape[0]
-    width = walls.width
-    dn = 0.0
-    dtan = 0.0
+    start, nbr = pl.start, pl.nbr
+    ids = np.empty((3 * n + start[n], 3), np.int64)
+    geo = np.empty((3 * n + start[n], 3))
+    c = 0
     for i in range(n):
         r = rad[i]
-        if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:
+        if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:   # clear of every wall (the usual case)
             continue
-        vx, vy, w = _end_velocity(p, rigid, i)
         for s in range(3):
-            delta, nx, ny = _wall_overlap(x[i], r, width, s)
+            delta, nx, ny = wall_overlap(x[i], r, width, s)
             if delta <= 0.0:
                 continue
-            vn_h = save[i, 0] * nx + save[i, 1] * ny
-            fn = normal_force(walls.k_n[i], walls.alpha[i], delta, vn_h)
-            dn += (fn - walls.k_n[i] * delta * math.sqrt(delta)) * (vx * nx + vy * ny) * dt
-            if friction:
-                vt_h = -save[i, 0] * ny + save[i, 1] * nx + save[i, 5] * r
-                tot = _tangential_force(walls.ft[i, s], vt_h, walls.alpha[i], walls.mu[i] * fn)
-                dtan -= tot * (-vx * ny + vy * nx + w * r) * dt
-    start, nbr, kn, al, mu, ft = pl.start, pl.nbr, pl.k_n, pl.alpha, pl.mu, pl.ft
+            ids[c, 0], ids[c, 1], ids[c, 2] = i, -1, s
+            geo[c, 0], geo[c, 1], geo[c, 2] = delta, nx, ny
+            c += 1
     for i in range(n):
-        vix, viy, wi = _end_velocity(p, rigid, i)
         for k in range(start[i], start[i + 1]):
             j = nbr[k]
             dx = x[j, 0] - x[i, 0]
@@ -189,17 +186,38 @@ def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
             if d2 >= rr * rr:
                 continue
             d = math.sqrt(d2)
-            nx, ny = dx / d, dy / d
-            delta = rr - d
+            ids[c, 0], ids[c, 1], ids[c, 2] = i, j, k
+            geo[c, 0], geo[c, 1], geo[c, 2] = rr - d, dx / d, dy / d
+            c += 1
+    return ids[:c], geo[:c]
+
+
+@njit(cache=True)
+def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
+    rad = p.radius
+    ids, geo = _touching(p.pos, rad, walls.width, pl)
+    dn = 0.0
+    dtan = 0.0
+    for c in range(ids.shape[0]):
+        i, j, q = ids[c, 0], ids[c, 1], ids[c, 2]
+        delta, nx, ny = geo[c, 0], geo[c, 1], geo[c, 2]
+        vix, viy, wi = _end_velocity(p, rigid, i)
+        # (hx, hy): the relative velocity at the half step, (ex, ey) at the end; vt_h, vt_e tangential
+        if j < 0:   # wall q, at rest
+            kn, al, mu, ft = walls.k_n[i], walls.alpha[i], walls.mu[i], walls.ft[i, q]
+            hx, hy, ex, ey = save[i, 0], save[i, 1], vix, viy
+            vt_h = -hx * ny + hy * nx + save[i, 5] * rad[i]
+            vt_e = -ex * ny + ey * nx + wi * rad[i]
+        else:
+            kn, al, mu, ft = pl.k_n[q], pl.alpha[q], pl.mu[q], pl.ft[q]
             vjx, vjy, wj = _end_velocity(p, rigid, j)
-            vrx_h = save[i, 0] - save[j, 0]
-            vry_h = save[i, 1] - save[j, 1]
-            fn = normal_force(kn[k], al[k], delta, vrx_h * nx + vry_h * ny)
-            dn += (fn - kn[k] * delta * math.sqrt(delta)) * ((vix - vjx) * nx + (viy - vjy) * ny) * dt
-            if friction:
-                vt_h = -vrx_h * ny + vry_h * nx + save[i, 5] * rad[i] + save[j, 5] * rad[j]
-                tot = _tangential_force(ft[k], vt_h, al[k], mu[k] * fn)
-                dtan -= tot * (-(vix - vjx) * ny + (viy - vjy) * nx + wi * rad[i] + wj * rad[j]) * dt
+            hx, hy, ex, ey = save[i, 0] - save[j, 0], save[i, 1] - save[j, 1], vix - vjx, viy - vjy
+            vt_h = -hx * ny + hy * nx + save[i, 5] * rad[i] + save[j, 5] * rad[j]
+            vt_e = -ex * ny + ey * nx + wi * rad[i] + wj * rad[j]
+        fn = normal_force(kn, al, delta, hx * nx + hy * ny)
+        dn += (fn - kn * delta * math.sqrt(delta)) * (ex * nx + ey * ny) * dt
+        if friction:
+            dtan -= _tangential_force(ft, vt_h, al, mu * fn) * vt_e * dt
     book[NORMAL] += dn
     book[TANGENTIAL] += dtan
     # flexible rod: the bonds' and rotary springs' dashpots
@@ -225,38 +243,18 @@ def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
 @njit(cache=True)
 def stored(p, walls, pl, chain, friction):
     """Elastic energy at this instant, J: (Hertz contacts, tangential springs, bonds and rotary springs)."""
-    x, rad = p.pos, p.radius
-    n = x.shape[0]
-    width = walls.width
+    x = p.pos
+    ids, geo = _touching(x, p.radius, walls.width, pl)
     u = 0.0
     ut = 0.0
-    for i in range(n):
-        r = rad[i]
-        if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:
-            continue
-        for s in range(3):
-            delta = _wall_overlap(x[i], r, width, s)[0]
-            if delta <= 0.0:
-                continue
-            u += 0.4 * walls.k_n[i] * delta * delta * math.sqrt(delta)
-            if friction:
-                kt = KT_RATIO * 1.5 * walls.k_n[i] * math.sqrt(delta)
-                ut += walls.ft[i, s] ** 2 / (2.0 * kt)
-    start, nbr, kn, ft = pl.start, pl.nbr, pl.k_n, pl.ft
-    for i in range(n):
-        for k in range(start[i], start[i + 1]):
-            j = nbr[k]
-            dx = x[j, 0] - x[i, 0]
-            dy = x[j, 1] - x[i, 1]
-            rr = rad[i] + rad[j]
-            d2 = dx * dx + dy * dy
-            if d2 >= rr * rr:
-                continue
-            delta = rr - math.sqrt(d2)
-            u += 0.4 * kn[k] * delta * delta * math.sqrt(delta)
-            if friction:
-                kt = KT_RATIO * 1.5 * kn[k] * math.sqrt(delta)
-                ut += ft[k] ** 2 / (2.0 * kt)
+    for c in range(ids.shape[0]):
+        i, j, q = ids[c, 0], ids[c, 1], ids[c, 2]
+        delta = geo[c, 0]
+        kn, ft = (walls.k_n[i], walls.ft[i, q]) if j < 0 else (pl.k_n[q], pl.ft[q])
+        u += 0.4 * kn * delta * delta * math.sqrt(delta)
+        if friction:
+            kt = KT_RATIO * 1.5 * kn * math.sqrt(delta)
+            ut += ft ** 2 / (2.0 * kt)
     ub = 0.0
     th = p.angle
     ra = chain.anchor

@@ -20,6 +20,7 @@ from .base import Observer
 
 class BedFreezer(Observer):
     needs_bed = False
+    changes_engine = True   # frozen grains: the engine's motion is not the unfrozen run's
 
     def __init__(self, scene, bed):
         self.scene = scene

@@ -59,6 +59,16 @@ def _style_k(tab: dict, k: int) -> tuple:
             float(tab["fill_alpha"][k]), float(tab["rim_alpha"][k]), float(tab["rim_frac"][k]))
 
 
+def _disc_box(cx: float, cy: float, r: float) -> tuple:
+    """The pixel box [x0, x1) x [y0, y1) a disc of radius r px at (cx, cy) may touch (coverage
+    reaches r + 0.5 px from its centre), unclipped: (x0, x1, y0, y1)."""
+    ro = r + 0.5
+    return int(math.floor(cx - ro)), int(math.ceil(cx + ro)), int(math.floor(cy - ro)), int(math.ceil(cy + ro))
+
+
+_disc_box_nb = numba.njit(cache=True, inline="always")(_disc_box)
+
+
 def disc_reference(img, u, v, rpx, kind, order, tab) -> None:
     """The numpy reference: the shading formula, one disc at a time (``order``: indices to draw)."""
     H, W = img.shape[0], img.shape[1]
@@ -68,11 +78,8 @@ def disc_reference(img, u, v, rpx, kind, order, tab) -> None:
         cy = float(v[i])
         if not (r > 0.0) or not math.isfinite(cx) or not math.isfinite(cy):
             continue
-        ro = r + 0.5
-        x0 = max(int(math.floor(cx - ro)), 0)
-        x1 = min(int(math.ceil(cx + ro)), W)
-        y0 = max(int(math.floor(cy - ro)), 0)
-        y1 = min(int(math.ceil(cy + ro)), H)
+        x0, x1, y0, y1 = _disc_box(cx, cy, r)
+        x0, x1, y0, y1 = max(x0, 0), min(x1, W), max(y0, 0), min(y1, H)
         if x0 >= x1 or y0 >= y1:
             continue
         dx = np.arange(x0, x1) + (0.5 - cx)
@@ -166,13 +173,11 @@ def _bank(look: Look) -> _SpriteBank:
 @numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
 def _analytic_disc_nb(img2, cx, cy, r, k, fill, rim, fa, ra, rf, x_lo, x_hi, y_lo, y_hi):  # pragma: no cover
     """The formula per pixel, over the pixels of columns [x_lo, x_hi) and rows [y_lo, y_hi) only."""
-    ro = r + 0.5
-    x0 = max(int(math.floor(cx - ro)), x_lo)
-    x1 = min(int(math.ceil(cx + ro)), x_hi)
-    y0 = max(int(math.floor(cy - ro)), y_lo)
-    y1 = min(int(math.ceil(cy + ro)), y_hi)
+    x0, x1, y0, y1 = _disc_box_nb(cx, cy, r)
+    x0, x1, y0, y1 = max(x0, x_lo), min(x1, x_hi), max(y0, y_lo), min(y1, y_hi)
     if x0 >= x1 or y0 >= y1:
         return
+    ro = r + 0.5
     ro2 = ro * ro
     small = 2.0 * r if r < 0.5 else 1.0
     rin = r * (1.0 - rf[k])
@@ -219,9 +224,8 @@ def _footprints_nb(u, v, rpx, base, sub_q, side, half, foot):  # pragma: no cove
             foot[i, 0], foot[i, 1], foot[i, 2], foot[i, 3], foot[i, 4] = -2, 0, 0, 0, 0
             continue
         if base[i] < 0:
-            ro = r + 0.5
-            foot[i, 0], foot[i, 1], foot[i, 2] = -1, int(math.floor(cx - ro)), int(math.floor(cy - ro))
-            foot[i, 3], foot[i, 4] = int(math.ceil(cx + ro)), int(math.ceil(cy + ro))
+            x0, x1, y0, y1 = _disc_box_nb(cx, cy, r)
+            foot[i, 0], foot[i, 1], foot[i, 2], foot[i, 3], foot[i, 4] = -1, x0, y0, x1, y1
             continue
         ix = int(math.floor(cx))
         iy = int(math.floor(cy))
