@@ -154,7 +154,9 @@ class Skipping:
     farther than ``far_reach_m`` from the intruder starts static, and wakes for good
     when an intruder bead or an awake grain faster than ``mover_speed_m_s`` comes
     within ``far_reach_m`` of it; checked every ``check_interval_s``. Excludes
-    freeze_bed.
+    freeze_bed. Off by default: on the default bed the impact wakes the whole bed
+    within 10 ms, so it saves nothing there, and the bead, flexible rod and jet stop
+    ~3 % shallower (docs/performance.md, "The static far bed").
     """
 
     freeze_bed: bool = False
