@@ -78,7 +78,7 @@ GLASS_LAWS: dict[str, GlassLaw] = {
 
 def glass_law(name: str) -> GlassLaw:
     """The law registered under name (SceneError naming the known ones)."""
-    if name not in GLASS_LAWS:
+    if not isinstance(name, str) or name not in GLASS_LAWS:
         raise SceneError(f"glass.law must be one of {', '.join(GLASS_LAWS)}, got {name!r}")
     return GLASS_LAWS[name]
 

@@ -246,7 +246,7 @@ class Scene:
     skip: Skipping = field(default_factory=Skipping)
 
     def __post_init__(self):
-        if self.engine not in ENGINES:   # engines.REGISTRY: names only, no engine module imported
+        if not isinstance(self.engine, str) or self.engine not in ENGINES:   # engines.REGISTRY: names only
             raise SceneError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
         if self.bed.depth_m + self.drop.h0_m + self.intruder_height_m() > self.cell.height_m:
             raise SceneError(

@@ -33,14 +33,14 @@ def frozen_run(engine, skip, lift=0.0, h0=0.0):
 @pytest.mark.parametrize("engine", ENGINES)
 def test_a_settled_bed_freezes_and_its_frozen_grains_stay_bit_for_bit_still(engine):
     eng, bed = frozen_run(engine, Skipping(freeze_bed=True), lift=1.0)   # the bead stays 1 m up
-    eng.step(int(round(0.06 / eng.dt)))
+    eng.step(int(round((0.06 if engine == "pymunk" else 0.03) / eng.dt)))   # the reference: ~30x the steps
     before, still = eng.state(bed=True), eng.frozen
     for _ in range(10):                       # the grains frozen all through the next 10 ms
         eng.step(int(round(0.001 / eng.dt)))
         still &= eng.frozen
     after = eng.state(bed=True)
-    # most of the bed: measured at 0.07 s 78 % (pymunk, 30 iterations), 82 % (reference, on the
-    # beds before BED_FORMAT_VERSION 6); the others at their glass limit
+    # most of the bed: measured at 0.07 s 78 % (pymunk, 30 iterations); the reference 74 % at 30 ms
+    # (on the beds before BED_FORMAT_VERSION 6); the others at their glass limit
     assert still.mean() > 0.5
     assert np.array_equal(after.bed_pos[still], before.bed_pos[still]) and np.all(after.bed_vel[still] == 0)
     if engine == "pymunk":

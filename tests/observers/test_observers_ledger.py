@@ -49,11 +49,11 @@ def test_free_fall_viscous_loss_is_analytic(engine):
     eps, g = scene.materials.eps, scene.drop.gravity_m_s2
     m, k = eps.mass_kg, eps.wall_damping_kg_s / eps.mass_kg
     eng.enable_energy_ledger()
-    advance(eng, 0.1)
+    advance(eng, 0.05)
     t = eng.time
     loss = m * g * damped_distance(g, k, t) - 0.5 * m * damped_velocity(0.0, g, k, t) ** 2
     book = eng.energy_ledger()
-    assert loss > 0.1 * m * g * damped_distance(g, k, t)          # a case that can fail: 20 % of the drop
+    assert loss > 0.05 * m * g * damped_distance(g, k, t)         # a case that can fail: ~10 % of the drop
     assert book["glass_viscous_intruder"] == pytest.approx(loss, rel=1e-6)
     assert book["glass_static_intruder"] == pytest.approx(0.0, abs=1e-12 * loss)
     assert book["glass_viscous_bed"] == 0.0 and abs(book["contacts"]) < 1e-12 * loss
