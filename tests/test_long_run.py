@@ -5,8 +5,8 @@
    stays put: no explosion (the guard watches the whole run), the bulk packing
    fraction is constant within 0.5 %, and the residual creep dies out.
 2. A steel bead set down on a bed deep enough to hold it (6 cm wide, 10 cm deep)
-   comes to rest at ~6 cm depth within ~0.7 s, and then sinks by less than
-   0.25 d from 1 s to 3 s.
+   comes to rest inside it within 0.5 s, and then sinks by less than 0.02 d over
+   the next second (the glass's static friction holds it; solver creep would go on).
 The measurements behind both bounds: docs/stability.md.
 """
 
@@ -73,7 +73,7 @@ def test_bed_left_alone_stays_put(long_run):
 
 def test_resting_steel_bead_does_not_sink():
     scene = Scene(cell=Cell(width_m=0.06), bed=Bed(depth_m=0.10), intruder=Intruder(kind="jet", rows=1),
-                  drop=Drop(h0_m=0.0), run=RunControl(t_max_s=3.0, stop_at_rest=False))
+                  drop=Drop(h0_m=0.0), run=RunControl(t_max_s=1.5, stop_at_rest=False))
     bed = get_bed(scene)
     snaps = Snapshots(scene.run.sample_hz)
     simulate(scene, bed=bed, observers=[snaps], progress=False)
@@ -81,11 +81,8 @@ def test_resting_steel_bead_does_not_sink():
     t = np.array(snaps.t)
     depth = bed.surface_y - np.array([b[0, 1] for b in snaps.bead])
     at = lambda s: depth[np.argmin(np.abs(t - s))]  # noqa: E731
-    # Measured with the default numerics (dt 1e-4 s, 60 iterations): 3.9, 5.6, 6.0, 6.5, 6.6,
-    # 6.6 cm at 0.5 s intervals. The bead sinks under its weight through grains that the
-    # wall damping lets move only slowly, then stops; solver creep would go on at a
-    # steady rate instead.
-    print(f"bead depth {at(1.0) * 100:.2f} cm at 1 s, {at(2.5) * 100:.2f} at 2.5 s, {at(3.0) * 100:.2f} at 3 s")
-    assert 0.02 < at(3.0) < bed.surface_y - 2 * d          # it stopped inside the bed, above the floor
-    assert at(3.0) - at(2.5) < 0.1 * d, (at(3.0) - at(2.5)) / d   # and has stopped sinking
-    assert at(3.0) - at(2.5) < 0.25 * (at(1.0) - at(0.5))          # the sinking died out, not a steady creep
+    # Measured with the default numerics (dt 1e-4 s, 60 iterations), janssen glass: 2.955 cm at every
+    # 0.25 s from 0.25 s to 3 s (2026-12-24): the bead sinks in within ~0.2 s and the glass holds it.
+    print(f"bead depth {at(0.5) * 100:.3f} cm at 0.5 s, {at(1.5) * 100:.3f} at 1.5 s")
+    assert 0.02 < at(1.5) < bed.surface_y - 2 * d          # it stopped inside the bed, above the floor
+    assert abs(at(1.5) - at(0.5)) < 0.02 * d, (at(1.5) - at(0.5)) / d   # and stays there
