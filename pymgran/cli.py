@@ -65,6 +65,10 @@ def _add_scene_options(p):
     p.add_argument("--glass", choices=list(GLASS_LAWS), help=f"static glass friction (default: {Glass.law}): {laws}")
     takers = " / ".join(name for name, law in GLASS_LAWS.items() if law.uses_weight_fraction)
     p.add_argument("--glass-weight-fraction", type=float, help=f"eps of --glass {takers}, F_max / (m g) (>= 0)")
+    p.add_argument("--rigid-friction", choices=list(Glass.RIGID_FRICTIONS),
+                   help=f"where a rigid rod's static glass friction acts (default: {Glass.rigid_friction}): "
+                   "centre = the beads' summed limit at the rod's centre, its torque limit that sum x the "
+                   "beads' mean distance; per_bead = each bead's limit against that bead's own velocity")
     p.add_argument("--t-max", type=float, help="longest simulated time, s (default: 2)")
     p.add_argument("--sample-hz", type=float, help="track sample rate, Hz (default: 1000)")
     p.add_argument("--scene", help="a scene.json to run (options given as well override it)")
@@ -121,6 +125,7 @@ def build_scene(args):
     put("cell", "width_m", args.bed_width)
     put("glass", "law", args.glass)
     put("glass", "weight_fraction", args.glass_weight_fraction)
+    put("glass", "rigid_friction", args.rigid_friction)
     put("run", "t_max_s", args.t_max)
     put("run", "sample_hz", args.sample_hz)
     if getattr(args, "fast", False):

@@ -13,6 +13,10 @@ phi = (1 - exp(-k dt)) / (k dt), k = beta / m, makes a free slide the exact
 damped motion under F - F_max (pymunk: a
 PivotJoint to the static body with max_bias 0 and max_force F_max, as in
 pymunk's examples/tank.py; reference: engines/reference_kernel.py's _coulomb).
+A rigid rod (scene.Glass.rigid_friction): "centre" sums its beads' limits at its centre
+of mass, its torque limit that sum x rigid_lever_m; "per_bead" keeps each bead's limit at
+the bead, against the bead's own velocity (docs/model.md, "Per-bead glass friction on a
+rigid rod"; reference_kernel.rod_coulomb, chipmunk_kernel.isotropic_pivots).
 """
 
 from __future__ import annotations
@@ -95,5 +99,6 @@ def particle_limits(scene, bed_mass: np.ndarray, bead_mass: np.ndarray) -> tuple
 
 
 def rigid_lever_m(offsets: np.ndarray) -> float:
-    """A rigid rod's torque limit per newton of F_max: its beads' mean distance from the centre of mass."""
+    """A rigid rod's torque limit per newton of F_max: its beads' mean distance from the centre of mass
+    (glass.rigid_friction "centre"; per_bead has no lever: each bead's limit acts at the bead)."""
     return float(np.mean(np.hypot(offsets[:, 0], offsets[:, 1])))

@@ -58,6 +58,7 @@ _ONE_FIELD_WORDS = (
     ("run.sample_hz", lambda s, num: f"{num(s.run.sample_hz)}Hz"),
     ("run.stop_at_rest", lambda s, num: "norest"),
     ("skip.freeze_bed", lambda s, num: "frozen" if s.skip.freeze_bed else "unfrozen"),
+    ("glass.rigid_friction", lambda s, num: s.glass.rigid_friction.replace("_", "")),
 )
 
 

@@ -63,18 +63,28 @@ class Glass:
       part of its contact forces f_c presses it on the glass (mu_glass =
       Material.glass_friction; tilt_sine = (gap - d) / d = (5.0 - 4.7) / 4.7, the
       largest tilt of a contact between the study's spheres in its 5.0 mm gap).
-    A rigid rod's rotation is held below F_max times its beads' mean distance from
-    its centre of mass; a disc's spin is free (its glass contact is a point).
+    A rigid rod (``rigid_friction``, RIGID_FRICTIONS): "centre" (default) holds the
+    rod's translation below the sum of its beads' F_max at its centre and its rotation
+    below that sum times the beads' mean distance from the centre of mass, however fast
+    it slides; "per_bead" puts each bead's own F_max at the bead, against that bead's
+    velocity v + omega x r_i (docs/model.md, "Per-bead glass friction on a rigid rod");
+    a jet's or a flexible rod's beads are bodies of their own, each with its own limit either way.
+    A disc's spin is free (its glass contact is a point).
     Default janssen: the ablation of docs/glass_friction.md chose it."""
 
     law: str = "janssen"
     weight_fraction: float = 0.0
     tilt_sine: float = 0.3 / 4.7
+    rigid_friction: str = "centre"
+    RIGID_FRICTIONS = ("centre", "per_bead")  # not a field (no annotation)
 
     def __post_init__(self):
         law = glass_law(self.law)
         check_range("glass.weight_fraction", self.weight_fraction, 0.0, 100.0, lo_open=False)
         check_range("glass.tilt_sine", self.tilt_sine, 0.0, 1.0, lo_open=False)
+        if self.rigid_friction not in self.RIGID_FRICTIONS:
+            raise SceneError(f"glass.rigid_friction must be one of {', '.join(self.RIGID_FRICTIONS)}, "
+                             f"got {self.rigid_friction!r}")
         if not law.uses_weight_fraction and self.weight_fraction != 0.0:
             users = " or ".join(repr(n) for n, g in GLASS_LAWS.items() if g.uses_weight_fraction)
             raise SceneError(f"glass.weight_fraction is for glass.law = {users}, not {self.law!r}; "

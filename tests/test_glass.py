@@ -71,13 +71,14 @@ def sliding_stop(v0, a, k):
 
 
 @pytest.mark.parametrize("engine", ENGINES)
-@pytest.mark.parametrize("kind", ["jet", "rigid"])
+@pytest.mark.parametrize("kind", ["jet", "rigid", "rigid_per_bead"])
 def test_janssen_law_slide_stops_where_the_analytic_one_does(engine, kind):
     """On a frictionless floor the load is the weight: a = mu_glass tilt_sine g. 2 % on the distance
-    (pymunk's load lags a step; the reference's floor contact rings at first)."""
+    (pymunk's load lags a step; the reference's floor contact rings at first). A rod with its glass
+    per bead (glass.rigid_friction) slides alike: every bead moves at V, its friction opposes V."""
     intruder = (Intruder(kind="jet", rows=1, columns=1) if kind == "jet"
                 else Intruder(kind="rigid", n=3, tilt_deg=90.0))
-    glass = Glass(law="janssen")
+    glass = Glass(law="janssen", rigid_friction="per_bead" if kind == "rigid_per_bead" else "centre")
     v0 = 0.05
     scene, eng = build(engine, intruder, glass, 0.0, v0=(v0, 0.0), cell=Cell(wall_friction=0.0))
     steel = scene.materials.steel

@@ -48,7 +48,8 @@ from ..glass import particle_limits, rigid_lever_m
 from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from . import chipmunk_kernel as ck
 from .base import Engine, IntruderForces, State
-from .chipmunk_kernel import body_index, contact_loads, damping_forces, id_table, set_limits
+from .chipmunk_kernel import (body_index, contact_loads, damping_forces, id_table, isotropic_pivots,
+                              rod_bead_loads, set_limits)
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
@@ -127,7 +128,8 @@ def _addresses(ptrs) -> np.ndarray:
 @functools.cache
 def check_layout() -> None:
     """Check chipmunk_kernel's field positions in Chipmunk's cpBody and cpConstraint on a scratch
-    body and joint, both ways (pymunk's setters read in place, in-place writes read by its getters)."""
+    body and joint, both ways (pymunk's setters read in place, in-place writes read by its getters),
+    and in cpPivotJoint (anchors against pymunk's getters, r2 and k against a stepped pivot's)."""
     body = pymunk.Body(1.0, 1.0)
     joint = pymunk.PivotJoint(pymunk.Body(body_type=pymunk.Body.STATIC), body, (0.0, 0.0))
     body.velocity, body.angular_velocity, joint.max_force = (1.25, -2.5), 3.75, 4.125
@@ -135,9 +137,25 @@ def check_layout() -> None:
     c = _ffi.cast("double *", joint._constraint)
     seen = (b[ck.BODY_V], b[ck.BODY_V + 1], b[ck.BODY_W], c[ck.CONSTRAINT_MAX_FORCE])
     b[ck.BODY_F], b[ck.BODY_F + 1], b[ck.BODY_T] = 5.5, -6.25, 7.125
-    if seen != (1.25, -2.5, 3.75, 4.125) or (tuple(body.force), body.torque) != ((5.5, -6.25), 7.125):
-        raise RuntimeError(f"pymunk {pymunk.version}: Chipmunk's cpBody/cpConstraint layout is not the one "
-                           "engines/chipmunk_kernel.py reads and writes (made for pymunk >=7.4,<8)")
+    # cpPivotJoint: its anchors by pymunk's getters, r2 and k as preStep leaves them after a step
+    # (isotropic_pivots), for a body of inverse mass 0.5 and inverse moment 2 turned by 0.3 rad
+    space = pymunk.Space()
+    rod = pymunk.Body(2.0, 0.5)
+    rod.angle = 0.3
+    pivot = pymunk.PivotJoint(space.static_body, rod, (1.5, -0.25), (0.3, 0.1))
+    space.add(rod, pivot)
+    space.step(0.01)
+    p = _ffi.cast("double *", pivot._constraint)
+    anchors = tuple(p[ck.PIVOT_ANCHOR_A + i] for i in range(4))
+    r2, k = np.array([p[ck.PIVOT_R2], p[ck.PIVOT_R2 + 1]]), np.array([p[ck.PIVOT_K + i] for i in range(4)])
+    rot = np.array([[math.cos(0.3), -math.sin(0.3)], [math.sin(0.3), math.cos(0.3)]]) @ (0.3, 0.1)
+    K = 0.5 * np.eye(2) + 2.0 * np.outer((-r2[1], r2[0]), (-r2[1], r2[0]))
+    ok_pivot = (anchors == (*pivot.anchor_a, *pivot.anchor_b) and np.allclose(r2, rot, rtol=1e-12, atol=0)
+                and np.allclose(k, np.linalg.inv(K).ravel(), rtol=1e-12, atol=0))
+    if (seen != (1.25, -2.5, 3.75, 4.125) or (tuple(body.force), body.torque) != ((5.5, -6.25), 7.125)
+            or not ok_pivot):
+        raise RuntimeError(f"pymunk {pymunk.version}: Chipmunk's cpBody/cpConstraint/cpPivotJoint layout is "
+                           "not the one engines/chipmunk_kernel.py reads and writes (made for pymunk >=7.4,<8)")
 
 
 class BodyBatch:
@@ -532,23 +550,49 @@ class PymunkEngine(Engine):
         """Static glass friction (glass.py): a PivotJoint from the static body to each
         body's centre with max_bias 0 and max_force F_max phi (a rigid rod also gets a
         GearJoint, torque limit F_max phi_w rigid_lever_m); phi, phi_w = relax_factor
-        of the body's damping rates k_v, k_w: the exact damped slide."""
+        of the body's damping rates k_v, k_w: the exact damped slide.
+
+        glass.rigid_friction "per_bead": the rod gets no centre pivot and no gear but one
+        PivotJoint per bead, anchored on the rod at the bead's offset, max_force F_i phi (its
+        bead's limit, the rod's phi): Chipmunk clamps each pivot's 2D impulse to its disk, a
+        Coulomb friction at each bead against that bead's velocity v + w x r_i, isotropic
+        because the rod's velocity_func makes each pivot's step isotropic after Chipmunk's
+        preStep (chipmunk_kernel.isotropic_pivots: else a sliding bead's friction tilts towards
+        the rod's axis). The static body's anchor stays where the bead started: with max_bias 0
+        the joint only removes the relative velocity at the rod's anchor (the static body
+        neither moves nor turns, so its anchor enters only the position error, whose bias
+        max_bias 0 zeroes). The rod keeps its slot among the glass bodies (its limit there:
+        the beads' sum; its centre pivot none, _glass_live False)."""
         const, coeff = particle_limits(self.scene, bed.mass, layout.bead_mass)
         nb = self.bed_count
         lever = np.zeros(len(bodies))
+        self._per_bead = layout.kind == "rigid" and self.scene.glass.rigid_friction == "per_bead"
         if layout.kind == "rigid":
+            self._bead_const, self._bead_coeff = const[nb:].copy(), coeff[nb:].copy()
             const = np.append(const[:nb], const[nb:].sum())
             coeff = np.append(coeff[:nb], coeff[nb:].max(initial=0.0))
-            lever[-1] = rigid_lever_m(self._rod_offsets)
+            if not self._per_bead:
+                lever[-1] = rigid_lever_m(self._rod_offsets)
         idx = np.flatnonzero((const > 0) | (coeff > 0))
         self._glass_idx, self._glass_const, self._glass_coeff = idx, const[idx], coeff[idx]
         self._glass_phi = relax_factor(k_v, self.dt)[idx]
         self._glass_torque_arm = (lever * relax_factor(k_w, self.dt))[idx] / np.maximum(self._glass_phi, 1e-300)
         self.janssen = bool(np.any(self._glass_coeff > 0))
         sb = self.space.static_body
-        self._glass_joints = []     # (pivot, gear or None) per body of idx
-        for i, arm in zip(idx, self._glass_torque_arm):
+        self._glass_joints = []     # (pivot, gear or None) per body of idx (a per-bead rod: (None, None))
+        self._rod_slot = None       # the rod's slot in idx, if it has per-bead pivots
+        bead_pivots = []
+        for k, (i, arm) in enumerate(zip(idx, self._glass_torque_arm)):
             b = bodies[i]
+            if self._per_bead and i == len(bodies) - 1:
+                self._rod_slot = k
+                for o in self._rod_offsets:
+                    pivot = pymunk.PivotJoint(sb, b, tuple(b.local_to_world(tuple(o))), tuple(o))
+                    pivot.max_bias = 0.0
+                    self.space.add(pivot)
+                    bead_pivots.append(pivot)
+                self._glass_joints.append((None, None))
+                continue
             pivot = pymunk.PivotJoint(sb, b, tuple(b.position), (0.0, 0.0))
             gear = pymunk.GearJoint(sb, b, 0.0, 1.0) if arm > 0 else None
             for j in (pivot, gear):
@@ -557,21 +601,41 @@ class PymunkEngine(Engine):
                     self.space.add(j)
             self._glass_joints.append((pivot, gear))
         self._glass_slot = None   # body index -> its slot in _glass_joints (set_frozen)
-        self._glass_ptrs = [p._constraint for p, _ in self._glass_joints]
+        self._glass_ptrs = [_ffi.NULL if p is None else p._constraint for p, _ in self._glass_joints]
         self._glass_addr = _addresses(self._glass_ptrs)
         self._glass_live = np.ones(len(idx), dtype=bool)    # the joint is in the space (its grain not frozen)
+        if self._rod_slot is not None:
+            self._glass_live[self._rod_slot] = False        # no centre pivot: the beads' pivots instead
         gears = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
         self._gear_slot = np.array([k for k, _ in gears], dtype=np.int64)
         self._gear_addr = _addresses(g for _, g in gears)
-        self._set_glass_limits(self._glass_const * self._glass_phi)
+        self._bead_joints = bead_pivots
+        self._bead_addr = _addresses(p._constraint for p in bead_pivots)
+        if bead_pivots:    # Coulomb's direction: the pivots' step made isotropic after each preStep
+            rod, addr = bodies[-1], self._bead_addr
+            inv_mass, inv_moment, update = 1.0 / rod.mass, 1.0 / rod.moment, pymunk.Body.update_velocity
 
-    def _set_glass_limits(self, limits: np.ndarray) -> None:
-        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), in one compiled
-        loop (chipmunk_kernel.set_limits); the joints of frozen grains (not in the space) are left
+            def velocity(body, gravity, damping, dt):
+                """Chipmunk's velocity update, which it runs after the joints' preStep, then
+                chipmunk_kernel.isotropic_pivots on the rod's bead pivots."""
+                update(body, gravity, damping, dt)
+                isotropic_pivots(addr, inv_mass, inv_moment)
+
+            rod.velocity_func = velocity
+        self._rod_phi = float(self._glass_phi[self._rod_slot]) if self._rod_slot is not None else 1.0
+        self._bead_limit = (self._bead_const * self._rod_phi if self._rod_slot is not None else np.zeros(0))
+        self._set_glass_limits(self._glass_const * self._glass_phi, self._bead_limit)
+
+    def _set_glass_limits(self, limits: np.ndarray, bead_limits: np.ndarray | None = None) -> None:
+        """Each glass joint's max_force (N; a gear's torque limit: x its arm, m), and a per-bead
+        rod's bead pivots' (bead_limits, N; None: as they are), in one compiled loop
+        (chipmunk_kernel.set_limits); the joints of frozen grains (not in the space) are left
         as they are: a grain's limit is set anew before each step while it is awake."""
         self._glass_limit = limits     # N, per glass body (the force tally reads the intruder's)
+        if bead_limits is not None:
+            self._bead_limit = np.ascontiguousarray(bead_limits, float)
         set_limits(self._glass_addr, self._glass_live, np.ascontiguousarray(limits, float),
-                   self._gear_slot, self._gear_addr, self._glass_torque_arm)
+                   self._gear_slot, self._gear_addr, self._glass_torque_arm, self._bead_addr, self._bead_limit)
 
     def glass_limits(self, load_n: np.ndarray) -> np.ndarray:
         """F_max of the glass-friction bodies (N) for contact loads L (N, one per body)."""
@@ -602,9 +666,12 @@ class PymunkEngine(Engine):
         space.step (one batch read of the arbiters, compiled passes over them, the joints
         and the bodies: chipmunk_kernel). read: the last step's arbiters if already read
         (BodyBatch.contacts)."""
-        touching, impulse = self.batch.contacts(self.janssen, read)
-        if self.janssen:
-            self._set_glass_limits(self.glass_limits(impulse / self.dt) * self._glass_phi)
+        if self.janssen and self._rod_slot is not None:
+            touching = self._set_rod_limits(read)
+        else:
+            touching, impulse = self.batch.contacts(self.janssen, read)
+            if self.janssen:
+                self._set_glass_limits(self.glass_limits(impulse / self.dt) * self._glass_phi)
         if not self.damped:
             return
         v, f = np.empty((len(self._body_addr), 3)), np.empty((len(self._body_addr), 3))
@@ -613,6 +680,24 @@ class PymunkEngine(Engine):
             self._tally.f_applied[:] = f[self.bed_count:]
         if self._ledger is not None:
             self._ledger.before(v, f)
+
+    def _set_rod_limits(self, read: tuple | None) -> np.ndarray:
+        """apply_wall_damping's Janssen update with a per-bead rod: every body's limit as there,
+        the rod's beads' from each bead's own load (chipmunk_kernel.rod_bead_loads: the last
+        step's arbiters with their contact points, read here unless read holds them, with
+        TOTAL_IMPULSE, POINT_A_1, POINT_B_1 as its floats); returns touching."""
+        if read is None or read[1] is None or read[1].shape[1] < 6:
+            read = self.batch.arbiters(_ARB_FORCE)
+        touching, impulse = self.batch.contacts(True, read)
+        rod = self.intruder_bodies[0]
+        pos = rod.position
+        bead_load = np.empty(len(self._rod_offsets))
+        rod_bead_loads(read[0], read[1], self.bed_count, pos.x, pos.y, rod.angle, self._rod_offsets, bead_load)
+        limits = self.glass_limits(impulse / self.dt) * self._glass_phi
+        bead = (self._bead_const + self._bead_coeff * (bead_load / self.dt)) * self._rod_phi
+        limits[self._rod_slot] = bead.sum()
+        self._set_glass_limits(limits, bead)
+        return touching
 
     # -- the energy ledger -----------------------------------------------------
     _ledger: PymunkLedger | None = None

@@ -53,7 +53,7 @@ from .reference_relax import relax_bed, settle_bed, settled_contacts
 from .reference_ledger import (BOOK_SIZE, BONDS, NORMAL, STATIC_BED, STATIC_INTR, TANGENTIAL, VISC_BED, VISC_INTR,
                                run_booked, spin, stored)
 from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
-                               RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA,
+                               RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_PER_BEAD,
                                RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
                                Tally, Walls, forces, half_kick_factors, hold_changed, live_set, new_tally, no_rod, not_frozen,
                                place_rigid, run, run_frozen)
@@ -230,8 +230,11 @@ class ReferenceEngine(Engine):
         g_const, g_per_load = (np.array(a, float) for a in particle_limits(scene, bed.mass, layout.bead_mass))
         if kind == "rigid":   # the rod is one body: its beads' limits act on it (glass.py)
             rb[RB_GLASS_CONST], rb[RB_GLASS_PER_LOAD] = g_const[nb:].sum(), g_per_load[nb:].max(initial=0.0)
-            rb[RB_LEVER] = rigid_lever_m(rb_off)
-            g_const[nb:], g_per_load[nb:] = 0.0, 0.0
+            if scene.glass.rigid_friction == "per_bead":   # each bead's own limit at the bead (rod_coulomb)
+                rb[RB_PER_BEAD] = 1.0
+            else:                                          # at the centre, the torque by a lever
+                rb[RB_LEVER] = rigid_lever_m(rb_off)
+                g_const[nb:], g_per_load[nb:] = 0.0, 0.0
         self.g = g
         self.width = walls.width
         self.friction = bool(num.friction)

@@ -62,11 +62,18 @@ Tally = namedtuple("Tally", "contact static")
 
 # the rigid body record: pose, velocities, summed force and torque, inverse mass and
 # moment, half-kick factors of translation and rotation, glass friction's constant part
-# (N), its load coefficient, the current F_max (N), and the torque lever (m)
+# (N), its load coefficient, the current F_max (N), the torque lever (m), and 1.0 if the
+# glass acts per bead (glass.rigid_friction "per_bead": rod_coulomb, each bead's own
+# glass_const + glass_per_load load), 0.0 at the centre (F_max, the lever)
 (RB_X, RB_Y, RB_ANGLE, RB_VX, RB_VY, RB_OMEGA, RB_FX, RB_FY, RB_TORQUE, RB_INV_MASS, RB_INV_INERTIA,
  RB_DECAY_V, RB_KICK_V, RB_DECAY_W, RB_KICK_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD, RB_GLASS_FMAX,
- RB_LEVER) = range(19)
-RB_SIZE = 19
+ RB_LEVER, RB_PER_BEAD) = range(20)
+RB_SIZE = 20
+#: rod_coulomb: at most this many Gauss-Seidel sweeps over the beads, stopping early when no
+#: bead's impulse changed by more than ROD_TOL x the largest bead limit in a sweep (a rod
+#: of 15 reaches it in ~30 sweeps: each sweep shrinks the error ~3x, tests/test_rod_friction.py)
+ROD_SWEEPS = 100
+ROD_TOL = 1e-12
 
 
 # -- plain-Python constructors of the state
@@ -102,6 +109,74 @@ def _coulomb(vx, vy, lim):
         return 0.0, 0.0
     c = 1.0 - lim / s
     return vx * c, vy * c
+
+
+@njit(cache=True)
+def rod_coulomb(vx, vy, w, angle, offsets, gc, gpl, load, first, im, ii, kick):
+    """Static glass friction per bead of a rigid rod (glass.rigid_friction "per_bead"), an
+    implicit Coulomb projection of the rod's trial velocity (vx, vy, w) (m/s, rad/s):
+    impulses J_q on bead q at r_q = R(angle) offsets[q] (m), |J_q| <= L_q = F_q kick (N s;
+    F_q = gc[i] + gpl[i] load[i], i = first + q, N; kick = h phi, s), with
+      v' = v + im sum_q J_q,  w' = w + ii sum_q r_q x J_q   (im = 1/M, ii = 1/I)
+    such that each bead sticks (u_q' = v' + w' z x r_q = 0) or slides with
+    J_q = -L_q u_q' / |u_q'|: the minimiser of M |v' - v|^2 / 2 + I (w' - w)^2 / 2 +
+    sum_q L_q |u_q'| (unique: strictly convex), so the static friction only removes kinetic
+    energy. Solved by projected Gauss-Seidel over the beads in order q = 0..k-1: bead q's
+    running total J_q <- clamp(J_q - c_q u_q) to its disk, c_q = 1 / (im + ii r_q^2) (the
+    inverse of the largest mobility of the rod's point r_q, so each update lowers the
+    energy), applied to (v, w); at most ROD_SWEEPS sweeps, until a sweep changes no J_q by
+    more than ROD_TOL max_q L_q. A fixed point is exactly Coulomb's: inside the disk u_q' = 0,
+    on it J_q is along -u_q'. (Clamping the stopping impulse K_q^-1 u_q instead, K_q = im 1 +
+    ii (z x r_q)(z x r_q)^T, tilts a sliding bead's friction to -K_q^-1 u_q, towards the rod's
+    axis: a rod of 15 sliding and turning kept 3.5 % too much spin after 2 ms, 16 % after 8 ms.)
+    Returns (vx', vy', w'). One bead: _coulomb's projection. Deterministic (fixed order)."""
+    k = offsets.shape[0]
+    s, c = sincos(angle)
+    b = np.empty((k, 6))       # per bead: r x, r y, limit (N s), c_q, accumulated J x, J y
+    lmax = 0.0
+    for q in range(k):
+        rx = c * offsets[q, 0] - s * offsets[q, 1]
+        ry = s * offsets[q, 0] + c * offsets[q, 1]
+        b[q, 0] = rx
+        b[q, 1] = ry
+        i = first + q
+        b[q, 2] = (gc[i] + gpl[i] * load[i]) * kick
+        b[q, 3] = 1.0 / (im + ii * (rx * rx + ry * ry))
+        b[q, 4] = 0.0
+        b[q, 5] = 0.0
+        if b[q, 2] > lmax:
+            lmax = b[q, 2]
+    if lmax <= 0.0:
+        return vx, vy, w
+    for _ in range(ROD_SWEEPS):
+        dmax = 0.0
+        for q in range(k):
+            lim = b[q, 2]
+            if lim <= 0.0:
+                continue
+            rx = b[q, 0]
+            ry = b[q, 1]
+            cq = b[q, 3]
+            nx = b[q, 4] - cq * (vx - w * ry)       # u = v + w z x r, z x r = (-ry, rx)
+            ny = b[q, 5] - cq * (vy + w * rx)
+            n2 = nx * nx + ny * ny
+            if n2 > lim * lim:
+                f = lim / math.sqrt(n2)
+                nx *= f
+                ny *= f
+            dx = nx - b[q, 4]
+            dy = ny - b[q, 5]
+            b[q, 4] = nx
+            b[q, 5] = ny
+            vx += dx * im
+            vy += dy * im
+            w += ii * (rx * dy - ry * dx)
+            d = math.sqrt(dx * dx + dy * dy)
+            if d > dmax:
+                dmax = d
+        if dmax <= ROD_TOL * lmax:
+            break
+    return vx, vy, w
 
 
 @njit(cache=True, inline="always")
@@ -513,14 +588,20 @@ def _kick_drift(p, g, i, dt, h):
 
 
 @njit(cache=True, inline="always")
-def _kick_rigid(rb, g, static):
-    """The rigid rod's half kick; its static glass impulse goes to static's last row if it has rows."""
+def _kick_rigid(p, rigid, g, static):
+    """The rigid rod's half kick; its static glass impulse goes to static's last row if it has rows.
+    The glass: at the centre (F_max; the torque limit F_max x the lever), or per bead (rod_coulomb)."""
+    rb = rigid.body
     vx = rb[RB_VX] * rb[RB_DECAY_V] + rb[RB_FX] * rb[RB_INV_MASS] * rb[RB_KICK_V]
     vy = rb[RB_VY] * rb[RB_DECAY_V] + (rb[RB_FY] * rb[RB_INV_MASS] - g) * rb[RB_KICK_V]
     w = rb[RB_OMEGA] * rb[RB_DECAY_W] + rb[RB_TORQUE] * rb[RB_INV_INERTIA] * rb[RB_KICK_W]
     if rb[RB_GLASS_FMAX] > 0.0:
-        ux, uy = _coulomb(vx, vy, rb[RB_GLASS_FMAX] * rb[RB_INV_MASS] * rb[RB_KICK_V])
-        uw, _ = _coulomb(w, 0.0, rb[RB_GLASS_FMAX] * rb[RB_LEVER] * rb[RB_INV_INERTIA] * rb[RB_KICK_W])
+        if rb[RB_PER_BEAD] != 0.0:
+            ux, uy, uw = rod_coulomb(vx, vy, w, rb[RB_ANGLE], rigid.offsets, p.glass_const, p.glass_per_load,
+                                     p.load, rigid.first, rb[RB_INV_MASS], rb[RB_INV_INERTIA], rb[RB_KICK_V])
+        else:
+            ux, uy = _coulomb(vx, vy, rb[RB_GLASS_FMAX] * rb[RB_INV_MASS] * rb[RB_KICK_V])
+            uw, _ = _coulomb(w, 0.0, rb[RB_GLASS_FMAX] * rb[RB_LEVER] * rb[RB_INV_INERTIA] * rb[RB_KICK_W])
         q = static.shape[0] - 1
         if q >= 0:
             static[q, 0] += (ux - vx) / rb[RB_INV_MASS]
@@ -556,7 +637,7 @@ def _kick(p, rigid, g, h, static, rows, nrows):
             _tally_static(p, static, first, i, sx, sy)
             w[i] += tq[i] * inv_I[i] * h
     if rigid.first >= 0:
-        _kick_rigid(rigid.body, g, static)
+        _kick_rigid(p, rigid, g, static)
 
 
 @njit(cache=True)
@@ -617,7 +698,7 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
                 dmax = d2
     if rigid.first >= 0:
         rb = rigid.body
-        _kick_rigid(rb, g, static)
+        _kick_rigid(p, rigid, g, static)
         rb[RB_X] += rb[RB_VX] * dt
         rb[RB_Y] += rb[RB_VY] * dt
         rb[RB_ANGLE] += rb[RB_OMEGA] * dt

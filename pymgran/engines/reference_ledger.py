@@ -34,9 +34,9 @@ from numba import njit
 
 from ..contact import normal_force
 from .portable_math import sincos
-from .reference_kernel import (KT_RATIO, RB_DECAY_V, RB_DECAY_W, RB_FX, RB_FY, RB_GLASS_FMAX, RB_INV_INERTIA,
-                               RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_TORQUE, RB_VX, RB_VY,
-                               RB_X, RB_Y, _coulomb, _wall_overlap, run)
+from .reference_kernel import (KT_RATIO, RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_FX, RB_FY, RB_GLASS_FMAX, RB_INV_INERTIA,
+                               RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_PER_BEAD, RB_TORQUE, RB_VX,
+                               RB_VY, RB_X, RB_Y, _coulomb, _wall_overlap, rod_coulomb, run)
 
 #: the book's slots, J: glass viscous (bed, intruder), glass static (bed, intruder), normal
 #: dashpots, energy given to tangential forces, bond and rotary dashpots
@@ -68,6 +68,8 @@ def run_booked(nsteps, p, walls, pl, tables, rigid, chain, num, tally, book, nb,
     rebuilds = 0
     rb = rigid.body
     rb0 = rb.copy()
+    limit0 = np.zeros(n)    # every particle's F_max before the step (save[:, 4], contiguous)
+    zero = np.zeros(n)
     for _ in range(nsteps):
         for i in range(n):
             save[i, 0] = p.vel[i, 0]
@@ -75,6 +77,7 @@ def run_booked(nsteps, p, walls, pl, tables, rigid, chain, num, tally, book, nb,
             save[i, 2] = p.force[i, 0]
             save[i, 3] = p.force[i, 1]
             save[i, 4] = p.glass_const[i] + p.glass_per_load[i] * p.load[i]
+            limit0[i] = save[i, 4]
             save[i, 5] = p.omega[i]
             save[i, 6] = p.torque[i]
         rb0[:] = rb
@@ -97,7 +100,7 @@ def run_booked(nsteps, p, walls, pl, tables, rigid, chain, num, tally, book, nb,
             save[i, 1] = ay
             save[i, 5] = save[i, 5] + save[i, 6] * p.inv_inertia[i] * h
         if rigid.first >= 0:
-            _book_rigid(rb0, rb, g, h, book)
+            _book_rigid(rb0, rb, g, h, book, rigid, p, limit0, zero)
             # the rod's beads: v_h and omega_h as the kernel placed them (after the first kick)
             for q in range(rigid.offsets.shape[0]):
                 i = rigid.first + q
@@ -109,24 +112,36 @@ def run_booked(nsteps, p, walls, pl, tables, rigid, chain, num, tally, book, nb,
 
 
 @njit(cache=True, inline="always")
-def _rigid_kick(vx, vy, w, fx, fy, tq, rb, g, h, fmax):
+def _rigid_kick(vx, vy, w, fx, fy, tq, rb, g, h, fmax, rigid, gc, gpl, load):
+    """One half kick of the rod as the kernel's _kick_rigid; per bead (RB_PER_BEAD) its beads'
+    limits gc + gpl load (rod_coulomb's arrays, at the kick's time)."""
     im, ii = rb[RB_INV_MASS], rb[RB_INV_INERTIA]
-    ax, ay, visc, stat = _half_kick(vx, vy, fx, fy, im, g, rb[RB_DECAY_V], rb[RB_KICK_V], h, fmax)
+    per_bead = rb[RB_PER_BEAD] != 0.0
+    ax, ay, visc, stat = _half_kick(vx, vy, fx, fy, im, g, rb[RB_DECAY_V], rb[RB_KICK_V], h,
+                                    0.0 if per_bead else fmax)
     tw = w * rb[RB_DECAY_W] + tq * ii * rb[RB_KICK_W]
     dw = tw - (w + tq * ii * h)
     aw = tw
     if fmax > 0.0:
-        aw, _ = _coulomb(tw, 0.0, fmax * rb[RB_LEVER] * ii * rb[RB_KICK_W])
+        if per_bead:   # the KE the projection removes: its static loss (it only removes)
+            tx, ty = ax, ay
+            ax, ay, aw = rod_coulomb(tx, ty, tw, rb[RB_ANGLE], rigid.offsets, gc, gpl, load, rigid.first, im,
+                                     ii, rb[RB_KICK_V])
+            stat = (tx * tx + ty * ty) - (ax * ax + ay * ay)
+        else:
+            aw, _ = _coulomb(tw, 0.0, fmax * rb[RB_LEVER] * ii * rb[RB_KICK_W])
     return ax, ay, aw, 0.5 / im * visc - 0.5 / ii * dw * (w + tw), 0.5 / im * stat + 0.5 / ii * (tw * tw - aw * aw)
 
 
 @njit(cache=True)
-def _book_rigid(rb0, rb, g, h, book):
-    """The rigid rod's two half kicks: rb0 before the step, rb after."""
+def _book_rigid(rb0, rb, g, h, book, rigid, p, limit0, zero):
+    """The rigid rod's two half kicks: rb0 before the step, rb after; limit0 (n,): every
+    particle's F_max before the step (its beads': the per-bead limits), zero (n,) zeros."""
     ax, ay, aw, visc1, stat1 = _rigid_kick(rb0[RB_VX], rb0[RB_VY], rb0[RB_OMEGA], rb0[RB_FX], rb0[RB_FY],
-                                              rb0[RB_TORQUE], rb0, g, h, rb0[RB_GLASS_FMAX])
+                                              rb0[RB_TORQUE], rb0, g, h, rb0[RB_GLASS_FMAX], rigid, limit0,
+                                              zero, zero)
     _, _, _, visc2, stat2 = _rigid_kick(ax, ay, aw, rb[RB_FX], rb[RB_FY], rb[RB_TORQUE], rb, g, h,
-                                           rb[RB_GLASS_FMAX])
+                                           rb[RB_GLASS_FMAX], rigid, p.glass_const, p.glass_per_load, p.load)
     book[VISC_INTR] += visc1 + visc2
     book[STATIC_INTR] += stat1 + stat2
 
