@@ -7,7 +7,7 @@ from pathlib import Path as _Path
 __version__ = "0.1.0"
 
 #: the modules whose numba kernels call one another
-_NUMBA_SOURCES = ("contact.py", "engines/neighbours.py", "engines/reference_kernel.py", "engines/reference_ledger.py",
+_NUMBA_SOURCES = ("physics/contact.py", "engines/neighbours.py", "engines/reference_kernel.py", "engines/reference_ledger.py",
                   "engines/chipmunk_kernel.py", "engines/portable_math.py", "render/discs.py", "render/montage.py")
 
 

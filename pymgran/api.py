@@ -6,9 +6,9 @@
     run.result["final_depth_m"], run.track["depth_m"]        # a dict, numpy arrays
     api.render(run.out, video="renders/my_run/run.mp4")
 
-(docs/python_api.md has a complete example; the package's own ``pymgran.scene``
+(docs/python_api.md has a complete example; the package's own ``pymgran.model.scene``
 and ``pymgran.render`` are modules, hence ``from pymgran import api``.)
-Everything is SI; bad values raise :class:`pymgran.errors.SceneError` naming the
+Everything is SI; bad values raise :class:`pymgran.model.errors.SceneError` naming the
 field and its allowed range, as on the command line.
 """
 
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import SceneError
+from .model.errors import SceneError
 
 __all__ = ["scene", "run", "render", "track_figure", "Run"]
 
@@ -47,7 +47,7 @@ def scene(paths: dict | None = None, /, base=None, **sections):
     A new intruder kind without a material takes that kind's default material; a
     new glass law without materials takes that law's calibrated betas (as
     ``pymgran run --glass`` and sweeps do)."""
-    from .scene import Scene
+    from .model.scene import Scene
 
     d = copy.deepcopy((Scene() if base is None else base).to_dict())
     old_kind, old_law = d["intruder"]["kind"], d["glass"]["law"]
@@ -100,15 +100,15 @@ def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = Non
     result.json) is refused unless ``overwrite``. frames: record frames for
     rendering at capture_hz (default 1000 Hz, the study's camera, at most the
     sample rate) into out/states.npz (needs out). forces: record the forces on the
-    intruder at every sample (pymgran.forces; off by default). drag_fit, energy: the
-    result's "drag_fit" (pymgran.dragfit) and "energy" (the energy ledger,
+    intruder at every sample (pymgran.physics.forces; off by default). drag_fit, energy: the
+    result's "drag_fit" (pymgran.analysis.dragfit) and "energy" (the energy ledger,
     observers/ledger.py); off by default."""
-    from .analysis import track_table
-    from .forces import force_table
-    from .naming import check_not_a_run
-    from .observers import TrackRecorder
-    from .observers.frames import DEFAULT_CAPTURE_HZ
-    from .simulate import simulate
+    from .analysis.track import track_table
+    from .physics.forces import force_table
+    from .model.naming import check_not_a_run
+    from .run.observers import TrackRecorder
+    from .run.observers.frames import DEFAULT_CAPTURE_HZ
+    from .run.simulate import simulate
 
     if frames and out is None:
         raise SceneError("frames=True needs an out folder (the frames go to out/states.npz)")
@@ -140,7 +140,7 @@ def render(run_dir, *, video=None, montage=None, snapshots=None, **options):
     options: pymgran.render.outputs.RenderOptions fields (view="follow",
     px_per_mm=..., fps=..., markers=False, ...). Returns the RenderReport."""
     from .render.outputs import RenderOptions, render_outputs
-    from .states import load_states
+    from .run.states import load_states
 
     states = load_states(run_dir)
     if video is None and montage is None and snapshots is None:

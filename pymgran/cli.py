@@ -13,8 +13,8 @@ import os
 import sys
 from pathlib import Path
 
-from .errors import PymgranError, SceneError
-from .executor import sigterm_as_interrupt
+from .model.errors import PymgranError, SceneError
+from .study.executor import sigterm_as_interrupt
 
 DEFAULT_RENDERS = Path("renders")
 
@@ -31,15 +31,15 @@ def _add_scene_options(p):
     """The scene flags; --engine and --glass offer what engines.REGISTRY and glass.GLASS_LAWS hold
     when the parser is built (make_parser, called by main)."""
     from .engines import REGISTRY
-    from .glass import GLASS_LAWS
-    from .scene import Glass, Scene
+    from .model.glass import GLASS_LAWS
+    from .model.scene import Glass, Scene
 
     p.add_argument("--engine", choices=list(REGISTRY), help=f"physics engine (default: {Scene.engine})")
     p.add_argument("--intruder", help="rigid | flexible | jet (default: rigid)")
     p.add_argument("--n", type=int, help="beads in the rod, or a jet's column height (default: 15)")
     p.add_argument("--rows", type=int, help="jet: beads tall (a)")
     p.add_argument("--columns", type=int, help="jet: columns side by side (b)")
-    from .scene import Intruder
+    from .model.scene import Intruder
 
     it = Intruder(kind="jet")
     p.add_argument("--jet-release", choices=list(Intruder.JET_RELEASES), help="jet: how the beads leave the rail "
@@ -72,8 +72,8 @@ def _add_scene_options(p):
 
 def build_scene(args):
     """A Scene from --scene (or the defaults) with the command-line overrides applied."""
-    from .materials import load_calibration
-    from .scene import Intruder, Scene
+    from .model.materials import load_calibration
+    from .model.scene import Intruder, Scene
 
     scene = Scene.load(args.scene) if getattr(args, "scene", None) else Scene()
     d = scene.to_dict()
@@ -124,7 +124,7 @@ def build_scene(args):
     put("run", "t_max_s", args.t_max)
     put("run", "sample_hz", args.sample_hz)
     if getattr(args, "fast", False):
-        from .scene import PymunkNumerics
+        from .model.scene import PymunkNumerics
 
         fast = PymunkNumerics.fast()
         d["pymunk"]["dt_s"], d["pymunk"]["iterations"] = fast.dt_s, fast.iterations
@@ -132,7 +132,7 @@ def build_scene(args):
     if args.dt is not None:
         put("pymunk" if d["engine"] == "pymunk" else "reference", "dt_s", args.dt)
     if args.bed is not None:
-        from .bed import load_bed
+        from .bed.bed import load_bed
 
         bed = load_bed(args.bed)
         d["bed"]["file"] = str(Path(args.bed).resolve())
@@ -245,9 +245,9 @@ def drag_fit_line(fit: dict) -> str:
 
 
 def cmd_run(args) -> int:
-    from .simulate import simulate
+    from .run.simulate import simulate
 
-    from .naming import check_not_a_run, run_name
+    from .model.naming import check_not_a_run, run_name
 
     scene = build_scene(args)
     out = Path(args.out) if args.out else DEFAULT_RENDERS / (run_name(scene) + ("_noskip" if args.no_skip else ""))
@@ -259,7 +259,7 @@ def cmd_run(args) -> int:
     _render_options(args)  # bad rendering flags fail before the run
     capture_hz = None
     if outputs:
-        from .observers.frames import DEFAULT_CAPTURE_HZ
+        from .run.observers.frames import DEFAULT_CAPTURE_HZ
 
         capture_hz = DEFAULT_CAPTURE_HZ if args.capture_hz is None else args.capture_hz
         if args.capture_hz is None and scene.run.sample_hz < capture_hz:
@@ -268,7 +268,7 @@ def cmd_run(args) -> int:
         raise SceneError("--capture-hz needs --video, --montage or --snapshots (or a run without --out)")
     bed = None
     if args.no_skip:  # every skip off, for comparison (see simulate.no_skip); frames at every sample
-        from .simulate import no_skip
+        from .run.simulate import no_skip
 
         scene, bed = no_skip(scene)
         capture_hz = scene.run.sample_hz if capture_hz is None else capture_hz
@@ -285,7 +285,7 @@ def cmd_run(args) -> int:
     if "drag_fit" in res:
         print(f"{scene.name}: {drag_fit_line(res['drag_fit'])}")
     if "energy" in res:
-        from .observers.ledger import summary_line
+        from .run.observers.ledger import summary_line
 
         print(f"{scene.name}: {summary_line(res['energy'])}")
     wrote = [out / "result.json", out / "track.csv", out / "scene.json"] + ([out / "energy.csv"] if "energy" in res else [])
@@ -297,7 +297,7 @@ def cmd_run(args) -> int:
         wrote.append(out / fr["file"])
         print(f"captured {fr['count']} frames at {fr['capture_hz']:g} Hz in {fr['capture_wall_s']:.2f} s wall")
     if args.forces_plot:
-        from .forces_plot import plot_run
+        from .analysis.forces_plot import plot_run
 
         num = plot_run(out / "track.npz", args.forces_plot, kind=scene.intruder.kind, title=scene.name)
         wrote.append(Path(args.forces_plot))
@@ -312,7 +312,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from .states import load_states
+    from .run.states import load_states
 
     try:
         states = load_states(args.run_dir)
@@ -330,7 +330,7 @@ def cmd_render(args) -> int:
 
 
 def cmd_bed(args) -> int:
-    from .bed import SETTLE_REST_WINDOW_S, get_bed, save_bed
+    from .bed.bed import SETTLE_REST_WINDOW_S, get_bed, save_bed
 
     scene = build_scene(args)
     bed = get_bed(scene)
@@ -343,7 +343,7 @@ def cmd_bed(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .sweep import load_sweep, read_rows
+    from .study.sweep import load_sweep, read_rows
 
     if args.workers is not None and args.workers < 1:
         raise SceneError(f"--workers must be at least 1, got {args.workers}")
@@ -363,7 +363,7 @@ def cmd_sweep(args) -> int:
 def _sweep(args, sweep, out) -> int:
     from tqdm.auto import tqdm
 
-    from .sweep import row_line, run_sweep
+    from .study.sweep import row_line, run_sweep
 
     where = args.scheduler or f"{min(args.workers or os.cpu_count() or 1, max(len(sweep.tasks), 1))} local processes"
     print(f"sweep: {len(sweep.tasks)} scenes from {args.spec} -> {out} on {where}", flush=True)
@@ -384,7 +384,7 @@ def _sweep(args, sweep, out) -> int:
 
 
 def cmd_bench(args) -> int:
-    from . import bench
+    from .study import bench
 
     if args.workers < 1 or args.seeds < 1 or args.repeats < 1:
         raise SceneError("--workers, --seeds and --repeats must be at least 1")
@@ -435,7 +435,7 @@ def _add_sweep_command(sub) -> None:
 
 
 def _add_bench_command(sub) -> None:
-    from . import bench
+    from .study import bench
 
     p = sub.add_parser("bench", help="run time against error: pymunk settings against a converged "
                        "reference; skipping on/off; loop overhead", description=bench.__doc__.split("\n\n")[0])
@@ -455,7 +455,7 @@ def _add_bench_command(sub) -> None:
 
 def cmd_export(args) -> int:
     """``pymgran export lammps``: the scene's LAMMPS deck (export_lammps.py)."""
-    from .export_lammps import write_deck
+    from .study.export_lammps import write_deck
 
     if args.engine == "pymunk":
         raise SceneError("--engine: the LAMMPS deck mirrors the reference engine; give --engine reference or none")

@@ -1,5 +1,5 @@
 """Measure the bulk area fraction phi that deposition with each friction gives,
-and write pymgran/data/bed_phi.json (read by bed.friction_for_phi for --phi).
+and write pymgran/model/data/bed_phi.json (read by bed.friction_for_phi for --phi).
 
     python scenarios/bed_phi_table.py [--seeds 3] [--width 0.15] [--depth 0.10]
 
@@ -16,12 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pymgran.bed import generate_bed
-from pymgran.executor import map_tasks
-from pymgran.scene import Bed, Cell, Scene
+from pymgran.bed.bed import generate_bed
+from pymgran.study.executor import map_tasks
+from pymgran.model.scene import Bed, Cell, Scene
 
 FRICTIONS = [0.0, 0.1, 0.25, 0.5, 1.0, 2.0]
-OUT = Path(__file__).resolve().parents[1] / "pymgran" / "data" / "bed_phi.json"
+OUT = Path(__file__).resolve().parents[1] / "pymgran" / "model" / "data" / "bed_phi.json"
 
 
 def one(args):

@@ -10,7 +10,7 @@ the same process) and records the awake (not frozen) grains over time.
     python scenarios/bed_size_cost.py --out renders/bed_size_cost [--quick] [--freeze] [--engine E]
     python scenarios/bed_size_cost.py --out DIR --plot A/awake.csv,B/awake.csv   (draw only)
 
-The measurement is pymgran/bench_size.py (also ``pymgran bench``'s size series).
+The measurement is pymgran/study/bench_size.py (also ``pymgran bench``'s size series).
 Writes OUT/bed_size_cost.csv (one row per bed and freezing), OUT/awake.csv (t, awake
 grains per frozen run, every 10 ms), OUT/awake.png (the awake fraction over time) and
 OUT/cost.png (CPU s per simulated s against the bed's grains), and prints the table.
@@ -27,7 +27,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from pymgran.bench_size import FULL_SIZES, QUICK_SIZES, plot_awake, plot_cost, ratios, series  # noqa: E402
+from pymgran.study.bench_size import FULL_SIZES, QUICK_SIZES, plot_awake, plot_cost, ratios, series  # noqa: E402
 
 
 def main(argv=None) -> int:

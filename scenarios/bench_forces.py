@@ -20,10 +20,10 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
 import numpy as np  # noqa: E402
 
-from pymgran.bed import get_bed  # noqa: E402
-from pymgran.runner import steps_per_sample  # noqa: E402
-from pymgran.scene import Bed, Cell, Intruder, PymunkNumerics, Scene  # noqa: E402
-from pymgran.simulate import build_run  # noqa: E402
+from pymgran.bed.bed import get_bed  # noqa: E402
+from pymgran.run.runner import steps_per_sample  # noqa: E402
+from pymgran.model.scene import Bed, Cell, Intruder, PymunkNumerics, Scene  # noqa: E402
+from pymgran.run.simulate import build_run  # noqa: E402
 
 
 def scene_for(engine: str, kind: str, n: int, quick: bool, dt: float | None, reference_bed: str) -> Scene:

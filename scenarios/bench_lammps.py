@@ -26,8 +26,8 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from pymgran import __version__  # noqa: E402
-from pymgran.export_lammps import _engine, run_deck, write_deck  # noqa: E402
-from pymgran.scene import Glass, Intruder, Scene  # noqa: E402
+from pymgran.study.export_lammps import _engine, run_deck, write_deck  # noqa: E402
+from pymgran.model.scene import Glass, Intruder, Scene  # noqa: E402
 from bench_reference import cpu_name  # noqa: E402  (scenarios/: the CPU named the same way)
 
 

@@ -20,9 +20,9 @@ import time
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-from pymgran.bed import get_bed  # noqa: E402
-from pymgran.scene import Bed, Cell, Drop, Intruder, ReferenceNumerics, Scene  # noqa: E402
-from pymgran.simulate import build_run  # noqa: E402
+from pymgran.bed.bed import get_bed  # noqa: E402
+from pymgran.model.scene import Bed, Cell, Drop, Intruder, ReferenceNumerics, Scene  # noqa: E402
+from pymgran.run.simulate import build_run  # noqa: E402
 
 
 def cpu_name() -> str:

@@ -76,9 +76,9 @@ def bench_capture(scene, samples: int = 200) -> dict:
     """ms per frame that capture adds: a state read with the bed instead of without, plus the copy."""
     import tempfile
 
-    from pymgran.bed import get_bed
-    from pymgran.states import StatesWriter
-    from pymgran.simulate import build_run
+    from pymgran.bed.bed import get_bed
+    from pymgran.run.states import StatesWriter
+    from pymgran.run.simulate import build_run
 
     bed = get_bed(scene)
     engine, obs = build_run(scene, bed)
@@ -122,9 +122,9 @@ def _stages(states, out: str, preset: str) -> dict:
 def bench_run(run_dir: str | None, presets: list[str], repeats: int = 3) -> None:
     import tempfile
 
-    from pymgran.states import load_states
-    from pymgran.scene import Scene
-    from pymgran.simulate import simulate
+    from pymgran.run.states import load_states
+    from pymgran.model.scene import Scene
+    from pymgran.run.simulate import simulate
 
     tmp = None
     if run_dir is None:

@@ -53,9 +53,9 @@ def _median_ns(f, n, repeats):
 
 
 def _step_ns(steps, repeats):
-    from pymgran.bed import get_bed
-    from pymgran.scene import Bed, Cell, Drop, Intruder, Scene
-    from pymgran.simulate import build_run
+    from pymgran.bed.bed import get_bed
+    from pymgran.model.scene import Bed, Cell, Drop, Intruder, Scene
+    from pymgran.run.simulate import build_run
 
     scene = Scene(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.06, seed=0), intruder=Intruder(kind="rigid", n=5),
                   drop=Drop(h0_m=0.05), engine="reference")

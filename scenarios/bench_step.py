@@ -21,11 +21,11 @@ import time
 
 import numpy as np
 
-from pymgran.bed import get_bed
+from pymgran.bed.bed import get_bed
 from pymgran.engines import make_engine
 from pymgran.engines.chipmunk import _PAIR_IMPULSE
-from pymgran.intruder import layout_intruder
-from pymgran.scene import Scene
+from pymgran.physics.intruder import layout_intruder
+from pymgran.model.scene import Scene
 
 
 def per_step_ms(fn, steps: int) -> float:

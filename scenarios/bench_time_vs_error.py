@@ -1,5 +1,5 @@
 """Run time against error: pymunk settings against the converged reference engine,
-skipping switches on and off, and the pymunk loop's overhead (pymgran/bench.py).
+skipping switches on and off, and the pymunk loop's overhead (pymgran/study/bench.py).
 
     python scenarios/bench_time_vs_error.py --quick --out renders/bench_quick
     python scenarios/bench_time_vs_error.py --out renders/bench --scenes bead,rigid15

@@ -14,7 +14,7 @@ the reference engine with its Coulomb friction on, as in the cross-check.
 For each beta it runs the bead on every seed (a new bed per seed), prints the mean
 and standard deviation of y_F, interpolates the beta at which the mean crosses
 5.0 cm (linear in log beta between the bracketing values), checks it on the same
-seeds, and with --write stores it in pymgran/data/calibration.json with its
+seeds, and with --write stores it in pymgran/model/data/calibration.json with its
 provenance (date, engine, seeds, per-seed depths, residual), under the glass law
 (calibration.json's glass_laws). If 5.0 cm is not bracketed it says so and names
 the closest beta; that beta is accepted (status "closest, not bracketed") only
@@ -48,7 +48,7 @@ CALIBRATION_ITERATIONS = 60
 
 def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS,
                glass=None):
-    from pymgran.scene import Bed, Drop, Glass, Intruder, PymunkNumerics, ReferenceNumerics, Scene
+    from pymgran.model.scene import Bed, Drop, Glass, Intruder, PymunkNumerics, ReferenceNumerics, Scene
 
     base = Scene(engine=engine, intruder=Intruder(kind="jet", rows=1, columns=1), drop=Drop(h0_m=0.15),
                  bed=Bed(seed=seed), pymunk=PymunkNumerics(dt_s=dt, iterations=iterations),
@@ -61,14 +61,14 @@ def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterati
 
 def run_one(args):
     engine, beta, seed, dt, iterations, glass = args
-    from pymgran.simulate import simulate
+    from pymgran.run.simulate import simulate
 
     res = simulate(bead_scene(engine, beta, seed, dt, iterations, glass), None, progress=False)
     return beta, seed, res["final_depth_m"], res["stop_time_s"], res["wall_time_s"], res["at_rest"]
 
 
 def depths(engine, betas, seeds, workers, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS, glass=None):
-    from pymgran.executor import map_tasks
+    from pymgran.study.executor import map_tasks
 
     def report(_, res):
         beta, seed, yf, stop, wall, at_rest = res
@@ -94,7 +94,7 @@ def crossing(betas, means, target):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    from pymgran.scene import GLASS_LAWS, Glass
+    from pymgran.model.scene import GLASS_LAWS, Glass
 
     ap.add_argument("--glass", default=Glass.law, choices=GLASS_LAWS, help="the glass law calibrated")
     ap.add_argument("--engine", default="pymunk", choices=["pymunk", "reference"])
@@ -103,7 +103,7 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--dt", type=float, default=CALIBRATION_DT_S, help="pymunk time step, s")
     ap.add_argument("--iterations", type=int, default=CALIBRATION_ITERATIONS, help="pymunk solver iterations")
-    ap.add_argument("--write", action="store_true", help="store the fitted beta in pymgran/data/calibration.json")
+    ap.add_argument("--write", action="store_true", help="store the fitted beta in pymgran/model/data/calibration.json")
     a = ap.parse_args(argv)
     betas = sorted(float(b) for b in a.betas.split(","))
     seeds = list(range(a.seeds))
@@ -134,7 +134,7 @@ def main(argv=None):
         print("residual outside +-0.3 cm: not written")
         return 1
     if a.write:
-        from pymgran.materials import calibration_path
+        from pymgran.model.materials import calibration_path
 
         path = calibration_path()
         data = json.loads(path.read_text())

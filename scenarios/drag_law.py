@@ -4,7 +4,7 @@
                                  [--seeds 3] [--h0 0.15] [--dt 2.5e-4] [--forces] [--workers 2]
 
 Each (kind, N, seed) is one run on the figure bed (scenarios/study.py), simulated
-with ``drag_fit`` on (pymgran/dragfit.py): the resisting force F = m (g - a) of
+with ``drag_fit`` on (pymgran/analysis/dragfit.py): the resisting force F = m (g - a) of
 the centre of mass, a from a Savitzky-Golay filter of the 1000 Hz track, fitted
 over the penetration to F = kappa z + eta v^2 and to F = f0 + eta v^2, with
 standard errors. With ``--forces`` the runs also record the forces on the
@@ -80,9 +80,9 @@ def measured_vertical_force(run_dir: Path, t: np.ndarray):
 
 def _job(job) -> dict:
     """One run (or its finished folder) -> its row of drag_law_runs.csv."""
-    from pymgran.dragfit import DragFit, com_depth, drag_force, kinematics, smooth
-    from pymgran.scene import Scene
-    from pymgran.simulate import simulate
+    from pymgran.analysis.dragfit import DragFit, com_depth, drag_force, kinematics, smooth
+    from pymgran.model.scene import Scene
+    from pymgran.run.simulate import simulate
 
     scene_dict, run_dir, kind, n, seed, forces = job
     run_dir = Path(run_dir)
@@ -147,7 +147,7 @@ def summarise(rows, kinds, ns) -> list[dict]:
 
 
 def figure(path: Path, rows, summary, out: Path, kinds, ns, quick: bool) -> Path:
-    from pymgran.dragfit import DragFit, com_depth, drag_force, kinematics, smooth
+    from pymgran.analysis.dragfit import DragFit, com_depth, drag_force, kinematics, smooth
 
     fig, (ax, bx, cx) = plt.subplots(1, 3, figsize=(13, 3.8))
     colours = {"jet": "k", "rigid": "tab:blue", "flexible": "tab:orange"}
@@ -223,7 +223,7 @@ def main(argv=None) -> int:
         done = [j for j in jobs if (Path(j[1]) / "result.json").exists()]
         print(f"--from-runs: {len(done)} of {len(jobs)} runs have finished; the others are left out", flush=True)
         jobs = done
-    from pymgran.executor import map_tasks
+    from pymgran.study.executor import map_tasks
 
     def say(i, row):
         print(f"  {row['kind']} {row['n']} seed {row['seed']}: y_F {row['final_depth_m'] * 100:.2f} cm, "

@@ -34,7 +34,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
-    from pymgran.observers.frames import DEFAULT_CAPTURE_HZ
+    from pymgran.run.observers.frames import DEFAULT_CAPTURE_HZ
     from pymgran.render.outputs import RenderOptions, render_outputs
 
     scene = study.make_scene(a.quick, kind="jet", rows=a.rows, columns=a.columns, seed=a.seed, h0_m=a.h0)

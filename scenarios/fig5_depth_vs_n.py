@@ -9,7 +9,7 @@ Runs through pymgran's sweep (kind x N x bed seeds; interrupted, it resumes);
 rods of N beads, and jets of N loose beads in one column (N x 1), each point
 the mean and standard deviation over the seeds (the study's five runs). Each
 kind is fitted with y_F = A (1 - exp(-N / N*)) by scipy's curve_fit on the
-single runs (pymgran.analysis.fit_saturation), with standard errors.
+single runs (pymgran.analysis.track.fit_saturation), with standard errors.
 y_F is result.json's final_depth_m: the intruder's centre of mass below the
 bed's initial free surface. A run whose intruder reached the bed's floor has a
 depth the floor limited (a lower bound): such points are drawn open, counted in
@@ -31,7 +31,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import study
-from pymgran.analysis import fit_saturation, saturation
+from pymgran.analysis.track import fit_saturation, saturation
 
 NS = (1, 2, 3, 5, 7, 10, 15, 20, 30)
 QUICK_NS = (1, 3, 6)
@@ -113,7 +113,7 @@ def main(argv=None) -> int:
     a, out, ns, n_seeds, cell, dt, t0 = study.start(ap, argv, __file__)
     seeds = study.seeds(n_seeds)
     if a.from_csv:
-        from pymgran.sweep import read_rows
+        from pymgran.study.sweep import read_rows
 
         rows, failed = [r for r in read_rows(a.from_csv) if r["status"] == "ok"], 0
         ns = sorted({size_of(r) for r in rows}) or ns

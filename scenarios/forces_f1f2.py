@@ -7,7 +7,7 @@ intruder recorded (simulate(..., forces=True)), through pymgran's executor
 (map_tasks, --workers processes); each run's folder (runs/<scene name>/: track.npz
 with the per-bead forces, track.csv, result.json) is kept, and a run whose
 result.json exists is not run again, so an interrupted script resumes. The test
-itself is pymgran.f1f2.analyse on each track (its docstring: F1, F2, the torque,
+itself is pymgran.analysis.f1f2.analyse on each track (its docstring: F1, F2, the torque,
 what counts as tilted and moving). Writes into renders/forces_f1f2/ (or --out):
 
 - forces_f1f2_runs.csv: one row per run: kind, n, seed, final_depth_m,
@@ -44,8 +44,8 @@ SUMMARY_COLUMNS = ("kind", "n", "runs", "runs_mostly_f1_gt_f2",
 
 def _run_job(job):
     """simulate one scene with forces into run_dir (unless it is done already)."""
-    from pymgran.scene import Scene
-    from pymgran.simulate import simulate
+    from pymgran.model.scene import Scene
+    from pymgran.run.simulate import simulate
 
     scene_dict, run_dir = job
     if not (Path(run_dir) / "result.json").exists():
@@ -54,7 +54,7 @@ def _run_job(job):
 
 
 def analyse_run(run_dir: Path) -> dict:
-    from pymgran.f1f2 import analyse
+    from pymgran.analysis.f1f2 import analyse
 
     d = np.load(run_dir / "track.npz")
     return analyse(d["t"], d["pos"], d["contact"], d["contact_moment"])
@@ -71,8 +71,8 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 4, 1)
     a, out, ns, n_seeds, _, dt, t0 = study.start(ap, argv, __file__)
-    from pymgran.executor import map_tasks
-    from pymgran.naming import run_name
+    from pymgran.study.executor import map_tasks
+    from pymgran.model.naming import run_name
 
     jobs, keys = [], []
     for kind in study.KINDS:
@@ -115,7 +115,7 @@ def main(argv=None) -> int:
 
 
 def plot(path: Path, rows, summary, jobs, keys, ns, quick: bool) -> Path:
-    from pymgran.f1f2 import series
+    from pymgran.analysis.f1f2 import series
 
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.0))
     example = keys.index(("rigid", max(ns), 0))

@@ -34,14 +34,14 @@ import time
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-from pymgran import paired as pairs  # noqa: E402
+from pymgran.study import paired as pairs  # noqa: E402
 
 SCENES = pairs.SCENES
 H0_M = 0.15
 
 
 def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine: str = "pymunk", rule: str = "load"):
-    from pymgran.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, RunControl, Scene, Skipping
+    from pymgran.model.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, RunControl, Scene, Skipping
 
     kw = {}
     short = RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4)   # the cross-check's
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="renders/freeze_bias", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, small bed")
     args = ap.parse_args(argv)
-    from pymgran.bed import get_bed
+    from pymgran.bed.bed import get_bed
 
     scenes = ["bead"] if args.quick else [s.strip() for s in args.scenes.split(",") if s.strip()]
     bad = [s for s in scenes if s not in SCENES]

@@ -78,7 +78,7 @@ def beta_fields(beta: float) -> dict:
 def sweep(out: Path, name: str, quick: bool, cases: list, workers: int, dt_s=None) -> list[dict]:
     """Run the cases with pymgran's sweep (resumable); ok rows with their run folders.
     dt_s: the pymunk step instead of the base's (the table's name says it)."""
-    from pymgran.sweep import load_sweep, run_sweep
+    from pymgran.study.sweep import load_sweep, run_sweep
     import tomli_w
 
     base = json.loads(json.dumps(QUICK_BASE if quick else BASE))
@@ -248,10 +248,10 @@ def read_calibration(out: Path) -> dict:
 def beta_for_screen(v: str, cal: dict) -> float | None:
     """The variant's calibrated beta; where 5 cm was not bracketed, the scanned beta whose
     mean came closest (cal[v]["note"] says so); for the viscous variant without a
-    calibration of its own, the package's (pymgran/data/calibration.json)."""
+    calibration of its own, the package's (pymgran/model/data/calibration.json)."""
     c = cal.get(v)
     if c is None and v == "viscous":
-        from pymgran.materials import default_materials
+        from pymgran.model.materials import default_materials
 
         beta = default_materials().steel.wall_damping_kg_s
         cal[v] = {"beta_kg_s": beta, "note": "the package's calibration (pymunk 1e-4 s, 0.25 x 0.15 m bed)"}

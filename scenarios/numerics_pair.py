@@ -1,8 +1,8 @@
 """pymunk numerics, paired: two (dt, iterations) settings on the same beds.
 
-For each scene (bead, rigid15, flexible15, jet15x1 of pymgran/paired.py; H0 = 0.15 m,
+For each scene (bead, rigid15, flexible15, jet15x1 of pymgran/study/paired.py; H0 = 0.15 m,
 the default glass, the default bed 0.25 x 0.25 m) and bed seed, one run at each
-setting; the table (pymgran/paired.py) gives per scene the mean paired difference
+setting; the table (pymgran/study/paired.py) gives per scene the mean paired difference
 b - a of y_F and of the tilt with its standard error, and the wall-time ratio a / b.
 A setting is "DT/ITERATIONS", e.g. 1e-4/60 (the step in s, Chipmunk's iterations).
 
@@ -21,14 +21,14 @@ import time
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-from pymgran import paired as pairs  # noqa: E402
+from pymgran.study import paired as pairs  # noqa: E402
 
 H0_M = 0.15
 
 
 def make_scene(label: str, seed: int, setting: str, quick: bool):
-    from pymgran.numerics import PymunkNumerics
-    from pymgran.scene import Bed, Cell, Drop, Intruder, Scene
+    from pymgran.model.numerics import PymunkNumerics
+    from pymgran.model.scene import Bed, Cell, Drop, Intruder, Scene
 
     kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.06, seed=seed)) if quick else dict(bed=Bed(seed=seed))
     return Scene(intruder=Intruder(**pairs.SCENES[label]), drop=Drop(h0_m=H0_M), pymunk=PymunkNumerics.parse(setting),
@@ -52,9 +52,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="renders/numerics_pair", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, an 8 x 6 cm bed")
     args = ap.parse_args(argv)
-    from pymgran.bed import get_bed
-    from pymgran.errors import SceneError
-    from pymgran.numerics import PymunkNumerics
+    from pymgran.bed.bed import get_bed
+    from pymgran.model.errors import SceneError
+    from pymgran.model.numerics import PymunkNumerics
 
     scenes = ["bead"] if args.quick else [s.strip() for s in args.scenes.split(",") if s.strip()]
     bad = [s for s in scenes if s not in pairs.SCENES]

@@ -31,7 +31,7 @@ QUICK = ["--n", "5", "--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05
 def run_headline(extra: list[str]) -> tuple[str, dict, float, bool]:
     """Run ``pymgran run EXTRA`` in a fresh interpreter: (its summary line, result.json, wall s,
     whether it poured a bed: a new file in the bed cache)."""
-    from pymgran.bed import cache_dir
+    from pymgran.bed.bed import cache_dir
 
     cached = set(cache_dir().glob("*")) if cache_dir().exists() else set()
     cmd = [sys.executable, "-c", "import sys; from pymgran.cli import main; sys.exit(main())", "run", *extra]

@@ -1,8 +1,8 @@
 """Realisations from one bed: several drop positions on a wide bed, against separate seeds.
 
 For each bed seed (one pour each) and each lateral offset of the release point, one run
-of the scene (pymgran/paired.py's SCENES, H0 = 0.15 m, the default glass) on a fresh
-copy of that bed. The table (pymgran/realisations.py) gives per scene the sd of y_F
+of the scene (pymgran/study/paired.py's SCENES, H0 = 0.15 m, the default glass) on a fresh
+copy of that bed. The table (pymgran/study/realisations.py) gives per scene the sd of y_F
 across positions on one bed and across beds at one position, and F tests of a bed and a
 position effect: drops far enough apart are as independent as separate seeds when
 neither explains the spread (p not small, the two sds alike).
@@ -23,16 +23,16 @@ import time
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-from pymgran import paired as pairs  # noqa: E402
-from pymgran import realisations  # noqa: E402
+from pymgran.study import paired as pairs  # noqa: E402
+from pymgran.study import realisations  # noqa: E402
 
 H0_M = 0.15
 QUICK = dict(width=0.16, depth=0.06, offsets="-0.04,0.04", seeds=2, numerics="2.5e-4/30")
 
 
 def make_scene(label: str, seed: int, offset: float, width: float, depth: float, setting: str | None):
-    from pymgran.numerics import PymunkNumerics
-    from pymgran.scene import Bed, Cell, Drop, Intruder, Scene
+    from pymgran.model.numerics import PymunkNumerics
+    from pymgran.model.scene import Bed, Cell, Drop, Intruder, Scene
 
     sc = Scene(intruder=Intruder(**pairs.SCENES[label], offset_m=offset), drop=Drop(h0_m=H0_M),
                cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed))
@@ -59,8 +59,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="renders/realisations", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: 2 seeds x 2 offsets, the bead, a 16 x 6 cm bed")
     args = ap.parse_args(argv)
-    from pymgran.bed import get_bed
-    from pymgran.errors import SceneError
+    from pymgran.bed.bed import get_bed
+    from pymgran.model.errors import SceneError
 
     if args.quick:
         for k, v in QUICK.items():

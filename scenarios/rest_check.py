@@ -1,6 +1,6 @@
 """Is a short rest window as safe as a long one? Each run goes on past its stop.
 
-For each screening scene (bead, rigid15, flexible15, jet15x1 of pymgran/paired.py;
+For each screening scene (bead, rigid15, flexible15, jet15x1 of pymgran/study/paired.py;
 H0 = 0.15 m, the default glass and bed) and bed seed, the run is made with
 ``run.stop_at_rest`` off up to ``--t-max`` (s after the impact), and the recorded
 track is fed to the rest detector (observers/rest.py, ``RestDetector.scan``) with
@@ -31,7 +31,7 @@ import time
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-from pymgran import paired as pairs  # noqa: E402
+from pymgran.study import paired as pairs  # noqa: E402
 
 H0_M = 0.15
 COLUMNS = ("scene", "seed", "engine", "dt_s", "window_s", "displacement_m", "t_end_s", "stop_s", "y_stop_m",
@@ -42,8 +42,8 @@ BEDS = {"default": None, "small": (0.08, 0.08), "quick": (0.08, 0.06)}   # (widt
 
 
 def make_scene(label: str, seed: int, engine: str, dt: float | None, t_max: float, bed: str):
-    from pymgran.numerics import PymunkNumerics, ReferenceNumerics
-    from pymgran.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
+    from pymgran.model.numerics import PymunkNumerics, ReferenceNumerics
+    from pymgran.model.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
 
     size = BEDS[bed]
     kw = dict(bed=Bed(seed=seed)) if size is None else dict(cell=Cell(width_m=size[0]), bed=Bed(depth_m=size[1], seed=seed))
@@ -57,8 +57,8 @@ def later_check(kind: str, t, pos, radius: float, surface_y: float, window_s: fl
     """Where the criterion stops the recorded track and what the track does after it."""
     import numpy as np
 
-    from pymgran.analysis import final_numbers
-    from pymgran.observers import RestDetector
+    from pymgran.analysis.track import final_numbers
+    from pymgran.run.observers import RestDetector
 
     i = RestDetector(window_s, displacement_m, float(t[1] - t[0])).scan(t, pos)
     end = final_numbers(kind, pos[-1], radius, surface_y)
@@ -75,9 +75,9 @@ def run_one(task) -> dict:
     label, seed, engine, dt, t_max, window_s, displacement_m, bed_kind, out = task
     import numpy as np
 
-    from pymgran.bed import get_bed
-    from pymgran.observers import TrackRecorder
-    from pymgran.simulate import simulate
+    from pymgran.bed.bed import get_bed
+    from pymgran.run.observers import TrackRecorder
+    from pymgran.run.simulate import simulate
 
     scene = make_scene(label, seed, engine, dt, t_max, bed_kind)
     bed = get_bed(scene)
@@ -153,8 +153,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="renders/rest_check", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, 8 x 6 cm bed")
     args = ap.parse_args(argv)
-    from pymgran.bed import get_bed
-    from pymgran.executor import map_tasks
+    from pymgran.bed.bed import get_bed
+    from pymgran.study.executor import map_tasks
 
     scenes = ["bead"] if args.quick else [s.strip() for s in args.scenes.split(",") if s.strip()]
     bad = [s for s in scenes if s not in pairs.SCENES]

@@ -15,7 +15,7 @@ renders/rotation_stats/ (or --out):
   runs, left, right, none, p_value: two-sided binomial test of right vs left
   against 1/2 (scipy.stats.binomtest; empty when no run turned);
 - rotation_runs.csv: kind, n, seed, turn_side, final_tilt_deg, final_depth_m,
-  reached_floor; for flexible rods final_buckling_m (pymgran.analysis.buckling
+  reached_floor; for flexible rods final_buckling_m (pymgran.analysis.track.buckling
   at the end: the tail's signed distance from the tip-centre line, positive
   below it) and max_buckling_m (the largest distance, either side);
 - rotation_stats.png: signed tilt(t) for each kind (positive: tip to the right

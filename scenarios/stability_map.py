@@ -17,12 +17,12 @@ or at every step when dt is coarser than that):
            radius) at a sample, or along the straight relative path between two
            samples, or a bead centre past a wall (the max_overlap column keeps
            the deepest overlap, so another limit can be applied to the CSV);
-  energy   counted mechanical energy (pymgran/energy.py) above the initial one
+  energy   counted mechanical energy (pymgran/physics/energy.py) above the initial one
            by more than 5 % of the intruder's initial kinetic energy + the
            system's weight x 0.25 mm;
   drift    flexible rods: a pivot's two anchors > 5 % of a bead diameter apart.
 A run is stable when none of them fires. Besides, each row says whether the
-production run guard (pymgran/observers/guard.py, at its own cheaper sampling)
+production run guard (pymgran/run/observers/guard.py, at its own cheaper sampling)
 caught the run, so the map also measures the guard.
 
 Outputs: renders/stability_<engine>.csv (one row per run) and
@@ -53,13 +53,13 @@ import numpy as np
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-from pymgran.errors import PymgranError, StabilityError  # noqa: E402
-from pymgran.observers.base import Observer  # noqa: E402
-from pymgran.observers.guard import (DRIFT_LIMIT, OVERLAP_LIMIT, StabilityGuard, chain_drift, first_nonfinite,  # noqa: E402
+from pymgran.model.errors import PymgranError, StabilityError  # noqa: E402
+from pymgran.run.observers.base import Observer  # noqa: E402
+from pymgran.run.observers.guard import (DRIFT_LIMIT, OVERLAP_LIMIT, StabilityGuard, chain_drift, first_nonfinite,  # noqa: E402
                                      first_outside, pair_overlap, self_overlap, wall_overlap)
-from pymgran import energy  # noqa: E402
-from pymgran.executor import run_tasks  # noqa: E402
-from pymgran.tables import cell, csv_line  # noqa: E402
+from pymgran.physics import energy  # noqa: E402
+from pymgran.study.executor import run_tasks  # noqa: E402
+from pymgran.run.tables import cell, csv_line  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RENDERS = ROOT / "renders"
@@ -92,7 +92,7 @@ COLUMNS = ["engine", "intruder", "h0_m", "impact_speed_m_s", "dt_s", "iterations
 
 
 def map_scene(engine: str, intruder: str, h0: float, dt: float, iterations, sample_hz: float = 1000.0):
-    from pymgran.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, ReferenceNumerics, RunControl, Scene
+    from pymgran.model.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, ReferenceNumerics, RunControl, Scene
 
     kw = {}
     if engine == "pymunk":
@@ -242,11 +242,11 @@ class Probe(Observer):
 
 def run_one(params: dict) -> dict:
     """One map run (in a worker process); returns its CSV row."""
-    from pymgran.analysis import final_numbers
-    from pymgran.bed import get_bed
-    from pymgran.intruder import layout_intruder
-    from pymgran.runner import run
-    from pymgran.simulate import build_run
+    from pymgran.analysis.track import final_numbers
+    from pymgran.bed.bed import get_bed
+    from pymgran.physics.intruder import layout_intruder
+    from pymgran.run.runner import run
+    from pymgran.run.simulate import build_run
 
     engine_name, intruder, h0, dt, iters = (params[k] for k in ("engine", "intruder", "h0_m", "dt_s", "iterations"))
     scene = map_scene(engine_name, intruder, h0, dt, iters)
@@ -262,7 +262,7 @@ def run_one(params: dict) -> dict:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         engine, _ = build_run(scene, bed, layout=layout)  # the map runs its probe alone, not the run's observers
-    from pymgran.scene import PymunkNumerics
+    from pymgran.model.scene import PymunkNumerics
 
     # the default a run of this scene would use (pymunk's depends on the impact speed)
     row["default_dt_s"] = (PymunkNumerics().resolved_dt(r, v) if engine_name == "pymunk"
@@ -309,8 +309,8 @@ def run_one(params: dict) -> dict:
 def engine_works(name: str) -> str | None:
     """None when the engine builds and steps a tiny scene, else why not."""
     try:
-        from pymgran.bed import get_bed
-        from pymgran.simulate import build_run
+        from pymgran.bed.bed import get_bed
+        from pymgran.run.simulate import build_run
 
         scene = map_scene(name, "bead", 0.15, GRID[name]["dt"][1], GRID[name]["iterations"][-1] or None)
         eng, _ = build_run(scene, get_bed(scene))
@@ -332,7 +332,7 @@ def run_map(engine: str, workers: int = 2, quick: bool = False, out_dir: Path = 
     jobs = [dict(engine=engine, intruder=i, h0_m=h, dt_s=dt, iterations=it)
             for it in grid["iterations"] for i in intruders for h in h0s for dt in grid["dt"]]
     jobs.sort(key=lambda j: j["dt_s"])  # the slow, small-dt runs first, so the pool stays busy
-    from pymgran.bed import get_bed
+    from pymgran.bed.bed import get_bed
 
     get_bed(map_scene(engine, "bead", 0.15, grid["dt"][0], grid["iterations"][0]))  # settle the bed once
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -141,7 +141,7 @@ def intruder_fields(kind: str, n: int | None = None, rows: int | None = None, co
 
 def make_scene(quick: bool, *, kind: str, seed: int, h0_m: float, n=None, rows=None, columns=None):
     """A Scene on the figure bed (the default Scene otherwise)."""
-    from pymgran.scene import Scene
+    from pymgran.model.scene import Scene
 
     d = Scene().to_dict()
     for section, values in base_overrides(quick).items():
@@ -153,8 +153,8 @@ def make_scene(quick: bool, *, kind: str, seed: int, h0_m: float, n=None, rows=N
 
 
 def _simulate_job(job):
-    from pymgran.scene import Scene
-    from pymgran.simulate import simulate
+    from pymgran.model.scene import Scene
+    from pymgran.run.simulate import simulate
 
     scene_dict, run_dir, capture_hz = job
     return simulate(Scene.from_dict(scene_dict), run_dir, progress=False, capture_hz=capture_hz)
@@ -163,7 +163,7 @@ def _simulate_job(job):
 def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
     """simulate() each (scene, run_dir) with frame capture, on ``workers`` processes
     (pymgran's executor); results in the given order."""
-    from pymgran.executor import map_tasks
+    from pymgran.study.executor import map_tasks
 
     jobs = [(s.to_dict(), str(d), capture_hz) for s, d in scenes_and_dirs]
     return map_tasks(_simulate_job, jobs, workers=workers)
@@ -181,8 +181,8 @@ def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int
     track.csv), and return (this sweep's ok rows, the runs folder, the number of
     failed runs; they are printed and left out of the figures). Rows of other
     scenes a resumed CSV may hold (another --quick setting) are left out."""
-    from pymgran.errors import SceneError
-    from pymgran.sweep import load_sweep, read_rows, run_sweep as sweep_run
+    from pymgran.model.errors import SceneError
+    from pymgran.study.sweep import load_sweep, read_rows, run_sweep as sweep_run
 
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}.csv"
     spec = {"base": base_overrides(quick, dt_s, cell), **({"grid": grid} if grid else {}), **({"cases": list(cases)} if cases else {})}
@@ -219,8 +219,8 @@ def read_result(run_dir) -> dict:
 
 
 def write_csv(path, rows, columns) -> Path:
-    """rows (dicts; keys not in columns left out) as a CSV table (pymgran.tables' cells)."""
-    from pymgran.tables import write_csv as write_table
+    """rows (dicts; keys not in columns left out) as a CSV table (pymgran.run.tables' cells)."""
+    from pymgran.run.tables import write_csv as write_table
 
     return write_table(path, rows, list(columns))
 

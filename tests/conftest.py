@@ -25,7 +25,7 @@ def small_scene(kind="rigid", n=5, seed=0, width=0.08, depth=0.06, h0=0.05, **in
     default (30 iterations at dt 1e-4 s), so that a run takes a second or two;
     tests of accuracy set their own. (The --fast preset, 2.5e-4 s, lets a 3 x 2
     jet tunnel into this bed at H0 = 0.1 m: the guard stops it.)"""
-    from pymgran.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, Scene
+    from pymgran.model.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, Scene
 
     if kind == "jet":
         intr = Intruder(kind="jet", rows=intruder.pop("rows", n), columns=intruder.pop("columns", 1), **intruder)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pymgran import api
-from pymgran.errors import SceneError
+from pymgran.model.errors import SceneError
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "python_api.md"
 

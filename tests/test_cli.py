@@ -110,7 +110,7 @@ def test_glass_options_reach_the_scene():
     assert (glass.law, glass.weight_fraction) == ("constant", 0.5)
     assert build_scene(make_parser().parse_args(["run", "--glass", "janssen"])).glass.law == "janssen"
     assert build_scene(make_parser().parse_args(["run"])).glass.law == "janssen"
-    from pymgran.scene import Scene
+    from pymgran.model.scene import Scene
 
     viscous = build_scene(make_parser().parse_args(["run", "--glass", "none"]))
     assert viscous.materials.steel.wall_damping_kg_s > 10 * Scene().materials.steel.wall_damping_kg_s

@@ -75,7 +75,7 @@ def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_facto
     the measurement variants of docs/glass_friction.md (the asserted test uses the defaults)."""
     import dataclasses
 
-    from pymgran.scene import Glass, PymunkNumerics, ReferenceNumerics, RunControl
+    from pymgran.model.scene import Glass, PymunkNumerics, ReferenceNumerics, RunControl
 
     sc = small_scene(seed=seed, depth=depth, h0=H0_M, **SCENES[label])
     if eps_youngs_factor != 1.0:
@@ -94,8 +94,8 @@ def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_facto
 
 def run_one(args):
     label, seed, engine, glass, *variant = args
-    from pymgran.bed import get_bed
-    from pymgran.simulate import simulate
+    from pymgran.bed.bed import get_bed
+    from pymgran.run.simulate import simulate
 
     sc = scene_for(label, seed, engine, glass, **dict(variant))
     t = time.perf_counter()
@@ -107,11 +107,11 @@ def run_one(args):
 
 def run_matrix(workers=2, glass="none", scenes=tuple(SCENES), seeds=SEEDS, engines=("reference", "pymunk"),
                **variant):
-    from pymgran.bed import get_bed
+    from pymgran.bed.bed import get_bed
 
     for seed in seeds:  # settle the beds once, before the workers share the cache
         get_bed(scene_for("bead (jet 1x1)", seed, "pymunk", depth=variant.get("depth", DEPTH_M)))
-    from pymgran.executor import map_tasks
+    from pymgran.study.executor import map_tasks
 
     jobs = [(label, seed, eng, glass, *variant.items()) for label in scenes for seed in seeds for eng in engines]
     rows = map_tasks(run_one, jobs, workers=workers)
@@ -164,7 +164,7 @@ if __name__ == "__main__":
 
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
     ap = argparse.ArgumentParser(description="The engine cross-check's table (docs/crosscheck.md).")
-    from pymgran.glass import GLASS_LAWS as LAWS
+    from pymgran.model.glass import GLASS_LAWS as LAWS
 
     ap.add_argument("glass", nargs="?", default="none", choices=list(LAWS))
     ap.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated, of: {', '.join(SCENES)}")

@@ -32,8 +32,8 @@ BIN_S = 0.01
 
 def histories(engine: str) -> tuple[np.ndarray, float]:
     """((seeds, bins) mean vertical contact force per bin, N; the bead's weight, N)."""
-    from pymgran.scene import Glass, RunControl, Scene
-    from pymgran.simulate import simulate
+    from pymgran.model.scene import Glass, RunControl, Scene
+    from pymgran.run.simulate import simulate
 
     out = []
     for seed in SEEDS:

@@ -67,8 +67,8 @@ def test_the_graph_sees_function_level_imports():
     assert cycles(g) == [["a", "b", "a"]]
     mods = modules()
     graph = import_graph(mods)
-    assert "pymgran.simulate" in graph["pymgran.cli"]  # imported inside cmd_run only
-    assert "pymgran.observers.base" in graph["pymgran.observers.rest"]  # relative import
+    assert "pymgran.run.simulate" in graph["pymgran.cli"]  # imported inside cmd_run only
+    assert "pymgran.run.observers.base" in graph["pymgran.run.observers.rest"]  # relative import
 
 
 def test_no_import_cycle_in_the_package():
@@ -78,6 +78,6 @@ def test_no_import_cycle_in_the_package():
 
 def test_cli_imports_the_commands_never_the_reverse():
     graph = import_graph(modules())
-    assert {"pymgran.sweep", "pymgran.bench"} <= graph["pymgran.cli"]
+    assert {"pymgran.study.sweep", "pymgran.study.bench"} <= graph["pymgran.cli"]
     importers = sorted(m for m, deps in graph.items() if "pymgran.cli" in deps)
     assert importers == [], importers

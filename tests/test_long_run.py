@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from conftest import small_scene
-from pymgran.bed import bulk_phi, free_surface, get_bed
-from pymgran.observers.base import Observer
-from pymgran.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
-from pymgran.simulate import simulate
+from pymgran.bed.bed import bulk_phi, free_surface, get_bed
+from pymgran.run.observers.base import Observer
+from pymgran.model.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
+from pymgran.run.simulate import simulate
 
 pytestmark = pytest.mark.slow
 

@@ -15,10 +15,10 @@ import pytest
 from pymgran import engines
 from pymgran.cli import main
 from pymgran.engines.chipmunk import PymunkEngine
-from pymgran.errors import SceneError
-from pymgran.glass import GLASS_LAWS, GlassLaw, particle_limits
-from pymgran.materials import calibration_path, load_calibration
-from pymgran.scene import Glass, Scene
+from pymgran.model.errors import SceneError
+from pymgran.model.glass import GLASS_LAWS, GlassLaw, particle_limits
+from pymgran.model.materials import calibration_path, load_calibration
+from pymgran.model.scene import Glass, Scene
 
 SMALL = ["--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "3", "--fast", "--t-max", "0.1",
          "--no-video"]

@@ -107,7 +107,7 @@ def test_fig4_jet(tmp_path):
 
 
 def test_fig6_jet_arrays(tmp_path):
-    from pymgran.sweep import load_sweep
+    from pymgran.study.sweep import load_sweep
 
     out = tmp_path / "fig6"
     run_script("fig6_jet_arrays", out, "--workers", "1")

@@ -38,17 +38,17 @@ def test_scripts_without_the_option_keep_the_figure_bed():
 
 
 def test_scheduler_reaches_the_sweep(tmp_path, monkeypatch):
-    """--scheduler is passed to pymgran's sweep (the dask path itself: tests/test_sweep.py)."""
-    import pymgran.sweep
+    """--scheduler is passed to pymgran's sweep (the dask path itself: tests/study/test_sweep.py)."""
+    import pymgran.study.sweep
 
     seen = {}
 
     def fake_run_sweep(sweep, out, **kw):
         seen.update(kw, tasks=len(sweep.tasks))
         Path(out).write_text(",".join(sweep.columns) + "\n")   # the table, no run finished
-        return pymgran.sweep.Summary(scenes=len(sweep.tasks), skipped=0)
+        return pymgran.study.sweep.Summary(scenes=len(sweep.tasks), skipped=0)
 
-    monkeypatch.setattr(pymgran.sweep, "run_sweep", fake_run_sweep)
+    monkeypatch.setattr(pymgran.study.sweep, "run_sweep", fake_run_sweep)
     a = study.parser("test", cell=True, scheduler=True).parse_args(["--scheduler", "tcp://10.0.0.1:8786",
                                                                      "--width", "1.0", "--depth", "0.5"])
     rows, _, failed = study.run_sweep(tmp_path, "t", False, {"bed.seed": [0, 1]}, a.workers,

@@ -23,9 +23,9 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from pymgran.bed import load_bed
-from pymgran.errors import SceneError
-from pymgran.scene import Scene
+from pymgran.bed.bed import load_bed
+from pymgran.model.errors import SceneError
+from pymgran.model.scene import Scene
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -436,7 +436,7 @@ def test_cli_bad_numbers_exit_2_with_one_line(opt):
     argv = ["run", f"{opt[0]}={opt[1]}", "--no-video", "--out", "/nonexistent/never-written"]
     err, out = io.StringIO(), io.StringIO()
     ran = mock.Mock(side_effect=AssertionError("a run started on bad input"))
-    with mock.patch("pymgran.simulate.simulate", ran), mock.patch("pymgran.bed.get_bed", ran), \
+    with mock.patch("pymgran.run.simulate.simulate", ran), mock.patch("pymgran.bed.bed.get_bed", ran), \
             contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         try:
             rc = main(argv)

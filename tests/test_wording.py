@@ -43,7 +43,7 @@ def scanned() -> list[Path]:
 def test_no_work_log_words():
     files = scanned()
     assert len(files) > 100 and ROOT / "README.md" in files
-    assert ROOT / "pymgran" / "data" / "calibration.json" in files
+    assert ROOT / "pymgran" / "model" / "data" / "calibration.json" in files
     hits = [h for p in files for h in offending(p)]
     assert not hits, "work-log words (say what the thing is instead):\n" + "\n".join(hits)
 

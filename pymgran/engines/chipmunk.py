@@ -41,11 +41,11 @@ import pymunk.batch as pb
 from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _cp
 
-from ..forces import rigid_share
-from ..freefall import expm1, relax_factor
-from ..freezing import pair_sums
-from ..glass import particle_limits, rigid_lever_m
-from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
+from ..physics.forces import rigid_share
+from ..physics.freefall import expm1, relax_factor
+from ..physics.freezing import pair_sums
+from ..model.glass import particle_limits, rigid_lever_m
+from ..physics.intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from . import chipmunk_kernel as ck
 from .base import Engine, IntruderForces, State
 from .chipmunk_kernel import body_index, contact_loads, damping_forces, id_table, set_limits

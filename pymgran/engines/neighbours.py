@@ -30,7 +30,7 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ..contact import stiffness
+from ..physics.contact import stiffness
 
 #: the list, CSR: partners of i are nbr[start[i]:start[i + 1]]; per listed pair its
 #: Hertz stiffness k_n (N m^-1.5), dashpot alpha (kg/s), Coulomb mu and tangential

@@ -41,12 +41,12 @@ import warnings
 
 import numpy as np
 
-from ..bed import free_surface
-from ..contact import stiffness
-from ..glass import particle_limits, rigid_lever_m
-from ..intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
-from ..material_map import pair_models
-from ..forces import rigid_share
+from ..bed.bed import free_surface
+from ..physics.contact import stiffness
+from ..model.glass import particle_limits, rigid_lever_m
+from ..physics.intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
+from ..physics.material_map import pair_models
+from ..physics.forces import rigid_share
 from .base import Engine, IntruderForces, State
 from .neighbours import PairList, PairTables, build_verlet_list, empty_pair_list
 from .reference_relax import relax_bed, settle_bed, settled_contacts

@@ -22,8 +22,8 @@ from collections import namedtuple
 import numpy as np
 from numba import njit
 
-from ..contact import normal_force
-from ..freefall import expm1, relax_factor
+from ..physics.contact import normal_force
+from ..physics.freefall import expm1, relax_factor
 from .neighbours import rebuild_verlet_list
 from .portable_math import sincos
 

@@ -32,7 +32,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..contact import normal_force
+from ..physics.contact import normal_force
 from .portable_math import sincos
 from .reference_kernel import (KT_RATIO, RB_DECAY_V, RB_DECAY_W, RB_FX, RB_FY, RB_GLASS_FMAX, RB_INV_INERTIA,
                                RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_TORQUE, RB_VX, RB_VY,

@@ -23,7 +23,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ..contact import stiffness
+from ..physics.contact import stiffness
 from .neighbours import PairTables, build_verlet_list, empty_pair_list
 from .reference_kernel import Numerics, Particles, Walls, forces, half_kick_factors, new_tally, no_rod, not_frozen, run
 
@@ -93,7 +93,7 @@ def relax_bed(pos, radius, mass, pairs, width, g, friction, skin, use_cache: boo
     """The bed's positions (n, 2) m at rest under the pairs' eps-eps / eps-wall Hertz
     contacts (material_map.pair_models) in a cell of this width (m), gravity g (m/s^2);
     from the cache when it holds them (a bed already at rest is returned as it is, not cached)."""
-    from ..bed import cache_dir
+    from ..bed.bed import cache_dir
 
     pos, radius, mass = (np.asarray(a, float) for a in (pos, radius, mass))
     if len(radius) == 0:
@@ -143,7 +143,7 @@ def _scene_key(scene, pos, radius, mass) -> str:
 
 
 def _settled_path(key: str):
-    from ..bed import cache_dir
+    from ..bed.bed import cache_dir
 
     return cache_dir() / f"settled_{key}.npz"
 
@@ -151,7 +151,7 @@ def _settled_path(key: str):
 def settling_scene(scene):
     """The scene the bed settles in: one EPS bead as the intruder (held away: the step is
     the bed's own, the EPS-wall contact's), the default step, fixed."""
-    from ..scene import Intruder
+    from ..model.scene import Intruder
 
     return scene.replace(intruder=Intruder(kind="jet", rows=1, columns=1, material="eps"),
                          reference=dataclasses.replace(scene.reference, dt_s=None, adaptive_dt=False))
@@ -176,8 +176,8 @@ def settle_bed(scene, bed, engine_class, use_cache: bool = True) -> np.ndarray:
     is cached with the positions, so an engine built on them starts at rest
     (settled_contacts). engine_class: the reference engine's class; the engine runs at its
     default step (the bed does not depend on the scene's reference.dt_s or intruder)."""
-    from ..errors import StabilityError
-    from ..intruder import layout_intruder
+    from ..model.errors import StabilityError
+    from ..physics.intruder import layout_intruder
 
     pos, radius, mass = (np.asarray(a, float) for a in (bed.pos, bed.radius, bed.mass))
     probe = settling_scene(scene)

@@ -12,7 +12,7 @@
   (the one drawing here not made from frames).
 """
 
-from ..states import Record
+from ..run.states import Record
 from .camera import default_view, follow, intruder_track
 from .look import DEFAULT_LOOK, BeadStyle, Look
 from .montage import difference_montage, save_png, snapshot_strip

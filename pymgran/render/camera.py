@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..states import KIND_BED, Record
+from ..run.states import KIND_BED, Record
 from .record import as_record
 from .text import overlay_bands
 from .view import View

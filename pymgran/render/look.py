@@ -15,7 +15,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..states import KIND_BED, KIND_FLEXIBLE, KIND_JET, KIND_RIGID
+from ..run.states import KIND_BED, KIND_FLEXIBLE, KIND_JET, KIND_RIGID
 
 __all__ = [
     "BeadStyle",

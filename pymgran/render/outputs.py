@@ -1,6 +1,6 @@
 """The rendered products of one run: MP4, frame-difference montage, snapshot strip.
 
-From a recorded run only (a states file, :mod:`pymgran.states`, or anything
+From a recorded run only (a states file, :mod:`pymgran.run.states`, or anything
 :func:`~.record.as_record` accepts); ``pymgran run`` and ``pymgran render RUN_DIR``
 both end in :func:`render_outputs`.  One pass over the frames: in the fixed view
 each frame is drawn over the last, redrawn only in the tiles where a bead moved
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..states import States, load_states
+from ..run.states import States, load_states
 from .camera import DEFAULT_PX_PER_MM, follow_views, impact_view, intruder_positions, snapshot_view
 from .look import DEFAULT_LOOK, Look
 from .montage import diff_step, difference_accumulate, montage_image, save_png, snapshot_strip
@@ -166,7 +166,7 @@ def render_outputs(record, *, video=None, montage=None, snapshots=None,
                    options: RenderOptions | None = None) -> RenderReport:
     """Write the asked-for products of a recorded run; returns a :class:`RenderReport`.
 
-    ``record``: a :class:`~pymgran.states.States`, a run folder or
+    ``record``: a :class:`~pymgran.run.states.States`, a run folder or
     states file (memory-mapped), or anything ``as_record`` accepts.
     ``video``, ``montage``, ``snapshots``: output paths, or None to skip.
     """

@@ -1,9 +1,9 @@
-"""Adapting recorded runs to the :class:`~pymgran.states.Record` the renderer reads.
+"""Adapting recorded runs to the :class:`~pymgran.run.states.Record` the renderer reads.
 
 :func:`as_record` accepts a Record, an object or mapping with ``t``, ``pos``,
 ``radius``, ``kind`` (optional ``markers`` / ``markers_<name>`` keys, ``cell``
 or ``walls``, ``surface_y``), an opened ``.npz`` or a path to one, and checks
-the shapes (format: :mod:`pymgran.states`; metres, seconds, y up).
+the shapes (format: :mod:`pymgran.run.states`; metres, seconds, y up).
 """
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..states import Record
+from ..run.states import Record
 
 __all__ = ["Record", "as_record"]
 

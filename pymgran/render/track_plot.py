@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis import jet_stats, rod_points, track_table
-from ..errors import SceneError
+from ..analysis.track import jet_stats, rod_points, track_table
+from ..model.errors import SceneError
 from .look import DEFAULT_LOOK
 
 #: the figure's size, inches, and resolution, dots per inch (900 x 450 px)

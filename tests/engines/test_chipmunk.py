@@ -8,20 +8,20 @@ import pymunk
 import pytest
 from conftest import small_scene
 
-from pymgran.bed import BedState, get_bed
+from pymgran.bed.bed import BedState, get_bed
 from pymgran.engines.chipmunk import _PAIR_IMPULSE, PymunkEngine
 from pymgran.engines.chipmunk_kernel import damping_forces
-from pymgran.freefall import damped_velocity
-from pymgran.intruder import layout_intruder
-from pymgran.magnets import joint_rotary_stiffness
-from pymgran.observers.guard import chain_drift
-from pymgran.scene import Cell, Drop, Glass, Intruder, PymunkNumerics, Scene
+from pymgran.physics.freefall import damped_velocity
+from pymgran.physics.intruder import layout_intruder
+from pymgran.physics.magnets import joint_rotary_stiffness
+from pymgran.run.observers.guard import chain_drift
+from pymgran.model.scene import Cell, Drop, Glass, Intruder, PymunkNumerics, Scene
 
 
 def in_empty_cell(intruder, dt=2.5e-4, h=0.5, v0=0.0):
     """An engine with the intruder h above the floor of an empty cell, moving down at v0:
     the viscous glass alone, with its calibrated beta (the static glass part has its own
-    tests, tests/test_glass.py)."""
+    tests, tests/model/test_glass.py)."""
     scene = Scene(intruder=intruder, pymunk=PymunkNumerics(dt_s=dt), drop=Drop(h0_m=0.0),
                   glass=Glass(law="none")).with_glass_calibration(Glass.law)
     bed = BedState.empty(scene.cell.width_m)

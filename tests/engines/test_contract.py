@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 from conftest import small_scene
 
-from pymgran import energy
-from pymgran.bed import BedState, get_bed
+from pymgran.physics import energy
+from pymgran.bed.bed import BedState, get_bed
 from pymgran.engines import REGISTRY, Engine, State, engine_class, make_engine
-from pymgran.freefall import damped_velocity
-from pymgran.intruder import layout_intruder
-from pymgran.scene import ENGINES as ENGINE_NAMES
-from pymgran.scene import Drop, Glass, Intruder, Scene
+from pymgran.physics.freefall import damped_velocity
+from pymgran.physics.intruder import layout_intruder
+from pymgran.model.scene import ENGINES as ENGINE_NAMES
+from pymgran.model.scene import Drop, Glass, Intruder, Scene
 
 ENGINES = ["pymunk", "reference"]
 
@@ -196,7 +196,7 @@ def test_a_folding_flexible_rod_does_not_pass_through_itself():
     this bed its rod ends at 6.57 cm against pymunk's 6.50, folding less tightly.)"""
     engine = "pymunk"
     from pymgran import api
-    from pymgran.scene import Bed, Cell, RunControl
+    from pymgran.model.scene import Bed, Cell, RunControl
 
     scene = Scene(intruder=Intruder(kind="flexible", n=15), drop=Drop(h0_m=0.15), engine=engine,
                   cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08, seed=9),

@@ -19,11 +19,11 @@ import sys
 import numpy as np
 import pytest
 
-from pymgran.bed import BedState, get_bed
+from pymgran.bed.bed import BedState, get_bed
 from pymgran.engines import make_engine
-from pymgran.forces import torque_about
-from pymgran.intruder import layout_intruder, rigid_rod_moment, rod_offsets
-from pymgran.scene import Cell, Drop, Glass, Intruder, Scene
+from pymgran.physics.forces import torque_about
+from pymgran.physics.intruder import layout_intruder, rigid_rod_moment, rod_offsets
+from pymgran.model.scene import Cell, Drop, Glass, Intruder, Scene
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(__file__)))
 from conftest import small_scene  # noqa: E402

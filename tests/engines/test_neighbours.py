@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from pymgran.contact import hertz_stiffness
+from pymgran.physics.contact import hertz_stiffness
 from pymgran.engines.neighbours import MAX_CELLS, PairTables, build_verlet_list, empty_pair_list, rebuild_verlet_list
 
 TABLES = PairTables(e_star=np.array([[2.7e6, 5.4e6], [5.4e6, 1.1e11]]), alpha=np.array([[1e-2, 2e-2], [2e-2, 3e-2]]),

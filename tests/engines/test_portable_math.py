@@ -9,7 +9,7 @@ import numpy as np
 from numba import njit
 
 from pymgran.engines.portable_math import sincos
-from pymgran.freefall import EXPM1_SERIES_MAX, expm1
+from pymgran.physics.freefall import EXPM1_SERIES_MAX, expm1
 
 #: glibc's libm as on a CPU without AVX2 and FMA (its SSE2 sin/cos/exp: docs/reproducibility.md)
 NO_FMA = "glibc.cpu.hwcaps=-AVX,-AVX2,-FMA,-FMA4"

@@ -4,11 +4,11 @@ import dataclasses
 
 import numpy as np
 
-from pymgran.bed import get_bed
+from pymgran.bed.bed import get_bed
 from pymgran.engines import reference_relax
 from pymgran.engines.reference import ReferenceEngine
-from pymgran.intruder import layout_intruder
-from pymgran.material_map import pair_models
+from pymgran.physics.intruder import layout_intruder
+from pymgran.physics.material_map import pair_models
 
 from conftest import small_scene
 

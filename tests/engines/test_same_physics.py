@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from conftest import small_scene
-from pymgran.bed import get_bed
+from pymgran.bed.bed import get_bed
 from pymgran.engines.chipmunk import PymunkEngine
 from pymgran.engines.reference import ReferenceEngine
 from pymgran.engines.reference_kernel import RB_GLASS_CONST, RB_GLASS_PER_LOAD
-from pymgran.intruder import layout_intruder
-from pymgran.scene import Glass, ReferenceNumerics
+from pymgran.physics.intruder import layout_intruder
+from pymgran.model.scene import Glass, ReferenceNumerics
 
 
 def _shape(body):

@@ -16,7 +16,7 @@ from pymgran.cli import main  # noqa: E402
 from pymgran.render import probe  # noqa: E402
 from pymgran.render.camera import follow_views, impact_view, snapshot_view  # noqa: E402
 from pymgran.render.outputs import default_snapshot_times, parse_times  # noqa: E402
-from pymgran.states import load_states  # noqa: E402
+from pymgran.run.states import load_states  # noqa: E402
 
 SMALL = ["--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "5"]
 LUMA = np.array([0.299, 0.587, 0.114])
@@ -191,7 +191,7 @@ def test_default_run_renders_into_its_folder(tmp_path, monkeypatch, capsys):
     for f in ("states.npz", f"{name}.mp4", "montage.png", "snapshots.png"):
         (d / f).unlink()
     assert main(["run", *SMALL, "--t-max", "0.02", "--no-video"]) == 0
-    # another scene (t_max), so another default folder (pymgran/naming.py): the first run is kept
+    # another scene (t_max), so another default folder (pymgran/model/naming.py): the first run is kept
     d2, = [p for p in (tmp_path / "renders").iterdir() if p != d]
     assert sorted(p.name for p in d2.iterdir()) == ["result.json", "scene.json", "track.csv", "track.npz", "track.png"]
     assert (d / "result.json").is_file()

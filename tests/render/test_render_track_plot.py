@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from pymgran.errors import SceneError
+from pymgran.model.errors import SceneError
 from pymgran.render.track_plot import DPI, FIGSIZE_IN, track_figure, track_plot
 
 SURFACE, RADIUS, WIDTH = 0.20, 0.0025, 0.25

@@ -1,0 +1,1 @@
+"""One run: simulate (engine + observers), the loop, the observers, the states file, the CSV tables."""

@@ -1,0 +1,1 @@
+"""Many runs: sweeps, the executor, paired comparisons, realisations, benchmarks, the LAMMPS export."""
