@@ -330,7 +330,8 @@ def cmd_render(args) -> int:
 
 
 def cmd_bed(args) -> int:
-    from .bed.bed import SETTLE_REST_WINDOW_S, get_bed, save_bed
+    from .bed.bed import SETTLE_REST_WINDOW_S, save_bed
+    from .engines.pour import get_bed
 
     scene = build_scene(args)
     bed = get_bed(scene)

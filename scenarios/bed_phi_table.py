@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pymgran.bed.bed import generate_bed
+from pymgran.engines.pour import generate_bed
 from pymgran.study.executor import map_tasks
 from pymgran.model.scene import Bed, Cell, Scene
 

@@ -20,7 +20,7 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
 import numpy as np  # noqa: E402
 
-from pymgran.bed.bed import get_bed  # noqa: E402
+from pymgran.engines.pour import get_bed  # noqa: E402
 from pymgran.run.runner import steps_per_sample  # noqa: E402
 from pymgran.model.scene import Bed, Cell, Intruder, PymunkNumerics, Scene  # noqa: E402
 from pymgran.run.simulate import build_run  # noqa: E402

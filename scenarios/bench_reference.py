@@ -20,7 +20,7 @@ import time
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-from pymgran.bed.bed import get_bed  # noqa: E402
+from pymgran.engines.pour import get_bed  # noqa: E402
 from pymgran.model.scene import Bed, Cell, Drop, Intruder, ReferenceNumerics, Scene  # noqa: E402
 from pymgran.run.simulate import build_run  # noqa: E402
 

@@ -21,7 +21,7 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
-from pymgran.bed.bed import get_bed  # noqa: E402
+from pymgran.engines.pour import get_bed  # noqa: E402
 from pymgran.engines import reference_kernel as rk  # noqa: E402
 from pymgran.model.scene import Scene  # noqa: E402
 from pymgran.run.simulate import build_run  # noqa: E402

@@ -76,7 +76,7 @@ def bench_capture(scene, samples: int = 200) -> dict:
     """ms per frame that capture adds: a state read with the bed instead of without, plus the copy."""
     import tempfile
 
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.run.states import StatesWriter
     from pymgran.run.simulate import build_run
 

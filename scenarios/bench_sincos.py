@@ -53,7 +53,7 @@ def _median_ns(f, n, repeats):
 
 
 def _step_ns(steps, repeats):
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.model.scene import Bed, Cell, Drop, Intruder, Scene
     from pymgran.run.simulate import build_run
 

@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from pymgran.bed.bed import get_bed
+from pymgran.engines.pour import get_bed
 from pymgran.engines import make_engine
 from pymgran.engines.chipmunk import _PAIR_IMPULSE
 from pymgran.physics.intruder import layout_intruder

@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="renders/freeze_bias", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, small bed")
     args = ap.parse_args(argv)
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
 
     scenes = ["bead"] if args.quick else [s.strip() for s in args.scenes.split(",") if s.strip()]
     bad = [s for s in scenes if s not in SCENES]

@@ -52,7 +52,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="renders/numerics_pair", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, an 8 x 6 cm bed")
     args = ap.parse_args(argv)
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.model.errors import SceneError
     from pymgran.model.numerics import PymunkNumerics
 

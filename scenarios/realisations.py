@@ -59,7 +59,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="renders/realisations", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: 2 seeds x 2 offsets, the bead, a 16 x 6 cm bed")
     args = ap.parse_args(argv)
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.model.errors import SceneError
 
     if args.quick:

@@ -19,7 +19,7 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
 from conftest import small_scene  # noqa: E402
-from pymgran.bed.bed import get_bed  # noqa: E402
+from pymgran.engines.pour import get_bed  # noqa: E402
 from pymgran.model.scene import Drop, ReferenceNumerics  # noqa: E402
 from pymgran.run.simulate import simulate  # noqa: E402
 

@@ -75,7 +75,7 @@ def run_one(task) -> dict:
     label, seed, engine, dt, t_max, window_s, displacement_m, bed_kind, out = task
     import numpy as np
 
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.run.observers import TrackRecorder
     from pymgran.run.simulate import simulate
 
@@ -153,7 +153,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="renders/rest_check", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, 8 x 6 cm bed")
     args = ap.parse_args(argv)
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.study.executor import map_tasks
 
     scenes = ["bead"] if args.quick else [s.strip() for s in args.scenes.split(",") if s.strip()]

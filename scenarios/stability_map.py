@@ -243,7 +243,7 @@ class Probe(Observer):
 def run_one(params: dict) -> dict:
     """One map run (in a worker process); returns its CSV row."""
     from pymgran.analysis.track import final_numbers
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.physics.intruder import layout_intruder
     from pymgran.run.runner import run
     from pymgran.run.simulate import build_run
@@ -309,7 +309,7 @@ def run_one(params: dict) -> dict:
 def engine_works(name: str) -> str | None:
     """None when the engine builds and steps a tiny scene, else why not."""
     try:
-        from pymgran.bed.bed import get_bed
+        from pymgran.engines.pour import get_bed
         from pymgran.run.simulate import build_run
 
         scene = map_scene(name, "bead", 0.15, GRID[name]["dt"][1], GRID[name]["iterations"][-1] or None)
@@ -332,7 +332,7 @@ def run_map(engine: str, workers: int = 2, quick: bool = False, out_dir: Path = 
     jobs = [dict(engine=engine, intruder=i, h0_m=h, dt_s=dt, iterations=it)
             for it in grid["iterations"] for i in intruders for h in h0s for dt in grid["dt"]]
     jobs.sort(key=lambda j: j["dt_s"])  # the slow, small-dt runs first, so the pool stays busy
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
 
     get_bed(map_scene(engine, "bead", 0.15, grid["dt"][0], grid["iterations"][0]))  # settle the bed once
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -94,7 +94,7 @@ def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_facto
 
 def run_one(args):
     label, seed, engine, glass, *variant = args
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.run.simulate import simulate
 
     sc = scene_for(label, seed, engine, glass, **dict(variant))
@@ -107,7 +107,7 @@ def run_one(args):
 
 def run_matrix(workers=2, glass="none", scenes=tuple(SCENES), seeds=SEEDS, engines=("reference", "pymunk"),
                **variant):
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
 
     for seed in seeds:  # settle the beds once, before the workers share the cache
         get_bed(scene_for("bead (jet 1x1)", seed, "pymunk", depth=variant.get("depth", DEPTH_M)))

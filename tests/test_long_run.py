@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from conftest import small_scene
-from pymgran.bed.bed import bulk_phi, free_surface, get_bed
+from pymgran.bed.bed import bulk_phi, free_surface
+from pymgran.engines.pour import get_bed
 from pymgran.run.observers.base import Observer
 from pymgran.model.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
 from pymgran.run.simulate import simulate

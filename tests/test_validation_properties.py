@@ -436,7 +436,7 @@ def test_cli_bad_numbers_exit_2_with_one_line(opt):
     argv = ["run", f"{opt[0]}={opt[1]}", "--no-video", "--out", "/nonexistent/never-written"]
     err, out = io.StringIO(), io.StringIO()
     ran = mock.Mock(side_effect=AssertionError("a run started on bad input"))
-    with mock.patch("pymgran.run.simulate.simulate", ran), mock.patch("pymgran.bed.bed.get_bed", ran), \
+    with mock.patch("pymgran.run.simulate.simulate", ran), mock.patch("pymgran.engines.pour.get_bed", ran), \
             contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
         try:
             rc = main(argv)

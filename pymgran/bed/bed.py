@@ -1,11 +1,12 @@
-"""Making, measuring, saving and caching settled beds of EPS spheres.
+"""Settled beds of EPS spheres as data: measuring, saving, caching, the cache key
+(the pour that makes them, and get_bed: engines/pour.py).
 
 Deposition: discs of diameter d (1 + dispersity x N(0, 1), clipped at 3 sigma)
 fall from a jittered lattice with random velocities, Coulomb friction
 ``bed.deposition_friction``, no restitution, and settle; the grains above the
 requested depth are removed and the rest settles again (one flat surface level
 per depth, a new packing per seed). Beds deeper than LAYERED_ABOVE_M are poured
-in layers on static supports (``_pour_layers``), then settle once as a whole.
+in layers on static supports (``engines.pour._pour_layers``), then settle once as a whole.
 Rest: max over grains of |x(t) - x(t - W)| / W < SETTLE_REST_SPEED_M_S (m/s),
 W = SETTLE_REST_WINDOW_S; the final settle runs up to SETTLE_FINAL_MAX_S x
 max(1, depth / SETTLE_REF_DEPTH_M), and a bed still faster than
@@ -32,7 +33,6 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..model.errors import BedError, SceneError
-from ..model.progress import LogTicker, progress_bar
 
 #: bump when a bed made from the same scene would change for a reason the key does not see
 #: (it holds this, and the source text of POUR_CODE: pour_code_hash; history: docs/performance.md)
@@ -65,8 +65,8 @@ WALL_OVERLAP_TOLERANCE = 0.05
 #: engines/chipmunk.py does not throw away beds that took minutes to pour. A new helper of
 #: these goes in this list (tests/bed/test_bed.py checks that every one they name is listed).
 POUR_CODE = (
-    ("bed/bed.py", ("layered", "_initial_column", "settle_limits", "_settle", "_pour_layers", "generate_bed",
-                "free_surface", "bulk_phi")),
+    ("bed/bed.py", ("layered", "free_surface", "bulk_phi")),
+    ("engines/pour.py", ("_initial_column", "settle_limits", "_settle", "_pour_layers", "generate_bed")),
     ("engines/chipmunk.py", ("WALL_RADIUS_FACTOR", "make_space", "use_spatial_hash", "add_walls", "add_discs",
                              "_STRIDES", "_stride", "BodyBatch.__init__", "BodyBatch.refresh", "BodyBatch.get",
                              "BodyBatch.who", "BodyBatch._ours")),
@@ -275,156 +275,10 @@ def load_bed(path) -> BedState:
     return BedState(pos, radius, mass, surface_y, phi, walls, seed, key, rest)
 
 
-# -- making ----------------------------------------------------------------------
+# -- what the pour reads (the pour itself: engines/pour.py) --------------------
 def layered(scene) -> bool:
     """Whether the scene's bed is poured in layers (deeper than LAYERED_ABOVE_M)."""
     return scene.bed.depth_m > LAYERED_ABOVE_M
-
-
-def _initial_column(scene, rng, n, base_y: float = 0.0):
-    """n discs on a jittered lattice (no overlaps) in a column above height base_y (m)."""
-    eps = scene.materials.eps
-    d = eps.diameter_m
-    disp = scene.bed.dispersity
-    diam = d * (1 + disp * np.clip(rng.standard_normal(n), -3, 3))
-    spacing = 1.25 * diam.max()
-    width = scene.cell.width_m
-    nx = max(1, int(width // spacing) - 1)
-    ny = int(math.ceil(n / nx))
-    jitter = 0.45 * (spacing - diam.max())  # keeps every pair apart and inside the walls
-    ix, iy = np.meshgrid(np.arange(nx), np.arange(ny))
-    shift = rng.uniform(0.0, width - nx * spacing, ny)[iy]  # each row shifted at random
-    x = ((ix + 0.5) * spacing + shift).ravel()[:n] + rng.uniform(-jitter, jitter, n)
-    y = base_y + ((iy + 1.0) * spacing).ravel()[:n] + rng.uniform(-jitter, jitter, n)
-    pos = np.column_stack([x, y])
-    radius = 0.5 * diam
-    q = diam / d
-    mass = eps.mass_kg * q * q * q   # not q ** 3: numpy's power calls libm's pow, which rounds by CPU
-    return pos, radius, mass
-
-
-def settle_limits(scene, column_top_m: float) -> tuple[float, float]:
-    """(pour, final) settle time limits, s: the pour SETTLE_MAX_S + sqrt(2 h / g) for a
-    column top at h; the final settle SETTLE_FINAL_MAX_S x max(1, depth / SETTLE_REF_DEPTH_M)."""
-    g = scene.drop.gravity_m_s2
-    pour = SETTLE_MAX_S + math.sqrt(2 * max(column_top_m, 0.0) / g)
-    final = SETTLE_FINAL_MAX_S * max(1.0, scene.bed.depth_m / SETTLE_REF_DEPTH_M)
-    return pour, final
-
-
-def _settle(scene, pos, radius, mass, friction, vel, max_s, label, fixed=None):
-    """Let discs fall and settle in the cell, at most max_s; returns (positions, at
-    rest, rest speed). Rest speed: max over grains of |x(t) - x(t - W)| / W, m/s, with
-    W = SETTLE_REST_WINDOW_S (inf before a window has passed); at rest below
-    SETTLE_REST_SPEED_M_S, judged from 0.2 s on. fixed: (positions, radii) of static
-    discs the others settle on (a layer's support), or None."""
-    import dataclasses
-
-    import pymunk
-    import pymunk.batch as pb
-
-    from ..engines.chipmunk import BodyBatch, add_discs, add_walls, make_space, use_spatial_hash
-
-    numerics = dataclasses.replace(scene.pymunk, iterations=SETTLE_ITERATIONS)  # the scene's slop and bias
-    space = make_space(numerics, scene.drop.gravity_m_s2)
-    space.damping = 0.5  # preparation only: a mild global drag speeds up settling
-    add_walls(space, scene.cell, 2 * float(np.median(radius)))
-    bodies = add_discs(space, pos, radius, mass, friction, 0.0)
-    if fixed is not None:
-        for (x, y), r in zip(*fixed):
-            c = pymunk.Circle(space.static_body, float(r), offset=(float(x), float(y)))
-            c.friction = math.sqrt(friction)
-            space.add(c)
-    use_spatial_hash(space, 2.4 * float(radius.max()))
-    for b, v in zip(bodies, vel):
-        b.velocity = (float(v[0]), float(v[1]))
-    batch = BodyBatch(space, bodies)
-    steps = int(round(max_s / SETTLE_DT_S))
-    check = 50
-    lag = max(1, int(round(SETTLE_REST_WINDOW_S / (check * SETTLE_DT_S))))  # checks per window
-    window_s = lag * check * SETTLE_DT_S
-    ring = [batch.get(pb.BodyFields.POSITION).copy()]
-    settled = False
-    speed = math.inf
-    ticker = LogTicker()
-    with progress_bar(total=steps, desc=label, unit="step") as bar:
-        for k in range(0, steps, check):
-            for _ in range(check):
-                space.step(SETTLE_DT_S)
-            bar.update(check)
-            if ticker.due():  # in a log (stderr not a terminal): a line every few seconds
-                ticker.write(f"{label}: {len(bodies)} grains, {(k + check) * SETTLE_DT_S:.2f} s of at most "
-                             f"{max_s:g} s settled, fastest grain {speed * 1000:.1f} mm/s (rest below "
-                             f"{SETTLE_REST_SPEED_M_S * 1000:g}), {ticker.wall_s:.1f} s wall")
-            p = batch.get(pb.BodyFields.POSITION).copy()
-            if not np.all(np.isfinite(p)):
-                raise BedError(f"bed settling went unstable (NaN positions) after {(k + check) * SETTLE_DT_S:.2f} s")
-            ring.append(p)
-            if len(ring) <= lag:
-                continue
-            old = ring.pop(0)
-            speed = float(np.max(np.hypot(*(p - old).T))) / window_s
-            if (k + check) * SETTLE_DT_S >= 0.2 and speed < SETTLE_REST_SPEED_M_S:
-                settled = True
-                break
-    return ring[-1], settled, speed
-
-
-def _pour_layers(scene, rng, n, friction):
-    """Pour n grains in layers of about LAYER_M (see LAYERED_ABOVE_M); returns their
-    (positions, radii, masses) after the last layer has settled."""
-    eps = scene.materials.eps
-    per_layer = max(1, int(math.ceil(scene.cell.width_m * LAYER_M * 0.80 / (math.pi * eps.radius_m ** 2))))
-    skin = LAYER_SKIN_D * eps.diameter_m
-    pos, radius, mass = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
-    layers = int(math.ceil(n / per_layer))
-    for k in range(layers):
-        top = float(np.max(pos[:, 1] + radius)) if len(pos) else 0.0
-        p, r, m = _initial_column(scene, rng, min(per_layer, n - len(pos)), base_y=top)
-        move = pos[:, 1] > top - skin
-        support = ~move & (pos[:, 1] > top - skin - 3 * eps.diameter_m)
-        dyn = (np.vstack([pos[move], p]), np.concatenate([radius[move], r]), np.concatenate([mass[move], m]))
-        vel = np.vstack([np.zeros((int(move.sum()), 2)), rng.normal(0.0, 0.05, (len(p), 2))])
-        pour_s, _ = settle_limits(scene, float(p[:, 1].max()) - top)
-        out, _, _ = _settle(scene, *dyn, friction, vel, pour_s, f"pouring bed, layer {k + 1} of {layers}",
-                            fixed=(pos[support], radius[support]))
-        nm = int(move.sum())
-        pos[move] = out[:nm]
-        pos, radius, mass = np.vstack([pos, out[nm:]]), np.concatenate([radius, r]), np.concatenate([mass, m])
-    return pos, radius, mass
-
-
-def generate_bed(scene, friction: float | None = None) -> BedState:
-    """Pour and settle a new bed (no cache); a bed that does not come to rest within
-    the depth's settle limits (``settle_limits``) is a BedError. Beds deeper than
-    LAYERED_ABOVE_M are poured in layers (``_pour_layers``), the others at once."""
-    b = scene.bed
-    friction = b.deposition_friction if friction is None else friction
-    eps = scene.materials.eps
-    rng = np.random.default_rng(b.seed)
-    width = scene.cell.width_m
-    # a little more than fills the depth at the loosest packing; the excess is cut off
-    n = int(math.ceil(width * (b.depth_m + 3 * eps.diameter_m) * 0.80 / (math.pi * eps.radius_m ** 2)))
-    if layered(scene):
-        pos, radius, mass = _pour_layers(scene, rng, n, friction)
-    else:
-        pos, radius, mass = _initial_column(scene, rng, n)
-        vel = rng.normal(0.0, 0.05, (n, 2))
-        pour_s, _ = settle_limits(scene, float(pos[:, 1].max()))
-        pos, _, _ = _settle(scene, pos, radius, mass, friction, vel, pour_s, "pouring bed")
-    _, final_s = settle_limits(scene, 0.0)
-    keep = pos[:, 1] <= b.depth_m - radius
-    if keep.sum() < 10:
-        raise SceneError("bed.depth_m too small: the bed would hold fewer than 10 grains")
-    pos, radius, mass = pos[keep], radius[keep], mass[keep]
-    pos, ok, speed = _settle(scene, pos, radius, mass, friction, np.zeros_like(pos), final_s, "settling bed")
-    if not ok and not speed < SETTLE_ACCEPT_SPEED_M_S:
-        raise BedError(f"bed ({width:g} m x {b.depth_m:g} m, seed {b.seed}) did not come to rest within "
-                       f"{final_s:g} s of settling: fastest grain {speed * 1000:.2f} mm/s over the last "
-                       f"{SETTLE_REST_WINDOW_S:g} s (needs < {SETTLE_ACCEPT_SPEED_M_S * 1000:g} mm/s)")
-    surface = free_surface(pos, radius, width)
-    phi = bulk_phi(pos, radius, width, surface)
-    return BedState(pos, radius, mass, surface, phi, (0.0, width, 0.0), b.seed, bed_key(scene, friction), speed)
 
 
 def phi_table() -> dict:
@@ -444,35 +298,3 @@ def friction_for_phi(target: float) -> float:
         raise SceneError(f"bed.target_phi must be in [{lo:.3f}, {hi:.3f}] (what deposition with friction "
                          f"{mu.min():g} to {mu.max():g} reaches; see pymgran/bed/bed.py), got {target!r}")
     return float(np.interp(target, phi[order], mu[order]))
-
-
-def get_bed(scene, use_cache: bool = True) -> BedState:
-    """The bed of a scene: its file, else the cache, else a newly settled one (then
-    cached); as scene.engine starts from it (Engine.prepare_bed: the reference engine's
-    is relaxed under its Hertz contacts)."""
-    from ..engines import engine_class
-
-    return engine_class(scene.engine).prepare_bed(scene, _settled_bed(scene, use_cache), use_cache=use_cache)
-
-
-def _settled_bed(scene, use_cache: bool) -> BedState:
-    if scene.bed.file is not None:
-        bed = load_bed(scene.bed.file)
-        if abs(bed.walls[1] - scene.cell.width_m) > 1e-9:
-            raise SceneError(f"cell.width_m ({scene.cell.width_m:g} m) must equal the bed file's width "
-                             f"({bed.walls[1]:g} m)")
-        return bed
-    friction = None
-    if scene.bed.target_phi is not None:
-        friction = friction_for_phi(scene.bed.target_phi)
-    key = bed_key(scene, friction)
-    path = cache_dir() / f"bed_{key}.npz"
-    if use_cache and path.exists():
-        try:
-            return load_bed(path)
-        except SceneError:
-            path.unlink(missing_ok=True)  # a damaged cache entry is made again
-    bed = generate_bed(scene, friction)
-    if use_cache:
-        save_bed(path, bed)
-    return bed

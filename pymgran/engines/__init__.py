@@ -8,15 +8,9 @@ from __future__ import annotations
 
 from importlib import import_module
 
+from ..model.engine_registry import REGISTRY
 from .base import Engine, State
 
-#: Scene.engine -> (module, class) of the engine: the one list of engines (Scene validation
-#: and the CLI's --engine read its names; the module is imported on first use only). A
-#: module with a leading dot is relative to pymgran.engines, any other is absolute.
-REGISTRY = {
-    "pymunk": (".chipmunk", "PymunkEngine"),
-    "reference": (".reference", "ReferenceEngine"),
-}
 
 
 def engine_class(name: str) -> type[Engine]:

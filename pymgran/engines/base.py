@@ -120,7 +120,7 @@ class Engine:
     @classmethod
     def prepare_bed(cls, scene, bed, use_cache: bool = True):
         """The bed (bed.BedState) as this engine starts from it: at rest under its own
-        contact law (bed.get_bed returns it; default: the bed as it is)."""
+        contact law (engines.pour.get_bed returns it; default: the bed as it is)."""
         return bed
 
     def step(self, n: int = 1) -> None:

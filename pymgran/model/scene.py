@@ -17,7 +17,7 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from ..engines import REGISTRY as ENGINES  # noqa: F401 (re-exported: the engine names, live)
+from .engine_registry import REGISTRY as ENGINES  # noqa: F401 (re-exported: the engine names, live)
 from .errors import SceneError, check_int, check_range
 from .glass import GLASS_LAWS, glass_law  # noqa: F401 (GLASS_LAWS re-exported: the law names, live)
 from .numerics import PYMUNK_DT_MAX_S, PymunkNumerics, ReferenceNumerics, Skipping  # noqa: F401 (re-exported)

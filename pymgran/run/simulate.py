@@ -23,7 +23,7 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.track import final_numbers, track_table
-from ..bed.bed import get_bed
+from ..engines.pour import get_bed
 from ..engines import make_engine
 from ..model.errors import StabilityError
 from ..physics.forces import force_table

@@ -175,7 +175,7 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
     analytic fall would have ended, so tracks compare). record_all: frames of the
     whole bed at every sample, in memory. Returns scalars plus the centre track."""
     from ..analysis.track import final_numbers
-    from ..bed.bed import get_bed
+    from ..engines.pour import get_bed
     from ..physics.intruder import layout_intruder
     from ..run.runner import run
     from ..run.simulate import build_run
@@ -312,7 +312,7 @@ def plan_jobs(plan: Plan) -> list[dict]:
 
 
 def _prepare_bed(args):
-    from ..bed.bed import get_bed
+    from ..engines.pour import get_bed
 
     label, seed, width, depth = args
     get_bed(make_scene(label, seed, width, depth))
@@ -387,7 +387,7 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
     2. the whole runner loop (guard, track, rest detector; what ``pymgran run``
        does) against ``PymunkEngine.step`` alone over the same ``run_steps`` steps
        from the same start (deterministic: the same trajectory), CPU time."""
-    from ..bed.bed import get_bed
+    from ..engines.pour import get_bed
     from ..engines import make_engine
     from ..physics.intruder import layout_intruder
     from ..run.runner import steps_per_sample

@@ -28,7 +28,7 @@ def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, mov
     the run's own loop and observers (frozen: with skip.freeze_bed on)."""
     import dataclasses
 
-    from ..bed.bed import get_bed
+    from ..engines.pour import get_bed
     from ..run.runner import run
     from ..model.scene import Bed, Cell, PymunkNumerics, Scene
     from ..run.simulate import build_run

@@ -83,7 +83,7 @@ def _engine(scene, bed):
     reference's step with reference.adaptive_dt off, or the given reference.dt_s)."""
     import dataclasses
 
-    from ..bed.bed import get_bed
+    from ..engines.pour import get_bed
     from ..engines.reference import ReferenceEngine
     from ..physics.intruder import layout_intruder
 

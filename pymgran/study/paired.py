@@ -93,7 +93,7 @@ def run_row(scene, label: str, seed: int, arm_col: str, arm, shadow: bool = Fals
     """Run one scene on its cached bed; the CSV row (an unstable run: a row that says so).
     shadow: in a run without a freeze rule, run the static far bed's rule beside it
     (ShadowLog: columns shadow_displacement_m, shadow_speed_m_s)."""
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.model.errors import StabilityError
     from pymgran.run.simulate import simulate
 

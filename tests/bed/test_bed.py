@@ -5,7 +5,9 @@ import pytest
 from conftest import small_scene
 
 from pymgran.bed import bed as bedmod
-from pymgran.bed.bed import BedState, bulk_phi, free_surface, get_bed, load_bed, max_overlap, save_bed
+from pymgran.engines import pour
+from pymgran.bed.bed import BedState, bulk_phi, free_surface, load_bed, max_overlap, save_bed
+from pymgran.engines.pour import get_bed
 from pymgran.model.errors import SceneError
 
 
@@ -39,7 +41,7 @@ def test_same_seed_same_bed_other_seed_other_packing(beds, tmp_path, monkeypatch
 def test_cache_is_used(beds, monkeypatch):
     def boom(*a, **k):
         raise AssertionError("settled again despite the cache")
-    monkeypatch.setattr(bedmod, "generate_bed", boom)
+    monkeypatch.setattr(pour, "generate_bed", boom)
     cached = get_bed(small_scene(seed=0))
     assert np.array_equal(cached.pos, beds[0].pos)
 
@@ -101,9 +103,13 @@ def test_a_bed_that_does_not_come_to_rest_is_a_one_line_error_with_exit_code_2(t
 
     # an impossible rest (nothing is faster than 0 m/s... nor slower) and short limits: the failure path, fast
     monkeypatch.setattr(bedmod, "SETTLE_MAX_S", 0.3)
+    monkeypatch.setattr(pour, "SETTLE_MAX_S", 0.3)
     monkeypatch.setattr(bedmod, "SETTLE_FINAL_MAX_S", 0.3)
+    monkeypatch.setattr(pour, "SETTLE_FINAL_MAX_S", 0.3)
     monkeypatch.setattr(bedmod, "SETTLE_REST_SPEED_M_S", 0.0)
+    monkeypatch.setattr(pour, "SETTLE_REST_SPEED_M_S", 0.0)
     monkeypatch.setattr(bedmod, "SETTLE_ACCEPT_SPEED_M_S", 0.0)
+    monkeypatch.setattr(pour, "SETTLE_ACCEPT_SPEED_M_S", 0.0)
     code = main(["bed", "--bed-width", "0.05", "--bed-depth", "0.04", "--seed", "3", "--out", str(tmp_path / "b.npz")])
     err = capsys.readouterr().err
     assert code == 2
@@ -116,8 +122,8 @@ def test_a_bed_that_does_not_come_to_rest_is_a_one_line_error_with_exit_code_2(t
 def test_settle_limits_grow_with_depth():
     from pymgran.model.scene import Bed, Scene
 
-    shallow = bedmod.settle_limits(Scene(bed=Bed(depth_m=0.15)), 0.3)
-    deep = bedmod.settle_limits(Scene(bed=Bed(depth_m=0.45)), 0.9)
+    shallow = pour.settle_limits(Scene(bed=Bed(depth_m=0.15)), 0.3)
+    deep = pour.settle_limits(Scene(bed=Bed(depth_m=0.45)), 0.9)
     assert shallow[1] == bedmod.SETTLE_FINAL_MAX_S and deep[1] == pytest.approx(3 * bedmod.SETTLE_FINAL_MAX_S)
     assert deep[0] - shallow[0] == pytest.approx((0.9 ** 0.5 - 0.3 ** 0.5) * (2 / 9.81) ** 0.5)
 
@@ -131,7 +137,7 @@ def test_a_deeper_bed_settles_to_rest_and_stays_there():
     assert bed.rest_speed_m_s < bedmod.SETTLE_ACCEPT_SPEED_M_S
     assert max_overlap(bed.pos, bed.radius) < 0.05
     sc = small_scene(width=0.10, depth=0.20)
-    _, _, speed = bedmod._settle(sc, bed.pos, bed.radius, bed.mass, sc.bed.deposition_friction,
+    _, _, speed = pour._settle(sc, bed.pos, bed.radius, bed.mass, sc.bed.deposition_friction,
                                  np.zeros_like(bed.pos), 0.3, "again")
     assert speed < bedmod.SETTLE_ACCEPT_SPEED_M_S  # its fastest grain, mean over 0.25 s
 
@@ -146,10 +152,11 @@ def test_a_bed_poured_in_layers_is_at_rest_uniform_and_keyed_apart(tmp_path, mon
     key_at_once = bedmod.bed_key(sc)
     monkeypatch.setattr(bedmod, "LAYERED_ABOVE_M", 0.04)
     monkeypatch.setattr(bedmod, "LAYER_M", 0.03)
+    monkeypatch.setattr(pour, "LAYER_M", 0.03)  # the pour's own binding
     labels = []
-    real_settle = bedmod._settle
-    monkeypatch.setattr(bedmod, "_settle", lambda *a, **k: labels.append(a[7]) or real_settle(*a, **k))
-    bed = bedmod.generate_bed(sc)
+    real_settle = pour._settle
+    monkeypatch.setattr(pour, "_settle", lambda *a, **k: labels.append(a[7]) or real_settle(*a, **k))
+    bed = pour.generate_bed(sc)
     assert sum("layer" in s for s in labels) >= 3 and labels[-1] == "settling bed"
     assert bedmod.bed_key(sc) != key_at_once
     assert abs(bed.surface_y - 0.10) < 0.005 and 0.78 < bed.phi < 0.86
@@ -182,7 +189,7 @@ def test_the_key_holds_the_pouring_code_and_nothing_else(monkeypatch):
         base = bedmod.bed_key(Scene())
         assert bedmod.bed_key(Scene()) == base and key_with("bed/bed.py", "", "") == base
         # the pour itself, a pymunk helper it calls, the kernel that orders its bodies
-        assert key_with("bed/bed.py", "space.damping = 0.5", "space.damping = 0.6") != base
+        assert key_with("engines/pour.py", "space.damping = 0.5", "space.damping = 0.6") != base
         assert key_with("engines/chipmunk.py", "space.collision_bias = ", "space.collision_bias = 1.0 * ") != base
         assert key_with("engines/chipmunk_kernel.py", "(x >> np.uint64(4))", "(x >> np.uint64(5))") != base
         # the run's code and the bed files' checks are not the pour
@@ -192,7 +199,7 @@ def test_the_key_holds_the_pouring_code_and_nothing_else(monkeypatch):
         assert key_with("engines/chipmunk_kernel.py", "def contact_loads(", "def contact_loads_(") == base
         # a listed definition that no longer exists is an error, not a silent key
         with pytest.raises(RuntimeError, match="'_settle'"):
-            key_with("bed/bed.py", "def _settle(", "def _settle_renamed(")
+            key_with("engines/pour.py", "def _settle(", "def _settle_renamed(")
     finally:
         monkeypatch.undo()
         bedmod.pour_code_hash.cache_clear()

@@ -8,7 +8,9 @@ import pymunk
 import pytest
 from conftest import small_scene
 
-from pymgran.bed.bed import BedState, get_bed
+from pymgran.bed.bed import BedState
+
+from pymgran.engines.pour import get_bed
 from pymgran.engines.chipmunk import _PAIR_IMPULSE, PymunkEngine
 from pymgran.engines.chipmunk_kernel import damping_forces
 from pymgran.physics.freefall import damped_velocity

@@ -17,7 +17,8 @@ import pytest
 from conftest import small_scene
 
 from pymgran.physics import energy
-from pymgran.bed.bed import BedState, get_bed
+from pymgran.bed.bed import BedState
+from pymgran.engines.pour import get_bed
 from pymgran.engines import REGISTRY, Engine, State, engine_class, make_engine
 from pymgran.physics.freefall import damped_velocity
 from pymgran.physics.intruder import layout_intruder

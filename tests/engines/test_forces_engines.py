@@ -19,7 +19,9 @@ import sys
 import numpy as np
 import pytest
 
-from pymgran.bed.bed import BedState, get_bed
+from pymgran.bed.bed import BedState
+
+from pymgran.engines.pour import get_bed
 from pymgran.engines import make_engine
 from pymgran.physics.forces import torque_about
 from pymgran.physics.intruder import layout_intruder, rigid_rod_moment, rod_offsets

@@ -383,7 +383,7 @@ def test_same_seed_same_numbers_and_a_frictional_bed_stays_put(law, max_moved_d)
     that relaxing left unsupported falls freely into its gap (measured: 4 of ~290
     grains, at most 0.85 d in 0.03 s, against 0.06 d with the viscous glass)."""
     from conftest import small_scene
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
 
     scene = small_scene("jet", n=1, h0=0.05, seed=3)
     scene = scene.replace(engine="reference", reference=ReferenceNumerics(friction=True),

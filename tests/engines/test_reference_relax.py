@@ -4,7 +4,7 @@ import dataclasses
 
 import numpy as np
 
-from pymgran.bed.bed import get_bed
+from pymgran.engines.pour import get_bed
 from pymgran.engines import reference_relax
 from pymgran.engines.reference import ReferenceEngine
 from pymgran.physics.intruder import layout_intruder

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from conftest import small_scene
-from pymgran.bed.bed import get_bed
+from pymgran.engines.pour import get_bed
 from pymgran.engines.chipmunk import PymunkEngine
 from pymgran.engines.reference import ReferenceEngine
 from pymgran.engines.reference_kernel import RB_GLASS_CONST, RB_GLASS_PER_LOAD

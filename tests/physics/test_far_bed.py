@@ -9,7 +9,7 @@ import pymunk
 import pytest
 from conftest import small_scene
 
-from pymgran.bed.bed import get_bed
+from pymgran.engines.pour import get_bed
 from pymgran.model.errors import SceneError
 from pymgran.physics.far_bed import FarBedRule, FarBedShadow
 from pymgran.physics.intruder import layout_intruder

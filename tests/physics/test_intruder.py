@@ -279,7 +279,7 @@ def test_each_bead_keeps_its_own_velocity_and_damping_in_the_engines(engine):
 def test_a_gapped_jet_runs_on_a_small_bed(engine):
     from conftest import small_scene
 
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.model.scene import RunControl
     from pymgran.run.simulate import simulate
 

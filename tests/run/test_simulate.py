@@ -106,7 +106,7 @@ def test_the_cli_summary_says_when_a_run_is_limited_or_not_at_rest():
 def test_build_run_is_the_one_assembly():
     import dataclasses
 
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.run.observers import BedFreezer, BedReach, FrameCapture, RestDetector, StabilityGuard, TrackRecorder
     from pymgran.run.simulate import build_run
 
@@ -127,7 +127,7 @@ def test_build_run_is_the_one_assembly():
 def test_no_skip_turns_every_skip_off_and_settles_a_new_bed():
     import dataclasses
 
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
     from pymgran.run.simulate import no_skip
 
     scene = small_scene("rigid", n=3, width=0.06, depth=0.05)

@@ -65,7 +65,7 @@ def test_cli_has_bench_and_no_skip():
 
 
 def test_overhead_measurement_runs_on_a_small_bed():
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
 
     bed = get_bed(bench.make_scene("rigid15", 0, 0.06, 0.05))
     o = bench.measure_overhead(steps=5, repeats=3, run_steps=40, bed=bed)

@@ -8,7 +8,7 @@ import pymunk
 import pytest
 from conftest import small_scene
 
-from pymgran.bed.bed import get_bed
+from pymgran.engines.pour import get_bed
 from pymgran.engines.chipmunk import PymunkEngine
 from pymgran.physics.intruder import layout_intruder
 from pymgran.model.scene import Drop, Skipping

@@ -18,7 +18,7 @@ import pytest
 
 from conftest import small_scene
 from pymgran.physics import energy
-from pymgran.bed.bed import get_bed
+from pymgran.engines.pour import get_bed
 from pymgran.engines.base import State
 from pymgran.model.errors import SceneError, StabilityError
 from pymgran.run.observers.base import Observer

@@ -78,7 +78,7 @@ def test_sliding_bead_static_loss_is_limit_times_distance(engine):
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_ledger_changes_no_trajectory_and_is_off_by_default(engine):
-    from pymgran.bed.bed import get_bed
+    from pymgran.engines.pour import get_bed
 
     scene = small_scene("jet", n=3).replace(engine=engine)
     bed = get_bed(scene)
