@@ -47,7 +47,8 @@ def test_our_code_gives_the_same_bits_on_another_cpu_setting(tmp_path):
 #: the fast tests that run the engines through whole runs and assert on what one run did:
 #: where a test that bets on a chaotic outcome would pass on one machine and fail on another
 RUN_TESTS = ("tests/run/test_simulate.py", "tests/physics/test_far_bed.py", "tests/engines/test_contract.py",
-             "tests/engines/test_chipmunk.py", "tests/run/observers/test_observers_guard.py",
+             "tests/engines/test_chipmunk.py", "tests/engines/test_rod_friction.py",
+             "tests/run/observers/test_observers_guard.py",
              "tests/run/observers/test_observers_freeze.py")
 #: the runtime dispatch of another CPU: glibc's libm without its AVX2/FMA builds (where pymunk's
 #: rods part by a rounding, docs/reproducibility.md), numpy at its SSE baseline, OpenBLAS's SSE3

@@ -15,16 +15,16 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from pymgran.bed import BedState
+from pymgran.bed.bed import BedState
 from pymgran.cli import build_scene, make_parser
 from pymgran.engines import make_engine
 from pymgran.engines.chipmunk_kernel import rod_bead_loads
 from pymgran.engines.reference_kernel import (RB_ANGLE, RB_GLASS_FMAX, RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V,
                                               rod_coulomb)
-from pymgran.glass import rigid_lever_m
-from pymgran.intruder import layout_intruder, rigid_rod_moment, rod_offsets
-from pymgran.naming import run_name
-from pymgran.scene import Drop, Glass, Intruder, PymunkNumerics, Scene, SceneError
+from pymgran.model.glass import rigid_lever_m
+from pymgran.physics.intruder import layout_intruder, rigid_rod_moment, rod_offsets
+from pymgran.model.naming import run_name
+from pymgran.model.scene import Drop, Glass, Intruder, PymunkNumerics, Scene, SceneError
 
 ENGINES = ["pymunk", "reference"]
 N = 15
