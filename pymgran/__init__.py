@@ -7,8 +7,16 @@ from pathlib import Path as _Path
 __version__ = "0.1.0"
 
 #: the modules whose numba kernels call one another
-_NUMBA_SOURCES = ("physics/contact.py", "engines/neighbours.py", "engines/reference_kernel.py", "engines/reference_ledger.py",
-                  "engines/chipmunk_kernel.py", "engines/portable_math.py", "render/discs.py", "render/montage.py")
+_NUMBA_SOURCES = (
+    "physics/contact.py",
+    "engines/neighbours.py",
+    "engines/reference_kernel.py",
+    "engines/reference_ledger.py",
+    "engines/chipmunk_kernel.py",
+    "engines/portable_math.py",
+    "render/discs.py",
+    "render/montage.py",
+)
 
 
 def _numba_cache_dir() -> str:

@@ -90,9 +90,18 @@ class Run:
     forces: dict | None = None
 
 
-def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = None,
-        overwrite: bool = False, progress: bool = True, forces: bool = False, drag_fit: bool = False,
-        energy: bool = False) -> Run:
+def run(
+    scene,
+    out=None,
+    *,
+    frames: bool = False,
+    capture_hz: float | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+    forces: bool = False,
+    drag_fit: bool = False,
+    energy: bool = False,
+) -> Run:
     """Run a Scene; returns a :class:`Run`.
 
     out: a folder for result.json, track.csv, scene.json (and states.npz with
@@ -104,8 +113,8 @@ def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = Non
     result's "drag_fit" (pymgran.analysis.dragfit) and "energy" (the energy ledger,
     observers/ledger.py); off by default."""
     from .analysis.track import track_table
-    from .physics.forces import force_table
     from .model.naming import check_not_a_run
+    from .physics.forces import force_table
     from .run.observers import TrackRecorder
     from .run.observers.frames import DEFAULT_CAPTURE_HZ
     from .run.simulate import simulate
@@ -121,8 +130,9 @@ def run(scene, out=None, *, frames: bool = False, capture_hz: float | None = Non
     if frames:
         hz = min(DEFAULT_CAPTURE_HZ, scene.run.sample_hz) if capture_hz is None else capture_hz
     track = TrackRecorder()
-    res = simulate(scene, out, observers=[track], progress=progress, capture_hz=hz, forces=forces,
-                   drag_fit=drag_fit, energy=energy)
+    res = simulate(
+        scene, out, observers=[track], progress=progress, capture_hz=hz, forces=forces, drag_fit=drag_fit, energy=energy
+    )
     radius = scene.intruder_material.radius_m
     kind = scene.intruder.kind
     cols = track_table(kind, track.t, track.pos, radius, res["surface_y_m"])

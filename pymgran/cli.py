@@ -42,10 +42,14 @@ def _add_scene_options(p):
     from .model.scene import Intruder
 
     it = Intruder(kind="jet")
-    p.add_argument("--jet-release", choices=list(Intruder.JET_RELEASES), help="jet: how the beads leave the rail "
-                   "(default: touching, one collinear block with one velocity; gapped: each bead falls from "
-                   f"the rail with its own glass damping, relative spread {it.jet_beta_spread:g}, and a lateral "
-                   f"jitter of {it.jet_lateral_jitter_m * 1e3:g} mm, seeded by the bed seed; see scene.Intruder)")
+    p.add_argument(
+        "--jet-release",
+        choices=list(Intruder.JET_RELEASES),
+        help="jet: how the beads leave the rail "
+        "(default: touching, one collinear block with one velocity; gapped: each bead falls from "
+        f"the rail with its own glass damping, relative spread {it.jet_beta_spread:g}, and a lateral "
+        f"jitter of {it.jet_lateral_jitter_m * 1e3:g} mm, seeded by the bed seed; see scene.Intruder)",
+    )
     p.add_argument("--tilt", type=float, help="initial tilt from the vertical, degrees (default: 0)")
     p.add_argument("--offset", type=float, help="lateral offset of the release point, m (default: 0)")
     p.add_argument("--h0", type=float, help="drop height above the bed surface, m (default: 0.15)")
@@ -53,22 +57,37 @@ def _add_scene_options(p):
     p.add_argument("--bed", help="run on exactly this bed (npz from 'pymgran bed')")
     p.add_argument("--bed-width", type=float, help="cell and bed width, m (default: 0.25)")
     p.add_argument("--bed-depth", type=float, help="bed depth, m (default: 0.25)")
-    p.add_argument("--phi", type=float, help="target bulk area fraction of the bed (default: none, "
-                   "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88)")
-    p.add_argument("--dt", type=float, help="time step, s (default pymunk: 1e-4, finer for impacts "
-                   "faster than 1.76 m/s, see PymunkNumerics; reference: adaptive, from the contact pairs "
-                   "in play; a given dt is fixed)")
+    p.add_argument(
+        "--phi",
+        type=float,
+        help="target bulk area fraction of the bed (default: none, "
+        "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88)",
+    )
+    p.add_argument(
+        "--dt",
+        type=float,
+        help="time step, s (default pymunk: 1e-4, finer for impacts "
+        "faster than 1.76 m/s, see PymunkNumerics; reference: adaptive, from the contact pairs "
+        "in play; a given dt is fixed)",
+    )
     p.add_argument("--iterations", type=int, help="pymunk solver iterations (default: 60)")
-    p.add_argument("--fast", action="store_true", help="pymunk preview numerics (dt 2.5e-4 s, 30 iterations: "
-                   "about 5x cheaper, a single bead goes ~40%% too deep)")
+    p.add_argument(
+        "--fast",
+        action="store_true",
+        help="pymunk preview numerics (dt 2.5e-4 s, 30 iterations: "
+        "about 5x cheaper, a single bead goes ~40%% too deep)",
+    )
     laws = "; ".join(f"{name} = {law.help}" for name, law in GLASS_LAWS.items())
     p.add_argument("--glass", choices=list(GLASS_LAWS), help=f"static glass friction (default: {Glass.law}): {laws}")
     takers = " / ".join(name for name, law in GLASS_LAWS.items() if law.uses_weight_fraction)
     p.add_argument("--glass-weight-fraction", type=float, help=f"eps of --glass {takers}, F_max / (m g) (>= 0)")
-    p.add_argument("--rigid-friction", choices=list(Glass.RIGID_FRICTIONS),
-                   help=f"where a rigid rod's static glass friction acts (default: {Glass.rigid_friction}): "
-                   "centre = the beads' summed limit at the rod's centre, its torque limit that sum x the "
-                   "beads' mean distance; per_bead = each bead's limit against that bead's own velocity")
+    p.add_argument(
+        "--rigid-friction",
+        choices=list(Glass.RIGID_FRICTIONS),
+        help=f"where a rigid rod's static glass friction acts (default: {Glass.rigid_friction}): "
+        "centre = the beads' summed limit at the rod's centre, its torque limit that sum x the "
+        "beads' mean distance; per_bead = each bead's limit against that bead's own velocity",
+    )
     p.add_argument("--t-max", type=float, help="longest simulated time, s (default: 2)")
     p.add_argument("--sample-hz", type=float, help="track sample rate, Hz (default: 1000)")
     p.add_argument("--scene", help="a scene.json to run (options given as well override it)")
@@ -147,8 +166,11 @@ def build_scene(args):
             d["bed"]["seed"] = bed.seed
     scene = Scene.from_dict(d).with_glass_calibration(old_law)
     if args.glass is not None and load_calibration(args.glass) is None:
-        print(f"note: no calibrated beta for glass law {args.glass!r}: the materials keep "
-              f"wall_damping_kg_s = {scene.materials.steel.wall_damping_kg_s:g} kg/s", file=sys.stderr)
+        print(
+            f"note: no calibrated beta for glass law {args.glass!r}: the materials keep "
+            f"wall_damping_kg_s = {scene.materials.steel.wall_damping_kg_s:g} kg/s",
+            file=sys.stderr,
+        )
     return scene
 
 
@@ -157,29 +179,61 @@ def _add_render_options(p, *, run: bool):
     g.add_argument("--video", metavar="PATH", help="write an H.264 MP4 of the run")
     g.add_argument("--montage", metavar="PATH", help="write the frame-difference montage PNG")
     g.add_argument("--snapshots", metavar="PATH", help="write a strip of snapshots side by side (PNG)")
-    g.add_argument("--snapshot-times", metavar="T,T,...", help="snapshot times in s, e.g. 0,0.05,0.1 "
-                   "(default: --snapshot-count times evenly spread over the intruder's motion)")
-    g.add_argument("--snapshot-count", type=int, default=6, metavar="K", help="snapshots when no times are "
-                   "given (default: 6)")
+    g.add_argument(
+        "--snapshot-times",
+        metavar="T,T,...",
+        help="snapshot times in s, e.g. 0,0.05,0.1 "
+        "(default: --snapshot-count times evenly spread over the intruder's motion)",
+    )
+    g.add_argument(
+        "--snapshot-count", type=int, default=6, metavar="K", help="snapshots when no times are given (default: 6)"
+    )
     if run:
-        g.add_argument("--no-video", action="store_true", help="no default renders: a run into the default "
-                       "folder otherwise writes <scene>.mp4, montage.png and snapshots.png there")
-        g.add_argument("--capture-hz", type=float, help="frames recorded per simulated second (default: "
-                       "1000, the study's camera; at most --sample-hz)")
-    g.add_argument("--fps", type=float, default=30.0, help="video playback rate (default: 30, so 1000 Hz "
-                   "captured plays ~33x slower than real time)")
-    g.add_argument("--view", choices=["fixed", "follow"], default="fixed", help="fixed: the impact zone "
-                   "(cell width, floor to 5 cm above the surface; default); follow: a 16 cm window on the "
-                   "intruder")
-    g.add_argument("--px-per-mm", type=float, default=None, help="image scale (default: 2.5, smaller if the "
-                   "view would exceed 1280x1024)")
-    g.add_argument("--montage-threshold", type=float, default=16.0, metavar="GREY", help="montage: changes "
-                   "under this many grey levels between frames are not counted (default: 16; 0: all)")
+        g.add_argument(
+            "--no-video",
+            action="store_true",
+            help="no default renders: a run into the default "
+            "folder otherwise writes <scene>.mp4, montage.png and snapshots.png there",
+        )
+        g.add_argument(
+            "--capture-hz",
+            type=float,
+            help="frames recorded per simulated second (default: 1000, the study's camera; at most --sample-hz)",
+        )
+    g.add_argument(
+        "--fps",
+        type=float,
+        default=30.0,
+        help="video playback rate (default: 30, so 1000 Hz captured plays ~33x slower than real time)",
+    )
+    g.add_argument(
+        "--view",
+        choices=["fixed", "follow"],
+        default="fixed",
+        help="fixed: the impact zone "
+        "(cell width, floor to 5 cm above the surface; default); follow: a 16 cm window on the "
+        "intruder",
+    )
+    g.add_argument(
+        "--px-per-mm",
+        type=float,
+        default=None,
+        help="image scale (default: 2.5, smaller if the view would exceed 1280x1024)",
+    )
+    g.add_argument(
+        "--montage-threshold",
+        type=float,
+        default=16.0,
+        metavar="GREY",
+        help="montage: changes under this many grey levels between frames are not counted (default: 16; 0: all)",
+    )
     g.add_argument("--no-markers", action="store_true", help="no tip / centre / tail markers")
-    g.add_argument("--preset", default=None,
-                   help="x264 preset (default: ultrafast; veryfast: a file ~3x smaller, ~1.6x the encoding)")
-    g.add_argument("--crf", type=int, default=None, help="x264 constant rate factor, lower is better "
-                   "(default: 20)")
+    g.add_argument(
+        "--preset",
+        default=None,
+        help="x264 preset (default: ultrafast; veryfast: a file ~3x smaller, ~1.6x the encoding)",
+    )
+    g.add_argument("--crf", type=int, default=None, help="x264 constant rate factor, lower is better (default: 20)")
 
 
 def _render_options(args):
@@ -188,10 +242,16 @@ def _render_options(args):
     try:
         times = parse_times(args.snapshot_times) if args.snapshot_times else None
         return RenderOptions(
-            view=args.view, px_per_mm=DEFAULT_PX_PER_MM if args.px_per_mm is None else args.px_per_mm,
-            fps=args.fps, crf=DEFAULT_CRF if args.crf is None else args.crf,
-            preset=DEFAULT_PRESET if args.preset is None else args.preset, markers=not args.no_markers,
-            snapshot_times=times, snapshot_count=args.snapshot_count, montage_threshold=args.montage_threshold)
+            view=args.view,
+            px_per_mm=DEFAULT_PX_PER_MM if args.px_per_mm is None else args.px_per_mm,
+            fps=args.fps,
+            crf=DEFAULT_CRF if args.crf is None else args.crf,
+            preset=DEFAULT_PRESET if args.preset is None else args.preset,
+            markers=not args.no_markers,
+            snapshot_times=times,
+            snapshot_count=args.snapshot_count,
+            montage_threshold=args.montage_threshold,
+        )
     except ValueError as exc:
         raise SceneError(str(exc)) from None
 
@@ -206,8 +266,11 @@ def _outputs(args, run_dir: Path, name: str, default: bool) -> dict:
         raise SceneError(f"--preset must be one of {', '.join(_PRESETS)}, got {args.preset!r}")
     if asked or not default:
         return {k: Path(v) for k, v in asked.items()}
-    return {"video": run_dir / f"{name}.mp4", "montage": run_dir / "montage.png",
-            "snapshots": run_dir / "snapshots.png"}
+    return {
+        "video": run_dir / f"{name}.mp4",
+        "montage": run_dir / "montage.png",
+        "snapshots": run_dir / "snapshots.png",
+    }
 
 
 def _render(states_or_dir, outputs: dict, args) -> None:
@@ -224,11 +287,15 @@ def _run_warnings(res: dict) -> list[str]:
     """The run summary's plain words for a result the cell limited or that did not end at rest."""
     notes = []
     if res.get("reached_floor"):
-        notes.append("the depth is floor-limited: the intruder or the grains it moved reached the floor "
-                     "(use a deeper bed, --bed-depth)")
+        notes.append(
+            "the depth is floor-limited: the intruder or the grains it moved reached the floor "
+            "(use a deeper bed, --bed-depth)"
+        )
     if res.get("reached_wall"):
-        notes.append("the result is wall-limited: the intruder or the grains it moved reached a side wall "
-                     "(use a wider bed, --bed-width)")
+        notes.append(
+            "the result is wall-limited: the intruder or the grains it moved reached a side wall "
+            "(use a wider bed, --bed-width)"
+        )
     if not res.get("at_rest"):
         speed = res.get("rest_speed_m_s")
         how = "" if speed is None else f" (last {res['rest_window_s']:g} s: {speed * 1000:.3f} mm/s)"
@@ -243,16 +310,17 @@ def drag_fit_line(fit: dict) -> str:
         return "drag fit: too few samples in the penetration"
     p, e = kd["params"], kd["errors"]
     q, f = po["params"], po["errors"]
-    return (f"drag fit over {fit['fit_t0_s'] * 1e3:.0f}-{fit['fit_t1_s'] * 1e3:.0f} ms: kappa {p['kappa_n_m']:.3g} +- "
-            f"{e['kappa_n_m']:.2g} N/m, eta {p['eta_kg_m']:.3g} +- {e['eta_kg_m']:.2g} kg/m (R^2 {kd['r2']:.3f}); "
-            f"Poncelet f0 {q['f0_n']:.3g} +- {f['f0_n']:.2g} N, eta {q['eta_kg_m']:.3g} +- {f['eta_kg_m']:.2g} kg/m "
-            f"(R^2 {po['r2']:.3f})")
+    return (
+        f"drag fit over {fit['fit_t0_s'] * 1e3:.0f}-{fit['fit_t1_s'] * 1e3:.0f} ms: kappa {p['kappa_n_m']:.3g} +- "
+        f"{e['kappa_n_m']:.2g} N/m, eta {p['eta_kg_m']:.3g} +- {e['eta_kg_m']:.2g} kg/m (R^2 {kd['r2']:.3f}); "
+        f"Poncelet f0 {q['f0_n']:.3g} +- {f['f0_n']:.2g} N, eta {q['eta_kg_m']:.3g} +- {f['eta_kg_m']:.2g} kg/m "
+        f"(R^2 {po['r2']:.3f})"
+    )
 
 
 def cmd_run(args) -> int:
-    from .run.simulate import simulate
-
     from .model.naming import check_not_a_run, run_name
+    from .run.simulate import simulate
 
     scene = build_scene(args)
     out = Path(args.out) if args.out else DEFAULT_RENDERS / (run_name(scene) + ("_noskip" if args.no_skip else ""))
@@ -278,13 +346,23 @@ def cmd_run(args) -> int:
         scene, bed = no_skip(scene)
         capture_hz = scene.run.sample_hz if capture_hz is None else capture_hz
     forces = bool(args.forces or args.forces_plot)
-    res = simulate(scene, out, bed=bed, progress=True, capture_hz=capture_hz, forces=forces,
-                   drag_fit=args.drag_fit, energy=args.energy)
+    res = simulate(
+        scene,
+        out,
+        bed=bed,
+        progress=True,
+        capture_hz=capture_hz,
+        forces=forces,
+        drag_fit=args.drag_fit,
+        energy=args.energy,
+    )
     tilt = "-" if res["final_tilt_deg"] is None else f"{res['final_tilt_deg']:.1f} deg ({res['turn_side']})"
-    print(f"{scene.name}: final depth {res['final_depth_m'] * 100:.2f} cm (deepest point "
-          f"{res['final_depth_max_m'] * 100:.2f} cm), tilt {tilt}, stopped at {res['stop_time_s'] * 1000:.0f} ms "
-          f"({res['stop_reason']}), {res['steps']} steps in {res['wall_time_s']:.2f} s wall, "
-          f"bed {res['bed_particles']} grains, phi {res['phi']:.3f}")
+    print(
+        f"{scene.name}: final depth {res['final_depth_m'] * 100:.2f} cm (deepest point "
+        f"{res['final_depth_max_m'] * 100:.2f} cm), tilt {tilt}, stopped at {res['stop_time_s'] * 1000:.0f} ms "
+        f"({res['stop_reason']}), {res['steps']} steps in {res['wall_time_s']:.2f} s wall, "
+        f"bed {res['bed_particles']} grains, phi {res['phi']:.3f}"
+    )
     for note in _run_warnings(res):
         print(f"{scene.name}: {note}")
     if "drag_fit" in res:
@@ -293,7 +371,9 @@ def cmd_run(args) -> int:
         from .run.observers.ledger import summary_line
 
         print(f"{scene.name}: {summary_line(res['energy'])}")
-    wrote = [out / "result.json", out / "track.csv", out / "scene.json"] + ([out / "energy.csv"] if "energy" in res else [])
+    wrote = [out / "result.json", out / "track.csv", out / "scene.json"] + (
+        [out / "energy.csv"] if "energy" in res else []
+    )
     from .render.track_plot import track_figure
 
     wrote.append(track_figure(out))  # the run at a glance, with or without --no-video
@@ -307,9 +387,11 @@ def cmd_run(args) -> int:
         num = plot_run(out / "track.npz", args.forces_plot, kind=scene.intruder.kind, title=scene.name)
         wrote.append(Path(args.forces_plot))
         if num is not None:
-            print(f"forces: |F1| > |F2| in {num['f1_gt_f2']:.0%} of {num['samples']} tilted moving samples; "
-                  f"torque with the rotation in {num['torque_with_rotation']:.0%}, tilting further in "
-                  f"{num['torque_tilts']:.0%}; torque leads the tilt rate by {num['lead_s'] * 1e3:.0f} ms")
+            print(
+                f"forces: |F1| > |F2| in {num['f1_gt_f2']:.0%} of {num['samples']} tilted moving samples; "
+                f"torque with the rotation in {num['torque_with_rotation']:.0%}, tilting further in "
+                f"{num['torque_tilts']:.0%}; torque leads the tilt rate by {num['lead_s'] * 1e3:.0f} ms"
+            )
     print("wrote " + ", ".join(str(p) for p in wrote))
     if outputs:
         _render(out, outputs, args)
@@ -328,8 +410,7 @@ def cmd_render(args) -> int:
     run_dir = states.path.parent
     outputs = _outputs(args, run_dir, states.name or run_dir.name, default=True)
     note = "" if states.complete else f" (incomplete: the run stopped on {states.stopped_by or 'an error'})"
-    print(f"{states.path}: {states.record.n_frames} frames at {states.capture_hz:g} Hz, "
-          f"{states.record.n} beads{note}")
+    print(f"{states.path}: {states.record.n_frames} frames at {states.capture_hz:g} Hz, {states.record.n} beads{note}")
     _render(states, outputs, args)
     return 0
 
@@ -341,10 +422,16 @@ def cmd_bed(args) -> int:
     scene = build_scene(args)
     bed = get_bed(scene)
     path = save_bed(args.out, bed)
-    rest = (f"fastest grain {bed.rest_speed_m_s * 1000:.2f} mm/s (mean over the last {SETTLE_REST_WINDOW_S:g} s "
-            f"of settling)" if math.isfinite(bed.rest_speed_m_s) else "rest speed not recorded")
-    print(f"bed: {len(bed)} grains, width {bed.walls[1]:g} m, surface at {bed.surface_y * 100:.2f} cm, "
-          f"phi {bed.phi:.3f}, seed {bed.seed}, {rest}; wrote {path}")
+    rest = (
+        f"fastest grain {bed.rest_speed_m_s * 1000:.2f} mm/s (mean over the last {SETTLE_REST_WINDOW_S:g} s "
+        f"of settling)"
+        if math.isfinite(bed.rest_speed_m_s)
+        else "rest speed not recorded"
+    )
+    print(
+        f"bed: {len(bed)} grains, width {bed.walls[1]:g} m, surface at {bed.surface_y * 100:.2f} cm, "
+        f"phi {bed.phi:.3f}, seed {bed.seed}, {rest}; wrote {path}"
+    )
     return 0
 
 
@@ -358,8 +445,10 @@ def cmd_sweep(args) -> int:
     if args.dry_run:
         done = {r.get("scene_hash") for r in read_rows(out) if r.get("status") == "ok"} if out.exists() else set()
         for t in sweep.tasks:
-            print(f"{t.hash}  {'done' if t.hash in done else 'todo'}  {t.name}  "
-                  + " ".join(f"{k}={v}" for k, v in t.params.items()))
+            print(
+                f"{t.hash}  {'done' if t.hash in done else 'todo'}  {t.name}  "
+                + " ".join(f"{k}={v}" for k, v in t.params.items())
+            )
         print(f"{len(sweep.tasks)} scenes, {sum(t.hash in done for t in sweep.tasks)} done")
         return 0
     with sigterm_as_interrupt():
@@ -378,13 +467,10 @@ def _sweep(args, sweep, out) -> int:
         tqdm.write(row_line(row, done, total), file=sys.stdout)
         sys.stdout.flush()
 
-    s = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs,
-                  on_row=say)
-    print(f"sweep: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done; "
-          f"{s.wall_s:.1f} s; wrote {out}")
+    s = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, keep_runs=args.keep_runs, on_row=say)
+    print(f"sweep: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done; {s.wall_s:.1f} s; wrote {out}")
     if s.errors:
-        sys.stderr.write(f"pymgran: {s.errors} run(s) failed: see the error column of {out} "
-                         f"(a rerun retries them)\n")
+        sys.stderr.write(f"pymgran: {s.errors} run(s) failed: see the error column of {out} (a rerun retries them)\n")
         return 1
     return 0
 
@@ -415,27 +501,37 @@ def cmd_bench(args) -> int:
         res = bench.run_benchmark(plan, args.out, args.workers, log=lambda m: print(m, file=sys.stderr, flush=True))
     rec = res["recommended"]
     if rec:
-        print(f"recommended: dt 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations"
-              f"{', bed frozen' if rec.get('frozen') else ''}: worst error "
-              f"{rec['worst_error_mean_rel'] * 100:.1f} %, min speed-up vs reference 5 us "
-              f"{rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x")
+        print(
+            f"recommended: dt 1/{round(1 / rec['dt_s'])} s, {rec['iterations']} iterations"
+            f"{', bed frozen' if rec.get('frozen') else ''}: worst error "
+            f"{rec['worst_error_mean_rel'] * 100:.1f} %, min speed-up vs reference 5 us "
+            f"{rec['min_speedup_vs_ref5us'] or float('nan'):.2f}x"
+        )
     return 0
 
 
 def _add_sweep_command(sub) -> None:
     p = sub.add_parser(
-        "sweep", help="run a grid of scenes in parallel into one CSV (resumable)",
+        "sweep",
+        help="run a grid of scenes in parallel into one CSV (resumable)",
         description="Run every scene of a sweep spec (TOML: [base], [grid], [[cases]]; see "
-                    "scenarios/sweep_example.toml) and append one CSV row per run as runs finish. "
-                    "Running it again skips the scenes that have an ok row and retries failed ones.")
+        "scenarios/sweep_example.toml) and append one CSV row per run as runs finish. "
+        "Running it again skips the scenes that have an ok row and retries failed ones.",
+    )
     p.add_argument("spec", metavar="SPEC.toml", help="the sweep spec")
     p.add_argument("--out", required=True, metavar="CSV", help="results table (created, or resumed)")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--workers", type=int, metavar="N", help="local processes (default: the number of CPUs)")
-    g.add_argument("--scheduler", metavar="ADDRESS", help="run on this dask.distributed scheduler, e.g. "
-                   "tcp://HOST:8786, instead of local processes")
-    p.add_argument("--keep-runs", action="store_true", help="also write each run's folder "
-                   "(result.json, track.csv, scene.json) to <out stem>_runs/<scene hash>/")
+    g.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run on this dask.distributed scheduler, e.g. tcp://HOST:8786, instead of local processes",
+    )
+    p.add_argument(
+        "--keep-runs",
+        action="store_true",
+        help="also write each run's folder (result.json, track.csv, scene.json) to <out stem>_runs/<scene hash>/",
+    )
     p.add_argument("--dry-run", action="store_true", help="list the scenes (and which are done) and stop")
     p.set_defaults(func=cmd_sweep)
 
@@ -443,11 +539,21 @@ def _add_sweep_command(sub) -> None:
 def _add_bench_command(sub) -> None:
     from .study import bench
 
-    p = sub.add_parser("bench", help="run time against error: pymunk settings against a converged "
-                       "reference; skipping on/off; loop overhead", description=bench.__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="small beds (0.10 x 0.08 m), a reduced grid (~5 min on 2 cores)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (run again into the same "
-                   "folder, an interrupted benchmark goes on: DIR/rows.pkl keeps the runs done)")
+    p = sub.add_parser(
+        "bench",
+        help="run time against error: pymunk settings against a converged reference; skipping on/off; loop overhead",
+        description=bench.__doc__.split("\n\n")[0],
+    )
+    p.add_argument(
+        "--quick", action="store_true", help="small beds (0.10 x 0.08 m), a reduced grid (~5 min on 2 cores)"
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output folder (run again into the same "
+        "folder, an interrupted benchmark goes on: DIR/rows.pkl keeps the runs done)",
+    )
     p.add_argument("--workers", type=int, default=2, help="processes (default: 2)")
     p.add_argument("--seeds", type=int, default=3, help="bed seeds 0..N-1 (default: 3)")
     p.add_argument("--repeats", type=int, default=1, help="timing repeats per run, median (default: 1)")
@@ -465,10 +571,12 @@ def cmd_export(args) -> int:
 
     if args.engine == "pymunk":
         raise SceneError("--engine: the LAMMPS deck mirrors the reference engine; give --engine reference or none")
-    args.engine = "reference"   # --dt is the reference's
+    args.engine = "reference"  # --dt is the reference's
     data, script, deck = write_deck(build_scene(args), args.out)
-    print(f"lammps deck: {deck.n_atoms} atoms of {deck.n_types} types, dt {deck.dt_s:.4g} s, {deck.steps} steps; "
-          f"wrote {data}, {script} (run: cd {script.parent} && lmp -in {script.name})")
+    print(
+        f"lammps deck: {deck.n_atoms} atoms of {deck.n_types} types, dt {deck.dt_s:.4g} s, {deck.steps} steps; "
+        f"wrote {data}, {script} (run: cd {script.parent} && lmp -in {script.name})"
+    )
     return 0
 
 
@@ -482,38 +590,72 @@ def _add_export_command(sub) -> None:
 
 
 def make_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="pymgran", description="Rods and granular jets penetrating a light granular "
-                     "bed (2D Hele-Shaw cell, SI units).")
+    parser = _Parser(
+        prog="pymgran",
+        description="Rods and granular jets penetrating a light granular bed (2D Hele-Shaw cell, SI units).",
+    )
     sub = parser.add_subparsers(dest="command", parser_class=_Parser)
     p = sub.add_parser("run", help="run one scene (no options: the study's rigid rod N = 15, H0 = 0.15 m)")
     _add_scene_options(p)
-    p.add_argument("--out", help="output folder (default: renders/<scene name>_<what differs from the default "
-                   "scene>, e.g. renders/rigid15_h15cm_seed0_pymunk_fast)")
-    p.add_argument("--overwrite", action="store_true", help="replace the run in an output folder that holds "
-                   "one (result.json); without it such a folder is refused")
-    p.add_argument("--no-skip", action="store_true", help="turn all skipping off, for comparison: no frozen "
-                   "bed, no stop at rest, a newly settled bed, frames recorded at every sample")
-    p.add_argument("--drag-fit", action="store_true", help="fit F = kappa z + eta v^2 (Katsuragi-Durian) and "
-                   "F = f0 + eta v^2 (Poncelet) to m (g - a) of the centre-of-mass track, with standard errors, "
-                   "into result.json's drag_fit (off: nothing computed)")
-    p.add_argument("--energy", action="store_true", help="keep the energy ledger (kinetic energy in, gravity's "
-                   "work, glass and contact dissipation, what the bed carries away, the residual) into "
-                   "result.json's energy and energy.csv (off: nothing computed)")
+    p.add_argument(
+        "--out",
+        help="output folder (default: renders/<scene name>_<what differs from the default "
+        "scene>, e.g. renders/rigid15_h15cm_seed0_pymunk_fast)",
+    )
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the run in an output folder that holds one (result.json); without it such a folder is refused",
+    )
+    p.add_argument(
+        "--no-skip",
+        action="store_true",
+        help="turn all skipping off, for comparison: no frozen "
+        "bed, no stop at rest, a newly settled bed, frames recorded at every sample",
+    )
+    p.add_argument(
+        "--drag-fit",
+        action="store_true",
+        help="fit F = kappa z + eta v^2 (Katsuragi-Durian) and "
+        "F = f0 + eta v^2 (Poncelet) to m (g - a) of the centre-of-mass track, with standard errors, "
+        "into result.json's drag_fit (off: nothing computed)",
+    )
+    p.add_argument(
+        "--energy",
+        action="store_true",
+        help="keep the energy ledger (kinetic energy in, gravity's "
+        "work, glass and contact dissipation, what the bed carries away, the residual) into "
+        "result.json's energy and energy.csv (off: nothing computed)",
+    )
     g = p.add_argument_group("forces on the intruder (off by default)")
-    g.add_argument("--forces", action="store_true", help="record the contact and glass forces on every intruder "
-                   "bead at every sample into track.npz, their resultant, torque and rod thirds into track.csv "
-                   "(costs a few %% of the run time)")
-    g.add_argument("--forces-plot", metavar="PATH", help="also draw the forces (rods: tilt, normal force on the tip "
-                   "and tail halves, torque against the tilt rate) into this PNG; implies --forces")
+    g.add_argument(
+        "--forces",
+        action="store_true",
+        help="record the contact and glass forces on every intruder "
+        "bead at every sample into track.npz, their resultant, torque and rod thirds into track.csv "
+        "(costs a few %% of the run time)",
+    )
+    g.add_argument(
+        "--forces-plot",
+        metavar="PATH",
+        help="also draw the forces (rods: tilt, normal force on the tip "
+        "and tail halves, torque against the tilt rate) into this PNG; implies --forces",
+    )
     _add_render_options(p, run=True)
     p.set_defaults(func=cmd_run)
-    p = sub.add_parser("render", help="render a saved run again from its states file, without simulating "
-                       "(no output flags: <scene>.mp4, montage.png and snapshots.png in RUN_DIR)")
+    p = sub.add_parser(
+        "render",
+        help="render a saved run again from its states file, without simulating "
+        "(no output flags: <scene>.mp4, montage.png and snapshots.png in RUN_DIR)",
+    )
     p.add_argument("run_dir", metavar="RUN_DIR", help="a run folder holding states.npz (or the file)")
     _add_render_options(p, run=False)
     p.set_defaults(func=cmd_render)
-    p = sub.add_parser("bed", help="make (or take from the cache, $PYMGRAN_CACHE/beds/, default "
-                       "~/.cache/pymgran/beds/) a settled bed and write it as npz")
+    p = sub.add_parser(
+        "bed",
+        help="make (or take from the cache, $PYMGRAN_CACHE/beds/, default "
+        "~/.cache/pymgran/beds/) a settled bed and write it as npz",
+    )
     _add_scene_options(p)
     p.add_argument("--out", required=True, help="bed npz file to write")
     p.set_defaults(func=cmd_bed)

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from pymgran.engines.pour import generate_bed
-from pymgran.study.executor import map_tasks
 from pymgran.model.scene import Bed, Cell, Scene
+from pymgran.study.executor import map_tasks
 
 FRICTIONS = [0.0, 0.1, 0.25, 0.5, 1.0, 2.0]
 OUT = Path(__file__).resolve().parents[1] / "pymgran" / "model" / "data" / "bed_phi.json"
@@ -40,6 +40,7 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args()
     jobs = [(mu, s, a.width, a.depth) for mu in FRICTIONS for s in range(a.seeds)]
+
     def report(_, res):
         mu, seed, phi, n, wall = res
         print(f"friction {mu:5.2f} seed {seed}: phi {phi:.4f} ({n} grains, {wall:.1f} s)", flush=True)
@@ -47,10 +48,17 @@ def main():
     rows = {}
     for mu, seed, phi, n, wall in map_tasks(one, jobs, workers=a.workers, each=report):  # in job order
         rows.setdefault(mu, []).append(phi)
-    table = {"comment": "bulk phi of beds poured with each deposition friction (scenarios/bed_phi_table.py)",
-             "date": date.today().isoformat(), "width_m": a.width, "depth_m": a.depth, "seeds": a.seeds,
-             "rows": [{"deposition_friction": mu, "phi_mean": float(np.mean(v)), "phi_std": float(np.std(v))}
-                      for mu, v in sorted(rows.items())]}
+    table = {
+        "comment": "bulk phi of beds poured with each deposition friction (scenarios/bed_phi_table.py)",
+        "date": date.today().isoformat(),
+        "width_m": a.width,
+        "depth_m": a.depth,
+        "seeds": a.seeds,
+        "rows": [
+            {"deposition_friction": mu, "phi_mean": float(np.mean(v)), "phi_std": float(np.std(v))}
+            for mu, v in sorted(rows.items())
+        ],
+    }
     OUT.write_text(json.dumps(table, indent=2) + "\n")
     for r in table["rows"]:
         print(f"{r['deposition_friction']:5.2f}  phi = {r['phi_mean']:.4f} +- {r['phi_std']:.4f}")

@@ -38,11 +38,19 @@ def main(argv=None) -> int:
     ap.add_argument("--t", type=float, default=None, help="simulated time per bed, s (default 0.2; quick 0.02)")
     ap.add_argument("--dt", type=float, default=2.5e-4, help="pymunk step, s (default: the screening step)")
     ap.add_argument("--moving", type=float, default=1e-3, help="speed above which a grain counts as moving, m/s")
-    ap.add_argument("--engine", choices=("pymunk", "reference"), default="pymunk",
-                    help="engine (default pymunk; --dt is pymunk's, the reference takes its own)")
+    ap.add_argument(
+        "--engine",
+        choices=("pymunk", "reference"),
+        default="pymunk",
+        help="engine (default pymunk; --dt is pymunk's, the reference takes its own)",
+    )
     ap.add_argument("--freeze", action="store_true", help="also run every bed with the frozen far bed")
-    ap.add_argument("--plot", default=None, help="only draw OUT/awake.png and OUT/cost.png from these awake.csv "
-                    "files and the bed_size_cost.csv beside each (comma-separated)")
+    ap.add_argument(
+        "--plot",
+        default=None,
+        help="only draw OUT/awake.png and OUT/cost.png from these awake.csv "
+        "files and the bed_size_cost.csv beside each (comma-separated)",
+    )
     ap.add_argument("--labels", default=None, help="with --plot: a label per file (comma-separated), e.g. the engines")
     ap.add_argument("--sizes", default=None, help="WxD,WxD,... in m (default: 0.25x0.15 .. 1x0.15, 0.25x0.6)")
     a = ap.parse_args(argv)
@@ -73,8 +81,17 @@ def main(argv=None) -> int:
         plot_cost(costs, out / "cost.png", labels)
         study.done(__file__, t0, [out / "awake.png", out / "cost.png"])
         return 0
-    rows, awake_rows = series(sizes, engine=a.engine, freeze=(False, True) if a.freeze else (False,), seed=a.seed,
-                              t_s=t_s, dt=a.dt, moving=a.moving, out=out, log=lambda m: print(m, flush=True))
+    rows, awake_rows = series(
+        sizes,
+        engine=a.engine,
+        freeze=(False, True) if a.freeze else (False,),
+        seed=a.seed,
+        t_s=t_s,
+        dt=a.dt,
+        moving=a.moving,
+        out=out,
+        log=lambda m: print(m, flush=True),
+    )
     for line in ratios(rows):
         print(line)
     plot_cost([out / "bed_size_cost.csv"], out / "cost.png")

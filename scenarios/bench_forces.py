@@ -21,15 +21,15 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 import numpy as np  # noqa: E402
 
 from pymgran.engines.pour import get_bed  # noqa: E402
-from pymgran.run.runner import steps_per_sample  # noqa: E402
 from pymgran.model.scene import Bed, Cell, Intruder, PymunkNumerics, Scene  # noqa: E402
+from pymgran.run.runner import steps_per_sample  # noqa: E402
 from pymgran.run.simulate import build_run  # noqa: E402
 
 
 def scene_for(engine: str, kind: str, n: int, quick: bool, dt: float | None, reference_bed: str) -> Scene:
     intr = Intruder(kind="jet", rows=n, columns=1) if kind == "jet" else Intruder(kind=kind, n=n)
     sc = Scene(intruder=intr, engine=engine)
-    if quick or (engine == "reference" and reference_bed == "small"):   # microsecond steps: the cross-check's bed
+    if quick or (engine == "reference" and reference_bed == "small"):  # microsecond steps: the cross-check's bed
         sc = sc.replace(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08))
     if dt is not None and engine == "pymunk":
         sc = sc.replace(pymunk=PymunkNumerics(dt_s=dt, iterations=sc.pymunk.iterations))
@@ -44,7 +44,7 @@ def time_blocks(eng, steps: int, blocks: int) -> tuple[float, float]:
         t0 = time.perf_counter()
         eng.step(steps)
         off.append(time.perf_counter() - t0)
-        eng.record_forces(True)     # (outside the timing: once per run in a real run)
+        eng.record_forces(True)  # (outside the timing: once per run in a real run)
         t0 = time.perf_counter()
         eng.step(steps)
         eng.read_forces()
@@ -61,8 +61,12 @@ def main(argv=None) -> int:
     ap.add_argument("--warm-ms", type=float, default=30.0, help="ms stepped past the impact before timing")
     ap.add_argument("--blocks", type=int, default=40, help="timed blocks of each kind (default: 40)")
     ap.add_argument("--quick", action="store_true", help="the 8 x 8 cm bed for pymunk too")
-    ap.add_argument("--reference-bed", choices=["small", "default"], default="small",
-                    help="the reference engine's bed: the 8 x 8 cm cross-check bed, or the default 0.25 x 0.25 m")
+    ap.add_argument(
+        "--reference-bed",
+        choices=["small", "default"],
+        default="small",
+        help="the reference engine's bed: the 8 x 8 cm cross-check bed, or the default 0.25 x 0.25 m",
+    )
     args = ap.parse_args(argv)
     print("engine     kind      grains  dt_s      steps/block  off_ms  on_ms   on/off")
     for engine in args.engines.split(","):
@@ -75,8 +79,11 @@ def main(argv=None) -> int:
             steps = steps_per_sample(eng.dt, scene.run.sample_hz)
             eng.step(int(round(args.warm_ms * 1e-3 / eng.dt)))
             off, on = time_blocks(eng, steps, args.blocks)
-            print(f"{engine:10s} {kind:9s} {len(bed):6d}  {eng.dt:.3g}  {steps:11d}  {off * 1e3:6.2f}  {on * 1e3:6.2f}  "
-                  f"{on / off:6.3f}", flush=True)
+            print(
+                f"{engine:10s} {kind:9s} {len(bed):6d}  {eng.dt:.3g}  {steps:11d}  {off * 1e3:6.2f}  {on * 1e3:6.2f}  "
+                f"{on / off:6.3f}",
+                flush=True,
+            )
     return 0
 
 

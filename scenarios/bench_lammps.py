@@ -25,10 +25,11 @@ import time
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from pymgran import __version__  # noqa: E402
-from pymgran.study.export_lammps import _engine, run_deck, write_deck  # noqa: E402
-from pymgran.model.scene import Glass, Intruder, Scene  # noqa: E402
 from bench_reference import cpu_name  # noqa: E402  (scenarios/: the CPU named the same way)
+
+from pymgran import __version__  # noqa: E402
+from pymgran.model.scene import Glass, Intruder, Scene  # noqa: E402
+from pymgran.study.export_lammps import _engine, run_deck, write_deck  # noqa: E402
 
 
 def main(argv=None) -> int:
@@ -38,20 +39,26 @@ def main(argv=None) -> int:
     ap.add_argument("--intruder", choices=["rigid", "jet"], default="rigid", help="default: rigid (N = 15)")
     args = ap.parse_args(argv)
     base = Scene()
-    scene = base.replace(engine="reference", glass=Glass(law="none"),
-                         intruder=Intruder(kind=args.intruder, n=15),
-                         skip=dataclasses.replace(base.skip, freeze_bed=False)).with_glass_calibration("janssen")
+    scene = base.replace(
+        engine="reference",
+        glass=Glass(law="none"),
+        intruder=Intruder(kind=args.intruder, n=15),
+        skip=dataclasses.replace(base.skip, freeze_bed=False),
+    ).with_glass_calibration("janssen")
     from lammps import __version__ as lammps_version
 
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         _, _, deck = write_deck(scene, tmp)
         steps = int(round(args.window_s / deck.dt_s))
-        print(f"deck: {deck.n_atoms} atoms, dt {deck.dt_s:.4g} s, {steps} steps "
-              f"({time.perf_counter() - t0:.1f} s to build)", flush=True)
+        print(
+            f"deck: {deck.n_atoms} atoms, dt {deck.dt_s:.4g} s, {steps} steps "
+            f"({time.perf_counter() - t0:.1f} s to build)",
+            flush=True,
+        )
         eng = _engine(scene, None)
         grains, sim_s = eng.bed_count, steps * deck.dt_s
-        eng.step(10)   # compile / load the kernel
+        eng.step(10)  # compile / load the kernel
         ref_wall = []
         for _ in range(args.repeats):
             e = _engine(scene, None)
@@ -66,10 +73,11 @@ def main(argv=None) -> int:
             print(f"lammps:    {lmp_wall[-1]:.2f} s", flush=True)
     ref, lmp = statistics.median(ref_wall), statistics.median(lmp_wall)
     per = lambda w: w / (grains * sim_s)
-    print(f"pymgran {__version__}, LAMMPS {lammps_version}, Python {sys.version.split()[0]}, {cpu_name()}, "
-          f"{os.cpu_count()} cores (one used)")
-    print(f"scene {scene.name} glass none, {grains} grains, window {sim_s:.4g} s, {steps} steps, "
-          f"dt {deck.dt_s:.4g} s")
+    print(
+        f"pymgran {__version__}, LAMMPS {lammps_version}, Python {sys.version.split()[0]}, {cpu_name()}, "
+        f"{os.cpu_count()} cores (one used)"
+    )
+    print(f"scene {scene.name} glass none, {grains} grains, window {sim_s:.4g} s, {steps} steps, dt {deck.dt_s:.4g} s")
     print("| engine | wall s (median of %d) | s per grain-second | us per particle-step |" % args.repeats)
     print("| --- | --- | --- | --- |")
     for name, w in (("reference (numba)", ref), ("LAMMPS", lmp)):

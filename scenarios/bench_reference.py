@@ -44,9 +44,14 @@ def main(argv=None) -> int:
     ap.add_argument("--width", type=float, default=0.45, help="cell width, m")
     ap.add_argument("--depth", type=float, default=0.235, help="bed depth, m")
     args = ap.parse_args(argv)
-    scene = Scene(cell=Cell(width_m=args.width), bed=Bed(depth_m=args.depth), intruder=Intruder(kind="jet", rows=1, columns=1),
-                  drop=Drop(h0_m=0.0), engine="reference",
-                  reference=ReferenceNumerics(dt_s=args.dt, friction=args.friction))
+    scene = Scene(
+        cell=Cell(width_m=args.width),
+        bed=Bed(depth_m=args.depth),
+        intruder=Intruder(kind="jet", rows=1, columns=1),
+        drop=Drop(h0_m=0.0),
+        engine="reference",
+        reference=ReferenceNumerics(dt_s=args.dt, friction=args.friction),
+    )
     t0 = time.perf_counter()
     bed = get_bed(scene)
     print(f"bed: {len(bed)} grains, phi {bed.phi:.3f} ({time.perf_counter() - t0:.1f} s to settle or load)")
@@ -65,11 +70,15 @@ def main(argv=None) -> int:
         wall = time.perf_counter() - t
         rate = n * args.steps / wall
         best = max(best, rate)
-        print(f"{args.steps} steps of {n} particles in {wall:.3f} s: {rate / 1e6:.2f} M particle-steps/s "
-              f"({1e6 / rate * 1e3:.0f} ns per particle-step, {eng.rebuilds - r0} list rebuilds, "
-              f"{eng.pair_count} listed pairs)")
-    print(f"best: {best / 1e6:.2f} M particle-steps/s on one core of {cpu_name()} "
-          f"(friction {'on' if args.friction else 'off'}, dt {args.dt:g} s)")
+        print(
+            f"{args.steps} steps of {n} particles in {wall:.3f} s: {rate / 1e6:.2f} M particle-steps/s "
+            f"({1e6 / rate * 1e3:.0f} ns per particle-step, {eng.rebuilds - r0} list rebuilds, "
+            f"{eng.pair_count} listed pairs)"
+        )
+    print(
+        f"best: {best / 1e6:.2f} M particle-steps/s on one core of {cpu_name()} "
+        f"(friction {'on' if args.friction else 'off'}, dt {args.dt:g} s)"
+    )
     return 0
 
 

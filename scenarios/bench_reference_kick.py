@@ -21,15 +21,15 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
-from pymgran.engines.pour import get_bed  # noqa: E402
 from pymgran.engines import reference_kernel as rk  # noqa: E402
+from pymgran.engines.pour import get_bed  # noqa: E402
 from pymgran.model.scene import Scene  # noqa: E402
 from pymgran.run.simulate import build_run  # noqa: E402
 
 
 @njit
 def _kicks(calls, p, rigid, g, h, static, rows, n):
-    for _ in range(calls):   # inside compiled code: no unboxing of the state per call
+    for _ in range(calls):  # inside compiled code: no unboxing of the state per call
         rk._kick(p, rigid, g, h, static, rows, n)
 
 
@@ -41,7 +41,7 @@ def _steps(calls, p, walls, pl, tables, rigid, chain, num, tally, rows, n):
 
 
 def per_particle_ns(call, calls, repeats, n):
-    call(1)   # compile
+    call(1)  # compile
     times = []
     for _ in range(repeats):
         t = time.process_time()
@@ -58,17 +58,24 @@ def main(argv=None) -> int:
     scene = Scene(engine="reference")
     eng, _ = build_run(scene, get_bed(scene))
     p, num = eng.particles, eng.numerics
-    eng.rigid.body[[rk.RB_VX, rk.RB_VY, rk.RB_OMEGA]] = 0.0   # held: no list rebuild in the timed steps
+    eng.rigid.body[[rk.RB_VX, rk.RB_VY, rk.RB_OMEGA]] = 0.0  # held: no list rebuild in the timed steps
     rk.place_rigid(p, eng.rigid)
     n = len(p.radius)
     rows = np.arange(n)
     tally = rk.new_tally(0)
-    kick = per_particle_ns(lambda c: _kicks(c, p, eng.rigid, num.g, 0.5 * num.dt, tally.static, rows, n),
-                           args.calls, args.repeats, n)
-    step = per_particle_ns(lambda c: _steps(c, p, eng.walls, eng._list, eng.tables, eng.rigid, eng.chain, num,
-                                            tally, rows, n), args.calls, args.repeats, n)
-    print(f"{n} particles, {args.calls} calls, median of {args.repeats}: second half kick {kick:.1f} ns per "
-          f"particle, first half kick + drift {step:.1f} ns per particle")
+    kick = per_particle_ns(
+        lambda c: _kicks(c, p, eng.rigid, num.g, 0.5 * num.dt, tally.static, rows, n), args.calls, args.repeats, n
+    )
+    step = per_particle_ns(
+        lambda c: _steps(c, p, eng.walls, eng._list, eng.tables, eng.rigid, eng.chain, num, tally, rows, n),
+        args.calls,
+        args.repeats,
+        n,
+    )
+    print(
+        f"{n} particles, {args.calls} calls, median of {args.repeats}: second half kick {kick:.1f} ns per "
+        f"particle, first half kick + drift {step:.1f} ns per particle"
+    )
     return 0
 
 

@@ -77,16 +77,24 @@ def bench_capture(scene, samples: int = 200) -> dict:
     import tempfile
 
     from pymgran.engines.pour import get_bed
-    from pymgran.run.states import StatesWriter
     from pymgran.run.simulate import build_run
+    from pymgran.run.states import StatesWriter
 
     bed = get_bed(scene)
     engine, obs = build_run(scene, bed)
     layout = obs.layout
     n = len(bed) + layout.count
     with tempfile.TemporaryDirectory() as tmp:
-        w = StatesWriter(os.path.join(tmp, "states.npz"), radius=np.zeros(n), kind=np.zeros(n), n_bed=len(bed),
-                         intruder_kind=layout.kind, cell=bed.walls, surface_y=bed.surface_y, capture_hz=1000)
+        w = StatesWriter(
+            os.path.join(tmp, "states.npz"),
+            radius=np.zeros(n),
+            kind=np.zeros(n),
+            n_bed=len(bed),
+            intruder_kind=layout.kind,
+            cell=bed.walls,
+            surface_y=bed.surface_y,
+            capture_hz=1000,
+        )
         t0 = time.perf_counter()
         for _ in range(samples):
             engine.state(bed=False)
@@ -105,14 +113,25 @@ def _stages(states, out: str, preset: str) -> dict:
     from pymgran.render.outputs import RenderOptions, render_outputs
 
     opt = RenderOptions(preset=preset)
-    rep = render_outputs(states, video=os.path.join(out, f"{preset}.mp4"), montage=os.path.join(out, "montage.png"),
-                         snapshots=os.path.join(out, "snaps.png"), options=opt)
+    rep = render_outputs(
+        states,
+        video=os.path.join(out, f"{preset}.mp4"),
+        montage=os.path.join(out, "montage.png"),
+        snapshots=os.path.join(out, "snaps.png"),
+        options=opt,
+    )
     t0 = time.perf_counter()
     render_outputs(states, snapshots=os.path.join(out, "snaps_only.png"), options=opt)
     snaps = time.perf_counter() - t0
-    st = {"frames": rep.frames, "size": f"{rep.width_px}x{rep.height_px}", "mp4_mb": rep.video_bytes / 1e6,
-          "raster": rep.raster_s, "encode": rep.encode_s, "snapshots": getattr(rep, "snapshots_s", snaps),
-          "total": rep.total_s}
+    st = {
+        "frames": rep.frames,
+        "size": f"{rep.width_px}x{rep.height_px}",
+        "mp4_mb": rep.video_bytes / 1e6,
+        "raster": rep.raster_s,
+        "encode": rep.encode_s,
+        "snapshots": getattr(rep, "snapshots_s", snaps),
+        "total": rep.total_s,
+    }
     st["montage"] = getattr(rep, "montage_s", rep.total_s - rep.raster_s - rep.encode_s - snaps)
     for k, v in getattr(rep, "frame_stages_s", {}).items():
         st["frame." + k] = v
@@ -122,27 +141,33 @@ def _stages(states, out: str, preset: str) -> dict:
 def bench_run(run_dir: str | None, presets: list[str], repeats: int = 3) -> None:
     import tempfile
 
-    from pymgran.run.states import load_states
     from pymgran.model.scene import Scene
     from pymgran.run.simulate import simulate
+    from pymgran.run.states import load_states
 
     tmp = None
     if run_dir is None:
         scene = Scene()
         cap = bench_capture(scene)
-        print(f"default scene {scene.name}, {cap['grains']} grains: a state read without the bed "
-              f"{cap['state_ms']:.3f} ms, with the bed + streaming it to states.npz {cap['capture_ms']:.3f} ms "
-              f"-> capture adds {cap['capture_ms'] - cap['state_ms']:.3f} ms per frame")
+        print(
+            f"default scene {scene.name}, {cap['grains']} grains: a state read without the bed "
+            f"{cap['state_ms']:.3f} ms, with the bed + streaming it to states.npz {cap['capture_ms']:.3f} ms "
+            f"-> capture adds {cap['capture_ms'] - cap['state_ms']:.3f} ms per frame"
+        )
         tmp = tempfile.TemporaryDirectory()
         run_dir = tmp.name
         res = simulate(scene, run_dir, progress=False, capture_hz=1000.0)
         fr = res["frames"]
-        print(f"run: {res['sim_time_s'] * 1e3:.0f} ms simulated in {res['wall_time_s']:.2f} s wall "
-              f"({1e3 * res['wall_time_s'] / fr['count']:.2f} ms per captured frame), capture observer "
-              f"{1e3 * fr['capture_wall_s'] / fr['count']:.3f} ms/frame")
+        print(
+            f"run: {res['sim_time_s'] * 1e3:.0f} ms simulated in {res['wall_time_s']:.2f} s wall "
+            f"({1e3 * res['wall_time_s'] / fr['count']:.2f} ms per captured frame), capture observer "
+            f"{1e3 * fr['capture_wall_s'] / fr['count']:.3f} ms/frame"
+        )
     states = load_states(run_dir)
-    print(f"states.npz: {states.record.n_frames} frames, {os.path.getsize(states.path) / 1e6:.1f} MB; "
-          f"medians over {repeats} renders (after one warm-up)")
+    print(
+        f"states.npz: {states.record.n_frames} frames, {os.path.getsize(states.path) / 1e6:.1f} MB; "
+        f"medians over {repeats} renders (after one warm-up)"
+    )
     with tempfile.TemporaryDirectory() as out:
         for preset in presets:
             _stages(states, out, preset)  # warm-up: numba's cache, the sprite bank, the font
@@ -150,11 +175,13 @@ def bench_run(run_dir: str | None, presets: list[str], repeats: int = 3) -> None
             med = {k: float(np.median([r[k] for r in runs])) for k in runs[0] if k not in ("size",)}
             f = runs[0]["frames"]
             per = "".join(f", {k[6:]} {1e3 * med[k] / f:.2f}" for k in med if k.startswith("frame."))
-            print(f"  preset {preset:>9}: {runs[0]['size']}, {f} frames; ms/frame: raster "
-                  f"{1e3 * med['raster'] / f:.2f} + encode {1e3 * med['encode'] / f:.2f}"
-                  + (f" ({per[2:]})" if per else "")
-                  + f"; montage {med['montage']:.3f} s, snapshots {med['snapshots']:.3f} s, "
-                  f"total {med['total']:.2f} s; MP4 {med['mp4_mb']:.2f} MB")
+            print(
+                f"  preset {preset:>9}: {runs[0]['size']}, {f} frames; ms/frame: raster "
+                f"{1e3 * med['raster'] / f:.2f} + encode {1e3 * med['encode'] / f:.2f}"
+                + (f" ({per[2:]})" if per else "")
+                + f"; montage {med['montage']:.3f} s, snapshots {med['snapshots']:.3f} s, "
+                f"total {med['total']:.2f} s; MP4 {med['mp4_mb']:.2f} MB"
+            )
     if tmp is not None:
         tmp.cleanup()
 
@@ -172,14 +199,17 @@ def main(argv=None) -> int:
         bench_run(args.run_dir, [p for p in args.presets.split(",") if p], args.repeats)
         return 0
     backend = args.backend
-    print(f"backend: {backend}; {N_DISCS} discs of {D_M * 1e3:.1f} mm; {W_PX}x{H_PX} px; "
-          f"median over {args.frames} frames")
+    print(
+        f"backend: {backend}; {N_DISCS} discs of {D_M * 1e3:.1f} mm; {W_PX}x{H_PX} px; median over {args.frames} frames"
+    )
     worst = 0.0
     for ppmm in (1.0, 2.5):
         disc, full, view = bench(ppmm * 1000.0, args.frames, backend)
         worst = max(worst, full)
-        print(f"  {ppmm:>4.1f} px/mm (bead {D_M * ppmm * 1e3:.1f} px): rasterize {disc:6.2f} ms/frame, "
-              f"+ overlay {full:6.2f} ms/frame")
+        print(
+            f"  {ppmm:>4.1f} px/mm (bead {D_M * ppmm * 1e3:.1f} px): rasterize {disc:6.2f} ms/frame, "
+            f"+ overlay {full:6.2f} ms/frame"
+        )
     print(f"target 5 ms/frame: {'met' if worst <= 5.0 else 'NOT met'} (worst {worst:.2f} ms)")
     return 0
 

@@ -17,7 +17,6 @@ import time
 
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
-import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 
 from pymgran.engines.portable_math import sincos  # noqa: E402
@@ -57,8 +56,13 @@ def _step_ns(steps, repeats):
     from pymgran.model.scene import Bed, Cell, Drop, Intruder, Scene
     from pymgran.run.simulate import build_run
 
-    scene = Scene(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.06, seed=0), intruder=Intruder(kind="rigid", n=5),
-                  drop=Drop(h0_m=0.05), engine="reference")
+    scene = Scene(
+        cell=Cell(width_m=0.08),
+        bed=Bed(depth_m=0.06, seed=0),
+        intruder=Intruder(kind="rigid", n=5),
+        drop=Drop(h0_m=0.05),
+        engine="reference",
+    )
     eng, _ = build_run(scene, get_bed(scene))
     eng.step(10)
     times = []
@@ -78,8 +82,10 @@ def main(argv=None) -> int:
     ours, libm = _median_ns(_ours, a.calls, a.repeats), _median_ns(_libm, a.calls, a.repeats)
     step, grains = _step_ns(a.steps, a.repeats)
     print(f"sincos: {ours:.1f} ns per call, libm sin + cos: {libm:.1f} ns (ratio {ours / libm:.2f})")
-    print(f"reference step, {grains} grains + rigid rod: {step:.0f} ns; the own sin/cos adds "
-          f"{ours - libm:+.1f} ns per step ({(ours - libm) / step:+.2%})")
+    print(
+        f"reference step, {grains} grains + rigid rod: {step:.0f} ns; the own sin/cos adds "
+        f"{ours - libm:+.1f} ns per step ({(ours - libm) / step:+.2%})"
+    )
     return 0
 
 

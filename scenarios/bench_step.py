@@ -21,15 +21,15 @@ import time
 
 import numpy as np
 
-from pymgran.engines.pour import get_bed
 from pymgran.engines import make_engine
 from pymgran.engines.chipmunk import _PAIR_IMPULSE
-from pymgran.physics.intruder import layout_intruder
+from pymgran.engines.pour import get_bed
 from pymgran.model.scene import Scene
+from pymgran.physics.intruder import layout_intruder
 
 
 def per_step_ms(fn, steps: int) -> float:
-    t = time.process_time()      # CPU time: steadier than wall time on a shared machine
+    t = time.process_time()  # CPU time: steadier than wall time on a shared machine
     for _ in range(steps):
         fn()
     return 1e3 * (time.process_time() - t) / steps
@@ -48,8 +48,14 @@ def main(argv=None) -> None:
     eng.step(a.warm)
     if a.state:
         s = eng.state(bed=True)
-        np.savez(a.state, intruder_pos=s.intruder_pos, intruder_vel=s.intruder_vel, bed_pos=s.bed_pos,
-                 bed_vel=s.bed_vel, angle=s.intruder_angle)
+        np.savez(
+            a.state,
+            intruder_pos=s.intruder_pos,
+            intruder_vel=s.intruder_vel,
+            bed_pos=s.bed_pos,
+            bed_vel=s.bed_vel,
+            angle=s.intruder_angle,
+        )
     space, dt, batch = eng.space, eng.dt, eng.batch
     phi = eng._glass_phi
     load = batch.contacts(True)[1]
@@ -67,13 +73,17 @@ def main(argv=None) -> None:
             rows[k].append(per_step_ms(fn, a.steps))
     med = {k: statistics.median(v) for k, v in rows.items()}
     med["loads after the read"] = med["contact loads"] - med["arbiter read"]
-    med["damping forces (rest)"] = (med["apply_wall_damping"] - med["contact loads"] - med["glass limits"])
-    print(f"bed {len(bed)} grains, dt {dt:g} s, {scene.pymunk.iterations} iterations, "
-          f"{a.repeats} repeats x {a.steps} steps, medians, CPU ms per step")
+    med["damping forces (rest)"] = med["apply_wall_damping"] - med["contact loads"] - med["glass limits"]
+    print(
+        f"bed {len(bed)} grains, dt {dt:g} s, {scene.pymunk.iterations} iterations, "
+        f"{a.repeats} repeats x {a.steps} steps, medians, CPU ms per step"
+    )
     for k, v in med.items():
         print(f"  {k:24s} {v:8.3f}")
-    print(f"  engine.step / space.step {med['engine.step'] / med['space.step']:.3f}; "
-          f"engine.step - space.step {med['engine.step'] - med['space.step']:.3f} ms")
+    print(
+        f"  engine.step / space.step {med['engine.step'] / med['space.step']:.3f}; "
+        f"engine.step - space.step {med['engine.step'] - med['space.step']:.3f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -46,16 +46,22 @@ CALIBRATION_DT_S = 1e-4
 CALIBRATION_ITERATIONS = 60
 
 
-def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS,
-               glass=None):
+def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS, glass=None):
     from pymgran.model.scene import Bed, Drop, Glass, Intruder, PymunkNumerics, ReferenceNumerics, Scene
 
-    base = Scene(engine=engine, intruder=Intruder(kind="jet", rows=1, columns=1), drop=Drop(h0_m=0.15),
-                 bed=Bed(seed=seed), pymunk=PymunkNumerics(dt_s=dt, iterations=iterations),
-                 reference=ReferenceNumerics(friction=True), glass=Glass(law=glass or Glass.law))
+    base = Scene(
+        engine=engine,
+        intruder=Intruder(kind="jet", rows=1, columns=1),
+        drop=Drop(h0_m=0.15),
+        bed=Bed(seed=seed),
+        pymunk=PymunkNumerics(dt_s=dt, iterations=iterations),
+        reference=ReferenceNumerics(friction=True),
+        glass=Glass(law=glass or Glass.law),
+    )
     m = base.materials
-    mats = dataclasses.replace(m, **{k: dataclasses.replace(getattr(m, k), wall_damping_kg_s=beta)
-                                     for k in ("eps", "steel", "magnet")})
+    mats = dataclasses.replace(
+        m, **{k: dataclasses.replace(getattr(m, k), wall_damping_kg_s=beta) for k in ("eps", "steel", "magnet")}
+    )
     return base.replace(materials=mats)
 
 
@@ -73,8 +79,11 @@ def depths(engine, betas, seeds, workers, dt=CALIBRATION_DT_S, iterations=CALIBR
     def report(_, res):
         beta, seed, yf, stop, wall, at_rest = res
         flag = "" if at_rest else "  (not at rest at t_max)"
-        print(f"beta {beta:.3g} kg/s seed {seed}: y_F = {yf * 100:.2f} cm, stop {stop * 1000:.0f} ms, "
-              f"{wall:.1f} s wall{flag}", flush=True)
+        print(
+            f"beta {beta:.3g} kg/s seed {seed}: y_F = {yf * 100:.2f} cm, stop {stop * 1000:.0f} ms, "
+            f"{wall:.1f} s wall{flag}",
+            flush=True,
+        )
 
     jobs = [(engine, b, s, dt, iterations, glass) for b in betas for s in seeds]
     table = {b: {} for b in betas}
@@ -110,17 +119,21 @@ def main(argv=None):
     t0 = time.perf_counter()
     table = depths(a.engine, betas, seeds, a.workers, a.dt, a.iterations, a.glass)
     means = [float(np.mean(list(table[b].values()))) for b in betas]
-    sems = [float(np.std(list(table[b].values()), ddof=1) / math.sqrt(len(seeds))) if len(seeds) > 1 else math.nan
-            for b in betas]
+    sems = [
+        float(np.std(list(table[b].values()), ddof=1) / math.sqrt(len(seeds))) if len(seeds) > 1 else math.nan
+        for b in betas
+    ]
     for b, m, e in zip(betas, means, sems):
         print(f"beta {b:.3g}: mean y_F = {m * 100:.2f} +- {e * 100:.2f} cm (sem)")
     beta = crossing(betas, means, TARGET_M)
     status = "calibrated"
     if beta is None:
         k = int(np.argmin([abs(m - TARGET_M) for m in means]))
-        print(f"calibration point not bracketed with {a.engine}, glass {a.glass}: the mean y_F spans "
-              f"{min(means) * 100:.2f}-{max(means) * 100:.2f} cm over beta {betas[0]:g}-{betas[-1]:g} kg/s; "
-              f"closest beta {betas[k]:g} gives {means[k] * 100:.2f} cm (target 5.0 +- 0.3 cm)")
+        print(
+            f"calibration point not bracketed with {a.engine}, glass {a.glass}: the mean y_F spans "
+            f"{min(means) * 100:.2f}-{max(means) * 100:.2f} cm over beta {betas[0]:g}-{betas[-1]:g} kg/s; "
+            f"closest beta {betas[k]:g} gives {means[k] * 100:.2f} cm (target 5.0 +- 0.3 cm)"
+        )
         if abs(means[k] - TARGET_M) > TOLERANCE_M:
             return 1
         beta, check, status = betas[k], table[betas[k]], "closest, not bracketed"
@@ -128,8 +141,10 @@ def main(argv=None):
         check = depths(a.engine, [beta], seeds, a.workers, a.dt, a.iterations, a.glass)[beta]
     mean = float(np.mean(list(check.values())))
     residual = mean - TARGET_M
-    print(f"fitted beta = {beta:.4g} kg/s: mean y_F = {mean * 100:.2f} cm over seeds {seeds} "
-          f"(residual {residual * 100:+.2f} cm) in {time.perf_counter() - t0:.0f} s")
+    print(
+        f"fitted beta = {beta:.4g} kg/s: mean y_F = {mean * 100:.2f} cm over seeds {seeds} "
+        f"(residual {residual * 100:+.2f} cm) in {time.perf_counter() - t0:.0f} s"
+    )
     if abs(residual) > TOLERANCE_M:
         print("residual outside +-0.3 cm: not written")
         return 1
@@ -142,12 +157,21 @@ def main(argv=None):
         for k in ("eps", "steel", "magnet"):
             entry["materials"].setdefault(k, {})["wall_damping_kg_s"] = float(f"{beta:.4g}")
         entry["provenance"] = {
-            "status": status, "date": date.today().isoformat(), "engine": a.engine, "seeds": seeds,
-            "numerics": ({"pymunk_dt_s": a.dt, "pymunk_iterations": a.iterations} if a.engine == "pymunk"
-                         else {"reference": "default dt, Coulomb friction on"}),
-            "target_m": TARGET_M, "mean_final_depth_m": mean, "residual_m": residual,
+            "status": status,
+            "date": date.today().isoformat(),
+            "engine": a.engine,
+            "seeds": seeds,
+            "numerics": (
+                {"pymunk_dt_s": a.dt, "pymunk_iterations": a.iterations}
+                if a.engine == "pymunk"
+                else {"reference": "default dt, Coulomb friction on"}
+            ),
+            "target_m": TARGET_M,
+            "mean_final_depth_m": mean,
+            "residual_m": residual,
             "sem_final_depth_m": float(np.std(list(check.values()), ddof=1) / math.sqrt(len(check)))
-            if len(check) > 1 else None,
+            if len(check) > 1
+            else None,
             "per_seed_final_depth_m": {str(s): v for s, v in check.items()},
             "scan": {f"{b:g}": {"mean_final_depth_m": m, "sem_m": e} for b, m, e in zip(betas, means, sems)},
             "command": "python scenarios/calibrate.py " + " ".join(argv if argv is not None else sys.argv[1:]),

@@ -33,30 +33,76 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-
 import study
 
 KINDS = ("jet", "rigid", "flexible")
 NS = (1, 5, 15)
 QUICK_NS = (1, 5)
 DEFAULT_DT_S = 2.5e-4
-LAW_PARAMS = (("katsuragi_durian", "kappa_n_m"), ("katsuragi_durian", "eta_kg_m"),
-              ("poncelet", "f0_n"), ("poncelet", "eta_kg_m"))
-RUN_COLUMNS = ("kind", "n", "seed", "final_depth_m", "at_rest", "reached_floor", "reached_wall",
-               "impact_speed_m_s", "fit_t0_s", "fit_t1_s", "samples",
-               "kd_kappa_n_m", "kd_kappa_err", "kd_eta_kg_m", "kd_eta_err", "kd_r2", "kd_rms_n",
-               "po_f0_n", "po_f0_err", "po_eta_kg_m", "po_eta_err", "po_r2", "po_rms_n",
-               "kd_vs_measured_rel", "po_vs_measured_rel", "kin_vs_measured_rel", "run_dir")
-SUMMARY_COLUMNS = ("kind", "n", "runs", "final_depth_m", "final_depth_sem",
-                   "kd_kappa_n_m", "kd_kappa_sem", "kd_eta_kg_m", "kd_eta_sem", "kd_r2",
-                   "po_f0_n", "po_f0_sem", "po_eta_kg_m", "po_eta_sem", "po_r2",
-                   "kd_vs_measured_rel", "po_vs_measured_rel", "kin_vs_measured_rel")
+LAW_PARAMS = (
+    ("katsuragi_durian", "kappa_n_m"),
+    ("katsuragi_durian", "eta_kg_m"),
+    ("poncelet", "f0_n"),
+    ("poncelet", "eta_kg_m"),
+)
+RUN_COLUMNS = (
+    "kind",
+    "n",
+    "seed",
+    "final_depth_m",
+    "at_rest",
+    "reached_floor",
+    "reached_wall",
+    "impact_speed_m_s",
+    "fit_t0_s",
+    "fit_t1_s",
+    "samples",
+    "kd_kappa_n_m",
+    "kd_kappa_err",
+    "kd_eta_kg_m",
+    "kd_eta_err",
+    "kd_r2",
+    "kd_rms_n",
+    "po_f0_n",
+    "po_f0_err",
+    "po_eta_kg_m",
+    "po_eta_err",
+    "po_r2",
+    "po_rms_n",
+    "kd_vs_measured_rel",
+    "po_vs_measured_rel",
+    "kin_vs_measured_rel",
+    "run_dir",
+)
+SUMMARY_COLUMNS = (
+    "kind",
+    "n",
+    "runs",
+    "final_depth_m",
+    "final_depth_sem",
+    "kd_kappa_n_m",
+    "kd_kappa_sem",
+    "kd_eta_kg_m",
+    "kd_eta_sem",
+    "kd_r2",
+    "po_f0_n",
+    "po_f0_sem",
+    "po_eta_kg_m",
+    "po_eta_sem",
+    "po_r2",
+    "kd_vs_measured_rel",
+    "po_vs_measured_rel",
+    "kin_vs_measured_rel",
+)
 _SHORT = {"katsuragi_durian": "kd", "poncelet": "po"}
 
 
 def scene_for(quick: bool, kind: str, n: int, seed: int, h0: float, dt_s: float):
-    sc = (study.make_scene(quick, kind=kind, seed=seed, h0_m=h0, rows=n, columns=1) if kind == "jet"
-          else study.make_scene(quick, kind=kind, seed=seed, h0_m=h0, n=n))
+    sc = (
+        study.make_scene(quick, kind=kind, seed=seed, h0_m=h0, rows=n, columns=1)
+        if kind == "jet"
+        else study.make_scene(quick, kind=kind, seed=seed, h0_m=h0, n=n)
+    )
     if not quick:
         import dataclasses
 
@@ -92,17 +138,22 @@ def _job(job) -> dict:
     else:
         res = simulate(scene, run_dir, progress=False, drag_fit=True, forces=forces)
     fit = res["drag_fit"]
-    row = {"kind": kind, "n": n, "seed": seed, "run_dir": run_dir.name,
-           **{k: res[k] for k in ("final_depth_m", "at_rest", "reached_floor", "reached_wall")},
-           **{k: fit[k] for k in ("impact_speed_m_s", "fit_t0_s", "fit_t1_s")}}
+    row = {
+        "kind": kind,
+        "n": n,
+        "seed": seed,
+        "run_dir": run_dir.name,
+        **{k: res[k] for k in ("final_depth_m", "at_rest", "reached_floor", "reached_wall")},
+        **{k: fit[k] for k in ("impact_speed_m_s", "fit_t0_s", "fit_t1_s")},
+    }
     with np.load(run_dir / "track.npz") as z:
         t, pos, surface = z["t"], z["pos"], float(z["surface_y"])
     measured = measured_vertical_force(run_dir, t)
     kin = kinematics(t, com_depth(pos, surface), fit["window_s"])
-    if measured is not None:   # at the kinematics' resolution (the raw force is impulsive)
+    if measured is not None:  # at the kinematics' resolution (the raw force is impulsive)
         measured = smooth(t, measured, fit["window_s"])
     win = None if fit["fit_t0_s"] is None else (t >= fit["fit_t0_s"] - 1e-9) & (t <= fit["fit_t1_s"] + 1e-9)
-    if measured is not None and win is not None and win.any():   # m (g - a) against the recorded force itself
+    if measured is not None and win is not None and win.any():  # m (g - a) against the recorded force itself
         g = res["scene"]["drop"]["gravity_m_s2"]
         m = measured[win]
         kin_f = drag_force(kin, fit["mass_kg"], g)[win]
@@ -111,7 +162,7 @@ def _job(job) -> dict:
         f = fit[law]
         if f is None:
             continue
-        for name, value in f["params"].items():   # kappa_n_m -> kd_kappa_n_m, kd_kappa_err
+        for name, value in f["params"].items():  # kappa_n_m -> kd_kappa_n_m, kd_kappa_err
             head = name.split("_")[0]
             row[f"{short}_{name}"], row[f"{short}_{head}_err"] = value, f["errors"][name]
         row[f"{short}_r2"], row[f"{short}_rms_n"], row["samples"] = f["r2"], f["rms_n"], f["samples"]
@@ -164,8 +215,13 @@ def figure(path: Path, rows, summary, out: Path, kinds, ns, quick: bool) -> Path
         kin = kinematics(t, com_depth(pos, surface), fit["window_s"])
         m, g = fit["mass_kg"], res["scene"]["drop"]["gravity_m_s2"]
         sel = (t >= 0) & (t <= 1.3 * fit["fit_t1_s"])
-        ax.plot(t[sel] * 1e3, drag_force(kin, m, g)[sel] / (m * g), color=colours[kind], lw=1,
-                label=f"{kind} {r['n']}: m(g - a)")
+        ax.plot(
+            t[sel] * 1e3,
+            drag_force(kin, m, g)[sel] / (m * g),
+            color=colours[kind],
+            lw=1,
+            label=f"{kind} {r['n']}: m(g - a)",
+        )
         w = (t >= fit["fit_t0_s"]) & (t <= fit["fit_t1_s"])
         for law, ls in (("katsuragi_durian", "--"), ("poncelet", ":")):
             f = DragFit(**fit[law])
@@ -176,12 +232,35 @@ def figure(path: Path, rows, summary, out: Path, kinds, ns, quick: bool) -> Path
             ax.plot(t[sel] * 1e3, measured[sel] / (m * g), color=colours[kind], lw=0.6, alpha=0.5)
         s = [x for x in summary if x["kind"] == kind]
         nn = [x["n"] for x in s]
-        bx.errorbar(nn, [x["kd_kappa_n_m"] for x in s], [x["kd_kappa_sem"] for x in s], color=colours[kind],
-                    marker="o", capsize=3, label=kind)
-        cx.errorbar(nn, [x["kd_eta_kg_m"] for x in s], [x["kd_eta_sem"] for x in s], color=colours[kind],
-                    marker="o", capsize=3, label=f"{kind} (K-D)")
-        cx.errorbar(nn, [x["po_eta_kg_m"] for x in s], [x["po_eta_sem"] for x in s], color=colours[kind],
-                    marker="s", mfc="none", ls=":", capsize=3, label=f"{kind} (Poncelet)")
+        bx.errorbar(
+            nn,
+            [x["kd_kappa_n_m"] for x in s],
+            [x["kd_kappa_sem"] for x in s],
+            color=colours[kind],
+            marker="o",
+            capsize=3,
+            label=kind,
+        )
+        cx.errorbar(
+            nn,
+            [x["kd_eta_kg_m"] for x in s],
+            [x["kd_eta_sem"] for x in s],
+            color=colours[kind],
+            marker="o",
+            capsize=3,
+            label=f"{kind} (K-D)",
+        )
+        cx.errorbar(
+            nn,
+            [x["po_eta_kg_m"] for x in s],
+            [x["po_eta_sem"] for x in s],
+            color=colours[kind],
+            marker="s",
+            mfc="none",
+            ls=":",
+            capsize=3,
+            label=f"{kind} (Poncelet)",
+        )
     ax.set_xlabel("t after impact (ms)")
     ax.set_ylabel("F / (m g)")
     ax.set_title("resisting force; -- K-D fit, : Poncelet", fontsize=9)
@@ -203,10 +282,17 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True)
     study.add_size_options(ap, "intruder sizes N (rod beads, jet rows)", NS, QUICK_NS, 3, 1)
     ap.add_argument("--kinds", default=",".join(KINDS), help="intruder kinds, comma-separated")
-    ap.add_argument("--from-runs", action="store_true", help="simulate nothing: summarise the runs of the grid "
-                    "that have finished (their folders under OUT/runs/), leave the others out")
-    ap.add_argument("--forces", action="store_true", help="also record the forces on the intruder and compare "
-                    "the fits with the measured force")
+    ap.add_argument(
+        "--from-runs",
+        action="store_true",
+        help="simulate nothing: summarise the runs of the grid "
+        "that have finished (their folders under OUT/runs/), leave the others out",
+    )
+    ap.add_argument(
+        "--forces",
+        action="store_true",
+        help="also record the forces on the intruder and compare the fits with the measured force",
+    )
     a, out, ns, n_seeds, _, dt_s, t0 = study.start(ap, argv, __file__)
     dt_s = dt_s or DEFAULT_DT_S
     kinds = [k.strip() for k in a.kinds.split(",") if k.strip()]
@@ -226,15 +312,20 @@ def main(argv=None) -> int:
     from pymgran.study.executor import map_tasks
 
     def say(i, row):
-        print(f"  {row['kind']} {row['n']} seed {row['seed']}: y_F {row['final_depth_m'] * 100:.2f} cm, "
-              f"kappa {row.get('kd_kappa_n_m', float('nan')):.3g} N/m, eta {row.get('kd_eta_kg_m', float('nan')):.3g} "
-              f"kg/m (R^2 {row.get('kd_r2', float('nan')):.3f})", flush=True)
+        print(
+            f"  {row['kind']} {row['n']} seed {row['seed']}: y_F {row['final_depth_m'] * 100:.2f} cm, "
+            f"kappa {row.get('kd_kappa_n_m', float('nan')):.3g} N/m, eta {row.get('kd_eta_kg_m', float('nan')):.3g} "
+            f"kg/m (R^2 {row.get('kd_r2', float('nan')):.3f})",
+            flush=True,
+        )
 
     rows = map_tasks(_job, jobs, workers=a.workers, each=say)
     summary = summarise(rows, kinds, ns)
-    paths = [study.write_csv(out / "drag_law_runs.csv", rows, RUN_COLUMNS),
-             study.write_csv(out / "drag_law_summary.csv", summary, SUMMARY_COLUMNS),
-             figure(out / "drag_law.png", rows, summary, out, kinds, ns, a.quick)]
+    paths = [
+        study.write_csv(out / "drag_law_runs.csv", rows, RUN_COLUMNS),
+        study.write_csv(out / "drag_law_summary.csv", summary, SUMMARY_COLUMNS),
+        figure(out / "drag_law.png", rows, summary, out, kinds, ns, a.quick),
+    ]
     study.done(__file__, t0, paths)
     return 0
 

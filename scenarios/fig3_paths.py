@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
-
 import study
 
 NS = (3, 5, 10, 15, 20, 30)
@@ -31,10 +30,10 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 1, 1)
     a, out, ns, n_seeds, cell, dt, t0 = study.start(ap, argv, __file__)
-    grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0],
-            "bed.seed": study.seeds(n_seeds)}
-    rows, runs, failed = study.run_sweep(out, "fig3_paths", a.quick, grid, a.workers, dt_s=dt, cell=cell,
-                                         scheduler=a.scheduler)
+    grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0], "bed.seed": study.seeds(n_seeds)}
+    rows, runs, failed = study.run_sweep(
+        out, "fig3_paths", a.quick, grid, a.workers, dt_s=dt, cell=cell, scheduler=a.scheduler
+    )
 
     long_rows = []
     fig, axes = plt.subplots(1, len(study.KINDS), figsize=(8, 6), sharex=True, sharey=True, squeeze=False)
@@ -49,9 +48,18 @@ def main(argv=None) -> int:
             tr = study.read_track(run_dir)
             for point, style in POINTS.items():
                 x, depth = tr[f"{point}_x_m"] - x0, surface - tr[f"{point}_y_m"]
-                long_rows += [{"kind": kind, "n": n, "seed": seed, "t_s": f"{t:.4f}", "point": point,
-                               "x_m": f"{xi:.6g}", "depth_m": f"{di:.6g}"}
-                              for t, xi, di in zip(tr["t_s"], x, depth)]
+                long_rows += [
+                    {
+                        "kind": kind,
+                        "n": n,
+                        "seed": seed,
+                        "t_s": f"{t:.4f}",
+                        "point": point,
+                        "x_m": f"{xi:.6g}",
+                        "depth_m": f"{di:.6g}",
+                    }
+                    for t, xi, di in zip(tr["t_s"], x, depth)
+                ]
                 label = f"N = {n}" if point == "tip" and seed == 0 else None
                 ax.plot(100 * x, 100 * depth, style, color=colours[n], lw=1.2, label=label)
         ax.set_title(f"{kind} rods, H0 = {a.h0 * 100:g} cm")

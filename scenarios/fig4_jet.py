@@ -19,7 +19,6 @@ from __future__ import annotations
 import time
 
 import matplotlib.pyplot as plt
-
 import study
 
 COLUMNS = ("t_s", "com_x_m", "com_depth_m", "spread_x_m", "spread_y_m", "deepest_depth_m")
@@ -34,23 +33,30 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     out = study.out_dir(a, __file__)
-    from pymgran.run.observers.frames import DEFAULT_CAPTURE_HZ
     from pymgran.render.outputs import RenderOptions, render_outputs
+    from pymgran.run.observers.frames import DEFAULT_CAPTURE_HZ
 
     scene = study.make_scene(a.quick, kind="jet", rows=a.rows, columns=a.columns, seed=a.seed, h0_m=a.h0)
     run_dir = out / "run"
-    res, = study.simulate_many([(scene, run_dir)], 1, capture_hz=DEFAULT_CAPTURE_HZ)
-    print(f"jet {a.rows} x {a.columns} from {a.h0 * 100:g} cm: final depth {res['final_depth_m'] * 100:.2f} cm "
-          f"(deepest point {res['final_depth_max_m'] * 100:.2f} cm), stopped at {res['stop_time_s'] * 1000:.0f} ms "
-          f"({res['stop_reason']})" + (" (reached the floor)" if res["reached_floor"] else ""))
+    (res,) = study.simulate_many([(scene, run_dir)], 1, capture_hz=DEFAULT_CAPTURE_HZ)
+    print(
+        f"jet {a.rows} x {a.columns} from {a.h0 * 100:g} cm: final depth {res['final_depth_m'] * 100:.2f} cm "
+        f"(deepest point {res['final_depth_max_m'] * 100:.2f} cm), stopped at {res['stop_time_s'] * 1000:.0f} ms "
+        f"({res['stop_reason']})" + (" (reached the floor)" if res["reached_floor"] else "")
+    )
     snap = out / "fig4_snapshots.png"
     render_outputs(run_dir, snapshots=snap, options=RenderOptions())
 
     tr = study.read_track(run_dir)
     surface, x0 = res["surface_y_m"], 0.5 * scene.cell.width_m + scene.intruder.offset_m
-    cols = {"t_s": tr["t_s"], "com_x_m": tr["com_x_m"] - x0, "com_depth_m": surface - tr["com_y_m"],
-            "spread_x_m": tr["spread_x_m"], "spread_y_m": tr["spread_y_m"],
-            "deepest_depth_m": surface - tr["deepest_y_m"]}
+    cols = {
+        "t_s": tr["t_s"],
+        "com_x_m": tr["com_x_m"] - x0,
+        "com_depth_m": surface - tr["com_y_m"],
+        "spread_x_m": tr["spread_x_m"],
+        "spread_y_m": tr["spread_y_m"],
+        "deepest_depth_m": surface - tr["deepest_y_m"],
+    }
     rows = [{k: f"{v:.6g}" for k, v in zip(COLUMNS, vals)} for vals in zip(*(cols[c] for c in COLUMNS))]
     csv_path = study.write_csv(out / "fig4_jet.csv", rows, COLUMNS)
 
@@ -66,8 +72,13 @@ def main(argv=None) -> int:
     ax2.plot(t_ms, 100 * cols["spread_y_m"], label="vertical")
     ax2.set(xlabel="t (ms)", ylabel="spread of the beads, std (cm)")
     ax2.legend(fontsize=8)
-    png = study.save_figure(fig, out / "fig4_track.png", dpi=150, quick=a.quick,
-                            title=f"jet {a.rows} x {a.columns}, H0 = {a.h0 * 100:g} cm, bed seed {a.seed}")
+    png = study.save_figure(
+        fig,
+        out / "fig4_track.png",
+        dpi=150,
+        quick=a.quick,
+        title=f"jet {a.rows} x {a.columns}, H0 = {a.h0 * 100:g} cm, bed seed {a.seed}",
+    )
     study.done(__file__, t0, [snap, csv_path, png])
     return 0
 

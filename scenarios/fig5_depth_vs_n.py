@@ -29,24 +29,36 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
-
 import study
+
 from pymgran.analysis.track import fit_saturation, saturation
 
 NS = (1, 2, 3, 5, 7, 10, 15, 20, 30)
 QUICK_NS = (1, 3, 6)
 KINDS = ("rigid", "flexible", "jet")
 STYLE = {"rigid": ("tab:blue", "o"), "flexible": ("tab:red", "s"), "jet": ("tab:green", "^")}
-SUMMARY_COLUMNS = ("kind", "n", "runs", "yf_mean_m", "yf_std_m", "yf_sem_m", "tilt_mean_deg", "creep_max_m_s",
-                   "at_rest", "reached_floor", "reached_wall")
+SUMMARY_COLUMNS = (
+    "kind",
+    "n",
+    "runs",
+    "yf_mean_m",
+    "yf_std_m",
+    "yf_sem_m",
+    "tilt_mean_deg",
+    "creep_max_m_s",
+    "at_rest",
+    "reached_floor",
+    "reached_wall",
+)
 FIT_COLUMNS = ("kind", "a_m", "a_err_m", "n_star", "n_star_err", "rms_m", "runs", "reached_floor")
 
 
 def sweep_spec(ns, seeds, h0):
     """Rods as a grid over kind x N; jets as cases of N x 1 columns (a jet is rows x columns)."""
     grid = {"intruder.kind": list(study.KINDS), "intruder.n": list(ns), "drop.h0_m": [h0], "bed.seed": seeds}
-    cases = [{"intruder.kind": "jet", "intruder.rows": list(ns), "intruder.columns": 1, "drop.h0_m": h0,
-              "bed.seed": seeds}]
+    cases = [
+        {"intruder.kind": "jet", "intruder.rows": list(ns), "intruder.columns": 1, "drop.h0_m": h0, "bed.seed": seeds}
+    ]
     return grid, cases
 
 
@@ -67,19 +79,34 @@ def summarise(rows):
         wall = np.array([r.get("reached_wall") == "true" for r in mine])
         rest = np.array([r["at_rest"] == "true" for r in mine])
         # the line's angle from the vertical, 0-90 (older tables held |signed tilt|, 0-180)
-        tilt = np.array([min(float(r["final_tilt_deg"]), 180 - float(r["final_tilt_deg"]))
-                         if r["final_tilt_deg"] not in ("", None) else np.nan for r in mine])
+        tilt = np.array(
+            [
+                min(float(r["final_tilt_deg"]), 180 - float(r["final_tilt_deg"]))
+                if r["final_tilt_deg"] not in ("", None)
+                else np.nan
+                for r in mine
+            ]
+        )
         creep = np.array([float(r["rest_speed_m_s"]) if r.get("rest_speed_m_s") else np.nan for r in mine])
         for k in sorted(set(n.tolist())):
             sel = n == k
             runs = int(sel.sum())
             sem = y[sel].std(ddof=1) / np.sqrt(runs) if runs > 1 else np.nan
-            summary.append({"kind": kind, "n": k, "runs": runs, "yf_mean_m": y[sel].mean(),
-                            "yf_std_m": y[sel].std(), "yf_sem_m": sem,
-                            "tilt_mean_deg": np.nanmean(tilt[sel]) if np.isfinite(tilt[sel]).any() else np.nan,
-                            "creep_max_m_s": np.nanmax(creep[sel]) if np.isfinite(creep[sel]).any() else np.nan,
-                            "at_rest": int(rest[sel].sum()), "reached_floor": int(floor[sel].sum()),
-                            "reached_wall": int(wall[sel].sum())})
+            summary.append(
+                {
+                    "kind": kind,
+                    "n": k,
+                    "runs": runs,
+                    "yf_mean_m": y[sel].mean(),
+                    "yf_std_m": y[sel].std(),
+                    "yf_sem_m": sem,
+                    "tilt_mean_deg": np.nanmean(tilt[sel]) if np.isfinite(tilt[sel]).any() else np.nan,
+                    "creep_max_m_s": np.nanmax(creep[sel]) if np.isfinite(creep[sel]).any() else np.nan,
+                    "at_rest": int(rest[sel].sum()),
+                    "reached_floor": int(floor[sel].sum()),
+                    "reached_wall": int(wall[sel].sum()),
+                }
+            )
         fits.append({"kind": kind, **fit_saturation(n, y), "reached_floor": int(floor.sum())})
     return summary, fits
 
@@ -97,13 +124,29 @@ def draw(ax, summary, fits, kinds, n_max, *, label=True):
         floored = np.array([p["reached_floor"] > 0 for p in pts])
         ax.errorbar(n, m, yerr=sd, fmt="none", ecolor=colour, capsize=3)
         ax.plot(n[~floored], m[~floored], marker, color=colour, label=kind if label else None)
-        ax.plot(n[floored], m[floored], marker, mfc="none", color=colour,
-                label=f"{kind}: a run reached the floor" if label and floored.any() else None)
+        ax.plot(
+            n[floored],
+            m[floored],
+            marker,
+            mfc="none",
+            color=colour,
+            label=f"{kind}: a run reached the floor" if label and floored.any() else None,
+        )
         fit = next(f for f in fits if f["kind"] == kind)
         if np.isfinite(fit["a_m"]):
-            ax.plot(grid_n, 100 * saturation(grid_n, fit["a_m"], fit["n_star"]), "-", color=colour, lw=1,
-                    label=(f"A = {100 * fit['a_m']:.1f} +- {100 * fit['a_err_m']:.1f} cm, "
-                           f"N* = {fit['n_star']:.1f} +- {fit['n_star_err']:.1f}") if label else None)
+            ax.plot(
+                grid_n,
+                100 * saturation(grid_n, fit["a_m"], fit["n_star"]),
+                "-",
+                color=colour,
+                lw=1,
+                label=(
+                    f"A = {100 * fit['a_m']:.1f} +- {100 * fit['a_err_m']:.1f} cm, "
+                    f"N* = {fit['n_star']:.1f} +- {fit['n_star_err']:.1f}"
+                )
+                if label
+                else None,
+            )
 
 
 def main(argv=None) -> int:
@@ -120,8 +163,9 @@ def main(argv=None) -> int:
         seeds = sorted({r["seed"] for r in rows})
     else:
         grid, cases = sweep_spec(ns, seeds, a.h0)
-        rows, _, failed = study.run_sweep(out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases,
-                                          dt_s=dt, cell=cell, scheduler=a.scheduler)
+        rows, _, failed = study.run_sweep(
+            out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases, dt_s=dt, cell=cell, scheduler=a.scheduler
+        )
     summary, fits = summarise(rows)
 
     # the jets also on their own scale, beside the main panel (the study's inset)
@@ -130,9 +174,12 @@ def main(argv=None) -> int:
     ax.set(xlabel="N (beads)", ylabel="final depth y_F, centre of mass (cm)", xlim=(0, max(ns) + 1))
     ax.set_ylim(bottom=0)
     ax.invert_yaxis()  # depth grows downward, as in the cell
-    ax.set_title(f"H0 = {100 * a.h0:g} cm, mean +- standard error over {len(seeds)} bed seed(s)"
-                 + (f", dt {a.dt:g} s" if a.dt else "")
-                 + (f"\n{study.QUICK_NOTE}" if a.quick else ""), fontsize=9)
+    ax.set_title(
+        f"H0 = {100 * a.h0:g} cm, mean +- standard error over {len(seeds)} bed seed(s)"
+        + (f", dt {a.dt:g} s" if a.dt else "")
+        + (f"\n{study.QUICK_NOTE}" if a.quick else ""),
+        fontsize=9,
+    )
     ax.legend(fontsize=7, loc="upper right")
     draw(inset, summary, fits, ("jet",), max(ns), label=False)
     inset.set(xlabel="N (beads in one column)", title="jets")
@@ -142,12 +189,16 @@ def main(argv=None) -> int:
     summary_csv = study.write_csv(out / "fig5_summary.csv", summary, SUMMARY_COLUMNS)
     fits_csv = study.write_csv(out / "fig5_fits.csv", fits, FIT_COLUMNS)
     for r in summary:
-        print(f"  {r['kind']:8s} N = {r['n']:2d}: y_F = {100 * r['yf_mean_m']:5.2f} +- {100 * r['yf_sem_m']:.2f} cm "
-              f"({r['runs']} runs), tilt {r['tilt_mean_deg']:.0f} deg, creep <= {1000 * r['creep_max_m_s']:.3f} mm/s, "
-              f"at rest {r['at_rest']}, floor {r['reached_floor']}, wall {r['reached_wall']}")
+        print(
+            f"  {r['kind']:8s} N = {r['n']:2d}: y_F = {100 * r['yf_mean_m']:5.2f} +- {100 * r['yf_sem_m']:.2f} cm "
+            f"({r['runs']} runs), tilt {r['tilt_mean_deg']:.0f} deg, creep <= {1000 * r['creep_max_m_s']:.3f} mm/s, "
+            f"at rest {r['at_rest']}, floor {r['reached_floor']}, wall {r['reached_wall']}"
+        )
     for f in fits:
-        print(f"  {f['kind']:8s} A = {100 * f['a_m']:.2f} +- {100 * f['a_err_m']:.2f} cm, "
-              f"N* = {f['n_star']:.2f} +- {f['n_star_err']:.2f} ({f['runs']} runs, {f['reached_floor']} at the floor)")
+        print(
+            f"  {f['kind']:8s} A = {100 * f['a_m']:.2f} +- {100 * f['a_err_m']:.2f} cm, "
+            f"N* = {f['n_star']:.2f} +- {f['n_star_err']:.2f} ({f['runs']} runs, {f['reached_floor']} at the floor)"
+        )
     study.done(__file__, t0, ([] if a.from_csv else [out / "fig5_depth_vs_n.csv"]) + [summary_csv, fits_csv, png])
     return 1 if failed else 0
 

@@ -20,7 +20,6 @@ import time
 
 import matplotlib.pyplot as plt
 import numpy as np
-
 import study
 
 COLUMNS_B = (1, 2, 3, 4, 5)
@@ -46,8 +45,13 @@ def main(argv=None) -> int:
     bs = [int(x) for x in a.columns.split(",")] if a.columns else list(QUICK_COLUMNS_B if a.quick else COLUMNS_B)
     h0s = floats(a.h0s) if a.h0s else list(QUICK_H0S_M if a.quick else H0S_M)
     n_seeds = a.seeds if a.seeds is not None else (1 if a.quick else 5)
-    grid = {"intruder.kind": ["jet"], "intruder.rows": [a.rows], "intruder.columns": bs, "drop.h0_m": h0s,
-            "bed.seed": study.seeds(n_seeds)}
+    grid = {
+        "intruder.kind": ["jet"],
+        "intruder.rows": [a.rows],
+        "intruder.columns": bs,
+        "drop.h0_m": h0s,
+        "bed.seed": study.seeds(n_seeds),
+    }
     rows, _, failed = study.run_sweep(out, "fig6_jet_arrays", a.quick, grid, a.workers, scheduler=a.scheduler)
 
     summary = []
@@ -60,16 +64,22 @@ def main(argv=None) -> int:
                 continue
             yf = np.array([float(r["final_depth_m"]) for r in sel])
             floor = sum(r["reached_floor"] == "true" for r in sel)
-            summary.append({"h0_m": h0, "columns": b, "runs": len(sel), "yf_mean_m": yf.mean(),
-                            "yf_std_m": yf.std(), "reached_floor": floor})
+            summary.append(
+                {
+                    "h0_m": h0,
+                    "columns": b,
+                    "runs": len(sel),
+                    "yf_mean_m": yf.mean(),
+                    "yf_std_m": yf.std(),
+                    "reached_floor": floor,
+                }
+            )
             pts.append((b, yf.mean(), yf.std()))
         if pts:
             b_, m_, s_ = np.array(pts).T
             ax.errorbar(b_, 100 * m_, yerr=100 * s_, marker="o", capsize=3, label=f"H0 = {h0 * 100:g} cm")
-    ax.set(xlabel="columns b (jet of %d x b beads)" % a.rows, ylabel="final depth y_F, centre of mass (cm)",
-           xticks=bs)
-    ax.set_title(f"mean +- std over {n_seeds} bed seed(s)" + (f"\n{study.QUICK_NOTE}" if a.quick else ""),
-                 fontsize=9)
+    ax.set(xlabel="columns b (jet of %d x b beads)" % a.rows, ylabel="final depth y_F, centre of mass (cm)", xticks=bs)
+    ax.set_title(f"mean +- std over {n_seeds} bed seed(s)" + (f"\n{study.QUICK_NOTE}" if a.quick else ""), fontsize=9)
     ax.legend(fontsize=8)
     png = study.save_figure(fig, out / "fig6.png", dpi=150)
     summary_csv = study.write_csv(out / "fig6_summary.csv", summary, SUMMARY_COLUMNS)

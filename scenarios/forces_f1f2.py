@@ -29,17 +29,25 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-
 import study
 
 NS = (5, 10, 15)
 QUICK_NS = (5,)
-NUMBERS = ("samples", "f1_gt_f2", "f1_gt_f2_early", "f1_gt_f2_late", "first_s", "last_s", "tilt_deg_when",
-           "torque_with_rotation", "torque_tilts", "lead_s")
+NUMBERS = (
+    "samples",
+    "f1_gt_f2",
+    "f1_gt_f2_early",
+    "f1_gt_f2_late",
+    "first_s",
+    "last_s",
+    "tilt_deg_when",
+    "torque_with_rotation",
+    "torque_tilts",
+    "lead_s",
+)
 RUN_COLUMNS = ("kind", "n", "seed", "final_depth_m", "final_tilt_deg", *NUMBERS)
 MEANS = ("f1_gt_f2", "f1_gt_f2_early", "f1_gt_f2_late", "torque_with_rotation", "torque_tilts", "lead_s")
-SUMMARY_COLUMNS = ("kind", "n", "runs", "runs_mostly_f1_gt_f2",
-                   *[f"{m}_{s}" for m in MEANS for s in ("mean", "sem")])
+SUMMARY_COLUMNS = ("kind", "n", "runs", "runs_mostly_f1_gt_f2", *[f"{m}_{s}" for m in MEANS for s in ("mean", "sem")])
 
 
 def _run_job(job):
@@ -71,8 +79,8 @@ def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 4, 1)
     a, out, ns, n_seeds, _, dt, t0 = study.start(ap, argv, __file__)
-    from pymgran.study.executor import map_tasks
     from pymgran.model.naming import run_name
+    from pymgran.study.executor import map_tasks
 
     jobs, keys = [], []
     for kind in study.KINDS:
@@ -91,25 +99,41 @@ def main(argv=None) -> int:
     rows = []
     for (kind, n, seed), (_, run_dir) in zip(keys, jobs):
         res = study.read_result(run_dir)
-        rows.append({"kind": kind, "n": n, "seed": seed, "final_depth_m": res["final_depth_m"],
-                     "final_tilt_deg": res["final_tilt_deg"], **analyse_run(Path(run_dir))})
+        rows.append(
+            {
+                "kind": kind,
+                "n": n,
+                "seed": seed,
+                "final_depth_m": res["final_depth_m"],
+                "final_tilt_deg": res["final_tilt_deg"],
+                **analyse_run(Path(run_dir)),
+            }
+        )
     summary = []
     for kind in study.KINDS:
         for n in ns:
             mine = [r for r in rows if r["kind"] == kind and r["n"] == n]
-            s = {"kind": kind, "n": n, "runs": len(mine),
-                 "runs_mostly_f1_gt_f2": sum(r["f1_gt_f2"] > 0.5 for r in mine if math.isfinite(r["f1_gt_f2"]))}
+            s = {
+                "kind": kind,
+                "n": n,
+                "runs": len(mine),
+                "runs_mostly_f1_gt_f2": sum(r["f1_gt_f2"] > 0.5 for r in mine if math.isfinite(r["f1_gt_f2"])),
+            }
             for m in MEANS:
                 s[f"{m}_mean"], s[f"{m}_sem"] = mean_sem(r[m] for r in mine)
             summary.append(s)
-            print(f"{kind:8s} N = {n:2d}: |F1| > |F2| in {s['f1_gt_f2_mean']:.0%} +- {s['f1_gt_f2_sem']:.0%} of the "
-                  f"tilted moving samples (early {s['f1_gt_f2_early_mean']:.0%}, late {s['f1_gt_f2_late_mean']:.0%}), "
-                  f"{s['runs_mostly_f1_gt_f2']} of {len(mine)} runs mostly; torque with the rotation "
-                  f"{s['torque_with_rotation_mean']:.0%}, away from the vertical {s['torque_tilts_mean']:.0%}, "
-                  f"leads the tilt rate by {s['lead_s_mean'] * 1e3:.1f} ms")
-    paths = [study.write_csv(out / "forces_f1f2_runs.csv", rows, RUN_COLUMNS),
-             study.write_csv(out / "forces_f1f2_summary.csv", summary, SUMMARY_COLUMNS),
-             plot(out / "forces_f1f2.png", rows, summary, jobs, keys, ns, a.quick)]
+            print(
+                f"{kind:8s} N = {n:2d}: |F1| > |F2| in {s['f1_gt_f2_mean']:.0%} +- {s['f1_gt_f2_sem']:.0%} of the "
+                f"tilted moving samples (early {s['f1_gt_f2_early_mean']:.0%}, late {s['f1_gt_f2_late_mean']:.0%}), "
+                f"{s['runs_mostly_f1_gt_f2']} of {len(mine)} runs mostly; torque with the rotation "
+                f"{s['torque_with_rotation_mean']:.0%}, away from the vertical {s['torque_tilts_mean']:.0%}, "
+                f"leads the tilt rate by {s['lead_s_mean'] * 1e3:.1f} ms"
+            )
+    paths = [
+        study.write_csv(out / "forces_f1f2_runs.csv", rows, RUN_COLUMNS),
+        study.write_csv(out / "forces_f1f2_summary.csv", summary, SUMMARY_COLUMNS),
+        plot(out / "forces_f1f2.png", rows, summary, jobs, keys, ns, a.quick),
+    ]
     study.done(__file__, t0, paths)
     return 0
 
@@ -130,16 +154,30 @@ def plot(path: Path, rows, summary, jobs, keys, ns, quick: bool) -> Path:
     tw.plot(ms, np.degrees(np.unwrap(np.radians(s["tilt_deg"]))), color="k", lw=0.8, label="tilt")
     tw.set_ylabel("tilt (deg, unwrapped; black)")
     ax.legend(fontsize=8, loc="upper right", frameon=False)
-    for ax, keys_, title in ((axes[1], ("f1_gt_f2", "f1_gt_f2_early", "f1_gt_f2_late"), "|F1| > |F2| (tilted, moving)"),
-                             (axes[2], ("torque_tilts", "torque_with_rotation"), "torque's sense")):
+    for ax, keys_, title in (
+        (axes[1], ("f1_gt_f2", "f1_gt_f2_early", "f1_gt_f2_late"), "|F1| > |F2| (tilted, moving)"),
+        (axes[2], ("torque_tilts", "torque_with_rotation"), "torque's sense"),
+    ):
         for kind, ls, marker in zip(study.KINDS, ("-", "--"), ("o", "s")):
             mine = [x for x in summary if x["kind"] == kind]
             for m, colour in zip(keys_, ("tab:blue", "tab:orange", "tab:green")):
-                label = {"f1_gt_f2": "all", "f1_gt_f2_early": "first half", "f1_gt_f2_late": "second half",
-                         "torque_tilts": "away from vertical", "torque_with_rotation": "with the rotation"}[m]
-                ax.errorbar([x["n"] for x in mine], [x[f"{m}_mean"] for x in mine],
-                            yerr=[0 if math.isnan(x[f"{m}_sem"]) else x[f"{m}_sem"] for x in mine],
-                            marker=marker, ls=ls, color=colour, capsize=2, label=f"{kind}, {label}")
+                label = {
+                    "f1_gt_f2": "all",
+                    "f1_gt_f2_early": "first half",
+                    "f1_gt_f2_late": "second half",
+                    "torque_tilts": "away from vertical",
+                    "torque_with_rotation": "with the rotation",
+                }[m]
+                ax.errorbar(
+                    [x["n"] for x in mine],
+                    [x[f"{m}_mean"] for x in mine],
+                    yerr=[0 if math.isnan(x[f"{m}_sem"]) else x[f"{m}_sem"] for x in mine],
+                    marker=marker,
+                    ls=ls,
+                    color=colour,
+                    capsize=2,
+                    label=f"{kind}, {label}",
+                )
         ax.axhline(0.5, color="0.6", lw=0.6)
         ax.set(xlabel="N", ylabel="fraction of samples", ylim=(0, 1), title=title)
         ax.legend(fontsize=7, frameon=False)

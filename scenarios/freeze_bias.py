@@ -44,14 +44,13 @@ def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine
     from pymgran.model.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, RunControl, Scene, Skipping
 
     kw = {}
-    short = RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4)   # the cross-check's
+    short = RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4)  # the cross-check's
     if bed == "small":
         kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08, seed=seed), run=short)
-    else:   # the reference (~100x pymunk's steps) with the cross-check's run control too
+    else:  # the reference (~100x pymunk's steps) with the cross-check's run control too
         kw = dict(bed=Bed(seed=seed), **(dict(run=short) if engine == "reference" else {}))
     skip = Skipping(static_far_bed=freeze) if rule == "far" else Skipping(freeze_bed=freeze)
-    sc = Scene(intruder=Intruder(**SCENES[label]), drop=Drop(h0_m=H0_M), skip=skip,
-               engine=engine, **kw)
+    sc = Scene(intruder=Intruder(**SCENES[label]), drop=Drop(h0_m=H0_M), skip=skip, engine=engine, **kw)
     if fast is True:
         return sc.replace(pymunk=PymunkNumerics.fast())
     return sc.replace(pymunk=PymunkNumerics(dt_s=float(fast))) if fast else sc
@@ -59,8 +58,14 @@ def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine
 
 def run_one(task):
     label, seed, freeze, bed_kind, fast, engine, rule = task
-    return pairs.run_row(make_scene(label, seed, freeze, bed_kind, fast, engine, rule), label, seed, "freeze",
-                         int(freeze), shadow=rule == "far")
+    return pairs.run_row(
+        make_scene(label, seed, freeze, bed_kind, fast, engine, rule),
+        label,
+        seed,
+        "freeze",
+        int(freeze),
+        shadow=rule == "far",
+    )
 
 
 def paired(rows, key):
@@ -77,8 +82,10 @@ def summary(rows) -> list[str]:
         mine = [r for r in shadow if r["scene"] == label]
         d = max(float(r["shadow_displacement_m"]) for r in mine)
         v = max(float(r["shadow_speed_m_s"]) for r in mine)
-        lines.append(f"{label}: in {len(mine)} unfrozen runs, a grain the far rule would hold static moved at most "
-                     f"{d * 1e6:.1f} um (speed at most {v * 1e3:.2f} mm/s) while it held it")
+        lines.append(
+            f"{label}: in {len(mine)} unfrozen runs, a grain the far rule would hold static moved at most "
+            f"{d * 1e6:.1f} um (speed at most {v * 1e3:.2f} mm/s) while it held it"
+        )
     return lines
 
 
@@ -90,9 +97,13 @@ def main(argv=None) -> int:
     ap.add_argument("--bed", choices=("small", "default"), default="small")
     ap.add_argument("--fast", action="store_true", help="pymunk 2.5e-4 s, 30 iterations")
     ap.add_argument("--dt", type=float, help="pymunk step, s (60 iterations; instead of --fast)")
-    ap.add_argument("--rule", choices=("load", "far"), default="load",
-                    help="load: skip.freeze_bed (freezing.py); far: skip.static_far_bed (far_bed.py), whose "
-                         "unfrozen runs also report what the grains it would hold static did (shadow columns)")
+    ap.add_argument(
+        "--rule",
+        choices=("load", "far"),
+        default="load",
+        help="load: skip.freeze_bed (freezing.py); far: skip.static_far_bed (far_bed.py), whose "
+        "unfrozen runs also report what the grains it would hold static did (shadow columns)",
+    )
     ap.add_argument("--engine", choices=("pymunk", "reference"), default="pymunk")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="renders/freeze_bias", help="output folder")
@@ -106,13 +117,18 @@ def main(argv=None) -> int:
         ap.error(f"--scenes: unknown {', '.join(bad)}; allowed: {', '.join(SCENES)}")
     seeds = [args.first_seed] if args.quick else list(range(args.first_seed, args.first_seed + args.seeds))
     fast = args.dt if args.dt is not None else args.fast
-    for seed in seeds:   # settle each bed once, before the workers share the cache
+    for seed in seeds:  # settle each bed once, before the workers share the cache
         get_bed(make_scene(scenes[0], seed, False, args.bed, fast, args.engine))
     t0 = time.perf_counter()
-    tasks = [(label, seed, freeze, args.bed, fast, args.engine, args.rule) for label in scenes for seed in seeds
-             for freeze in (False, True)]
-    rows = pairs.run_study("freeze_bias", run_one, tasks, args.out, "freeze", int,
-                           lambda t: (t[0], t[1], int(t[2])), args.workers)
+    tasks = [
+        (label, seed, freeze, args.bed, fast, args.engine, args.rule)
+        for label in scenes
+        for seed in seeds
+        for freeze in (False, True)
+    ]
+    rows = pairs.run_study(
+        "freeze_bias", run_one, tasks, args.out, "freeze", int, lambda t: (t[0], t[1], int(t[2])), args.workers
+    )
     pairs.report("freeze_bias", summary(rows), args.out, t0)
     return 0
 

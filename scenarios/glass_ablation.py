@@ -50,7 +50,7 @@ BETAS = {
     "viscous": (1.2e-3, 1.664e-3, 2.4e-3),
     "constant0.5": (1.2e-3, 1.664e-3, 2.4e-3),
     "constant1": (1.2e-3, 1.664e-3, 2.4e-3),
-    "janssen": (1e-5,),        # y_F falls with beta: beta -> 0 is the deepest it can go
+    "janssen": (1e-5,),  # y_F falls with beta: beta -> 0 is the deepest it can go
     "janssen_mean": (1e-5, 1e-3),
 }
 SCENES = {
@@ -58,17 +58,27 @@ SCENES = {
     "rigid15": {"intruder.kind": "rigid", "intruder.n": 15},
     "flexible15": {"intruder.kind": "flexible", "intruder.n": 15},
     "jet15x1": {"intruder.kind": "jet", "intruder.rows": 15, "intruder.columns": 1},
-    "jet15x1_gapped": {"intruder.kind": "jet", "intruder.rows": 15, "intruder.columns": 1,
-                       "intruder.jet_release": "gapped"},
+    "jet15x1_gapped": {
+        "intruder.kind": "jet",
+        "intruder.rows": 15,
+        "intruder.columns": 1,
+        "intruder.jet_release": "gapped",
+    },
 }
 TARGET_M = 0.05
 CREEP_WINDOW_S = 0.5
-BASE = {"cell": {"width_m": 0.25}, "bed": {"depth_m": 0.25},
-        "pymunk": {"dt_s": 2.5e-4, "iterations": 60},
-        "run": {"t_max_s": 2.5, "rest_window_s": CREEP_WINDOW_S, "rest_displacement_m": 5e-5}}
-QUICK_BASE = {"cell": {"width_m": 0.10}, "bed": {"depth_m": 0.08},
-              "pymunk": {"dt_s": 2.5e-4, "iterations": 60},
-              "run": {"t_max_s": 0.6, "rest_window_s": 0.2, "rest_displacement_m": 5e-5}}
+BASE = {
+    "cell": {"width_m": 0.25},
+    "bed": {"depth_m": 0.25},
+    "pymunk": {"dt_s": 2.5e-4, "iterations": 60},
+    "run": {"t_max_s": 2.5, "rest_window_s": CREEP_WINDOW_S, "rest_displacement_m": 5e-5},
+}
+QUICK_BASE = {
+    "cell": {"width_m": 0.10},
+    "bed": {"depth_m": 0.08},
+    "pymunk": {"dt_s": 2.5e-4, "iterations": 60},
+    "run": {"t_max_s": 0.6, "rest_window_s": 0.2, "rest_displacement_m": 5e-5},
+}
 
 
 def beta_fields(beta: float) -> dict:
@@ -78,8 +88,9 @@ def beta_fields(beta: float) -> dict:
 def sweep(out: Path, name: str, quick: bool, cases: list, workers: int, dt_s=None) -> list[dict]:
     """Run the cases with pymgran's sweep (resumable); ok rows with their run folders.
     dt_s: the pymunk step instead of the base's (the table's name says it)."""
-    from pymgran.study.sweep import load_sweep, run_sweep
     import tomli_w
+
+    from pymgran.study.sweep import load_sweep, run_sweep
 
     base = json.loads(json.dumps(QUICK_BASE if quick else BASE))
     if dt_s is not None:
@@ -87,8 +98,10 @@ def sweep(out: Path, name: str, quick: bool, cases: list, workers: int, dt_s=Non
         name += f"_dt{dt_s:g}"
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}_runs.csv"
     spec = {"base": base, "cases": cases}
-    spec_path.write_text(f"# written by scenarios/glass_ablation.py; the same runs: pymgran sweep "
-                         f"{spec_path.name} --out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec))
+    spec_path.write_text(
+        f"# written by scenarios/glass_ablation.py; the same runs: pymgran sweep "
+        f"{spec_path.name} --out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec)
+    )
     sw = load_sweep(spec_path)
     s = run_sweep(sw, csv_path, workers=workers, keep_runs=True)
     print(f"{spec_path.name}: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done", flush=True)
@@ -112,7 +125,7 @@ def read_runs(csv_path: Path, want=None) -> list[dict]:
             continue
         res = study.read_result(runs / r["scene_hash"])
         res["creep_m_s"] = creep_speed(runs / r["scene_hash"], res["scene"]["run"]["rest_window_s"])
-        if "reached_wall" not in res:   # runs made before result.json had the flag: its intruder half
+        if "reached_wall" not in res:  # runs made before result.json had the flag: its intruder half
             res["reached_wall"] = near_wall(runs / r["scene_hash"], res["scene"])
         res["run_dir"] = str(runs / r["scene_hash"])
         rows.append(res)
@@ -141,8 +154,10 @@ def near_wall(run_dir: Path, scene: dict) -> bool:
 def variant_of(res: dict) -> str:
     glass = res["scene"]["glass"]
     for name, f in VARIANTS.items():
-        if all(glass[k.split(".")[1]] == f.get(k, default) for k, default in
-               (("glass.law", None), ("glass.weight_fraction", 0.0), ("glass.tilt_sine", 0.3 / 4.7))):
+        if all(
+            glass[k.split(".")[1]] == f.get(k, default)
+            for k, default in (("glass.law", None), ("glass.weight_fraction", 0.0), ("glass.tilt_sine", 0.3 / 4.7))
+        ):
             return name
     return "?"
 
@@ -158,23 +173,33 @@ def calibrate(a, out: Path) -> int:
     seeds = study.seeds(a.seeds)
     cases = []
     for v in a.variants:
-        for b in (a.betas or BETAS[v]):
+        for b in a.betas or BETAS[v]:
             cases.append({**VARIANTS[v], **SCENES["bead"], **beta_fields(b), "bed.seed": seeds})
     rows = sweep(out, "calibrate_" + "_".join(a.variants), a.quick, cases, a.workers, a.dt)
     path = out / "calibration.json"
     cal = json.loads(path.read_text()) if path.exists() else {}
     for v in a.variants:
         betas = sorted(a.betas or BETAS[v])
-        table = {b: [r["final_depth_m"] for r in rows if variant_of(r) == v and
-                     abs(r["scene"]["materials"]["steel"]["wall_damping_kg_s"] - b) < 1e-12] for b in betas}
+        table = {
+            b: [
+                r["final_depth_m"]
+                for r in rows
+                if variant_of(r) == v and abs(r["scene"]["materials"]["steel"]["wall_damping_kg_s"] - b) < 1e-12
+            ]
+            for b in betas
+        }
         means = [float(np.mean(table[b])) if table[b] else float("nan") for b in betas]
         beta = crossing(betas, means, TARGET_M)
         for b, m in zip(betas, means):
             _, sem = mean_sem(table[b])
             print(f"{v}: beta {b:.4g} kg/s: y_F = {m * 100:.2f} +- {sem * 100:.2f} cm ({len(table[b])} seeds)")
         print(f"{v}: calibrated beta = {beta if beta is None else f'{beta:.4g}'} kg/s")
-        cal[v] = {"beta_kg_s": beta, "seeds": seeds, "scan": {f"{b:g}": m for b, m in zip(betas, means)},
-                  "bracketed": beta is not None}
+        cal[v] = {
+            "beta_kg_s": beta,
+            "seeds": seeds,
+            "scan": {f"{b:g}": m for b, m in zip(betas, means)},
+            "bracketed": beta is not None,
+        }
     path.write_text(json.dumps(cal, indent=2) + "\n")
     print(f"wrote {path}")
     return 0
@@ -205,9 +230,25 @@ def report(a, out: Path, cal: dict | None = None) -> int:
     for r in rows:
         r["variant"] = variant_of(r)
         r["scene_kind"] = scene_name(r)
-    study.write_csv(out / "screen.csv", rows, ["variant", "scene_kind", "seed", "final_depth_m", "final_tilt_deg",
-                                               "creep_m_s", "at_rest", "reached_floor", "reached_wall",
-                                               "stop_time_s", "steps", "wall_time_s", "run_dir"])
+    study.write_csv(
+        out / "screen.csv",
+        rows,
+        [
+            "variant",
+            "scene_kind",
+            "seed",
+            "final_depth_m",
+            "final_tilt_deg",
+            "creep_m_s",
+            "at_rest",
+            "reached_floor",
+            "reached_wall",
+            "stop_time_s",
+            "steps",
+            "wall_time_s",
+            "run_dir",
+        ],
+    )
     summary = []
     for v in a.variants:
         for s in a.scenes:
@@ -218,20 +259,35 @@ def report(a, out: Path, cal: dict | None = None) -> int:
             y, ye = mean_sem([r["final_depth_m"] for r in sel])
             tilt, tilte = mean_sem([r["final_tilt_deg"] for r in sel])
             creep, _ = mean_sem([r["creep_m_s"] for r in sel])
-            summary.append(dict(variant=v, scene=s, runs=len(sel), y_f_cm=round(y * 100, 2), y_f_sem_cm=round(ye * 100, 2),
-                                tilt_deg=round(tilt, 1), tilt_sem_deg=round(tilte, 1),
-                                creep_mm_s=round(creep * 1000, 3), at_rest=sum(bool(r["at_rest"]) for r in sel),
-                                floor=sum(bool(r.get("reached_floor")) for r in sel),
-                                wall=sum(bool(r.get("reached_wall")) for r in sel), clean=len(clean),
-                                beta_kg_s=sel[0]["scene"]["materials"]["steel"]["wall_damping_kg_s"],
-                                note=cal.get(v, {}).get("note", "calibrated")))
+            summary.append(
+                dict(
+                    variant=v,
+                    scene=s,
+                    runs=len(sel),
+                    y_f_cm=round(y * 100, 2),
+                    y_f_sem_cm=round(ye * 100, 2),
+                    tilt_deg=round(tilt, 1),
+                    tilt_sem_deg=round(tilte, 1),
+                    creep_mm_s=round(creep * 1000, 3),
+                    at_rest=sum(bool(r["at_rest"]) for r in sel),
+                    floor=sum(bool(r.get("reached_floor")) for r in sel),
+                    wall=sum(bool(r.get("reached_wall")) for r in sel),
+                    clean=len(clean),
+                    beta_kg_s=sel[0]["scene"]["materials"]["steel"]["wall_damping_kg_s"],
+                    note=cal.get(v, {}).get("note", "calibrated"),
+                )
+            )
     cols = list(summary[0]) if summary else []
     study.write_csv(out / "summary.csv", summary, cols)
-    md = ["| variant | beta kg/s | scene | runs | y_F cm (mean +- sem) | tilt deg | creep mm/s | at rest | floor | wall |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+    md = [
+        "| variant | beta kg/s | scene | runs | y_F cm (mean +- sem) | tilt deg | creep mm/s | at rest | floor | wall |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in summary:
-        md.append(f"| {r['variant']} | {r['beta_kg_s']:.3g} | {r['scene']} | {r['runs']} | {r['y_f_cm']:.2f} +- "
-                  f"{r['y_f_sem_cm']:.2f} | {r['tilt_deg']} | {r['creep_mm_s']} | {r['at_rest']} | {r['floor']} | {r['wall']} |")
+        md.append(
+            f"| {r['variant']} | {r['beta_kg_s']:.3g} | {r['scene']} | {r['runs']} | {r['y_f_cm']:.2f} +- "
+            f"{r['y_f_sem_cm']:.2f} | {r['tilt_deg']} | {r['creep_mm_s']} | {r['at_rest']} | {r['floor']} | {r['wall']} |"
+        )
     (out / "summary.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     plot(summary, out / "screen.png", a.quick)
@@ -284,8 +340,14 @@ def plot(summary, path: Path, quick: bool) -> None:
     for k, v in enumerate(variants):
         rs = {r["scene"]: r for r in summary if r["variant"] == v}
         x = np.arange(len(scenes)) + (k - (len(variants) - 1) / 2) * w
-        axes[0].bar(x, [rs[s]["y_f_cm"] if s in rs else np.nan for s in scenes], w,
-                    yerr=[2 * rs[s]["y_f_sem_cm"] if s in rs else 0 for s in scenes], label=v, capsize=2)
+        axes[0].bar(
+            x,
+            [rs[s]["y_f_cm"] if s in rs else np.nan for s in scenes],
+            w,
+            yerr=[2 * rs[s]["y_f_sem_cm"] if s in rs else 0 for s in scenes],
+            label=v,
+            capsize=2,
+        )
         axes[1].bar(x, [rs[s]["tilt_deg"] if s in rs else np.nan for s in scenes], w, label=v)
     for ax, lab in zip(axes, ("final depth y_F, cm (bars: 2 sem)", "final tilt, deg")):
         ax.set_xticks(np.arange(len(scenes)), scenes)
@@ -303,8 +365,11 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default=",".join(SCENES), help="comma-separated, of " + ", ".join(SCENES))
     ap.add_argument("--betas", help="calibrate: this beta grid (kg/s, comma-separated) for every variant")
     ap.add_argument("--seeds", type=int, help="bed seeds 0, 1, ... (default 6; --quick 2)")
-    ap.add_argument("--dt", type=float, help="pymunk time step, s (default 2.5e-4: screening numerics; "
-                    "1e-4 s checks a result at the accurate default)")
+    ap.add_argument(
+        "--dt",
+        type=float,
+        help="pymunk time step, s (default 2.5e-4: screening numerics; 1e-4 s checks a result at the accurate default)",
+    )
     a = ap.parse_args(argv)
     a.variants = [v for v in a.variants.split(",") if v]
     a.scenes = [s for s in a.scenes.split(",") if s]

@@ -31,8 +31,9 @@ def make_scene(label: str, seed: int, setting: str, quick: bool):
     from pymgran.model.scene import Bed, Cell, Drop, Intruder, Scene
 
     kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.06, seed=seed)) if quick else dict(bed=Bed(seed=seed))
-    return Scene(intruder=Intruder(**pairs.SCENES[label]), drop=Drop(h0_m=H0_M), pymunk=PymunkNumerics.parse(setting),
-                 **kw)
+    return Scene(
+        intruder=Intruder(**pairs.SCENES[label]), drop=Drop(h0_m=H0_M), pymunk=PymunkNumerics.parse(setting), **kw
+    )
 
 
 def run_one(task):
@@ -46,8 +47,9 @@ def main(argv=None) -> int:
     ap.add_argument("--b", default="2.5e-4/60", help="second setting (default: 2.5e-4/60)")
     ap.add_argument("--seeds", type=int, default=16, help="bed seeds FIRST..FIRST+N-1 (default: 16)")
     ap.add_argument("--first-seed", type=int, default=0)
-    ap.add_argument("--scenes", default="bead,rigid15,flexible15,jet15x1",
-                    help=f"comma-separated, of {', '.join(pairs.SCENES)}")
+    ap.add_argument(
+        "--scenes", default="bead,rigid15,flexible15,jet15x1", help=f"comma-separated, of {', '.join(pairs.SCENES)}"
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="renders/numerics_pair", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, an 8 x 6 cm bed")
@@ -68,7 +70,7 @@ def main(argv=None) -> int:
         except SceneError as exc:
             ap.error(f"--{name}: {exc}")
     seeds = [args.first_seed] if args.quick else list(range(args.first_seed, args.first_seed + args.seeds))
-    for seed in seeds:   # settle each bed once, before the workers share the cache
+    for seed in seeds:  # settle each bed once, before the workers share the cache
         get_bed(make_scene(scenes[0], seed, args.a, args.quick))
     t0 = time.perf_counter()
     tasks = [(label, seed, s, args.quick) for label in scenes for seed in seeds for s in (args.a, args.b)]

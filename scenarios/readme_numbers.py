@@ -42,34 +42,37 @@ def run_headline(extra: list[str]) -> tuple[str, dict, float, bool]:
         raise SystemExit(f"readme_numbers: pymgran run exited {proc.returncode}: {proc.stderr.strip()[-500:]}")
     summary = next(ln for ln in proc.stdout.splitlines() if ": final depth " in ln)
     wrote = next(ln for ln in proc.stdout.splitlines() if ln.startswith("wrote "))
-    result = Path(next(p for p in wrote[len("wrote "):].split(", ") if p.endswith("result.json")))
+    result = Path(next(p for p in wrote[len("wrote ") :].split(", ") if p.endswith("result.json")))
     poured = bool(set(cache_dir().glob("*")) - cached)
     return summary, json.loads(result.read_text()), wall_s, poured
 
 
-def block(summary: str, res: dict, command: str, wall_s: float, poured: bool, renders: bool, date: str,
-          cores: int | None) -> str:
+def block(
+    summary: str, res: dict, command: str, wall_s: float, poured: bool, renders: bool, date: str, cores: int | None
+) -> str:
     """The headline block's text (markers included) from a run's summary line and result.json."""
     tilt = "-" if res["final_tilt_deg"] is None else f"{res['final_tilt_deg']:.1f} deg ({res['turn_side']})"
     limited = [w for w, flag in (("floor", res["reached_floor"]), ("wall", res["reached_wall"])) if flag]
-    return "\n".join([
-        START,
-        f"`{command}` printed (measured {date} with pymgran {res['pymgran_version']} on a "
-        f"{cores or '?'}-core machine; `python scenarios/readme_numbers.py` regenerates this block):",
-        "",
-        "```",
-        summary,
-        "```",
-        "",
-        f"- final depth y_F **{res['final_depth_m'] * 100:.2f} cm**, deepest point "
-        f"{res['final_depth_max_m'] * 100:.2f} cm, tilt {tilt}",
-        f"- stopped at {res['stop_time_s'] * 1000:.0f} ms ({res['stop_reason']}; at rest: {res['at_rest']}; "
-        f"floor- or wall-limited: {', '.join(limited) or 'no'})",
-        f"- {res['steps']} steps of {res['dt_s']:g} s; bed {res['bed_particles']} grains, phi {res['phi']:.3f}",
-        f"- the run {res['wall_time_s']:.0f} s of wall; the whole command {wall_s:.0f} s "
-        f"({'the bed poured' if poured else 'the bed from the cache'}{', the renders' if renders else ''})",
-        END,
-    ])
+    return "\n".join(
+        [
+            START,
+            f"`{command}` printed (measured {date} with pymgran {res['pymgran_version']} on a "
+            f"{cores or '?'}-core machine; `python scenarios/readme_numbers.py` regenerates this block):",
+            "",
+            "```",
+            summary,
+            "```",
+            "",
+            f"- final depth y_F **{res['final_depth_m'] * 100:.2f} cm**, deepest point "
+            f"{res['final_depth_max_m'] * 100:.2f} cm, tilt {tilt}",
+            f"- stopped at {res['stop_time_s'] * 1000:.0f} ms ({res['stop_reason']}; at rest: {res['at_rest']}; "
+            f"floor- or wall-limited: {', '.join(limited) or 'no'})",
+            f"- {res['steps']} steps of {res['dt_s']:g} s; bed {res['bed_particles']} grains, phi {res['phi']:.3f}",
+            f"- the run {res['wall_time_s']:.0f} s of wall; the whole command {wall_s:.0f} s "
+            f"({'the bed poured' if poured else 'the bed from the cache'}{', the renders' if renders else ''})",
+            END,
+        ]
+    )
 
 
 def rewrite(text: str, new_block: str) -> str:
@@ -82,21 +85,23 @@ def rewrite(text: str, new_block: str) -> str:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--readme", default=str(ROOT / "README.md"),
-                   help="the README to rewrite (default: the repository's)")
+    p.add_argument(
+        "--readme", default=str(ROOT / "README.md"), help="the README to rewrite (default: the repository's)"
+    )
     p.add_argument("--out", help="run folder (default: the run's default folder, with its renders)")
     p.add_argument("--overwrite", action="store_true", help="replace a run already in the folder")
-    p.add_argument("--quick", action="store_true",
-                   help="smoke test: a rod of 5 on an 8 x 6 cm bed (not the headline)")
+    p.add_argument("--quick", action="store_true", help="smoke test: a rod of 5 on an 8 x 6 cm bed (not the headline)")
     args = p.parse_args(argv)
     readme = Path(args.readme)
     if args.quick and readme.resolve() == (ROOT / "README.md").resolve():
-        p.error("--quick writes a smoke test's numbers: give --readme another file, "
-                "not the repository's README")
+        p.error("--quick writes a smoke test's numbers: give --readme another file, not the repository's README")
     text = readme.read_text()
     rewrite(text, "")  # the block is there before minutes are spent on the run
-    extra = (QUICK if args.quick else []) + (["--out", args.out] if args.out else []) + \
-        (["--overwrite"] if args.overwrite else [])
+    extra = (
+        (QUICK if args.quick else [])
+        + (["--out", args.out] if args.out else [])
+        + (["--overwrite"] if args.overwrite else [])
+    )
     summary, res, wall_s, poured = run_headline(extra)
     command = " ".join(["pymgran run", *extra])
     today = datetime.date.today().isoformat()

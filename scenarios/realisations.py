@@ -34,8 +34,12 @@ def make_scene(label: str, seed: int, offset: float, width: float, depth: float,
     from pymgran.model.numerics import PymunkNumerics
     from pymgran.model.scene import Bed, Cell, Drop, Intruder, Scene
 
-    sc = Scene(intruder=Intruder(**pairs.SCENES[label], offset_m=offset), drop=Drop(h0_m=H0_M),
-               cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed))
+    sc = Scene(
+        intruder=Intruder(**pairs.SCENES[label], offset_m=offset),
+        drop=Drop(h0_m=H0_M),
+        cell=Cell(width_m=width),
+        bed=Bed(depth_m=depth, seed=seed),
+    )
     return sc if setting is None else sc.replace(pymunk=PymunkNumerics.parse(setting))
 
 
@@ -48,9 +52,12 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--width", type=float, default=1.0, help="cell and bed width, m (default: 1.0)")
     ap.add_argument("--depth", type=float, default=0.5, help="bed depth, m (default: 0.5)")
-    ap.add_argument("--offsets", default="-0.3,0,0.3",
-                    help="drop positions from the centre line, m, comma-separated; a leading minus needs "
-                         "the = form: --offsets=-0.3,0,0.3 (default)")
+    ap.add_argument(
+        "--offsets",
+        default="-0.3,0,0.3",
+        help="drop positions from the centre line, m, comma-separated; a leading minus needs "
+        "the = form: --offsets=-0.3,0,0.3 (default)",
+    )
     ap.add_argument("--seeds", type=int, default=4, help="bed seeds FIRST..FIRST+N-1 (default: 4)")
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--scenes", default="bead", help=f"comma-separated, of {', '.join(pairs.SCENES)}")
@@ -78,17 +85,18 @@ def main(argv=None) -> int:
         ap.error(f"--offsets needs at least 2 positions and --seeds at least 2 (got {len(offsets)} and {args.seeds})")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     try:
-        for label in scenes:   # every offset checked against the cell before anything runs
+        for label in scenes:  # every offset checked against the cell before anything runs
             for o in offsets:
                 make_scene(label, seeds[0], o, args.width, args.depth, args.numerics)
     except SceneError as exc:
         ap.error(str(exc))
     t0 = time.perf_counter()
-    for seed in seeds:   # pour each bed once, before the workers share the cache
+    for seed in seeds:  # pour each bed once, before the workers share the cache
         get_bed(make_scene(scenes[0], seed, offsets[0], args.width, args.depth, args.numerics))
     print(f"realisations: {len(seeds)} beds poured or read in {time.perf_counter() - t0:.0f} s", flush=True)
-    tasks = [(label, seed, o, args.width, args.depth, args.numerics) for label in scenes for seed in seeds
-             for o in offsets]
+    tasks = [
+        (label, seed, o, args.width, args.depth, args.numerics) for label in scenes for seed in seeds for o in offsets
+    ]
     rows = pairs.run_study("realisations", run_one, tasks, args.out, "offset_m", float, lambda t: t[:3], args.workers)
     rows = [r for r in rows if r["offset_m"] in offsets and r["scene"] in scenes and r["seed"] in seeds]
     pairs.report("realisations", realisations.summary(rows), args.out, t0)

@@ -19,6 +19,7 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
 
 from conftest import small_scene  # noqa: E402
+
 from pymgran.engines.pour import get_bed  # noqa: E402
 from pymgran.model.scene import Drop, ReferenceNumerics  # noqa: E402
 from pymgran.run.simulate import simulate  # noqa: E402
@@ -45,9 +46,12 @@ def main(argv=None) -> int:
                 y[adaptive] = r["final_depth_m"]
                 lo, hi = r["dt_range_s"]
                 d = f"{100 * (y[True] - y[False]):+.3f}" if adaptive else ""
-                print(f"{kind} {n} | {seed} | {adaptive} | {100 * y[adaptive]:.3f} | {r['steps']} | "
-                      f"{r['integrator_steps']} | {1e6 * lo:.3f}-{1e6 * hi:.3f} | {cpu:.1f} | {d}  "
-                      f"({r['stop_reason']} at {r['stop_time_s']:.3f} s)", flush=True)
+                print(
+                    f"{kind} {n} | {seed} | {adaptive} | {100 * y[adaptive]:.3f} | {r['steps']} | "
+                    f"{r['integrator_steps']} | {1e6 * lo:.3f}-{1e6 * hi:.3f} | {cpu:.1f} | {d}  "
+                    f"({r['stop_reason']} at {r['stop_time_s']:.3f} s)",
+                    flush=True,
+                )
     return 0
 
 

@@ -37,8 +37,14 @@ REFERENCE_T_MAX_S = "0.1"
 NUMPY_OFF = "X86_V3 X86_V4 AVX512_ICL AVX512_SPR"
 GLIBC_OFF = "glibc.cpu.hwcaps=-AVX,-AVX2,-FMA,-FMA4,-F16C,-BMI1,-BMI2,-AVX512F,-AVX512DQ,-AVX512VL"
 #: the variables a setting may set; each run starts from the caller's environment without them
-CPU_VARIABLES = ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NPY_DISABLE_CPU_FEATURES", "GLIBC_TUNABLES",
-                 "OPENBLAS_CORETYPE", "PYTHONHASHSEED")
+CPU_VARIABLES = (
+    "NUMBA_CPU_NAME",
+    "NUMBA_CPU_FEATURES",
+    "NPY_DISABLE_CPU_FEATURES",
+    "GLIBC_TUNABLES",
+    "OPENBLAS_CORETYPE",
+    "PYTHONHASHSEED",
+)
 SETTINGS = {
     "default": {},
     "default again": {},
@@ -47,8 +53,13 @@ SETTINGS = {
     "numpy X86_V2": {"NPY_DISABLE_CPU_FEATURES": NUMPY_OFF},
     "glibc no AVX/FMA": {"GLIBC_TUNABLES": GLIBC_OFF},
     "OpenBLAS Prescott": {"OPENBLAS_CORETYPE": "Prescott"},
-    "all": {"NUMBA_CPU_NAME": "generic", "NPY_DISABLE_CPU_FEATURES": NUMPY_OFF, "GLIBC_TUNABLES": GLIBC_OFF,
-            "OPENBLAS_CORETYPE": "Prescott", "PYTHONHASHSEED": "1"},
+    "all": {
+        "NUMBA_CPU_NAME": "generic",
+        "NPY_DISABLE_CPU_FEATURES": NUMPY_OFF,
+        "GLIBC_TUNABLES": GLIBC_OFF,
+        "OPENBLAS_CORETYPE": "Prescott",
+        "PYTHONHASHSEED": "1",
+    },
 }
 ENGINES = ("pymunk", "reference")
 

@@ -34,11 +34,26 @@ os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 from pymgran.study import paired as pairs  # noqa: E402
 
 H0_M = 0.15
-COLUMNS = ("scene", "seed", "engine", "dt_s", "window_s", "displacement_m", "t_end_s", "stop_s", "y_stop_m",
-           "y_end_m", "tilt_stop_deg", "tilt_end_deg", "later_displacement_m", "limited", "cpu_time_s")
+COLUMNS = (
+    "scene",
+    "seed",
+    "engine",
+    "dt_s",
+    "window_s",
+    "displacement_m",
+    "t_end_s",
+    "stop_s",
+    "y_stop_m",
+    "y_end_m",
+    "tilt_stop_deg",
+    "tilt_end_deg",
+    "later_displacement_m",
+    "limited",
+    "cpu_time_s",
+)
 
 
-BEDS = {"default": None, "small": (0.08, 0.08), "quick": (0.08, 0.06)}   # (width, depth) m; None: the Scene's
+BEDS = {"default": None, "small": (0.08, 0.08), "quick": (0.08, 0.06)}  # (width, depth) m; None: the Scene's
 
 
 def make_scene(label: str, seed: int, engine: str, dt: float | None, t_max: float, bed: str):
@@ -46,11 +61,22 @@ def make_scene(label: str, seed: int, engine: str, dt: float | None, t_max: floa
     from pymgran.model.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
 
     size = BEDS[bed]
-    kw = dict(bed=Bed(seed=seed)) if size is None else dict(cell=Cell(width_m=size[0]), bed=Bed(depth_m=size[1], seed=seed))
+    kw = (
+        dict(bed=Bed(seed=seed))
+        if size is None
+        else dict(cell=Cell(width_m=size[0]), bed=Bed(depth_m=size[1], seed=seed))
+    )
     if dt is not None:
-        kw.update(pymunk=PymunkNumerics(dt_s=dt)) if engine == "pymunk" else kw.update(reference=ReferenceNumerics(dt_s=dt))
-    return Scene(intruder=Intruder(**pairs.SCENES[label]), drop=Drop(h0_m=H0_M), engine=engine,
-                 run=RunControl(t_max_s=t_max, stop_at_rest=False), **kw)
+        kw.update(pymunk=PymunkNumerics(dt_s=dt)) if engine == "pymunk" else kw.update(
+            reference=ReferenceNumerics(dt_s=dt)
+        )
+    return Scene(
+        intruder=Intruder(**pairs.SCENES[label]),
+        drop=Drop(h0_m=H0_M),
+        engine=engine,
+        run=RunControl(t_max_s=t_max, stop_at_rest=False),
+        **kw,
+    )
 
 
 def later_check(kind: str, t, pos, radius: float, surface_y: float, window_s: float, displacement_m: float) -> dict:
@@ -67,8 +93,13 @@ def later_check(kind: str, t, pos, radius: float, surface_y: float, window_s: fl
         return dict(row, stop_s=math.nan, y_stop_m=math.nan, tilt_stop_deg=math.nan, later_displacement_m=math.nan)
     at = final_numbers(kind, pos[i], radius, surface_y)
     later = float(np.max(np.linalg.norm(pos[i:] - pos[i], axis=-1)))
-    return dict(row, stop_s=float(t[i]), y_stop_m=at["final_depth_m"], tilt_stop_deg=at["final_tilt_deg"],
-                later_displacement_m=later)
+    return dict(
+        row,
+        stop_s=float(t[i]),
+        y_stop_m=at["final_depth_m"],
+        tilt_stop_deg=at["final_tilt_deg"],
+        later_displacement_m=later,
+    )
 
 
 def run_one(task) -> dict:
@@ -86,13 +117,26 @@ def run_one(task) -> dict:
     res = simulate(scene, None, bed=bed, observers=[rec], progress=False)
     cpu = time.process_time() - c
     radius = float(scene.intruder_material.radius_m)
-    os.makedirs(os.path.join(out, "tracks"), exist_ok=True)   # to test another window without running again
-    np.savez_compressed(os.path.join(out, "tracks", f"{label}_seed{seed}.npz"), t=rec.t, pos=rec.pos,
-                        radius=radius, surface_y=bed.surface_y)
+    os.makedirs(os.path.join(out, "tracks"), exist_ok=True)  # to test another window without running again
+    np.savez_compressed(
+        os.path.join(out, "tracks", f"{label}_seed{seed}.npz"),
+        t=rec.t,
+        pos=rec.pos,
+        radius=radius,
+        surface_y=bed.surface_y,
+    )
     row = later_check(scene.intruder.kind, rec.t, rec.pos, radius, bed.surface_y, window_s, displacement_m)
-    return dict(scene=label, seed=seed, engine=engine, dt_s=res["dt_s"], window_s=window_s,
-                displacement_m=displacement_m, limited=int(res["reached_floor"] or res["reached_wall"]),
-                cpu_time_s=cpu, **row)
+    return dict(
+        scene=label,
+        seed=seed,
+        engine=engine,
+        dt_s=res["dt_s"],
+        window_s=window_s,
+        displacement_m=displacement_m,
+        limited=int(res["reached_floor"] or res["reached_wall"]),
+        cpu_time_s=cpu,
+        **row,
+    )
 
 
 def mean_sem(x, scale: float) -> str:
@@ -106,11 +150,13 @@ def mean_sem(x, scale: float) -> str:
 def summary(rows) -> list[str]:
     import numpy as np
 
-    lines = ["scene        runs  never  limited  stop (s) mean  later disp. max (um)  |dy_F| mean / max (um)"
-             "  |dtilt| max (deg)  y_F at stop (cm)  y_F(end) - y_F(stop), mean (um)"]
+    lines = [
+        "scene        runs  never  limited  stop (s) mean  later disp. max (um)  |dy_F| mean / max (um)"
+        "  |dtilt| max (deg)  y_F at stop (cm)  y_F(end) - y_F(stop), mean (um)"
+    ]
     for label in dict.fromkeys(r["scene"] for r in rows):
         mine = [r for r in rows if r["scene"] == label]
-        ok = [r for r in mine if math.isfinite(r["stop_s"])]   # a wall-limited run's stop is a stop all the same
+        ok = [r for r in mine if math.isfinite(r["stop_s"])]  # a wall-limited run's stop is a stop all the same
         never = sum(not math.isfinite(r["stop_s"]) for r in mine)
         lim = sum(bool(r["limited"]) for r in mine)
         if not ok:
@@ -120,12 +166,17 @@ def summary(rows) -> list[str]:
         dy = np.abs(shift) * 1e6
         y_stop = np.array([r["y_stop_m"] for r in ok])
         later = max(r["later_displacement_m"] for r in ok) * 1e6
-        tilt = [abs(r["tilt_end_deg"] - r["tilt_stop_deg"]) for r in ok if r["tilt_end_deg"] not in (None, "")
-                and math.isfinite(r["tilt_end_deg"])]
-        lines.append(f"{label:11s} {len(mine):5d} {never:6d} {lim:8d}  {np.mean([r['stop_s'] for r in ok]):13.3f}"
-                     f"  {later:20.2f}  {dy.mean():10.2f} / {dy.max():8.2f}"
-                     f"  {max(tilt) if tilt else math.nan:17.3f}  {mean_sem(y_stop, 100)}"
-                     f"  {np.mean(shift) * 1e6:+9.2f}")
+        tilt = [
+            abs(r["tilt_end_deg"] - r["tilt_stop_deg"])
+            for r in ok
+            if r["tilt_end_deg"] not in (None, "") and math.isfinite(r["tilt_end_deg"])
+        ]
+        lines.append(
+            f"{label:11s} {len(mine):5d} {never:6d} {lim:8d}  {np.mean([r['stop_s'] for r in ok]):13.3f}"
+            f"  {later:20.2f}  {dy.mean():10.2f} / {dy.max():8.2f}"
+            f"  {max(tilt) if tilt else math.nan:17.3f}  {mean_sem(y_stop, 100)}"
+            f"  {np.mean(shift) * 1e6:+9.2f}"
+        )
     return lines
 
 
@@ -134,8 +185,15 @@ def read(path) -> list[dict]:
         return math.nan if v in ("", "None", "nan") else float(v)
 
     with open(path, newline="") as f:
-        return [dict(r, seed=int(r["seed"]), limited=int(r["limited"]),
-                     **{k: num(r[k]) for k in COLUMNS[3:] if k != "limited"}) for r in csv.DictReader(f)]
+        return [
+            dict(
+                r,
+                seed=int(r["seed"]),
+                limited=int(r["limited"]),
+                **{k: num(r[k]) for k in COLUMNS[3:] if k != "limited"},
+            )
+            for r in csv.DictReader(f)
+        ]
 
 
 def main(argv=None) -> int:
@@ -147,8 +205,12 @@ def main(argv=None) -> int:
     ap.add_argument("--t-max", type=float, default=0.5, help="simulated time after the impact, s")
     ap.add_argument("--window", type=float, default=0.05, help="rest window under test, s")
     ap.add_argument("--displacement", type=float, default=5e-6, help="rest displacement under test, m")
-    ap.add_argument("--bed", choices=("default", "small"), default="default",
-                    help="default: the Scene's 0.25 x 0.25 m bed; small: the cross-check's 8 x 8 cm bed")
+    ap.add_argument(
+        "--bed",
+        choices=("default", "small"),
+        default="default",
+        help="default: the Scene's 0.25 x 0.25 m bed; small: the cross-check's 8 x 8 cm bed",
+    )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="renders/rest_check", help="output folder")
     ap.add_argument("--quick", action="store_true", help="smoke test: seed 0, the bead, 8 x 6 cm bed")
@@ -168,9 +230,13 @@ def main(argv=None) -> int:
     done = read(path) if os.path.exists(path) else []
     have = {(r["scene"], r["seed"]) for r in done}
     bed = "quick" if args.quick else args.bed
-    tasks = [(label, seed, args.engine, args.dt, args.t_max, args.window, args.displacement, bed, args.out)
-             for label in scenes for seed in seeds if (label, seed) not in have]
-    for seed in dict.fromkeys(t[1] for t in tasks):   # settle each bed once, before the workers share the cache
+    tasks = [
+        (label, seed, args.engine, args.dt, args.t_max, args.window, args.displacement, bed, args.out)
+        for label in scenes
+        for seed in seeds
+        if (label, seed) not in have
+    ]
+    for seed in dict.fromkeys(t[1] for t in tasks):  # settle each bed once, before the workers share the cache
         get_bed(make_scene(scenes[0], seed, args.engine, args.dt, args.t_max, bed))
     t0 = time.perf_counter()
     with open(path, "a", newline="") as f:
@@ -179,8 +245,11 @@ def main(argv=None) -> int:
             writer.writeheader()
 
         def each(i, row):
-            print(f"{row['scene']} seed {row['seed']}: stop {row['stop_s']:.3f} s, later "
-                  f"{row['later_displacement_m'] * 1e6:.2f} um, {row['cpu_time_s']:.0f} s", flush=True)
+            print(
+                f"{row['scene']} seed {row['seed']}: stop {row['stop_s']:.3f} s, later "
+                f"{row['later_displacement_m'] * 1e6:.2f} um, {row['cpu_time_s']:.0f} s",
+                flush=True,
+            )
             writer.writerow(row)
             f.flush()
 

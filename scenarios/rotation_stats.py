@@ -30,33 +30,56 @@ from __future__ import annotations
 
 import matplotlib.pyplot as plt
 import numpy as np
-from scipy.stats import binomtest
-
 import study
+from scipy.stats import binomtest
 
 NS = (5, 10, 15)
 QUICK_NS = (3, 5)
 COUNT_COLUMNS = ("kind", "n", "runs", "left", "right", "none", "p_value")
-RUN_COLUMNS = ("kind", "n", "seed", "turn_side", "final_tilt_deg", "final_depth_m", "reached_floor",
-               "final_buckling_m", "max_buckling_m")
+RUN_COLUMNS = (
+    "kind",
+    "n",
+    "seed",
+    "turn_side",
+    "final_tilt_deg",
+    "final_depth_m",
+    "reached_floor",
+    "final_buckling_m",
+    "max_buckling_m",
+)
 
 
 def counts(kind, n, runs) -> dict:
     sides = [r["turn_side"] for r in runs]
     left, right = sides.count("left"), sides.count("right")
     p = binomtest(right, left + right, 0.5, alternative="two-sided").pvalue if left + right else None
-    return {"kind": kind, "n": n, "runs": len(runs), "left": left, "right": right,
-            "none": len(runs) - left - right, "p_value": p}
+    return {
+        "kind": kind,
+        "n": n,
+        "runs": len(runs),
+        "left": left,
+        "right": right,
+        "none": len(runs) - left - right,
+        "p_value": p,
+    }
 
 
 def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 10, 2)
     a, out, ns, n_seeds, cell, dt, t0 = study.start(ap, argv, __file__)
-    cases = [{"intruder.kind": list(study.KINDS), "intruder.n": n, "drop.h0_m": a.h0,
-              "bed.seed": study.seeds(n_seeds, start=i * n_seeds)} for i, n in enumerate(ns)]
-    rows, runs, failed = study.run_sweep(out, "rotation_stats", a.quick, None, a.workers, cases=cases,
-                                         dt_s=dt, cell=cell, scheduler=a.scheduler)
+    cases = [
+        {
+            "intruder.kind": list(study.KINDS),
+            "intruder.n": n,
+            "drop.h0_m": a.h0,
+            "bed.seed": study.seeds(n_seeds, start=i * n_seeds),
+        }
+        for i, n in enumerate(ns)
+    ]
+    rows, runs, failed = study.run_sweep(
+        out, "rotation_stats", a.quick, None, a.workers, cases=cases, dt_s=dt, cell=cell, scheduler=a.scheduler
+    )
     rows.sort(key=lambda r: (study.KINDS.index(r["intruder"]), int(r["n"]), int(r["seed"])))
 
     count_rows, run_rows = [], []
@@ -71,9 +94,15 @@ def main(argv=None) -> int:
         for r in mine:
             n = int(r["n"])
             tr = study.read_track(runs / r["scene_hash"])
-            run = {"kind": kind, "n": n, "seed": int(r["seed"]), "turn_side": r["turn_side"],
-                   "final_tilt_deg": r["final_tilt_deg"], "final_depth_m": r["final_depth_m"],
-                   "reached_floor": r["reached_floor"]}
+            run = {
+                "kind": kind,
+                "n": n,
+                "seed": int(r["seed"]),
+                "turn_side": r["turn_side"],
+                "final_tilt_deg": r["final_tilt_deg"],
+                "final_depth_m": r["final_depth_m"],
+                "reached_floor": r["reached_floor"],
+            }
             if "buckling_m" in tr:
                 b = tr["buckling_m"]
                 run.update(final_buckling_m=b[-1], max_buckling_m=np.abs(b).max())
@@ -83,22 +112,29 @@ def main(argv=None) -> int:
             run_rows.append(run)
             ax.plot(1e3 * tr["t_s"], tr["tilt_deg"], color=colours[n], lw=0.8, alpha=0.7)
         p = "-" if pooled["p_value"] is None else f"{pooled['p_value']:.2g}"
-        ax.set_title(f"{kind}: {pooled['left']} left, {pooled['right']} right of {pooled['runs']} (p = {p})",
-                     fontsize=9)
+        ax.set_title(
+            f"{kind}: {pooled['left']} left, {pooled['right']} right of {pooled['runs']} (p = {p})", fontsize=9
+        )
         ax.set(xlabel="t (ms)", ylabel="tilt (deg, + = tip right of tail)")
         ax.axhline(0, color="0.6", lw=0.6)
     axes[2].set(xlabel="t (ms)", ylabel="tail's distance from the tip-centre line (cm)")
     axes[2].set_title("flexible rods: buckling", fontsize=9)
     handles = [plt.Line2D([], [], color=colours[n], label=f"N = {n}") for n in ns]
     axes[0].legend(handles=handles, fontsize=8)
-    png = study.save_figure(fig, out / "rotation_stats.png", dpi=150, quick=a.quick,
-                            title=f"H0 = {a.h0 * 100:g} cm, {n_seeds} bed(s) per N")
+    png = study.save_figure(
+        fig, out / "rotation_stats.png", dpi=150, quick=a.quick, title=f"H0 = {a.h0 * 100:g} cm, {n_seeds} bed(s) per N"
+    )
     for c in count_rows:
         p = "-" if c["p_value"] is None else f"{c['p_value']:.3g}"
-        print(f"{c['kind']:8s} N = {c['n']!s:3s}: {c['left']} left, {c['right']} right, {c['none']} none "
-              f"of {c['runs']}; binomial p = {p}")
-    paths = [study.write_csv(out / "rotation_counts.csv", count_rows, COUNT_COLUMNS),
-             study.write_csv(out / "rotation_runs.csv", run_rows, RUN_COLUMNS), png]
+        print(
+            f"{c['kind']:8s} N = {c['n']!s:3s}: {c['left']} left, {c['right']} right, {c['none']} none "
+            f"of {c['runs']}; binomial p = {p}"
+        )
+    paths = [
+        study.write_csv(out / "rotation_counts.csv", count_rows, COUNT_COLUMNS),
+        study.write_csv(out / "rotation_runs.csv", run_rows, RUN_COLUMNS),
+        png,
+    ]
     study.done(__file__, t0, paths)
     return 1 if failed else 0
 

@@ -54,12 +54,21 @@ import numpy as np
 os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
 
 from pymgran.model.errors import PymgranError, StabilityError  # noqa: E402
-from pymgran.run.observers.base import Observer  # noqa: E402
-from pymgran.run.observers.guard import (DRIFT_LIMIT, OVERLAP_LIMIT, StabilityGuard, chain_drift, first_nonfinite,  # noqa: E402
-                                     first_outside, pair_overlap, self_overlap, wall_overlap)
 from pymgran.physics import energy  # noqa: E402
-from pymgran.study.executor import run_tasks  # noqa: E402
+from pymgran.run.observers.base import Observer  # noqa: E402
+from pymgran.run.observers.guard import (  # noqa: E402
+    DRIFT_LIMIT,
+    OVERLAP_LIMIT,
+    StabilityGuard,
+    chain_drift,
+    first_nonfinite,
+    first_outside,
+    pair_overlap,
+    self_overlap,
+    wall_overlap,
+)
 from pymgran.run.tables import cell, csv_line  # noqa: E402
+from pymgran.study.executor import run_tasks  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RENDERS = ROOT / "renders"
@@ -85,10 +94,32 @@ T_MAX_S = 0.3
 WIDTH_M, DEPTH_M, HEIGHT_M = 0.10, 0.08, 2.5
 SEED = 0
 
-COLUMNS = ["engine", "intruder", "h0_m", "impact_speed_m_s", "dt_s", "iterations", "default_dt_s", "status",
-           "failures", "first_failure", "first_failure_t_s", "first_failure_what", "guard_caught",
-           "guard_t_s", "guard_what", "max_overlap", "max_energy_rise_over_tol", "max_joint_drift",
-           "final_depth_m", "sim_time_s", "steps", "wall_time_s", "sample_hz", "bed_particles"]
+COLUMNS = [
+    "engine",
+    "intruder",
+    "h0_m",
+    "impact_speed_m_s",
+    "dt_s",
+    "iterations",
+    "default_dt_s",
+    "status",
+    "failures",
+    "first_failure",
+    "first_failure_t_s",
+    "first_failure_what",
+    "guard_caught",
+    "guard_t_s",
+    "guard_what",
+    "max_overlap",
+    "max_energy_rise_over_tol",
+    "max_joint_drift",
+    "final_depth_m",
+    "sim_time_s",
+    "steps",
+    "wall_time_s",
+    "sample_hz",
+    "bed_particles",
+]
 
 
 def map_scene(engine: str, intruder: str, h0: float, dt: float, iterations, sample_hz: float = 1000.0):
@@ -99,9 +130,15 @@ def map_scene(engine: str, intruder: str, h0: float, dt: float, iterations, samp
         kw["pymunk"] = PymunkNumerics(dt_s=dt, iterations=iterations)
     else:
         kw["reference"] = ReferenceNumerics(dt_s=dt)
-    return Scene(cell=Cell(width_m=WIDTH_M, height_m=HEIGHT_M), bed=Bed(depth_m=DEPTH_M, seed=SEED),
-                 intruder=Intruder(**INTRUDERS[intruder]), drop=Drop(h0_m=h0),
-                 run=RunControl(t_max_s=T_MAX_S, sample_hz=sample_hz, stop_at_rest=False), engine=engine, **kw)
+    return Scene(
+        cell=Cell(width_m=WIDTH_M, height_m=HEIGHT_M),
+        bed=Bed(depth_m=DEPTH_M, seed=SEED),
+        intruder=Intruder(**INTRUDERS[intruder]),
+        drop=Drop(h0_m=h0),
+        run=RunControl(t_max_s=T_MAX_S, sample_hz=sample_hz, stop_at_rest=False),
+        engine=engine,
+        **kw,
+    )
 
 
 def crossing(b0, b1, rb, g0, g1, rg, limit=OVERLAP_LIMIT):
@@ -148,7 +185,7 @@ class Probe(Observer):
         self.lo = np.array([-d, -d])
         self.hi = np.array([scene.cell.width_m + d, scene.cell.height_m + d])
         self.walls = (0.0, scene.cell.width_m, 0.0)
-        self.found = {}      # kind -> (t, what)
+        self.found = {}  # kind -> (t, what)
         self.guard_hit = None
         self.max_overlap = 0.0
         self.max_rise_ratio = -math.inf
@@ -156,7 +193,7 @@ class Probe(Observer):
         self.prev = None
         self.e0 = self.tol = None
         self.samples = 0
-        self.stop_at = None   # after nan / escape: a few more samples, so the guard may see it too
+        self.stop_at = None  # after nan / escape: a few more samples, so the guard may see it too
 
     def start(self, engine, scene, layout):
         self.guard.start(engine, scene, layout)
@@ -224,8 +261,9 @@ class Probe(Observer):
         e = energy.mechanical(state, self.mb, self.mg, self.scene.drop.gravity_m_s2)
         if self.e0 is None:
             self.e0 = e["total"]
-            self.tol = energy.default_tolerance(e["intruder_kinetic"], self.mb.sum() + self.mg.sum(),
-                                                self.scene.drop.gravity_m_s2)
+            self.tol = energy.default_tolerance(
+                e["intruder_kinetic"], self.mb.sum() + self.mg.sum(), self.scene.drop.gravity_m_s2
+            )
         else:
             ratio = (e["total"] - self.e0) / self.tol
             self.max_rise_ratio = max(self.max_rise_ratio, ratio)
@@ -257,16 +295,25 @@ def run_one(params: dict) -> dict:
     r = float(layout.radius[0])
     sample_hz = min(max(1000.0, 2.0 * max(v, 0.5) / r), 1.0 / dt)
     scene = map_scene(engine_name, intruder, h0, dt, iters, sample_hz=sample_hz)
-    row = dict(engine=engine_name, intruder=intruder, h0_m=h0, impact_speed_m_s=round(v, 4), dt_s=dt,
-               iterations="" if iters is None else iters, sample_hz=round(sample_hz, 1), bed_particles=len(bed))
+    row = dict(
+        engine=engine_name,
+        intruder=intruder,
+        h0_m=h0,
+        impact_speed_m_s=round(v, 4),
+        dt_s=dt,
+        iterations="" if iters is None else iters,
+        sample_hz=round(sample_hz, 1),
+        bed_particles=len(bed),
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         engine, _ = build_run(scene, bed, layout=layout)  # the map runs its probe alone, not the run's observers
     from pymgran.model.scene import PymunkNumerics
 
     # the default a run of this scene would use (pymunk's depends on the impact speed)
-    row["default_dt_s"] = (PymunkNumerics().resolved_dt(r, v) if engine_name == "pymunk"
-                           else getattr(engine, "default_dt", ""))
+    row["default_dt_s"] = (
+        PymunkNumerics().resolved_dt(r, v) if engine_name == "pymunk" else getattr(engine, "default_dt", "")
+    )
     probe = Probe(scene, bed)
     t0 = time.perf_counter()
     err = None
@@ -323,14 +370,20 @@ def engine_works(name: str) -> str | None:
     return None
 
 
-def run_map(engine: str, workers: int = 2, quick: bool = False, out_dir: Path = RENDERS,
-            intruders=tuple(INTRUDERS)) -> Path:
+def run_map(
+    engine: str, workers: int = 2, quick: bool = False, out_dir: Path = RENDERS, intruders=tuple(INTRUDERS)
+) -> Path:
     """Run the map; with a subset of intruders, the other intruders' rows of an
     existing CSV are kept and only the named ones are run again."""
     grid = (QUICK if quick else GRID)[engine]
     h0s = QUICK_H0S if quick else H0S
-    jobs = [dict(engine=engine, intruder=i, h0_m=h, dt_s=dt, iterations=it)
-            for it in grid["iterations"] for i in intruders for h in h0s for dt in grid["dt"]]
+    jobs = [
+        dict(engine=engine, intruder=i, h0_m=h, dt_s=dt, iterations=it)
+        for it in grid["iterations"]
+        for i in intruders
+        for h in h0s
+        for dt in grid["dt"]
+    ]
     jobs.sort(key=lambda j: j["dt_s"])  # the slow, small-dt runs first, so the pool stays busy
     from pymgran.engines.pour import get_bed
 
@@ -349,14 +402,22 @@ def run_map(engine: str, workers: int = 2, quick: bool = False, out_dir: Path = 
         try:
             for k, (i, row, exc) in enumerate(results, 1):
                 if exc is not None:
-                    row = {**jobs[i], "status": "nan", "failures": "nan", "first_failure": "nan",
-                           "first_failure_what": f"worker error {type(exc).__name__}: {exc}"[:200]}
+                    row = {
+                        **jobs[i],
+                        "status": "nan",
+                        "failures": "nan",
+                        "first_failure": "nan",
+                        "first_failure_what": f"worker error {type(exc).__name__}: {exc}"[:200],
+                    }
                 rows.append(row)
                 f.write(csv_line([cell(row.get(c)) for c in COLUMNS]))
                 f.flush()
-                print(f"[{k}/{len(jobs)} {time.perf_counter() - t0:6.0f} s] {engine} {row['intruder']:>10} "
-                      f"H0={row['h0_m']:<4} dt={row['dt_s']:.2g} it={row.get('iterations', '')}: {row['status']}"
-                      f" ({row.get('failures', '')}) {row.get('wall_time_s', '')} s", flush=True)
+                print(
+                    f"[{k}/{len(jobs)} {time.perf_counter() - t0:6.0f} s] {engine} {row['intruder']:>10} "
+                    f"H0={row['h0_m']:<4} dt={row['dt_s']:.2g} it={row.get('iterations', '')}: {row['status']}"
+                    f" ({row.get('failures', '')}) {row.get('wall_time_s', '')} s",
+                    flush=True,
+                )
         finally:
             results.close()
     os.replace(tmp, path)
@@ -379,12 +440,14 @@ def largest_stable_dt(rows, h0: float, iterations=None, intruders=None, ignore=(
     the grid is too (a stable island above a failure does not count). ignore: failure
     kinds not counted (e.g. "drift")."""
     intruders = intruders or list(INTRUDERS)
-    sel = [r for r in rows if abs(r["h0_m"] - h0) < 1e-9 and r["iterations"] == iterations
-           and r["intruder"] in intruders]
+    sel = [
+        r for r in rows if abs(r["h0_m"] - h0) < 1e-9 and r["iterations"] == iterations and r["intruder"] in intruders
+    ]
     dts = sorted({r["dt_s"] for r in sel})
     best = None
     for dt in dts:
         here = [r for r in sel if r["dt_s"] == dt]
+
         def ok(r):
             return all(k in ignore for k in (r.get("failures") or "").split("+") if k)
 
@@ -405,20 +468,33 @@ def summary(engine: str, rows: list[dict]) -> list[str]:
             best = largest_stable_dt(rows, h0, it)
             nodrift = largest_stable_dt(rows, h0, it, ignore=("drift",))
             per = {i: largest_stable_dt(rows, h0, it, [i]) for i in INTRUDERS}
-            defaults = sorted({float(r["default_dt_s"]) for r in rows if r.get("default_dt_s") and
-                               abs(r["h0_m"] - h0) < 1e-9 and r["iterations"] == it})
+            defaults = sorted(
+                {
+                    float(r["default_dt_s"])
+                    for r in rows
+                    if r.get("default_dt_s") and abs(r["h0_m"] - h0) < 1e-9 and r["iterations"] == it
+                }
+            )
             dflt = max(defaults) if defaults else None
             margin = "" if (best is None or dflt is None) else f"; default {dflt:.3g} s, margin x{best / dflt:.3g}"
-            nd = "none" if nodrift is None else f"{nodrift:.3g} s" + ("" if dflt is None else f" (x{nodrift / dflt:.3g} the default)")
+            nd = (
+                "none"
+                if nodrift is None
+                else f"{nodrift:.3g} s" + ("" if dflt is None else f" (x{nodrift / dflt:.3g} the default)")
+            )
             pers = ", ".join(f"{k} {'-' if v is None else f'{v:.3g}'}" for k, v in per.items())
-            lines.append(f"- {engine}{tag}, H0 = {h0:g} m: largest stable dt (all intruders) "
-                         f"{'none in the grid' if best is None else f'{best:.3g} s'}{margin}; not counting joint "
-                         f"drift: {nd} (per intruder: {pers})")
+            lines.append(
+                f"- {engine}{tag}, H0 = {h0:g} m: largest stable dt (all intruders) "
+                f"{'none in the grid' if best is None else f'{best:.3g} s'}{margin}; not counting joint "
+                f"drift: {nd} (per intruder: {pers})"
+            )
     caught = [r for r in rows if r["status"] != "stable"]
     n_caught = sum(1 for r in caught if str(r.get("guard_caught")).lower() == "true")
     false = sum(1 for r in rows if r["status"] == "stable" and str(r.get("guard_caught")).lower() == "true")
-    lines.append(f"- {engine}: the run guard caught {n_caught} of {len(caught)} failed runs; "
-                 f"it stopped {false} of {len(rows) - len(caught)} stable runs")
+    lines.append(
+        f"- {engine}: the run guard caught {n_caught} of {len(caught)} failed runs; "
+        f"it stopped {false} of {len(rows) - len(caught)} stable runs"
+    )
     return lines
 
 
@@ -435,8 +511,14 @@ def plot(engine: str, rows: list[dict], path: Path) -> Path:
     iters = sorted({r["iterations"] for r in rows}, key=lambda x: -1 if x is None else x)
     dts = sorted({r["dt_s"] for r in rows})
     h0s = sorted({r["h0_m"] for r in rows})
-    fig, axes = plt.subplots(len(iters), len(INTRUDERS), figsize=(3.3 * len(INTRUDERS), 2.9 * len(iters) + 0.8),
-                             squeeze=False, sharex=True, sharey=True)
+    fig, axes = plt.subplots(
+        len(iters),
+        len(INTRUDERS),
+        figsize=(3.3 * len(INTRUDERS), 2.9 * len(iters) + 0.8),
+        squeeze=False,
+        sharex=True,
+        sharey=True,
+    )
     for a, it in enumerate(iters):
         for b, intr in enumerate(INTRUDERS):
             ax = axes[a, b]
@@ -447,11 +529,21 @@ def plot(engine: str, rows: list[dict], path: Path) -> Path:
             ax.imshow(np.ma.masked_invalid(img), origin="lower", cmap=cmap, norm=norm, aspect="auto")
             for r in rows:  # the guard's verdict: x where it stopped the run
                 if r["intruder"] == intr and r["iterations"] == it and str(r.get("guard_caught")).lower() == "true":
-                    ax.text(dts.index(r["dt_s"]), h0s.index(r["h0_m"]), "x", ha="center", va="center",
-                            color="white", fontsize=8)
+                    ax.text(
+                        dts.index(r["dt_s"]),
+                        h0s.index(r["h0_m"]),
+                        "x",
+                        ha="center",
+                        va="center",
+                        color="white",
+                        fontsize=8,
+                    )
             # the default dt (pymunk: one value; reference: per scene, nearly constant)
-            dflt = [float(r["default_dt_s"]) for r in rows if r["intruder"] == intr and r["iterations"] == it
-                    and r.get("default_dt_s")]
+            dflt = [
+                float(r["default_dt_s"])
+                for r in rows
+                if r["intruder"] == intr and r["iterations"] == it and r.get("default_dt_s")
+            ]
             if dflt:
                 xd = np.interp(np.log(np.median(dflt)), np.log(dts), np.arange(len(dts)))
                 ax.axvline(xd, color="k", ls="--", lw=1)
@@ -468,8 +560,11 @@ def plot(engine: str, rows: list[dict], path: Path) -> Path:
                 ax.set_xlabel("dt (s)")
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in colours]
     fig.legend(handles, KINDS, loc="lower center", ncol=len(KINDS), fontsize=8, frameon=False)
-    fig.suptitle(f"{engine}: stability over dt x H0 (worst failure per run; x = the run guard stopped it; "
-                 f"dashed: default dt; dotted: H0 = 0.15 m)", fontsize=9)
+    fig.suptitle(
+        f"{engine}: stability over dt x H0 (worst failure per run; x = the run guard stopped it; "
+        f"dashed: default dt; dotted: H0 = 0.15 m)",
+        fontsize=9,
+    )
     fig.tight_layout(rect=(0, 0.05, 1, 0.96))
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -477,9 +572,13 @@ def plot(engine: str, rows: list[dict], path: Path) -> Path:
 
 
 def write_summary(out_dir: Path = RENDERS) -> Path:
-    lines = ["# Stability map summary", "",
-             f"Written by scenarios/stability_map.py: {T_MAX_S} s runs on a {WIDTH_M} x {DEPTH_M} m bed; "
-             "a dt is stable at an H0 when all four intruders are stable at it and at every smaller dt.", ""]
+    lines = [
+        "# Stability map summary",
+        "",
+        f"Written by scenarios/stability_map.py: {T_MAX_S} s runs on a {WIDTH_M} x {DEPTH_M} m bed; "
+        "a dt is stable at an H0 when all four intruders are stable at it and at every smaller dt.",
+        "",
+    ]
     for engine in ("pymunk", "reference"):
         p = out_dir / f"stability_{engine}.csv"
         if p.exists():
@@ -496,9 +595,12 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="a smaller grid (a few minutes)")
     ap.add_argument("--plot-only", action="store_true", help="redraw the PNGs and summary from the CSVs")
-    ap.add_argument("--intruders", default=",".join(INTRUDERS),
-                    help="comma-separated subset to run again (the others' rows of an existing CSV are "
-                         f"kept); default all: {','.join(INTRUDERS)}")
+    ap.add_argument(
+        "--intruders",
+        default=",".join(INTRUDERS),
+        help="comma-separated subset to run again (the others' rows of an existing CSV are "
+        f"kept); default all: {','.join(INTRUDERS)}",
+    )
     ap.add_argument("--out", type=Path, default=RENDERS)
     args = ap.parse_args(argv)
     engines = ["pymunk", "reference"] if args.engine == "both" else [args.engine]

@@ -49,26 +49,38 @@ QUICK_NOTE = "--quick: small bed, cheap numerics, not a result"
 
 # -- command line ----------------------------------------------------------------
 
-def parser(doc: str, *, workers: bool = True, dt: bool = False, cell: bool = False,
-           scheduler: bool = False) -> argparse.ArgumentParser:
+
+def parser(
+    doc: str, *, workers: bool = True, dt: bool = False, cell: bool = False, scheduler: bool = False
+) -> argparse.ArgumentParser:
     """The scripts' common options; scheduler: --scheduler, for the scripts whose runs go
     through run_sweep."""
-    ap = argparse.ArgumentParser(description=doc.strip().splitlines()[0],
-                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="smoke test: small bed, cheap numerics, "
-                    "few runs (not a result)")
+    ap = argparse.ArgumentParser(
+        description=doc.strip().splitlines()[0], formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    ap.add_argument(
+        "--quick", action="store_true", help="smoke test: small bed, cheap numerics, few runs (not a result)"
+    )
     ap.add_argument("--out", metavar="DIR", help="output folder (default: renders/<script name>)")
     if workers:
         ap.add_argument("--workers", type=int, default=2, help="simulation processes")
     if scheduler:
-        ap.add_argument("--scheduler", metavar="ADDRESS", help="run the sweep on this dask.distributed "
-                        "scheduler (tcp://HOST:PORT) instead of local processes")
+        ap.add_argument(
+            "--scheduler",
+            metavar="ADDRESS",
+            help="run the sweep on this dask.distributed scheduler (tcp://HOST:PORT) instead of local processes",
+        )
     if dt:
-        ap.add_argument("--dt", type=float, help="pymunk time step, s (default: the Scene's; "
-                        "2.5e-4 s is the cheap screening step)")
+        ap.add_argument(
+            "--dt", type=float, help="pymunk time step, s (default: the Scene's; 2.5e-4 s is the cheap screening step)"
+        )
     if cell:
-        ap.add_argument("--width", type=float, default=CELL_WIDTH_M, help="cell (bed) width, m; "
-                        "1.0 with --depth 0.5 is the study's scale")
+        ap.add_argument(
+            "--width",
+            type=float,
+            default=CELL_WIDTH_M,
+            help="cell (bed) width, m; 1.0 with --depth 0.5 is the study's scale",
+        )
         ap.add_argument("--depth", type=float, default=BED_DEPTH_M, help="bed depth, m")
     return ap
 
@@ -99,8 +111,9 @@ def out_dir(args, script_file: str) -> Path:
     return out
 
 
-def save_figure(fig, path, *, dpi: int, quick: bool = False, title: str | None = None,
-                fontsize: float | None = 9) -> Path:
+def save_figure(
+    fig, path, *, dpi: int, quick: bool = False, title: str | None = None, fontsize: float | None = 9
+) -> Path:
     """Title fig (``title``, with QUICK_NOTE after it in quick mode; neither: no title;
     fontsize None: matplotlib's), lay it out, write it to path at dpi and close it; returns path."""
     import matplotlib.pyplot as plt
@@ -122,15 +135,19 @@ def done(script_file: str, t0: float, paths) -> None:
 
 # -- scenes ----------------------------------------------------------------------
 
+
 def base_overrides(quick: bool, dt_s: float | None = None, cell: tuple[float, float] | None = None) -> dict:
     """The figure bed, or cell = (width, depth) m (and in quick mode the cheap numerics;
     dt_s a pymunk step), in the Scene's JSON layout."""
     if not quick:
         width, depth = cell or (CELL_WIDTH_M, BED_DEPTH_M)
-        return {"cell": {"width_m": width}, "bed": {"depth_m": depth},
-                **({"pymunk": {"dt_s": dt_s}} if dt_s else {})}
-    return {"cell": {"width_m": QUICK_CELL_WIDTH_M}, "bed": {"depth_m": QUICK_BED_DEPTH_M},
-            "pymunk": {"dt_s": QUICK_DT_S, "iterations": QUICK_ITERATIONS}, "run": {"t_max_s": QUICK_T_MAX_S}}
+        return {"cell": {"width_m": width}, "bed": {"depth_m": depth}, **({"pymunk": {"dt_s": dt_s}} if dt_s else {})}
+    return {
+        "cell": {"width_m": QUICK_CELL_WIDTH_M},
+        "bed": {"depth_m": QUICK_BED_DEPTH_M},
+        "pymunk": {"dt_s": QUICK_DT_S, "iterations": QUICK_ITERATIONS},
+        "run": {"t_max_s": QUICK_T_MAX_S},
+    }
 
 
 def intruder_fields(kind: str, n: int | None = None, rows: int | None = None, columns: int | None = None) -> dict:
@@ -171,10 +188,18 @@ def simulate_many(scenes_and_dirs, workers: int, capture_hz=None) -> list[dict]:
 
 # -- sweeps ----------------------------------------------------------------------
 
-def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int,
-              cases=(), dt_s: float | None = None,
-              cell: tuple[float, float] | None = None,
-              scheduler: str | None = None) -> tuple[list[dict], Path, int]:
+
+def run_sweep(
+    out: Path,
+    name: str,
+    quick: bool,
+    grid: dict | None,
+    workers: int,
+    cases=(),
+    dt_s: float | None = None,
+    cell: tuple[float, float] | None = None,
+    scheduler: str | None = None,
+) -> tuple[list[dict], Path, int]:
     """Write out/NAME.toml (figure bed or cell = (width, depth) m, + grid and/or cases), run
     it with pymgran's sweep (local processes, or the dask scheduler at ``scheduler``) into
     out/NAME.csv keeping every run's folder (out/NAME_runs/<scene hash>/, with
@@ -182,15 +207,22 @@ def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int
     failed runs; they are printed and left out of the figures). Rows of other
     scenes a resumed CSV may hold (another --quick setting) are left out."""
     from pymgran.model.errors import SceneError
-    from pymgran.study.sweep import load_sweep, read_rows, run_sweep as sweep_run
+    from pymgran.study.sweep import load_sweep, read_rows
+    from pymgran.study.sweep import run_sweep as sweep_run
 
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}.csv"
-    spec = {"base": base_overrides(quick, dt_s, cell), **({"grid": grid} if grid else {}), **({"cases": list(cases)} if cases else {})}
-    spec_path.write_text(f"# written by scenarios/{name}.py; the same runs: pymgran sweep {spec_path.name} "
-                         f"--out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec))
+    spec = {
+        "base": base_overrides(quick, dt_s, cell),
+        **({"grid": grid} if grid else {}),
+        **({"cases": list(cases)} if cases else {}),
+    }
+    spec_path.write_text(
+        f"# written by scenarios/{name}.py; the same runs: pymgran sweep {spec_path.name} "
+        f"--out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec)
+    )
     try:
         sweep = load_sweep(spec_path)
-    except SceneError as exc:   # a bad option value (e.g. --width out of range): one line, exit 1
+    except SceneError as exc:  # a bad option value (e.g. --width out of range): one line, exit 1
         raise SystemExit(f"{name}: {exc}") from None
     s = sweep_run(sweep, csv_path, workers=workers, keep_runs=True, scheduler=scheduler)
     print(f"sweep {spec_path}: {s.ran} run ({s.ok} ok, {s.errors} failed), {s.skipped} already done", flush=True)
@@ -201,8 +233,10 @@ def run_sweep(out: Path, name: str, quick: bool, grid: dict | None, workers: int
         print(f"  failed: {r['scene_name']}: {r['error']}")
     floor = sum(r["reached_floor"] == "true" for r in rows)
     if floor:
-        print(f"  {floor} of {len(rows)} runs reached the bed's floor: their depth is a lower bound "
-              f"(reached_floor in {csv_path.name})")
+        print(
+            f"  {floor} of {len(rows)} runs reached the bed's floor: their depth is a lower bound "
+            f"(reached_floor in {csv_path.name})"
+        )
     return [r for r in rows if r["status"] == "ok"], csv_path.with_name(csv_path.stem + "_runs"), len(bad)
 
 
@@ -227,10 +261,13 @@ def write_csv(path, rows, columns) -> Path:
 
 def add_size_options(ap, what: str, ns, quick_ns, n_seeds: int, quick_seeds: int) -> None:
     """The options of a script that varies the intruder size N over bed seeds at one H0."""
-    ap.add_argument("--ns", help=f"{what}, comma-separated (default {','.join(map(str, ns))}; "
-                    f"--quick: {','.join(map(str, quick_ns))})")
-    ap.add_argument("--seeds", type=int, help=f"bed seeds per point: 0, 1, ... (default {n_seeds}; "
-                    f"--quick: {quick_seeds})")
+    ap.add_argument(
+        "--ns",
+        help=f"{what}, comma-separated (default {','.join(map(str, ns))}; --quick: {','.join(map(str, quick_ns))})",
+    )
+    ap.add_argument(
+        "--seeds", type=int, help=f"bed seeds per point: 0, 1, ... (default {n_seeds}; --quick: {quick_seeds})"
+    )
     ap.add_argument("--h0", type=float, default=ROD_H0_M, help="drop height, m")
     ap.set_defaults(_sizes=(tuple(ns), tuple(quick_ns), n_seeds, quick_seeds))
 
@@ -246,12 +283,12 @@ class Start(NamedTuple):
     """What a script that varies N over bed seeds (add_size_options) starts from."""
 
     args: argparse.Namespace
-    out: Path                         # the output folder (out_dir)
-    ns: list                          # the N values (sizes_and_seed_count)
-    n_seeds: int                      # bed seeds per point
+    out: Path  # the output folder (out_dir)
+    ns: list  # the N values (sizes_and_seed_count)
+    n_seeds: int  # bed seeds per point
     cell: tuple[float, float] | None  # --width / --depth, m (cell_size; None: the figure bed)
-    dt: float | None                  # --dt, s (step; None: the Scene's)
-    t0: float                         # the wall clock at the start (for done)
+    dt: float | None  # --dt, s (step; None: the Scene's)
+    t0: float  # the wall clock at the start (for done)
 
 
 def start(ap, argv, script_file: str) -> Start:
@@ -269,4 +306,3 @@ def seeds(count: int, start: int = 0) -> list[int]:
     if count < 1:
         raise SystemExit("--seeds must be at least 1")
     return list(range(start, start + count))
-

@@ -31,5 +31,10 @@ def small_scene(kind="rigid", n=5, seed=0, width=0.08, depth=0.06, h0=0.05, **in
         intr = Intruder(kind="jet", rows=intruder.pop("rows", n), columns=intruder.pop("columns", 1), **intruder)
     else:
         intr = Intruder(kind=kind, n=n, **intruder)
-    return Scene(cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed), intruder=intr, drop=Drop(h0_m=h0),
-                 pymunk=PymunkNumerics(dt_s=1e-4, iterations=30))
+    return Scene(
+        cell=Cell(width_m=width),
+        bed=Bed(depth_m=depth, seed=seed),
+        intruder=intr,
+        drop=Drop(h0_m=h0),
+        pymunk=PymunkNumerics(dt_s=1e-4, iterations=30),
+    )

@@ -47,8 +47,9 @@ def test_scene_overrides_sections_and_dotted_paths():
 
 def test_run_in_memory_gives_arrays_and_writes_nothing(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    s = api.scene(intruder={"n": 3}, bed={"depth_m": 0.06}, cell={"width_m": 0.08}, drop={"h0_m": 0.05},
-                  run={"t_max_s": 0.05})
+    s = api.scene(
+        intruder={"n": 3}, bed={"depth_m": 0.06}, cell={"width_m": 0.08}, drop={"h0_m": 0.05}, run={"t_max_s": 0.05}
+    )
     r = api.run(s, progress=False)
     assert r.out is None and list(tmp_path.iterdir()) == []
     assert isinstance(r.track["depth_m"], np.ndarray) and r.pos.shape == (len(r.track["t_s"]), 3, 2)

@@ -12,23 +12,26 @@ from pymgran.cli import main
 SMALL = ["--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "3", "--fast"]
 
 
-@pytest.mark.parametrize("argv, name", [
-    (["run", "--n", "0"], "intruder.n"),
-    (["run", "--n", "-2"], "intruder.n"),
-    (["run", "--h0=-0.1"], "drop.h0_m"),
-    (["run", "--dt", "0"], "pymunk.dt_s"),
-    (["run", "--dt=-1e-4"], "pymunk.dt_s"),
-    (["run", "--intruder", "banana"], "intruder.kind"),
-    (["run", "--bed-depth", "3", "--bed-width", "0.1"], "cell.height_m"),
-    (["run", "--bed-width", "0"], "cell.width_m"),
-    (["run", "--intruder", "rigid", "--rows", "3"], "--rows"),
-    (["run", "--n", "three"], "--n"),
-    (["run", "--bed", "/nonexistent/bed.npz"], "bed file"),
-    (["run", "--scene", "/nonexistent/scene.json"], "scene file"),
-    (["run", "--glass", "sticky"], "--glass"),
-    (["run", "--glass", "janssen", "--glass-weight-fraction", "0.5"], "glass.weight_fraction"),
-    (["run", "--glass", "constant", "--glass-weight-fraction=-1"], "glass.weight_fraction"),
-])
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["run", "--n", "0"], "intruder.n"),
+        (["run", "--n", "-2"], "intruder.n"),
+        (["run", "--h0=-0.1"], "drop.h0_m"),
+        (["run", "--dt", "0"], "pymunk.dt_s"),
+        (["run", "--dt=-1e-4"], "pymunk.dt_s"),
+        (["run", "--intruder", "banana"], "intruder.kind"),
+        (["run", "--bed-depth", "3", "--bed-width", "0.1"], "cell.height_m"),
+        (["run", "--bed-width", "0"], "cell.width_m"),
+        (["run", "--intruder", "rigid", "--rows", "3"], "--rows"),
+        (["run", "--n", "three"], "--n"),
+        (["run", "--bed", "/nonexistent/bed.npz"], "bed file"),
+        (["run", "--scene", "/nonexistent/scene.json"], "scene file"),
+        (["run", "--glass", "sticky"], "--glass"),
+        (["run", "--glass", "janssen", "--glass-weight-fraction", "0.5"], "glass.weight_fraction"),
+        (["run", "--glass", "constant", "--glass-weight-fraction=-1"], "glass.weight_fraction"),
+    ],
+)
 def test_bad_input_is_one_line_exit_2(argv, name, capsys):
     with pytest.raises(SystemExit) as ex:
         code = main(argv)
@@ -70,8 +73,9 @@ def test_fast_preset_and_overrides():
 
 def test_console_script_exit_code_and_one_line():
     env = dict(os.environ, PYMGRAN_NO_PROGRESS="1")
-    p = subprocess.run([sys.executable, "-m", "pymgran.cli", "run", "--n", "0"], capture_output=True, text=True,
-                       env=env)
+    p = subprocess.run(
+        [sys.executable, "-m", "pymgran.cli", "run", "--n", "0"], capture_output=True, text=True, env=env
+    )
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "intruder.n" in p.stderr and not p.stdout
 
 
@@ -85,19 +89,22 @@ def test_run_writes_outputs_and_scene_repeats_it(tmp_path, capsys):
         assert ra[key] == rb[key]
     assert ra["seed"] == 3 and ra["intruder"] == "rigid" and ra["n"] == 3
     assert (a / "track.csv").read_text() == (b / "track.csv").read_text()
-    assert (a / "track.png").stat().st_size > 10_000 and (b / "track.png").is_file()   # with no renders asked
+    assert (a / "track.png").stat().st_size > 10_000 and (b / "track.png").is_file()  # with no renders asked
 
 
 def test_bed_command_and_run_on_that_bed(tmp_path):
     bed = tmp_path / "bed.npz"
     assert main(["bed", "--bed-width", "0.08", "--bed-depth", "0.06", "--seed", "2", "--out", str(bed)]) == 0
     import numpy as np
+
     with np.load(bed) as z:
         assert {"pos", "radius", "mass", "surface_y", "phi", "walls"} <= set(z.files)
         n = len(z["radius"])
     out = tmp_path / "run"
-    assert main(["run", "--bed", str(bed), "--intruder", "jet", "--n", "2", "--h0", "0.05", "--fast",
-                 "--out", str(out)]) == 0
+    assert (
+        main(["run", "--bed", str(bed), "--intruder", "jet", "--n", "2", "--h0", "0.05", "--fast", "--out", str(out)])
+        == 0
+    )
     res = json.loads((out / "result.json").read_text())
     assert res["bed_particles"] == n and res["seed"] == 2 and res["n"] == 2 and res["rows"] == 2
     assert res["scene"]["bed"]["file"] == str(bed.resolve())
@@ -106,7 +113,9 @@ def test_bed_command_and_run_on_that_bed(tmp_path):
 def test_glass_options_reach_the_scene():
     from pymgran.cli import build_scene, make_parser
 
-    glass = build_scene(make_parser().parse_args(["run", "--glass", "constant", "--glass-weight-fraction", "0.5"])).glass
+    glass = build_scene(
+        make_parser().parse_args(["run", "--glass", "constant", "--glass-weight-fraction", "0.5"])
+    ).glass
     assert (glass.law, glass.weight_fraction) == ("constant", 0.5)
     assert build_scene(make_parser().parse_args(["run", "--glass", "janssen"])).glass.law == "janssen"
     assert build_scene(make_parser().parse_args(["run"])).glass.law == "janssen"
@@ -119,12 +128,26 @@ def test_glass_options_reach_the_scene():
 def test_run_summary_says_the_limits_in_words(tmp_path, capsys):
     """`pymgran run` prints, in words, what result.json flags: floor- or wall-limited, not at rest."""
     out = tmp_path / "run"
-    argv = ["run", "--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "3", "--t-max", "0.03",
-            "--no-video", "--out", str(out)]
+    argv = [
+        "run",
+        "--bed-width",
+        "0.08",
+        "--bed-depth",
+        "0.06",
+        "--h0",
+        "0.05",
+        "--n",
+        "3",
+        "--t-max",
+        "0.03",
+        "--no-video",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     printed = capsys.readouterr().out
     res = json.loads((out / "result.json").read_text())
-    assert (out / "track.png").is_file() and str(out / "track.png") in printed   # --no-video too
+    assert (out / "track.png").is_file() and str(out / "track.png") in printed  # --no-video too
     assert not res["at_rest"] and "never came to rest" in printed and "ended on t_max" in printed
     assert ("floor-limited" in printed) == res["reached_floor"]
     assert ("wall-limited" in printed) == res["reached_wall"]
@@ -142,7 +165,7 @@ def test_drag_fit_and_energy_on_request_only(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "drag fit over" in out and "energy: in" in out and "residual" in out
     rb = json.loads((b / "result.json").read_text())
-    assert rb["final_depth_m"] == ra["final_depth_m"]          # recording changes nothing
+    assert rb["final_depth_m"] == ra["final_depth_m"]  # recording changes nothing
     kd = rb["drag_fit"]["katsuragi_durian"]
     assert set(kd["params"]) == {"kappa_n_m", "eta_kg_m"} and all(v >= 0 for v in kd["errors"].values())
     e = rb["energy"]

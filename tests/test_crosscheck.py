@@ -80,16 +80,21 @@ def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_facto
     sc = small_scene(seed=seed, depth=depth, h0=H0_M, **SCENES[label])
     if eps_youngs_factor != 1.0:
         m = sc.materials
-        sc = sc.replace(materials=dataclasses.replace(
-            m, eps=dataclasses.replace(m.eps, youngs_pa=m.eps.youngs_pa * eps_youngs_factor)))
+        sc = sc.replace(
+            materials=dataclasses.replace(
+                m, eps=dataclasses.replace(m.eps, youngs_pa=m.eps.youngs_pa * eps_youngs_factor)
+            )
+        )
     # the rest these tolerances were measured with (the default before the janssen glass, 0.5 mm over 0.1 s): under
     # 1e-4 m/s over 0.5 s (a former default window) the jet 5x1 on seed 3 still creeps at t_max (both engines' beds creep)
     # each glass law with its own calibrated beta (data/calibration.json)
-    return sc.replace(engine=engine, run=RunControl(t_max_s=T_MAX_S, rest_window_s=0.1, rest_displacement_m=5e-4),
-                      glass=Glass(law=glass),
-                      pymunk=PymunkNumerics(dt_s=pymunk_dt, iterations=PYMUNK_ITERATIONS),
-                      reference=ReferenceNumerics(friction=True, steps_per_contact=STEPS_PER_CONTACT)
-                      ).with_glass_calibration(sc.glass.law)
+    return sc.replace(
+        engine=engine,
+        run=RunControl(t_max_s=T_MAX_S, rest_window_s=0.1, rest_displacement_m=5e-4),
+        glass=Glass(law=glass),
+        pymunk=PymunkNumerics(dt_s=pymunk_dt, iterations=PYMUNK_ITERATIONS),
+        reference=ReferenceNumerics(friction=True, steps_per_contact=STEPS_PER_CONTACT),
+    ).with_glass_calibration(sc.glass.law)
 
 
 def run_one(args):
@@ -100,13 +105,22 @@ def run_one(args):
     sc = scene_for(label, seed, engine, glass, **dict(variant))
     t = time.perf_counter()
     res = simulate(sc, None, bed=get_bed(sc), progress=False)
-    return dict(label=label, seed=seed, engine=engine, depth=res["final_depth_m"],
-                depth_max=res["final_depth_max_m"], tilt=res["final_tilt_deg"], reason=res["stop_reason"],
-                stop=res["stop_time_s"], wall=time.perf_counter() - t, steps=res["steps"], dt=res["dt_s"])
+    return dict(
+        label=label,
+        seed=seed,
+        engine=engine,
+        depth=res["final_depth_m"],
+        depth_max=res["final_depth_max_m"],
+        tilt=res["final_tilt_deg"],
+        reason=res["stop_reason"],
+        stop=res["stop_time_s"],
+        wall=time.perf_counter() - t,
+        steps=res["steps"],
+        dt=res["dt_s"],
+    )
 
 
-def run_matrix(workers=2, glass="none", scenes=tuple(SCENES), seeds=SEEDS, engines=("reference", "pymunk"),
-               **variant):
+def run_matrix(workers=2, glass="none", scenes=tuple(SCENES), seeds=SEEDS, engines=("reference", "pymunk"), **variant):
     from pymgran.engines.pour import get_bed
 
     for seed in seeds:  # settle the beds once, before the workers share the cache
@@ -135,8 +149,10 @@ def test_final_depths_agree(matrix):
             ref, pm = matrix[(label, seed)]["reference"], matrix[(label, seed)]["pymunk"]
             diff = ref["depth"] - pm["depth"]
             diffs.append(diff)
-            lines.append(f"{label:15s} seed {seed}: reference {ref['depth'] * 100:5.2f} cm, "
-                         f"pymunk {pm['depth'] * 100:5.2f} cm, diff {diff * 100:+5.2f} cm")
+            lines.append(
+                f"{label:15s} seed {seed}: reference {ref['depth'] * 100:5.2f} cm, "
+                f"pymunk {pm['depth'] * 100:5.2f} cm, diff {diff * 100:+5.2f} cm"
+            )
             assert ref["reason"] == "rest" and pm["reason"] == "rest", (label, seed)
         if abs(np.mean(diffs)) > TOL_MEAN_M:
             failures.append(f"{label}: mean difference {np.mean(diffs) * 100:+.2f} cm")
@@ -147,16 +163,21 @@ def test_final_depths_agree(matrix):
 def _print_table(table, engines):
     diffs = {}
     for (label, seed), r in table.items():
-        line = " | ".join(f"{e} {r[e]['depth'] * 100:5.2f} cm (max {r[e]['depth_max'] * 100:5.2f}, tilt {r[e]['tilt']}, "
-                          f"stop {r[e]['stop']:.3f} s, {r[e]['wall']:.1f} s wall, dt {r[e]['dt']:.3g})" for e in engines)
+        line = " | ".join(
+            f"{e} {r[e]['depth'] * 100:5.2f} cm (max {r[e]['depth_max'] * 100:5.2f}, tilt {r[e]['tilt']}, "
+            f"stop {r[e]['stop']:.3f} s, {r[e]['wall']:.1f} s wall, dt {r[e]['dt']:.3g})"
+            for e in engines
+        )
         if len(engines) == 2:
             d = r[engines[0]]["depth"] - r[engines[1]]["depth"]
             diffs.setdefault(label, []).append(d)
             line += f" | diff {d * 100:+.2f} cm"
         print(f"{label:15s} seed {seed}: {line}")
     for label, d in diffs.items():
-        print(f"{label:15s} mean {engines[0]} - {engines[1]}: {np.mean(d) * 100:+.2f} +- "
-              f"{np.std(d, ddof=1) / np.sqrt(len(d)) * 100:.2f} cm over {len(d)} seeds")
+        print(
+            f"{label:15s} mean {engines[0]} - {engines[1]}: {np.mean(d) * 100:+.2f} +- "
+            f"{np.std(d, ddof=1) / np.sqrt(len(d)) * 100:.2f} cm over {len(d)} seeds"
+        )
 
 
 if __name__ == "__main__":
@@ -176,7 +197,14 @@ if __name__ == "__main__":
     a = ap.parse_args()
     engines = tuple(a.engines.split(","))
     t0 = time.perf_counter()
-    table = run_matrix(glass=a.glass, scenes=a.scenes.split(","), seeds=tuple(range(a.seeds)), engines=engines,
-                       depth=a.depth, eps_youngs_factor=a.eps_youngs_factor, pymunk_dt=a.pymunk_dt)
+    table = run_matrix(
+        glass=a.glass,
+        scenes=a.scenes.split(","),
+        seeds=tuple(range(a.seeds)),
+        engines=engines,
+        depth=a.depth,
+        eps_youngs_factor=a.eps_youngs_factor,
+        pymunk_dt=a.pymunk_dt,
+    )
     _print_table(table, engines)
     print(f"total {time.perf_counter() - t0:.1f} s")

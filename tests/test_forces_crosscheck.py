@@ -38,12 +38,15 @@ def histories(engine: str) -> tuple[np.ndarray, float]:
     out = []
     for seed in SEEDS:
         scene = small_scene(kind="jet", n=1, seed=seed, h0=0.05).replace(
-            engine=engine, glass=Glass(law="none"), run=RunControl(t_max_s=T_S, stop_at_rest=False))
+            engine=engine, glass=Glass(law="none"), run=RunControl(t_max_s=T_S, stop_at_rest=False)
+        )
         scene = scene.with_glass_calibration(Scene().glass.law)
         if engine == "pymunk":
-            scene = scene.replace(pymunk=dataclasses.replace(scene.pymunk, iterations=60))   # converged, as the cross-check
+            scene = scene.replace(
+                pymunk=dataclasses.replace(scene.pymunk, iterations=60)
+            )  # converged, as the cross-check
         res = simulate(scene, None, progress=False, forces=True)
-        fy = res["forces"]["contact"][1:, 0, 1]          # (samples,) the means over each 1 ms sample
+        fy = res["forces"]["contact"][1:, 0, 1]  # (samples,) the means over each 1 ms sample
         per_bin = int(round(BIN_S * scene.run.sample_hz))
         nb = len(fy) // per_bin
         out.append(fy[: nb * per_bin].reshape(nb, per_bin).mean(axis=1))
@@ -57,9 +60,14 @@ def compare():
     n = min(p.shape[1], r.shape[1])
     p, r = p[:, :n], r[:, :n]
     sem = lambda a: a.std(axis=0, ddof=1) / np.sqrt(len(a))  # noqa: E731
-    ip, ir = p.sum(axis=1) * BIN_S, r.sum(axis=1) * BIN_S   # per seed, N s
-    return (p.mean(axis=0), r.mean(axis=0), np.sqrt(sem(p) ** 2 + sem(r) ** 2), weight,
-            (ip.mean(), ir.mean(), float(np.hypot(sem(ip), sem(ir)))))
+    ip, ir = p.sum(axis=1) * BIN_S, r.sum(axis=1) * BIN_S  # per seed, N s
+    return (
+        p.mean(axis=0),
+        r.mean(axis=0),
+        np.sqrt(sem(p) ** 2 + sem(r) ** 2),
+        weight,
+        (ip.mean(), ir.mean(), float(np.hypot(sem(ip), sem(ir)))),
+    )
 
 
 @pytest.mark.slow
@@ -71,11 +79,17 @@ def test_seed_mean_force_histories_agree():
 
 if __name__ == "__main__":
     mp, mr, se, weight, (ip, ir, ise) = compare()
-    print(f"bead weight {weight * 1e3:.3f} mN; vertical contact force / weight per {BIN_S * 1e3:.0f} ms bin, "
-          f"seeds {SEEDS}")
+    print(
+        f"bead weight {weight * 1e3:.3f} mN; vertical contact force / weight per {BIN_S * 1e3:.0f} ms bin, "
+        f"seeds {SEEDS}"
+    )
     print("t_ms   pymunk  reference  diff  3 sem")
     for i, (a, b, s) in enumerate(zip(mp, mr, se)):
-        print(f"{(i + 0.5) * BIN_S * 1e3:4.0f}  {a / weight:7.2f}  {b / weight:9.2f}  {(a - b) / weight:5.2f}  "
-              f"{3 * s / weight:5.2f}")
-    print(f"impulse over {T_S * 1e3:.0f} ms: pymunk {ip * 1e3:.3f}, reference {ir * 1e3:.3f} mN s, "
-          f"difference {(ip - ir) * 1e3:.3f} +- {ise * 1e3:.3f} (sem)")
+        print(
+            f"{(i + 0.5) * BIN_S * 1e3:4.0f}  {a / weight:7.2f}  {b / weight:9.2f}  {(a - b) / weight:5.2f}  "
+            f"{3 * s / weight:5.2f}"
+        )
+    print(
+        f"impulse over {T_S * 1e3:.0f} ms: pymunk {ip * 1e3:.3f}, reference {ir * 1e3:.3f} mN s, "
+        f"difference {(ip - ir) * 1e3:.3f} +- {ise * 1e3:.3f} (sem)"
+    )

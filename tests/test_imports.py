@@ -33,7 +33,7 @@ def import_graph(mods: dict) -> dict:
             if isinstance(node, ast.Import):
                 deps.update(a.name for a in node.names)
             elif isinstance(node, ast.ImportFrom):
-                base = here[:len(here) - node.level + 1] if node.level else []
+                base = here[: len(here) - node.level + 1] if node.level else []
                 mod = ".".join(base + ([node.module] if node.module else []))
                 for a in node.names:
                     deps.add(f"{mod}.{a.name}" if f"{mod}.{a.name}" in mods else mod)
@@ -50,7 +50,7 @@ def cycles(graph: dict) -> list[list[str]]:
         stack.append(v)
         for w in sorted(graph[v]):
             if state.get(w) == "open":
-                found.append(stack[stack.index(w):] + [w])
+                found.append(stack[stack.index(w) :] + [w])
             elif w not in state:
                 visit(w)
         stack.pop()

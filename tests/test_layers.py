@@ -21,8 +21,12 @@ def layer_of(module: str) -> int:
 
 def upward(graph: dict) -> list[str]:
     """'importer (layer) -> imported (layer)' for every import to a higher layer."""
-    return [f"{m} ({LAYERS[layer_of(m)]}) imports {d} ({LAYERS[layer_of(d)]})"
-            for m in sorted(graph) for d in sorted(graph[m]) if layer_of(d) > layer_of(m)]
+    return [
+        f"{m} ({LAYERS[layer_of(m)]}) imports {d} ({LAYERS[layer_of(d)]})"
+        for m in sorted(graph)
+        for d in sorted(graph[m])
+        if layer_of(d) > layer_of(m)
+    ]
 
 
 def test_every_module_is_in_a_layer():

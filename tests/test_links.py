@@ -48,8 +48,10 @@ def test_broken_links_are_found(tmp_path):
     (tmp_path / "there.md").write_text("# A heading, with words\n")
     (tmp_path / "pic.png").write_bytes(b"")
     page = tmp_path / "page.md"
-    page.write_text("[ok](there.md) ![ok](pic.png) [ok](there.md#a-heading-with-words) [web](https://x.org/y)\n"
-                    "[gone](missing.md) ![gone](img/none.png) [bad anchor](there.md#nope) [self](#nope)\n"
-                    "```\n[in code](not/checked.md)\n```\n")
+    page.write_text(
+        "[ok](there.md) ![ok](pic.png) [ok](there.md#a-heading-with-words) [web](https://x.org/y)\n"
+        "[gone](missing.md) ![gone](img/none.png) [bad anchor](there.md#nope) [self](#nope)\n"
+        "```\n[in code](not/checked.md)\n```\n"
+    )
     found = [b.split(": ", 1)[1] for b in broken(page)]
     assert found == ["missing.md", "img/none.png", "there.md#nope", "#nope"]

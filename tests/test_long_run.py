@@ -12,12 +12,12 @@ The measurements behind both bounds: docs/stability.md.
 
 import numpy as np
 import pytest
-
 from conftest import small_scene
+
 from pymgran.bed.bed import bulk_phi, free_surface
 from pymgran.engines.pour import get_bed
-from pymgran.run.observers.base import Observer
 from pymgran.model.scene import Bed, Cell, Drop, Intruder, RunControl, Scene
+from pymgran.run.observers.base import Observer
 from pymgran.run.simulate import simulate
 
 pytestmark = pytest.mark.slow
@@ -43,8 +43,7 @@ class Snapshots(Observer):
 
 @pytest.fixture(scope="module")
 def long_run():
-    scene = small_scene("jet", n=1, h0=0.0, material="eps").replace(
-        run=RunControl(t_max_s=T_RUN_S, stop_at_rest=False))
+    scene = small_scene("jet", n=1, h0=0.0, material="eps").replace(run=RunControl(t_max_s=T_RUN_S, stop_at_rest=False))
     bed = get_bed(scene)
     snaps = Snapshots(scene.run.sample_hz)
     res = simulate(scene, bed=bed, observers=[snaps], progress=False)  # the guard would raise on an explosion
@@ -60,11 +59,13 @@ def test_bed_left_alone_stays_put(long_run):
     first, last = s.bed[0], s.bed[-1]
     moved = np.linalg.norm(last - first, axis=1)
     late = np.linalg.norm(last - s.bed[-2], axis=1)  # the last 0.5 s
-    print(f"bed over {T_RUN_S:g} s: max {moved.max() / d:.3f} d, median {np.median(moved) / d:.4f} d; "
-          f"last 0.5 s: max {late.max() / d:.4f} d, median {np.median(late) / d:.4f} d")
+    print(
+        f"bed over {T_RUN_S:g} s: max {moved.max() / d:.3f} d, median {np.median(moved) / d:.4f} d; "
+        f"last 0.5 s: max {late.max() / d:.4f} d, median {np.median(late) / d:.4f} d"
+    )
     # measured: median 0.05 d, max 0.31 d (one grain, in the first 0.5 s); last 0.5 s: 0.003 d, 0.015 d
-    assert np.max(moved) < 0.5 * d and np.median(moved) < 0.1 * d   # no explosion, no large creep
-    assert np.max(late) < 0.05 * d and np.median(late) < 0.01 * d   # and what creep there is dies out
+    assert np.max(moved) < 0.5 * d and np.median(moved) < 0.1 * d  # no explosion, no large creep
+    assert np.max(late) < 0.05 * d and np.median(late) < 0.01 * d  # and what creep there is dies out
     phi = [bulk_phi(p, bed.radius, width, free_surface(p, bed.radius, width), samples=250) for p in (first, last)]
     print(f"phi {phi[0]:.4f} -> {phi[1]:.4f}")
     assert abs(phi[1] - phi[0]) / phi[0] < 0.005, phi
@@ -73,8 +74,13 @@ def test_bed_left_alone_stays_put(long_run):
 
 
 def test_resting_steel_bead_does_not_sink():
-    scene = Scene(cell=Cell(width_m=0.06), bed=Bed(depth_m=0.10), intruder=Intruder(kind="jet", rows=1),
-                  drop=Drop(h0_m=0.0), run=RunControl(t_max_s=1.5, stop_at_rest=False))
+    scene = Scene(
+        cell=Cell(width_m=0.06),
+        bed=Bed(depth_m=0.10),
+        intruder=Intruder(kind="jet", rows=1),
+        drop=Drop(h0_m=0.0),
+        run=RunControl(t_max_s=1.5, stop_at_rest=False),
+    )
     bed = get_bed(scene)
     snaps = Snapshots(scene.run.sample_hz)
     simulate(scene, bed=bed, observers=[snaps], progress=False)
@@ -85,5 +91,5 @@ def test_resting_steel_bead_does_not_sink():
     # Measured with the default numerics (dt 1e-4 s, 60 iterations), janssen glass: 2.955 cm at every
     # 0.25 s from 0.25 s to 3 s (2026-12-24): the bead sinks in within ~0.2 s and the glass holds it.
     print(f"bead depth {at(0.5) * 100:.3f} cm at 0.5 s, {at(1.5) * 100:.3f} at 1.5 s")
-    assert 0.02 < at(1.5) < bed.surface_y - 2 * d          # it stopped inside the bed, above the floor
-    assert abs(at(1.5) - at(0.5)) < 0.02 * d, (at(1.5) - at(0.5)) / d   # and stays there
+    assert 0.02 < at(1.5) < bed.surface_y - 2 * d  # it stopped inside the bed, above the floor
+    assert abs(at(1.5) - at(0.5)) < 0.02 * d, (at(1.5) - at(0.5)) / d  # and stays there

@@ -35,10 +35,16 @@ def test_quick_run_rewrites_the_block_only(tmp_path):
     block = after[1]
     summary = next(ln for ln in proc.stdout.splitlines() if ln.startswith("readme_numbers: rewrote"))
     assert summary.split("(", 1)[1].rstrip(")") in block  # the printed summary line, verbatim
-    for text in (f"{res['final_depth_m'] * 100:.2f} cm", f"{res['final_depth_max_m'] * 100:.2f} cm",
-                 f"{res['steps']} steps", f"bed {res['bed_particles']} grains", f"phi {res['phi']:.3f}",
-                 f"the run {res['wall_time_s']:.0f} s of wall", f"pymgran {res['pymgran_version']}",
-                 f"stopped at {res['stop_time_s'] * 1000:.0f} ms ({res['stop_reason']}"):
+    for text in (
+        f"{res['final_depth_m'] * 100:.2f} cm",
+        f"{res['final_depth_max_m'] * 100:.2f} cm",
+        f"{res['steps']} steps",
+        f"bed {res['bed_particles']} grains",
+        f"phi {res['phi']:.3f}",
+        f"the run {res['wall_time_s']:.0f} s of wall",
+        f"pymgran {res['pymgran_version']}",
+        f"stopped at {res['stop_time_s'] * 1000:.0f} ms ({res['stop_reason']}",
+    ):
         assert text in block, text
     assert "-core machine" in block and (ROOT / "README.md").read_text() != readme.read_text()
 

@@ -20,8 +20,20 @@ from pymgran.model.glass import GLASS_LAWS, GlassLaw, particle_limits
 from pymgran.model.materials import calibration_path, load_calibration
 from pymgran.model.scene import Glass, Scene
 
-SMALL = ["--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "3", "--fast", "--t-max", "0.1",
-         "--no-video"]
+SMALL = [
+    "--bed-width",
+    "0.08",
+    "--bed-depth",
+    "0.06",
+    "--h0",
+    "0.05",
+    "--n",
+    "3",
+    "--fast",
+    "--t-max",
+    "0.1",
+    "--no-video",
+]
 CALLS = []
 
 
@@ -95,7 +107,8 @@ def test_toy_law_limits_validation_names_and_help(toys, tmp_path, capsys, monkey
     monkeypatch.chdir(tmp_path)
     assert main(["run", *SMALL, "--t-max", "0.002", "--glass", "double_janssen"]) == 0
     assert [p.name for p in (tmp_path / "renders").iterdir()] == [
-        "rigid3_h5cm_seed0_pymunk_fast_bed8x6cm_glass-double_janssen_tmax0.002s"]
+        "rigid3_h5cm_seed0_pymunk_fast_bed8x6cm_glass-double_janssen_tmax0.002s"
+    ]
     # --help lists both toys: the parser is built when main runs
     capsys.readouterr()
     with pytest.raises(SystemExit):
@@ -118,4 +131,4 @@ def test_without_the_toys_they_are_refused(capsys):
 def test_every_calibrated_law_is_registered():
     laws = json.loads(calibration_path().read_text())["glass_laws"]
     assert set(laws) <= set(GLASS_LAWS)
-    assert set(laws) >= {Glass.law}                    # the default law has its betas
+    assert set(laws) >= {Glass.law}  # the default law has its betas

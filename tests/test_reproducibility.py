@@ -46,10 +46,15 @@ def test_our_code_gives_the_same_bits_on_another_cpu_setting(tmp_path):
 
 #: the fast tests that run the engines through whole runs and assert on what one run did:
 #: where a test that bets on a chaotic outcome would pass on one machine and fail on another
-RUN_TESTS = ("tests/run/test_simulate.py", "tests/physics/test_far_bed.py", "tests/engines/test_contract.py",
-             "tests/engines/test_chipmunk.py", "tests/engines/test_rod_friction.py",
-             "tests/run/observers/test_observers_guard.py",
-             "tests/run/observers/test_observers_freeze.py")
+RUN_TESTS = (
+    "tests/run/test_simulate.py",
+    "tests/physics/test_far_bed.py",
+    "tests/engines/test_contract.py",
+    "tests/engines/test_chipmunk.py",
+    "tests/engines/test_rod_friction.py",
+    "tests/run/observers/test_observers_guard.py",
+    "tests/run/observers/test_observers_freeze.py",
+)
 #: the runtime dispatch of another CPU: glibc's libm without its AVX2/FMA builds (where pymunk's
 #: rods part by a rounding, docs/reproducibility.md), numpy at its SSE baseline, OpenBLAS's SSE3
 #: kernels, another hash seed (numba's codegen is left as it is: it changes no bit and costs a
@@ -68,7 +73,13 @@ def test_the_run_tests_pass_under_another_cpu_setting(tmp_path):
     root = Path(__file__).parent.parent
     env = {k: v for k, v in os.environ.items() if k not in repro_check.CPU_VARIABLES}
     env.update(OTHER_CPU, PYMGRAN_CACHE=str(tmp_path / "cache"))
-    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-x", *RUN_TESTS],
-                          cwd=root, env=env, capture_output=True, text=True, timeout=1200)
+    proc = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-x", *RUN_TESTS],
+        cwd=root,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1200,
+    )
     assert proc.returncode == 0, f"under {OTHER_CPU}:\n{proc.stdout[-3000:]}\n{proc.stderr[-2000:]}"
     assert " passed" in proc.stdout.splitlines()[-1]

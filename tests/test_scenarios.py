@@ -53,8 +53,20 @@ def test_fig2_rigid_vs_flexible(tmp_path):
     out = tmp_path / "fig2"
     run_script("fig2_rigid_vs_flexible", out, "--workers", "1")
     cols, rows = read_csv(out / "fig2.csv")
-    assert cols == ["kind", "n", "h0_m", "seed", "final_depth_m", "final_depth_max_m", "final_tilt_deg",
-                    "turn_side", "stop_time_s", "stop_reason", "at_rest", "reached_floor"]
+    assert cols == [
+        "kind",
+        "n",
+        "h0_m",
+        "seed",
+        "final_depth_m",
+        "final_depth_max_m",
+        "final_tilt_deg",
+        "turn_side",
+        "stop_time_s",
+        "stop_reason",
+        "at_rest",
+        "reached_floor",
+    ]
     assert [r["kind"] for r in rows] == ["rigid", "flexible"]
     for r in rows:
         assert (r["n"], float(r["h0_m"]), r["seed"]) == ("15", 0.15, "0")
@@ -74,8 +86,9 @@ def test_fig3_paths(tmp_path):
     runs = {}
     for r in rows:
         runs.setdefault((r["kind"], int(r["n"]), int(r["seed"]), r["point"]), []).append(r)
-    assert set(runs) == {(k, n, 0, p) for k in ("rigid", "flexible") for n in (3, 15)
-                         for p in ("tip", "centre", "tail")}
+    assert set(runs) == {
+        (k, n, 0, p) for k in ("rigid", "flexible") for n in (3, 15) for p in ("tip", "centre", "tail")
+    }
     for key, path in runs.items():
         t = np.array([float(r["t_s"]) for r in path])
         x = np.array([float(r["x_m"]) for r in path])
@@ -156,13 +169,29 @@ def test_fig5_depth_vs_n(tmp_path):
     stdout = run_script("fig5_depth_vs_n", out, "--workers", "1")
     _, rows = read_csv(out / "fig5_depth_vs_n.csv")
     assert all(r["status"] == "ok" and positive(r["final_depth_m"]) for r in rows)
-    sizes = sorted((r["intruder"], int(r["rows"]) * int(r["columns"]) if r["intruder"] == "jet" else int(r["n"]))
-                   for r in rows)
+    sizes = sorted(
+        (r["intruder"], int(r["rows"]) * int(r["columns"]) if r["intruder"] == "jet" else int(r["n"])) for r in rows
+    )
     assert sizes == sorted((k, n) for k in ("rigid", "flexible", "jet") for n in (1, 3, 6))
     assert all(r["columns"] == "1" for r in rows if r["intruder"] == "jet")  # N x 1 columns
     cols, summary = read_csv(out / "fig5_summary.csv")
-    assert cols == ["kind", "n", "runs", "yf_mean_m", "yf_std_m", "yf_sem_m", "tilt_mean_deg", "creep_max_m_s",
-                    "at_rest", "reached_floor", "reached_wall"] and len(summary) == 9
+    assert (
+        cols
+        == [
+            "kind",
+            "n",
+            "runs",
+            "yf_mean_m",
+            "yf_std_m",
+            "yf_sem_m",
+            "tilt_mean_deg",
+            "creep_max_m_s",
+            "at_rest",
+            "reached_floor",
+            "reached_wall",
+        ]
+        and len(summary) == 9
+    )
     for r in summary:  # the standard error is the sample std over sqrt(runs); a rod's tilt lies in 0-90
         assert r["runs"] == "1" or float(r["yf_sem_m"]) > 0
         assert r["kind"] == "jet" or 0 <= float(r["tilt_mean_deg"]) <= 90
@@ -188,14 +217,36 @@ def test_glass_ablation(tmp_path):
     import json
 
     out = tmp_path / "abl"
-    stdout = run_script("glass_ablation", out, "calibrate", "--variants", "janssen_mean", "--betas", "1e-5,1e-3",
-                        "--seeds", "1", "--workers", "1")
+    stdout = run_script(
+        "glass_ablation",
+        out,
+        "calibrate",
+        "--variants",
+        "janssen_mean",
+        "--betas",
+        "1e-5,1e-3",
+        "--seeds",
+        "1",
+        "--workers",
+        "1",
+    )
     assert "janssen_mean: beta 1e-05 kg/s: y_F =" in stdout
     cal = json.loads((out / "calibration.json").read_text())["janssen_mean"]
     assert set(cal["scan"]) == {"1e-05", "0.001"} and all(positive(v) for v in cal["scan"].values())
     assert cal["bracketed"] == (cal["beta_kg_s"] is not None)
-    run_script("glass_ablation", out, "screen", "--variants", "janssen_mean", "--scenes", "bead,rigid15",
-               "--seeds", "1", "--workers", "1")
+    run_script(
+        "glass_ablation",
+        out,
+        "screen",
+        "--variants",
+        "janssen_mean",
+        "--scenes",
+        "bead,rigid15",
+        "--seeds",
+        "1",
+        "--workers",
+        "1",
+    )
     cols, rows = read_csv(out / "summary.csv")
     assert [r["scene"] for r in rows] == ["bead", "rigid15"] and {r["variant"] for r in rows} == {"janssen_mean"}
     for r in rows:
@@ -212,14 +263,18 @@ def test_drag_law(tmp_path):
     assert cols[:3] == ["kind", "n", "seed"] and "kd_kappa_n_m" in cols and "po_vs_measured_rel" in cols
     assert [(r["kind"], r["n"]) for r in rows] == [("jet", "1"), ("jet", "5"), ("rigid", "1"), ("rigid", "5")]
     for r in rows:
-        assert 1.0 < float(r["impact_speed_m_s"]) < 2.0        # the damped fall from 0.15 m: ~1.6 m/s
+        assert 1.0 < float(r["impact_speed_m_s"]) < 2.0  # the damped fall from 0.15 m: ~1.6 m/s
         assert 0 <= float(r["fit_t0_s"]) < float(r["fit_t1_s"]) and int(r["samples"]) > 10
         for key in ("kd_kappa", "kd_eta", "po_f0", "po_eta"):
             assert float(r[f"{key}_err"]) >= 0
         assert math.isfinite(float(r["kd_vs_measured_rel"])) and float(r["kd_vs_measured_rel"]) >= 0
     cols, summary = read_csv(out / "drag_law_summary.csv")
-    assert [(s["kind"], s["n"], s["runs"]) for s in summary] == [("jet", "1", "1"), ("jet", "5", "1"),
-                                                                 ("rigid", "1", "1"), ("rigid", "5", "1")]
+    assert [(s["kind"], s["n"], s["runs"]) for s in summary] == [
+        ("jet", "1", "1"),
+        ("jet", "5", "1"),
+        ("rigid", "1", "1"),
+        ("rigid", "5", "1"),
+    ]
     assert_picture(out / "drag_law.png")
     res = json.loads((out / "runs" / "rigid5_seed0" / "result.json").read_text())
     assert set(res["drag_fit"]) >= {"katsuragi_durian", "poncelet", "fit_t0_s", "window_s"}
@@ -254,19 +309,19 @@ def test_freeze_bias(tmp_path):
     assert 0 <= float(frozen["frozen_fraction_mean"]) < 1 and frozen["awake"].startswith("0:")
     assert "bead " in stdout and (out / "summary.txt").read_text().startswith("scene")
     table = (out / "summary.txt").read_text()
-    again = run_script("freeze_bias", out, "--workers", "1")      # resumes: nothing left to run
+    again = run_script("freeze_bias", out, "--workers", "1")  # resumes: nothing left to run
     assert "2 runs already in" in again and ", 0 to run" in again
     assert len(read_csv(out / "freeze_bias.csv")[1]) == 2 and (out / "summary.txt").read_text() == table
 
 
 def test_numerics_pair(tmp_path):
     out = tmp_path / "numerics_pair"
-    stdout = run_script("numerics_pair", out, "--workers", "1")
+    run_script("numerics_pair", out, "--workers", "1")
     cols, rows = read_csv(out / "numerics_pair.csv")
     assert cols[:4] == ["scene", "seed", "numerics", "final_depth_m"] and "floor_limited" in cols
     assert sorted((r["scene"], r["numerics"]) for r in rows) == [("bead", "1e-4/60"), ("bead", "2.5e-4/60")]
     assert all(positive(r["final_depth_m"]) and r["stop_reason"] == "rest" for r in rows)
-    for r in rows:   # each setting steps at its own dt up to its stop (the rest window's end, 50 ms on)
+    for r in rows:  # each setting steps at its own dt up to its stop (the rest window's end, 50 ms on)
         dt = float(r["numerics"].split("/")[0])
         assert int(r["steps"]) * dt == pytest.approx(float(r["stop_time_s"]) + 0.05, abs=2e-3)
     assert (out / "summary.txt").read_text().splitlines()[1].split()[:2] == ["bead", "1"]
@@ -279,10 +334,14 @@ def test_realisations(tmp_path):
     stdout = run_script("realisations", out, "--workers", "1")
     cols, rows = read_csv(out / "realisations.csv")
     assert cols[:4] == ["scene", "seed", "offset_m", "final_depth_m"] and "wall_limited" in cols
-    assert sorted((r["seed"], float(r["offset_m"])) for r in rows) == [("0", -0.04), ("0", 0.04), ("1", -0.04),
-                                                                        ("1", 0.04)]
+    assert sorted((r["seed"], float(r["offset_m"])) for r in rows) == [
+        ("0", -0.04),
+        ("0", 0.04),
+        ("1", -0.04),
+        ("1", 0.04),
+    ]
     assert all(positive(r["final_depth_m"]) for r in rows)
-    assert len({r["final_depth_m"] for r in rows}) == 4          # four different drops, not one run four times
+    assert len({r["final_depth_m"] for r in rows}) == 4  # four different drops, not one run four times
     assert (out / "summary.txt").read_text().splitlines()[1].split()[0] == "bead"
     assert "2 beds poured or read" in stdout
     again = run_script("realisations", out, "--workers", "1")

@@ -45,16 +45,18 @@ def test_scheduler_reaches_the_sweep(tmp_path, monkeypatch):
 
     def fake_run_sweep(sweep, out, **kw):
         seen.update(kw, tasks=len(sweep.tasks))
-        Path(out).write_text(",".join(sweep.columns) + "\n")   # the table, no run finished
+        Path(out).write_text(",".join(sweep.columns) + "\n")  # the table, no run finished
         return pymgran.study.sweep.Summary(scenes=len(sweep.tasks), skipped=0)
 
     monkeypatch.setattr(pymgran.study.sweep, "run_sweep", fake_run_sweep)
-    a = study.parser("test", cell=True, scheduler=True).parse_args(["--scheduler", "tcp://10.0.0.1:8786",
-                                                                     "--width", "1.0", "--depth", "0.5"])
-    rows, _, failed = study.run_sweep(tmp_path, "t", False, {"bed.seed": [0, 1]}, a.workers,
-                                      cell=study.cell_size(a), scheduler=a.scheduler)
+    a = study.parser("test", cell=True, scheduler=True).parse_args(
+        ["--scheduler", "tcp://10.0.0.1:8786", "--width", "1.0", "--depth", "0.5"]
+    )
+    rows, _, failed = study.run_sweep(
+        tmp_path, "t", False, {"bed.seed": [0, 1]}, a.workers, cell=study.cell_size(a), scheduler=a.scheduler
+    )
     assert seen["scheduler"] == "tcp://10.0.0.1:8786" and seen["tasks"] == 2 and (rows, failed) == ([], 0)
-    assert 'width_m = 1.0' in (tmp_path / "t.toml").read_text()
+    assert "width_m = 1.0" in (tmp_path / "t.toml").read_text()
 
 
 def test_scheduler_option_only_where_runs_go_through_the_sweep():

@@ -15,7 +15,6 @@ import io
 import json
 import math
 import zipfile
-from pathlib import Path
 from unittest import mock
 
 import numpy as np
@@ -76,10 +75,14 @@ FIELDS = [
     ("skip", "check_interval_s", "f", 0.0, 1.0, True, False, False),
 ]
 MATERIAL_FIELDS = [
-    ("diameter_m", 0.0, 1.0, True, False), ("mass_kg", 0.0, 10.0, True, False),
-    ("youngs_pa", 0.0, 1e13, True, False), ("poisson", -1.0, 0.5, True, True),
-    ("elasticity", 0.0, 1.0, False, False), ("friction", 0.0, 10.0, False, False),
-    ("wall_damping_kg_s", 0.0, 1e3, False, False), ("remanence_t", 0.0, 2.0, False, False),
+    ("diameter_m", 0.0, 1.0, True, False),
+    ("mass_kg", 0.0, 10.0, True, False),
+    ("youngs_pa", 0.0, 1e13, True, False),
+    ("poisson", -1.0, 0.5, True, True),
+    ("elasticity", 0.0, 1.0, False, False),
+    ("friction", 0.0, 10.0, False, False),
+    ("wall_damping_kg_s", 0.0, 1e3, False, False),
+    ("remanence_t", 0.0, 2.0, False, False),
 ]
 for _m in ("eps", "steel", "magnet"):
     for _f, _lo, _hi, _lop, _hop in MATERIAL_FIELDS:
@@ -97,8 +100,10 @@ def _parses_as_float(s: str) -> bool:
 # values of the wrong type (numeric strings: pinned by a test at the end)
 NOT_A_NUMBER = st.one_of(
     st.text(max_size=8).filter(lambda s: not _parses_as_float(s)),
-    st.lists(st.integers(0, 3), max_size=2), st.dictionaries(st.text(max_size=2), st.integers(), max_size=1),
-    st.booleans())
+    st.lists(st.integers(0, 3), max_size=2),
+    st.dictionaries(st.text(max_size=2), st.integers(), max_size=1),
+    st.booleans(),
+)
 
 
 def bad_floats(lo, hi, lo_open, hi_open, nullable):
@@ -111,9 +116,13 @@ def bad_floats(lo, hi, lo_open, hi_open, nullable):
 
 
 def bad_ints(lo, hi):
-    return st.one_of(st.integers(max_value=lo - 1, min_value=-2**62), st.integers(min_value=hi + 1, max_value=2**62),
-                     st.floats(allow_nan=True).filter(lambda x: not (math.isfinite(x) and x.is_integer())),
-                     NOT_A_NUMBER, st.none())
+    return st.one_of(
+        st.integers(max_value=lo - 1, min_value=-(2**62)),
+        st.integers(min_value=hi + 1, max_value=2**62),
+        st.floats(allow_nan=True).filter(lambda x: not (math.isfinite(x) and x.is_integer())),
+        NOT_A_NUMBER,
+        st.none(),
+    )
 
 
 BAD_BOOLS = st.one_of(st.integers(), st.text(max_size=5), st.none(), st.floats(), st.lists(st.booleans(), max_size=1))
@@ -154,8 +163,11 @@ def test_bad_field_values_name_the_field(case):
 
 
 @SETTINGS
-@given(section=st.sampled_from(["cell", "bed", "intruder", "drop", "run", "pymunk", "reference", "skip"]),
-       key=st.text(min_size=1, max_size=10), value=st.integers())
+@given(
+    section=st.sampled_from(["cell", "bed", "intruder", "drop", "run", "pymunk", "reference", "skip"]),
+    key=st.text(min_size=1, max_size=10),
+    value=st.integers(),
+)
 def test_unknown_fields_are_refused(section, key, value):
     from dataclasses import fields as dc_fields
 
@@ -169,8 +181,11 @@ def test_unknown_fields_are_refused(section, key, value):
 @given(st.one_of(st.text(max_size=12), st.integers(), st.none(), st.lists(st.text(max_size=3), max_size=2)))
 def test_bad_names_of_things(value):
     assume(value not in ("pymunk", "reference", "rigid", "flexible", "jet", "eps", "steel", "magnet", None))
-    for d, name in (({"engine": value}, "engine"), ({"intruder": {"kind": value}}, "intruder.kind"),
-                    ({"intruder": {"material": value}}, "intruder.material")):
+    for d, name in (
+        ({"engine": value}, "engine"),
+        ({"intruder": {"kind": value}}, "intruder.kind"),
+        ({"intruder": {"material": value}}, "intruder.material"),
+    ):
         with pytest.raises(SceneError, match=name.replace(".", r"\.")):
             Scene.from_dict(d)
 
@@ -193,10 +208,18 @@ def test_bad_jet_shape(which, data):
 
 # -- scene JSON ------------------------------------------------------------------------------
 JSON_VALUES = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.floats(allow_nan=False, allow_infinity=False),
-              st.integers(-10**6, 10**6), st.text(max_size=6).filter(lambda s: not _parses_as_float(s))),
-    lambda children: st.one_of(st.lists(children, max_size=3), st.dictionaries(st.text(max_size=6), children, max_size=3)),
-    max_leaves=8)
+    st.one_of(
+        st.none(),
+        st.booleans(),
+        st.floats(allow_nan=False, allow_infinity=False),
+        st.integers(-(10**6), 10**6),
+        st.text(max_size=6).filter(lambda s: not _parses_as_float(s)),
+    ),
+    lambda children: st.one_of(
+        st.lists(children, max_size=3), st.dictionaries(st.text(max_size=6), children, max_size=3)
+    ),
+    max_leaves=8,
+)
 
 
 @SETTINGS
@@ -239,8 +262,12 @@ def test_wrong_typed_json_never_crashes(path, value):
 
 
 @SETTINGS
-@given(st.one_of(st.text(max_size=100).map(str.encode),
-                 st.binary(max_size=200).map(lambda b: b.decode("utf-8", "replace").encode())))
+@given(
+    st.one_of(
+        st.text(max_size=100).map(str.encode),
+        st.binary(max_size=200).map(lambda b: b.decode("utf-8", "replace").encode()),
+    )
+)
 def test_garbage_scene_file_is_a_scene_error(tmp_path_factory, raw):
     assert _is_utf8(raw)  # non-UTF-8 files: pinned by a test at the end
     p = tmp_path_factory.mktemp("scene") / "scene.json"
@@ -280,8 +307,12 @@ def _is_utf8(raw: bytes) -> bool:
 def good_scenes(draw):
     kind = draw(st.sampled_from(["rigid", "flexible", "jet"]))
     fl = lambda lo, hi: draw(st.floats(lo, hi, allow_nan=False))  # noqa: E731
-    intr = {"kind": kind, "tilt_deg": fl(-30, 30), "joint_damping_ratio": fl(0, 2),
-            "rigid_bead_mass_kg": fl(1e-4, 1e-3)}
+    intr = {
+        "kind": kind,
+        "tilt_deg": fl(-30, 30),
+        "joint_damping_ratio": fl(0, 2),
+        "rigid_bead_mass_kg": fl(1e-4, 1e-3),
+    }
     if kind == "jet":
         intr.update(rows=draw(st.integers(1, 20)), columns=draw(st.integers(1, 4)))
         intr.pop("tilt_deg")
@@ -290,8 +321,12 @@ def good_scenes(draw):
     d = {
         "engine": draw(st.sampled_from(["pymunk", "reference"])),
         "cell": {"width_m": fl(0.3, 1.0), "wall_friction": fl(0, 1), "wall_elasticity": fl(0, 1)},
-        "bed": {"depth_m": fl(0.01, 0.3), "seed": draw(st.integers(0, 2**32 - 1)), "dispersity": fl(0, 0.2),
-                "target_phi": draw(st.none() | st.floats(0.8, 0.85))},
+        "bed": {
+            "depth_m": fl(0.01, 0.3),
+            "seed": draw(st.integers(0, 2**32 - 1)),
+            "dispersity": fl(0, 0.2),
+            "target_phi": draw(st.none() | st.floats(0.8, 0.85)),
+        },
         "intruder": intr,
         "drop": {"h0_m": fl(0, 0.5), "gravity_m_s2": fl(1, 20)},
         "run": {"t_max_s": fl(0.01, 10), "sample_hz": fl(10, 1e4), "stop_at_rest": draw(st.booleans())},
@@ -328,20 +363,35 @@ def _valid_bed_arrays(n=12):
     rng = np.random.default_rng(0)
     r = np.full(n, 2.35e-3)
     x = 0.01 + 0.006 * np.arange(n)
-    return dict(pos=np.column_stack([x, np.full(n, 0.005)]), radius=r, mass=np.full(n, 1.69e-6),
-                surface_y=0.0074, phi=0.8, walls=np.array([0.0, 0.1, 0.0]), seed=3 + 0 * rng.integers(1))
+    return dict(
+        pos=np.column_stack([x, np.full(n, 0.005)]),
+        radius=r,
+        mass=np.full(n, 1.69e-6),
+        surface_y=0.0074,
+        phi=0.8,
+        walls=np.array([0.0, 0.1, 0.0]),
+        seed=3 + 0 * rng.integers(1),
+    )
 
 
 ARRAY_VALUES = st.one_of(
-    st.just(np.array([])), st.just(np.array(["a", "b"])), st.just(np.array(np.nan)), st.just(np.array([np.inf])),
+    st.just(np.array([])),
+    st.just(np.array(["a", "b"])),
+    st.just(np.array(np.nan)),
+    st.just(np.array([np.inf])),
     st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=6).map(np.array),
     st.lists(st.lists(st.floats(-1, 1), min_size=3, max_size=3), min_size=1, max_size=4).map(np.array),
-    st.integers(-5, 5).map(np.array), st.just(np.zeros((2, 2, 2))))
+    st.integers(-5, 5).map(np.array),
+    st.just(np.zeros((2, 2, 2))),
+)
 
 
 @SETTINGS
-@given(key=st.sampled_from(["pos", "radius", "mass", "surface_y", "phi", "walls", None]), value=ARRAY_VALUES,
-       drop=st.sampled_from([None, "pos", "radius", "mass", "surface_y", "phi", "walls"]))
+@given(
+    key=st.sampled_from(["pos", "radius", "mass", "surface_y", "phi", "walls", None]),
+    value=ARRAY_VALUES,
+    drop=st.sampled_from([None, "pos", "radius", "mass", "surface_y", "phi", "walls"]),
+)
 def test_malformed_bed_arrays(tmp_path_factory, key, value, drop):
     data = _valid_bed_arrays()
     if key is not None:
@@ -399,16 +449,19 @@ def test_bed_file_that_is_a_plain_npy_or_a_zip_of_junk(tmp_path):
 
 # -- the command line ---------------------------------------------------------------------------
 def _bad_number_text(lo, hi, lo_open, hi_open):
-    return st.one_of(st.sampled_from(["nan", "inf", "-inf", "abc", "1,5", "", "0x10"]),
-                     st.floats(max_value=lo, exclude_max=not lo_open, allow_nan=False, allow_infinity=False).map(repr),
-                     st.floats(min_value=hi, exclude_min=not hi_open, allow_nan=False,
-                               allow_infinity=False).map(repr))
+    return st.one_of(
+        st.sampled_from(["nan", "inf", "-inf", "abc", "1,5", "", "0x10"]),
+        st.floats(max_value=lo, exclude_max=not lo_open, allow_nan=False, allow_infinity=False).map(repr),
+        st.floats(min_value=hi, exclude_min=not hi_open, allow_nan=False, allow_infinity=False).map(repr),
+    )
 
 
 def _bad_int_text(lo, hi):
-    return st.one_of(st.sampled_from(["1.5", "abc", "", "nan", "1e3"]),
-                     st.integers(max_value=lo - 1, min_value=-10**30).map(str),
-                     st.integers(min_value=hi + 1, max_value=10**30).map(str))
+    return st.one_of(
+        st.sampled_from(["1.5", "abc", "", "nan", "1e3"]),
+        st.integers(max_value=lo - 1, min_value=-(10**30)).map(str),
+        st.integers(min_value=hi + 1, max_value=10**30).map(str),
+    )
 
 
 CLI_BAD = st.one_of(
@@ -436,8 +489,12 @@ def test_cli_bad_numbers_exit_2_with_one_line(opt):
     argv = ["run", f"{opt[0]}={opt[1]}", "--no-video", "--out", "/nonexistent/never-written"]
     err, out = io.StringIO(), io.StringIO()
     ran = mock.Mock(side_effect=AssertionError("a run started on bad input"))
-    with mock.patch("pymgran.run.simulate.simulate", ran), mock.patch("pymgran.engines.pour.get_bed", ran), \
-            contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+    with (
+        mock.patch("pymgran.run.simulate.simulate", ran),
+        mock.patch("pymgran.engines.pour.get_bed", ran),
+        contextlib.redirect_stderr(err),
+        contextlib.redirect_stdout(out),
+    ):
         try:
             rc = main(argv)
         except SystemExit as exc:  # argparse's own errors

@@ -34,9 +34,11 @@ def offending(path: Path) -> list[str]:
 def scanned() -> list[Path]:
     files = [ROOT / f for f in FILES if (ROOT / f).exists()]
     for folder in FOLDERS:
-        files += [p for p in sorted((ROOT / folder).rglob("*"))
-                  if p.is_file() and (p.suffix in SUFFIXES or p.suffix == ".csv")
-                  and "__pycache__" not in p.parts]
+        files += [
+            p
+            for p in sorted((ROOT / folder).rglob("*"))
+            if p.is_file() and (p.suffix in SUFFIXES or p.suffix == ".csv") and "__pycache__" not in p.parts
+        ]
     return files
 
 
@@ -51,9 +53,14 @@ def test_no_work_log_words():
 def test_the_scan_finds_each_form(tmp_path):
     word = "sess" + "ion"  # spelled apart, so that this file passes its own scan
     issue = "iss" + "ue"
-    cases = {"a.md": f"measured in {word} 5\n", "b.py": f"x = 1  # {word.capitalize()}s 2-4\n",
-             "c.json": '{"what": "stage 2 of ' + issue + ' 12"}\n', "d.toml": f"# the {issue.title()}-13 rule\n",
-             "e.csv": f"t_s,{word},depth_m\n1,2,3\n", "f.md": f"line one\nsee {issue} #7\n"}
+    cases = {
+        "a.md": f"measured in {word} 5\n",
+        "b.py": f"x = 1  # {word.capitalize()}s 2-4\n",
+        "c.json": '{"what": "stage 2 of ' + issue + ' 12"}\n',
+        "d.toml": f"# the {issue.title()}-13 rule\n",
+        "e.csv": f"t_s,{word},depth_m\n1,2,3\n",
+        "f.md": f"line one\nsee {issue} #7\n",
+    }
     for name, text in cases.items():
         (tmp_path / name).write_text(text)
         hits = offending(tmp_path / name)

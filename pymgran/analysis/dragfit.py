@@ -38,10 +38,10 @@ LAWS = ("katsuragi_durian", "poncelet")
 
 @dataclass(frozen=True)
 class Kinematics:
-    t: np.ndarray      # s
-    z: np.ndarray      # m, down from the surface (smoothed)
-    v: np.ndarray      # m/s, down positive
-    a: np.ndarray      # m/s^2, down positive
+    t: np.ndarray  # s
+    z: np.ndarray  # m, down from the surface (smoothed)
+    v: np.ndarray  # m/s, down positive
+    a: np.ndarray  # m/s^2, down positive
 
 
 def _window(t, window_s: float, polyorder: int) -> tuple[int, float]:
@@ -88,7 +88,7 @@ def fit_window(kin: Kinematics, stop_fraction: float = STOP_FRACTION, window_s: 
     if len(inside) == 0:
         return inside
     i0 = inside[0]
-    v0 = max(float(kin.v[i0:i0 + 3].max()), 1e-12)
+    v0 = max(float(kin.v[i0 : i0 + 3].max()), 1e-12)
     slow = np.flatnonzero(kin.v[i0:] < stop_fraction * v0)
     i1 = i0 + (slow[0] if len(slow) else len(kin.v) - i0)
     dt = float(kin.t[1] - kin.t[0])
@@ -106,10 +106,10 @@ def _design(law: str, z, v):
 @dataclass(frozen=True)
 class DragFit:
     law: str
-    params: dict          # name -> value (SI)
-    errors: dict          # name -> standard error
-    r2: float             # coefficient of determination of F
-    rms_n: float          # rms residual of F, N
+    params: dict  # name -> value (SI)
+    errors: dict  # name -> standard error
+    r2: float  # coefficient of determination of F
+    rms_n: float  # rms residual of F, N
     samples: int
 
     def predict(self, z, v) -> np.ndarray:
@@ -136,9 +136,14 @@ def fit_force(law: str, z, v, force) -> DragFit:
     ss = float(np.sum((force - force.mean()) ** 2))
     names = _NAMES[law]
     err = np.sqrt(np.clip(np.diag(cov), 0, None))
-    return DragFit(law, dict(zip(names, map(float, p))), dict(zip(names, map(float, err))),
-                   1.0 - float(np.sum(res ** 2)) / ss if ss > 0 else float("nan"),
-                   float(np.sqrt(np.mean(res ** 2))), len(force))
+    return DragFit(
+        law,
+        dict(zip(names, map(float, p))),
+        dict(zip(names, map(float, err))),
+        1.0 - float(np.sum(res**2)) / ss if ss > 0 else float("nan"),
+        float(np.sqrt(np.mean(res**2))),
+        len(force),
+    )
 
 
 def drag_force(kin: Kinematics, mass_kg: float, gravity: float) -> np.ndarray:
@@ -146,17 +151,22 @@ def drag_force(kin: Kinematics, mass_kg: float, gravity: float) -> np.ndarray:
     return mass_kg * (gravity - kin.a)
 
 
-def fit_track(t, z, mass_kg: float, gravity: float, *, window_s: float = WINDOW_S,
-              stop_fraction: float = STOP_FRACTION) -> dict:
+def fit_track(
+    t, z, mass_kg: float, gravity: float, *, window_s: float = WINDOW_S, stop_fraction: float = STOP_FRACTION
+) -> dict:
     """Both laws fitted to a centre-of-mass track; a JSON-ready dict (SI units):
     {'window_s', 'fit_t0_s', 'fit_t1_s', 'impact_speed_m_s', <law>: DragFit.to_dict()}
     (a law is None when the penetration has too few samples)."""
     kin = kinematics(t, z, window_s)
     idx = fit_window(kin, stop_fraction, window_s)
-    out = {"window_s": window_s, "stop_fraction": stop_fraction, "mass_kg": mass_kg,
-           "impact_speed_m_s": float(kin.v[kin.z > 0][0]) if np.any(kin.z > 0) else None,
-           "fit_t0_s": float(kin.t[idx[0]]) if len(idx) else None,
-           "fit_t1_s": float(kin.t[idx[-1]]) if len(idx) else None}
+    out = {
+        "window_s": window_s,
+        "stop_fraction": stop_fraction,
+        "mass_kg": mass_kg,
+        "impact_speed_m_s": float(kin.v[kin.z > 0][0]) if np.any(kin.z > 0) else None,
+        "fit_t0_s": float(kin.t[idx[0]]) if len(idx) else None,
+        "fit_t1_s": float(kin.t[idx[-1]]) if len(idx) else None,
+    }
     force = drag_force(kin, mass_kg, gravity)
     for law in LAWS:
         out[law] = fit_force(law, kin.z[idx], kin.v[idx], force[idx]).to_dict() if len(idx) > 4 else None

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .track import tilt_deg
 from ..physics.forces import torque_about
+from .track import tilt_deg
 
 #: defaults of analyse: smoothing window (s), the tilt that counts as tilted (deg), the
 #: speed that counts as moving (m/s), the longest lag looked at (s)
@@ -43,7 +43,7 @@ def normal_halves(pos: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, np.
     half and over the tail half, N (signed along rod_normal). pos, contact (..., k, 2)."""
     fn = (contact * rod_normal(pos)[..., None, :]).sum(axis=-1)
     h = pos.shape[-2] // 2
-    return fn[..., :h].sum(axis=-1), fn[..., pos.shape[-2] - h:].sum(axis=-1)
+    return fn[..., :h].sum(axis=-1), fn[..., pos.shape[-2] - h :].sum(axis=-1)
 
 
 def running_mean(x: np.ndarray, width: int) -> np.ndarray:
@@ -71,8 +71,15 @@ def series(t, pos, contact, moment=None, smooth_s: float = SMOOTH_S) -> dict:
     speed = np.hypot(*np.gradient(centre, t, axis=0).T) if len(t) > 1 else np.zeros_like(t)
     f1, f2 = normal_halves(pos, contact)
     tau = torque_about(pos, contact, moment)
-    return {"t_s": t, "tilt_deg": theta, "omega_rad_s": omega, "speed_m_s": speed,
-            "f1_n": running_mean(f1, width), "f2_n": running_mean(f2, width), "torque_n_m": running_mean(tau, width)}
+    return {
+        "t_s": t,
+        "tilt_deg": theta,
+        "omega_rad_s": omega,
+        "speed_m_s": speed,
+        "f1_n": running_mean(f1, width),
+        "f2_n": running_mean(f2, width),
+        "torque_n_m": running_mean(tau, width),
+    }
 
 
 def lead_lag_s(a: np.ndarray, b: np.ndarray, dt: float, max_lag_s: float = MAX_LAG_S) -> float:
@@ -88,8 +95,17 @@ def lead_lag_s(a: np.ndarray, b: np.ndarray, dt: float, max_lag_s: float = MAX_L
     return float(lags[int(np.argmax(corr))] * dt)
 
 
-def analyse(t, pos, contact, moment=None, *, smooth_s: float = SMOOTH_S, tilt_min_deg: float = TILT_MIN_DEG,
-            moving_m_s: float = MOVING_M_S, max_lag_s: float = MAX_LAG_S) -> dict:
+def analyse(
+    t,
+    pos,
+    contact,
+    moment=None,
+    *,
+    smooth_s: float = SMOOTH_S,
+    tilt_min_deg: float = TILT_MIN_DEG,
+    moving_m_s: float = MOVING_M_S,
+    max_lag_s: float = MAX_LAG_S,
+) -> dict:
     """The F1 / F2 test on one rod track; keys (fractions of the tilted, moving samples):
     samples (how many), f1_gt_f2 (|F1| > |F2|), f1_gt_f2_early / _late (the same in the
     first and the second half of those samples in time), first_s / last_s (the first and last time it
@@ -102,12 +118,28 @@ def analyse(t, pos, contact, moment=None, *, smooth_s: float = SMOOTH_S, tilt_mi
     th = s["tilt_deg"]
     a = np.abs(th)
     a = np.minimum(a, 180.0 - a)
-    sel = ((a >= tilt_min_deg) & (a <= 90.0 - tilt_min_deg) & (s["speed_m_s"] > moving_m_s)
-           & np.isfinite(s["f1_n"]) & np.isfinite(s["f2_n"]) & np.isfinite(s["torque_n_m"]))
+    sel = (
+        (a >= tilt_min_deg)
+        & (a <= 90.0 - tilt_min_deg)
+        & (s["speed_m_s"] > moving_m_s)
+        & np.isfinite(s["f1_n"])
+        & np.isfinite(s["f2_n"])
+        & np.isfinite(s["torque_n_m"])
+    )
     n = int(sel.sum())
     nan = float("nan")
-    out = {"samples": n, "f1_gt_f2": nan, "f1_gt_f2_early": nan, "f1_gt_f2_late": nan, "first_s": nan, "last_s": nan, "tilt_deg_when": nan,
-           "torque_with_rotation": nan, "torque_tilts": nan, "lead_s": nan}
+    out = {
+        "samples": n,
+        "f1_gt_f2": nan,
+        "f1_gt_f2_early": nan,
+        "f1_gt_f2_late": nan,
+        "first_s": nan,
+        "last_s": nan,
+        "tilt_deg_when": nan,
+        "torque_with_rotation": nan,
+        "torque_tilts": nan,
+        "lead_s": nan,
+    }
     if n == 0:
         return out
     holds = np.abs(s["f1_n"]) > np.abs(s["f2_n"])
@@ -115,16 +147,20 @@ def analyse(t, pos, contact, moment=None, *, smooth_s: float = SMOOTH_S, tilt_mi
     away = np.sign(th) * np.where(np.abs(th) <= 90.0, 1.0, -1.0)
     tau, om = s["torque_n_m"][sel], s["omega_rad_s"][sel]
     h = holds[sel]
-    out.update(f1_gt_f2=float(h.mean()), f1_gt_f2_early=float(h[: (n + 1) // 2].mean()),
-               f1_gt_f2_late=float(h[(n + 1) // 2:].mean()) if n > 1 else nan,
-               torque_with_rotation=float(np.mean(np.sign(tau) == np.sign(om))),
-               torque_tilts=float(np.mean(np.sign(tau) == away[sel])))
+    out.update(
+        f1_gt_f2=float(h.mean()),
+        f1_gt_f2_early=float(h[: (n + 1) // 2].mean()),
+        f1_gt_f2_late=float(h[(n + 1) // 2 :].mean()) if n > 1 else nan,
+        torque_with_rotation=float(np.mean(np.sign(tau) == np.sign(om))),
+        torque_tilts=float(np.mean(np.sign(tau) == away[sel])),
+    )
     when = sel & holds
     if when.any():
-        out.update(first_s=float(s["t_s"][when][0]), last_s=float(s["t_s"][when][-1]),
-                   tilt_deg_when=float(np.median(a[when])))
+        out.update(
+            first_s=float(s["t_s"][when][0]), last_s=float(s["t_s"][when][-1]), tilt_deg_when=float(np.median(a[when]))
+        )
     idx = np.flatnonzero(sel)
-    span = slice(idx[0], idx[-1] + 1)   # the tilted, moving stretch, whole (lags need contiguous samples)
+    span = slice(idx[0], idx[-1] + 1)  # the tilted, moving stretch, whole (lags need contiguous samples)
     dt = float(np.median(np.diff(s["t_s"])))
     out["lead_s"] = lead_lag_s(np.nan_to_num(s["torque_n_m"][span]), s["omega_rad_s"][span], dt, max_lag_s)
     return out

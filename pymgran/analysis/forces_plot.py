@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .f1f2 import analyse, series
 from ..physics.forces import resultant
+from .f1f2 import analyse, series
 
 
 def plot_run(track_npz, path, *, kind: str, title: str = "") -> dict | None:
@@ -42,8 +42,11 @@ def plot_run(track_npz, path, *, kind: str, title: str = "") -> dict | None:
         axes[1].plot(ms, np.abs(s["f1_n"]) * 1e3, label="|F1| tip half")
         axes[1].plot(ms, np.abs(s["f2_n"]) * 1e3, label="|F2| tail half")
         axes[1].set(ylabel="normal force (mN)")
-        axes[1].legend(frameon=False, title=f"|F1| > |F2| in {numbers['f1_gt_f2']:.0%} of the tilted samples",
-                       title_fontsize="small")
+        axes[1].legend(
+            frameon=False,
+            title=f"|F1| > |F2| in {numbers['f1_gt_f2']:.0%} of the tilted samples",
+            title_fontsize="small",
+        )
         axes[2].plot(ms, s["torque_n_m"] * 1e6, color="tab:red", label="torque")
         axes[2].set(xlabel="t (ms)", ylabel="torque (uN m)")
         tw = axes[2].twinx()

@@ -27,8 +27,12 @@ def tilt_deg(pos: np.ndarray) -> np.ndarray:
 def jet_stats(pos: np.ndarray, radius: float) -> dict:
     """Centre of mass, horizontal and vertical spread (standard deviations) and the
     deepest bead's lowest point of a jet. pos: (samples, beads, 2)."""
-    return {"com": pos.mean(axis=-2), "spread_x": pos[..., 0].std(axis=-1),
-            "spread_y": pos[..., 1].std(axis=-1), "deepest_y": pos[..., 1].min(axis=-1) - radius}
+    return {
+        "com": pos.mean(axis=-2),
+        "spread_x": pos[..., 0].std(axis=-1),
+        "spread_y": pos[..., 1].std(axis=-1),
+        "deepest_y": pos[..., 1].min(axis=-1) - radius,
+    }
 
 
 def depth_below(surface_y: float, y) -> np.ndarray:
@@ -55,9 +59,14 @@ def track_table(kind: str, t: np.ndarray, pos: np.ndarray, radius: float, surfac
     cols = {"t_s": t}
     if kind == "jet":
         js = jet_stats(pos, radius)
-        cols.update(com_x_m=js["com"][:, 0], com_y_m=js["com"][:, 1], spread_x_m=js["spread_x"],
-                    spread_y_m=js["spread_y"], deepest_y_m=js["deepest_y"],
-                    depth_m=depth_below(surface_y, js["com"][:, 1]))
+        cols.update(
+            com_x_m=js["com"][:, 0],
+            com_y_m=js["com"][:, 1],
+            spread_x_m=js["spread_x"],
+            spread_y_m=js["spread_y"],
+            deepest_y_m=js["deepest_y"],
+            depth_m=depth_below(surface_y, js["com"][:, 1]),
+        )
     else:
         pts = rod_points(pos)
         for name in ("tip", "centre", "tail"):
@@ -79,8 +88,10 @@ def final_numbers(kind: str, pos_final: np.ndarray, radius: float, surface_y: fl
     track.csv) has 85. turn_side: the side of the tail the tip is on (the sign
     of the signed tilt)."""
     com_y = pos_final[:, 1].mean()
-    out = {"final_depth_m": float(surface_y - com_y),
-           "final_depth_max_m": float(surface_y - (pos_final[:, 1].min() - radius))}
+    out = {
+        "final_depth_m": float(surface_y - com_y),
+        "final_depth_max_m": float(surface_y - (pos_final[:, 1].min() - radius)),
+    }
     if kind == "jet":
         out["final_tilt_deg"] = None
         out["turn_side"] = None
@@ -107,8 +118,14 @@ def fit_saturation(n, y_f) -> dict:
     from scipy.optimize import curve_fit
 
     n, y_f = np.asarray(n, float), np.asarray(y_f, float)
-    out = {"a_m": float("nan"), "a_err_m": float("inf"), "n_star": float("nan"), "n_star_err": float("inf"),
-           "rms_m": float("nan"), "runs": int(len(n))}
+    out = {
+        "a_m": float("nan"),
+        "a_err_m": float("inf"),
+        "n_star": float("nan"),
+        "n_star_err": float("inf"),
+        "rms_m": float("nan"),
+        "runs": int(len(n)),
+    }
     if len(n) < 3 or len(np.unique(n)) < 2:
         return out
     guess = (float(y_f.max()), float(max(np.median(n), 1.0)))
@@ -117,6 +134,11 @@ def fit_saturation(n, y_f) -> dict:
     except (RuntimeError, ValueError):
         return out
     err = np.sqrt(np.diag(cov)) if np.all(np.isfinite(cov)) else np.full(2, np.inf)
-    out.update(a_m=float(p[0]), a_err_m=float(err[0]), n_star=float(p[1]), n_star_err=float(err[1]),
-               rms_m=float(np.sqrt(np.mean((saturation(n, *p) - y_f) ** 2))))
+    out.update(
+        a_m=float(p[0]),
+        a_err_m=float(err[0]),
+        n_star=float(p[1]),
+        n_star_err=float(err[1]),
+        rms_m=float(np.sqrt(np.mean((saturation(n, *p) - y_f) ** 2))),
+    )
     return out

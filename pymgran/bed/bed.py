@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..model.errors import BedError, SceneError
+from ..model.errors import SceneError
 
 #: bump when a bed made from the same scene would change for a reason the key does not see
 #: (it holds this, and the source text of POUR_CODE: pour_code_hash; history: docs/performance.md)
@@ -67,21 +67,35 @@ WALL_OVERLAP_TOLERANCE = 0.05
 POUR_CODE = (
     ("bed/bed.py", ("layered", "free_surface", "bulk_phi")),
     ("engines/pour.py", ("_initial_column", "settle_limits", "_settle", "_pour_layers", "generate_bed")),
-    ("engines/chipmunk.py", ("WALL_RADIUS_FACTOR", "make_space", "use_spatial_hash", "add_walls", "add_discs",
-                             "_STRIDES", "_stride", "BodyBatch.__init__", "BodyBatch.refresh", "BodyBatch.get",
-                             "BodyBatch.who", "BodyBatch._ours")),
+    (
+        "engines/chipmunk.py",
+        (
+            "WALL_RADIUS_FACTOR",
+            "make_space",
+            "use_spatial_hash",
+            "add_walls",
+            "add_discs",
+            "_STRIDES",
+            "_stride",
+            "BodyBatch.__init__",
+            "BodyBatch.refresh",
+            "BodyBatch.get",
+            "BodyBatch.who",
+            "BodyBatch._ours",
+        ),
+    ),
     ("engines/chipmunk_kernel.py", ("_GOLD", "_slot", "id_table", "_fill", "body_index")),
 )
 
 
 @dataclass(frozen=True)
 class BedState:
-    pos: np.ndarray        # (n, 2) m
-    radius: np.ndarray     # (n,) m
-    mass: np.ndarray       # (n,) kg
-    surface_y: float       # free-surface height, m
-    phi: float             # bulk area fraction
-    walls: tuple           # (x_left, x_right, y_floor) m
+    pos: np.ndarray  # (n, 2) m
+    radius: np.ndarray  # (n,) m
+    mass: np.ndarray  # (n,) kg
+    surface_y: float  # free-surface height, m
+    phi: float  # bulk area fraction
+    walls: tuple  # (x_left, x_right, y_floor) m
     seed: int = -1
     key: str = ""
     #: window-mean speed of the fastest grain at the end of settling, m/s (nan: unknown)
@@ -153,7 +167,7 @@ def _definitions(text: str, names, where: str) -> list[str]:
         if isinstance(node, (ast.FunctionDef, ast.ClassDef)):
             top[node.name] = node
         elif isinstance(node, (ast.Assign, ast.AnnAssign)):
-            for t in (node.targets if isinstance(node, ast.Assign) else [node.target]):
+            for t in node.targets if isinstance(node, ast.Assign) else [node.target]:
                 if isinstance(t, ast.Name):
                     top[t.id] = node
     out = []
@@ -194,14 +208,30 @@ def bed_key(scene, deposition_friction: float | None = None) -> str:
     and the pouring code's source text (pour_code_hash)."""
     eps = scene.materials.eps
     b = scene.bed
-    shaping = dict(version=BED_FORMAT_VERSION, width=scene.cell.width_m, depth=b.depth_m, seed=b.seed,
-                   dispersity=b.dispersity,
-                   friction=b.deposition_friction if deposition_friction is None else deposition_friction,
-                   d=eps.diameter_m, m=eps.mass_kg, g=scene.drop.gravity_m_s2,
-                   wall_friction=scene.cell.wall_friction,
-                   settle=(SETTLE_DT_S, SETTLE_ITERATIONS, SETTLE_MAX_S, SETTLE_REST_SPEED_M_S, SETTLE_FINAL_MAX_S,
-                           SETTLE_REST_WINDOW_S, SETTLE_REF_DEPTH_M, SETTLE_ACCEPT_SPEED_M_S),
-                   slop=scene.pymunk.collision_slop_m, code=pour_code_hash())
+    shaping = dict(
+        version=BED_FORMAT_VERSION,
+        width=scene.cell.width_m,
+        depth=b.depth_m,
+        seed=b.seed,
+        dispersity=b.dispersity,
+        friction=b.deposition_friction if deposition_friction is None else deposition_friction,
+        d=eps.diameter_m,
+        m=eps.mass_kg,
+        g=scene.drop.gravity_m_s2,
+        wall_friction=scene.cell.wall_friction,
+        settle=(
+            SETTLE_DT_S,
+            SETTLE_ITERATIONS,
+            SETTLE_MAX_S,
+            SETTLE_REST_SPEED_M_S,
+            SETTLE_FINAL_MAX_S,
+            SETTLE_REST_WINDOW_S,
+            SETTLE_REF_DEPTH_M,
+            SETTLE_ACCEPT_SPEED_M_S,
+        ),
+        slop=scene.pymunk.collision_slop_m,
+        code=pour_code_hash(),
+    )
     if layered(scene):
         shaping["layers"] = (LAYERED_ABOVE_M, LAYER_M, LAYER_SKIN_D)
     return hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest()[:16]
@@ -219,9 +249,19 @@ def save_bed(path, bed: BedState) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".part.npz")
-    np.savez_compressed(tmp, pos=bed.pos, radius=bed.radius, mass=bed.mass,
-                        surface_y=bed.surface_y, phi=bed.phi, walls=np.asarray(bed.walls, float),
-                        seed=bed.seed, key=bed.key, version=BED_FORMAT_VERSION, rest_speed_m_s=bed.rest_speed_m_s)
+    np.savez_compressed(
+        tmp,
+        pos=bed.pos,
+        radius=bed.radius,
+        mass=bed.mass,
+        surface_y=bed.surface_y,
+        phi=bed.phi,
+        walls=np.asarray(bed.walls, float),
+        seed=bed.seed,
+        key=bed.key,
+        version=BED_FORMAT_VERSION,
+        rest_speed_m_s=bed.rest_speed_m_s,
+    )
     os.replace(tmp, path)  # atomic: a crash never leaves half a bed in the cache
     return path
 
@@ -251,12 +291,20 @@ def load_bed(path) -> BedState:
         raise SceneError(f"bed file {path} has non-numeric data: {exc}") from None
     n = len(radius) if radius.ndim == 1 else -1
     if pos.shape != (n, 2) or mass.shape != (n,) or n <= 0:
-        raise SceneError(f"bed file {path}: pos must be (n, 2), radius and mass (n,), n >= 1; "
-                         f"got pos {pos.shape}, radius {radius.shape}, mass {mass.shape}")
+        raise SceneError(
+            f"bed file {path}: pos must be (n, 2), radius and mass (n,), n >= 1; "
+            f"got pos {pos.shape}, radius {radius.shape}, mass {mass.shape}"
+        )
     if len(walls) != 3:
         raise SceneError(f"bed file {path}: walls must be (x_left, x_right, y_floor)")
-    for name, arr in (("pos", pos), ("radius", radius), ("mass", mass), ("walls", np.array(walls)),
-                      ("surface_y", np.array(surface_y)), ("phi", np.array(phi))):
+    for name, arr in (
+        ("pos", pos),
+        ("radius", radius),
+        ("mass", mass),
+        ("walls", np.array(walls)),
+        ("surface_y", np.array(surface_y)),
+        ("phi", np.array(phi)),
+    ):
         if not np.all(np.isfinite(arr)):
             raise SceneError(f"bed file {path}: {name} has NaN or infinite values")
     if np.any(radius <= 0) or np.any(mass <= 0):
@@ -267,8 +315,10 @@ def load_bed(path) -> BedState:
     tol = WALL_OVERLAP_TOLERANCE * radius  # a settled grain may press slightly into a wall
     inside = (pos[:, 0] - radius >= xl - tol) & (pos[:, 0] + radius <= xr + tol) & (pos[:, 1] - radius >= yf - tol)
     if not inside.all():
-        raise SceneError(f"bed file {path}: {int((~inside).sum())} grain(s) lie outside the walls "
-                         f"(by more than {WALL_OVERLAP_TOLERANCE:g} radius)")
+        raise SceneError(
+            f"bed file {path}: {int((~inside).sum())} grain(s) lie outside the walls "
+            f"(by more than {WALL_OVERLAP_TOLERANCE:g} radius)"
+        )
     seed = int(data["seed"]) if "seed" in data else -1
     key = str(data["key"]) if "key" in data else ""
     rest = float(data["rest_speed_m_s"]) if "rest_speed_m_s" in data else math.nan
@@ -295,6 +345,8 @@ def friction_for_phi(target: float) -> float:
     order = np.argsort(phi)
     lo, hi = phi.min(), phi.max()
     if not lo <= target <= hi:
-        raise SceneError(f"bed.target_phi must be in [{lo:.3f}, {hi:.3f}] (what deposition with friction "
-                         f"{mu.min():g} to {mu.max():g} reaches; see pymgran/bed/bed.py), got {target!r}")
+        raise SceneError(
+            f"bed.target_phi must be in [{lo:.3f}, {hi:.3f}] (what deposition with friction "
+            f"{mu.min():g} to {mu.max():g} reaches; see pymgran/bed/bed.py), got {target!r}"
+        )
     return float(np.interp(target, phi[order], mu[order]))

@@ -12,7 +12,6 @@ from ..model.engine_registry import REGISTRY
 from .base import Engine, State
 
 
-
 def engine_class(name: str) -> type[Engine]:
     """The Engine subclass registered under name."""
     if name not in REGISTRY:
@@ -24,5 +23,6 @@ def engine_class(name: str) -> type[Engine]:
 def make_engine(scene, bed, layout) -> Engine:
     """Build the engine scene.engine names, on bed with the intruder layout."""
     return engine_class(scene.engine)(scene, bed, layout)
+
 
 __all__ = ["REGISTRY", "Engine", "State", "engine_class", "make_engine"]

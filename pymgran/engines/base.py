@@ -21,8 +21,8 @@ class State:
 
     t: float
     step: int
-    intruder_pos: np.ndarray          # (k, 2) m
-    intruder_vel: np.ndarray          # (k, 2) m/s
+    intruder_pos: np.ndarray  # (k, 2) m
+    intruder_vel: np.ndarray  # (k, 2) m/s
     bed_pos: np.ndarray | None = None  # (n, 2) m, only when asked for
     bed_vel: np.ndarray | None = None  # (n, 2) m/s, only when asked for
     #: (k,) rad, each intruder bead's body angle (a rigid rod's beads share one); the
@@ -59,9 +59,13 @@ class IntruderForces:
         """From the impulses summed since the last read (N s, N m s), the beads' glass damping
         beta (k,) kg/s and their displacements (k, 2) m over the same time."""
         e = float(elapsed_s) if elapsed_s > 0 else math.nan
-        return cls(float(elapsed_s), np.asarray(contact_j, float) / e, np.asarray(moment_j, float) / e,
-                   -np.asarray(beta, float)[:, None] * np.asarray(displacement, float) / e,
-                   np.asarray(static_j, float) / e)
+        return cls(
+            float(elapsed_s),
+            np.asarray(contact_j, float) / e,
+            np.asarray(moment_j, float) / e,
+            -np.asarray(beta, float)[:, None] * np.asarray(displacement, float) / e,
+            np.asarray(static_j, float) / e,
+        )
 
 
 class Engine:

@@ -41,15 +41,22 @@ import pymunk.batch as pb
 from pymunk._chipmunk_cffi import ffi as _ffi
 from pymunk._chipmunk_cffi import lib as _cp
 
+from ..model.glass import particle_limits, rigid_lever_m
 from ..physics.forces import rigid_share
 from ..physics.freefall import expm1, relax_factor
 from ..physics.freezing import pair_sums
-from ..model.glass import particle_limits, rigid_lever_m
 from ..physics.intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from . import chipmunk_kernel as ck
 from .base import Engine, IntruderForces, State
-from .chipmunk_kernel import (body_index, contact_loads, damping_forces, id_table, isotropic_pivots,
-                              rod_bead_loads, set_limits)
+from .chipmunk_kernel import (
+    body_index,
+    contact_loads,
+    damping_forces,
+    id_table,
+    isotropic_pivots,
+    rod_bead_loads,
+    set_limits,
+)
 
 WALL_RADIUS_FACTOR = 0.5  # wall segments are this many bead diameters thick
 _VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
@@ -66,7 +73,7 @@ def make_space(numerics, gravity: float) -> pymunk.Space:
     space.collision_slop = float(numerics.collision_slop_m)
     space.collision_bias = float(numerics.collision_bias)
     space.damping = 1.0
-    space.sleep_time_threshold = math.inf   # no sleeping: chipmunk_kernel writes forces without waking bodies
+    space.sleep_time_threshold = math.inf  # no sleeping: chipmunk_kernel writes forces without waking bodies
     return space
 
 
@@ -83,9 +90,11 @@ def add_walls(space: pymunk.Space, cell, bead_diameter: float) -> None:
     rw = WALL_RADIUS_FACTOR * bead_diameter
     w, h = cell.width_m, cell.height_m
     sb = space.static_body
-    segs = [pymunk.Segment(sb, (-rw, -rw), (w + rw, -rw), rw),
-            pymunk.Segment(sb, (-rw, -rw), (-rw, h), rw),
-            pymunk.Segment(sb, (w + rw, -rw), (w + rw, h), rw)]
+    segs = [
+        pymunk.Segment(sb, (-rw, -rw), (w + rw, -rw), rw),
+        pymunk.Segment(sb, (-rw, -rw), (-rw, h), rw),
+        pymunk.Segment(sb, (w + rw, -rw), (w + rw, h), rw),
+    ]
     for s in segs:
         s.friction = math.sqrt(cell.wall_friction)
         s.elasticity = math.sqrt(cell.wall_elasticity)
@@ -109,7 +118,7 @@ def add_discs(space, pos, radius, mass, friction, elasticity):
 
 
 _STRIDES: dict = {}
-_NO_REC = np.zeros((0, 2))     # contact_loads' records when only touching is asked
+_NO_REC = np.zeros((0, 2))  # contact_loads' records when only touching is asked
 
 
 def _stride(fields, arbiters: bool = False) -> int:
@@ -150,12 +159,16 @@ def check_layout() -> None:
     r2, k = np.array([p[ck.PIVOT_R2], p[ck.PIVOT_R2 + 1]]), np.array([p[ck.PIVOT_K + i] for i in range(4)])
     rot = np.array([[math.cos(0.3), -math.sin(0.3)], [math.sin(0.3), math.cos(0.3)]]) @ (0.3, 0.1)
     K = 0.5 * np.eye(2) + 2.0 * np.outer((-r2[1], r2[0]), (-r2[1], r2[0]))
-    ok_pivot = (anchors == (*pivot.anchor_a, *pivot.anchor_b) and np.allclose(r2, rot, rtol=1e-12, atol=0)
-                and np.allclose(k, np.linalg.inv(K).ravel(), rtol=1e-12, atol=0))
-    if (seen != (1.25, -2.5, 3.75, 4.125) or (tuple(body.force), body.torque) != ((5.5, -6.25), 7.125)
-            or not ok_pivot):
-        raise RuntimeError(f"pymunk {pymunk.version}: Chipmunk's cpBody/cpConstraint/cpPivotJoint layout is "
-                           "not the one engines/chipmunk_kernel.py reads and writes (made for pymunk >=7.4,<8)")
+    ok_pivot = (
+        anchors == (*pivot.anchor_a, *pivot.anchor_b)
+        and np.allclose(r2, rot, rtol=1e-12, atol=0)
+        and np.allclose(k, np.linalg.inv(K).ravel(), rtol=1e-12, atol=0)
+    )
+    if seen != (1.25, -2.5, 3.75, 4.125) or (tuple(body.force), body.torque) != ((5.5, -6.25), 7.125) or not ok_pivot:
+        raise RuntimeError(
+            f"pymunk {pymunk.version}: Chipmunk's cpBody/cpConstraint/cpPivotJoint layout is "
+            "not the one engines/chipmunk_kernel.py reads and writes (made for pymunk >=7.4,<8)"
+        )
 
 
 class BodyBatch:
@@ -172,7 +185,7 @@ class BodyBatch:
         self.buf = pb.Buffer()
         self.arb_buf = pb.Buffer()
         self.ids = np.array([b.id for b in bodies], dtype=np.uintp)
-        self._table = id_table(self.ids)     # body ids are handles (pointer-sized, not a counter)
+        self._table = id_table(self.ids)  # body ids are handles (pointer-sized, not a counter)
         self.refresh()
 
     def refresh(self) -> None:
@@ -180,7 +193,7 @@ class BodyBatch:
         pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, self.buf)
         native = np.frombuffer(self.buf.int_buf(), dtype=np.uintp)
         idx, ours = self._ours(native)
-        self.perm = np.empty(len(self.ids), dtype=np.intp)   # perm[j] = native index of our body j
+        self.perm = np.empty(len(self.ids), dtype=np.intp)  # perm[j] = native index of our body j
         self.perm[idx] = np.flatnonzero(ours)
         if int(ours.sum()) != len(self.ids):
             raise RuntimeError("a body of this batch is not in the space")
@@ -274,18 +287,18 @@ class ForceTally:
         self.pos0 = self.e.state().intruder_pos
 
     def _pose(self) -> np.ndarray:
-        return self.e.batch.get(_POSE)[self.e.bed_count:].copy()   # (bodies, 6): angle, x, y, vx, vy, w
+        return self.e.batch.get(_POSE)[self.e.bed_count :].copy()  # (bodies, 6): angle, x, y, vx, vy, w
 
     def step(self) -> tuple:
         """Add the step just taken; returns its arbiter read (BodyBatch.arbiters), which the
         next step's glass update reuses."""
         e = self.e
         read = e.batch.arbiters(_ARB_FORCE)
-        who, rec = read                                # rec: J, point on A, point on B
+        who, rec = read  # rec: J, point on A, point on B
         flat = np.flatnonzero(who >= 0)
         idx = who[flat]
         mine = idx >= e.bed_count
-        row, side = np.divmod(flat[mine], 2)           # the arbiter, and whether our bead is its A or B
+        row, side = np.divmod(flat[mine], 2)  # the arbiter, and whether our bead is its A or B
         body = idx[mine] - e.bed_count
         j = rec[row, 0:2] * (1.0 - 2.0 * side)[:, None]
         p = np.where(side[:, None] == 0, rec[row, 2:4], rec[row, 4:6])
@@ -300,7 +313,7 @@ class ForceTally:
             bead = body
         r = p - beads[bead]
         mom = r[:, 0] * j[:, 1] - r[:, 1] * j[:, 0]
-        order = np.lexsort((j[:, 0], bead))   # the arbiters' order follows memory addresses: sum in a fixed one
+        order = np.lexsort((j[:, 0], bead))  # the arbiters' order follows memory addresses: sum in a fixed one
         bead, j, mom = bead[order], j[order], mom[order]
         k = self.k
         cj = np.column_stack([np.bincount(bead, j[:, 0], k), np.bincount(bead, j[:, 1], k)])
@@ -342,8 +355,9 @@ class ForceTally:
 
     def read(self) -> IntruderForces:
         pos = self.e.state().intruder_pos
-        out = IntruderForces.from_impulses(self.steps * self.e.dt, self.contact, self.moment, self.static,
-                                           self.e.layout.bead_beta, pos - self.pos0)
+        out = IntruderForces.from_impulses(
+            self.steps * self.e.dt, self.contact, self.moment, self.static, self.e.layout.bead_beta, pos - self.pos0
+        )
         self.reset()
         return out
 
@@ -370,8 +384,10 @@ class PymunkLedger:
 
     def __init__(self, engine: "PymunkEngine"):
         self.e = engine
-        self.book = dict.fromkeys(("glass_viscous_bed", "glass_viscous_intruder", "glass_static_bed",
-                                   "glass_static_intruder", "contacts"), 0.0)
+        self.book = dict.fromkeys(
+            ("glass_viscous_bed", "glass_viscous_intruder", "glass_static_bed", "glass_static_intruder", "contacts"),
+            0.0,
+        )
         self.buf = pb.Buffer()
         nb, n = engine.bed_count, len(engine.batch.ids)
         self.chain = engine.layout.kind == "flexible"
@@ -381,7 +397,7 @@ class PymunkLedger:
         self._g[:, 1] = -engine.scene.drop.gravity_m_s2
         self._glass = np.zeros(n, dtype=bool)
         self._glass[engine._glass_idx] = True
-        self._chain = np.zeros(n, dtype=bool)     # bodies with joints of their own: the limit x slip
+        self._chain = np.zeros(n, dtype=bool)  # bodies with joints of their own: the limit x slip
         if engine.layout.kind == "flexible":
             self._chain[nb:] = True
         self._slot = np.full(n, -1)
@@ -391,7 +407,7 @@ class PymunkLedger:
         self._f = self._zero
 
     def before(self, v0: np.ndarray, f: np.ndarray) -> None:
-        self._v0, self._f = v0.copy(), f.copy()    # v0 may be a view of the batch's buffer
+        self._v0, self._f = v0.copy(), f.copy()  # v0 may be a view of the batch's buffer
 
     def _contact_impulses(self, pose: np.ndarray) -> np.ndarray:
         """(bodies, 3): each body's contact impulse x, y and its moment about the centre, N s, N m s."""
@@ -399,14 +415,14 @@ class PymunkLedger:
         buf.clear()
         pb.get_space_arbiters(e.space, _ARB_FORCE, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).reshape(-1, 2)
-        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)   # J, point on A, point on B
+        rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 6)  # J, point on A, point on B
         n = len(pose)
         out = np.zeros((n, 3))
         for side, sign in ((0, 1.0), (1, -1.0)):
             body, ours = e.batch._ours(ids[:, side])
             j = sign * rec[ours, 0:2]
-            r = rec[ours, 2 + 2 * side:4 + 2 * side] - pose[body, 1:3]
-            order = np.lexsort((j[:, 0], body))   # arbiters come in memory order: sum in a fixed one
+            r = rec[ours, 2 + 2 * side : 4 + 2 * side] - pose[body, 1:3]
+            order = np.lexsort((j[:, 0], body))  # arbiters come in memory order: sum in a fixed one
             body, j, r = body[order], j[order], r[order]
             out[:, 0] += np.bincount(body, j[:, 0], n)
             out[:, 1] += np.bincount(body, j[:, 1], n)
@@ -415,17 +431,17 @@ class PymunkLedger:
 
     def after(self) -> None:
         e, dt, b = self.e, self.e.dt, self.book
-        pose = e.batch.get(_POSE)              # angle, x, y, vx, vy, w
+        pose = e.batch.get(_POSE)  # angle, x, y, vx, vy, w
         v1 = pose[:, 3:6]
         m = e._inertia
         moving = ~e._still
         v0, f = self._v0, self._f
-        vp = v0 + (self._g * moving[:, None] + f / m) * dt       # after the force phase
+        vp = v0 + (self._g * moving[:, None] + f / m) * dt  # after the force phase
         visc = -(f * (v0 + vp)).sum(axis=1) * (0.5 * dt)
         jc = self._contact_impulses(pose)
         mid = 0.5 * (vp + v1)
         cont = -(jc * mid).sum(axis=1)
-        rest = -((m * (v1 - vp) - jc) * mid).sum(axis=1)      # the joints' share: glass (and a chain's own)
+        rest = -((m * (v1 - vp) - jc) * mid).sum(axis=1)  # the joints' share: glass (and a chain's own)
         stat = np.where(self._chain, 0.0, rest * self._glass)
         if self.chain:
             glass = np.flatnonzero(self._glass & self._chain)
@@ -436,17 +452,17 @@ class PymunkLedger:
             b[key + "_intruder"] += float(x[~self._bed].sum())
         b["contacts"] += float(np.sort(cont).sum())
         self._v0 = v1.copy()
-        self._f = self._zero     # a step without damping forces (apply_wall_damping not called) has none
+        self._f = self._zero  # a step without damping forces (apply_wall_damping not called) has none
 
     def spins(self) -> tuple[float, float]:
         """(bed, intruder) rotational kinetic energy that State's bead velocities do not carry, J."""
         e = self.e
         w = e.batch.get(_VEL)[:, 2]
-        ke = 0.5 * e._inertia[:, 2] * w ** 2
+        ke = 0.5 * e._inertia[:, 2] * w**2
         nb = e.bed_count
         intr = float(ke[nb:].sum())
-        if e.layout.kind == "rigid":   # State's bead velocities carry sum m r^2 of the rod's moment
-            r2 = float((e.layout.bead_mass * (e._rod_offsets ** 2).sum(axis=1)).sum())
+        if e.layout.kind == "rigid":  # State's bead velocities carry sum m r^2 of the rod's moment
+            r2 = float((e.layout.bead_mass * (e._rod_offsets**2).sum(axis=1)).sum())
             intr -= 0.5 * r2 * w[nb] ** 2
         return float(ke[:nb].sum()), intr
 
@@ -456,7 +472,7 @@ class PymunkEngine(Engine):
     supports_freezing = True
     supports_forces = True
     supports_energy_ledger = True
-    computes_frozen_contacts = False   # a frozen grain is a static body: no arbiter with another
+    computes_frozen_contacts = False  # a frozen grain is a static body: no arbiter with another
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -480,10 +496,10 @@ class PymunkEngine(Engine):
         self.bed_bodies = bed_bodies
         self.intruder_bodies = intr_bodies
         self._frozen = np.zeros(self.bed_count, dtype=bool)
-        self._still = np.zeros(len(bodies), dtype=bool)   # frozen bodies: velocity held at 0
+        self._still = np.zeros(len(bodies), dtype=bool)  # frozen bodies: velocity held at 0
         self.batch = BodyBatch(space, bodies)
         check_layout()
-        self._body_addr = _addresses(b._body for b in bodies)   # (vx, vy, w) in, force and torque out
+        self._body_addr = _addresses(b._body for b in bodies)  # (vx, vy, w) in, force and torque out
         self.n_intr_bodies = len(intr_bodies)
         k_v = np.concatenate([beta_bed / bed.mass, k_v_intr])
         k_w = np.concatenate([np.zeros(self.bed_count), k_w_intr])
@@ -518,7 +534,7 @@ class PymunkEngine(Engine):
             space.add(body, *shapes)
             self._rod_offsets = offsets
             k_v = np.array([lay.bead_beta.sum() / body.mass])
-            k_w = np.array([lay.bead_beta[0] * (offsets ** 2).sum() / moment])
+            k_w = np.array([lay.bead_beta[0] * (offsets**2).sum() / moment])
             return [body], k_v, k_w
         bodies = add_discs(space, lay.pos, lay.radius, lay.bead_mass, mat.friction, mat.elasticity)
         for b, v in zip(bodies, np.broadcast_to(lay.velocity, (len(bodies), 2))):
@@ -579,8 +595,8 @@ class PymunkEngine(Engine):
         self._glass_torque_arm = (lever * relax_factor(k_w, self.dt))[idx] / np.maximum(self._glass_phi, 1e-300)
         self.janssen = bool(np.any(self._glass_coeff > 0))
         sb = self.space.static_body
-        self._glass_joints = []     # (pivot, gear or None) per body of idx (a per-bead rod: (None, None))
-        self._rod_slot = None       # the rod's slot in idx, if it has per-bead pivots
+        self._glass_joints = []  # (pivot, gear or None) per body of idx (a per-bead rod: (None, None))
+        self._rod_slot = None  # the rod's slot in idx, if it has per-bead pivots
         bead_pivots = []
         for k, (i, arm) in enumerate(zip(idx, self._glass_torque_arm)):
             b = bodies[i]
@@ -600,18 +616,18 @@ class PymunkEngine(Engine):
                     j.max_bias = 0.0
                     self.space.add(j)
             self._glass_joints.append((pivot, gear))
-        self._glass_slot = None   # body index -> its slot in _glass_joints (set_frozen)
+        self._glass_slot = None  # body index -> its slot in _glass_joints (set_frozen)
         self._glass_ptrs = [_ffi.NULL if p is None else p._constraint for p, _ in self._glass_joints]
         self._glass_addr = _addresses(self._glass_ptrs)
-        self._glass_live = np.ones(len(idx), dtype=bool)    # the joint is in the space (its grain not frozen)
+        self._glass_live = np.ones(len(idx), dtype=bool)  # the joint is in the space (its grain not frozen)
         if self._rod_slot is not None:
-            self._glass_live[self._rod_slot] = False        # no centre pivot: the beads' pivots instead
+            self._glass_live[self._rod_slot] = False  # no centre pivot: the beads' pivots instead
         gears = [(k, g._constraint) for k, (_, g) in enumerate(self._glass_joints) if g is not None]
         self._gear_slot = np.array([k for k, _ in gears], dtype=np.int64)
         self._gear_addr = _addresses(g for _, g in gears)
         self._bead_joints = bead_pivots
         self._bead_addr = _addresses(p._constraint for p in bead_pivots)
-        if bead_pivots:    # Coulomb's direction: the pivots' step made isotropic after each preStep
+        if bead_pivots:  # Coulomb's direction: the pivots' step made isotropic after each preStep
             rod, addr = bodies[-1], self._bead_addr
             inv_mass, inv_moment, update = 1.0 / rod.mass, 1.0 / rod.moment, pymunk.Body.update_velocity
 
@@ -623,7 +639,7 @@ class PymunkEngine(Engine):
 
             rod.velocity_func = velocity
         self._rod_phi = float(self._glass_phi[self._rod_slot]) if self._rod_slot is not None else 1.0
-        self._bead_limit = (self._bead_const * self._rod_phi if self._rod_slot is not None else np.zeros(0))
+        self._bead_limit = self._bead_const * self._rod_phi if self._rod_slot is not None else np.zeros(0)
         self._set_glass_limits(self._glass_const * self._glass_phi, self._bead_limit)
 
     def _set_glass_limits(self, limits: np.ndarray, bead_limits: np.ndarray | None = None) -> None:
@@ -631,11 +647,19 @@ class PymunkEngine(Engine):
         rod's bead pivots' (bead_limits, N; None: as they are), in one compiled loop
         (chipmunk_kernel.set_limits); the joints of frozen grains (not in the space) are left
         as they are: a grain's limit is set anew before each step while it is awake."""
-        self._glass_limit = limits     # N, per glass body (the force tally reads the intruder's)
+        self._glass_limit = limits  # N, per glass body (the force tally reads the intruder's)
         if bead_limits is not None:
             self._bead_limit = np.ascontiguousarray(bead_limits, float)
-        set_limits(self._glass_addr, self._glass_live, np.ascontiguousarray(limits, float),
-                   self._gear_slot, self._gear_addr, self._glass_torque_arm, self._bead_addr, self._bead_limit)
+        set_limits(
+            self._glass_addr,
+            self._glass_live,
+            np.ascontiguousarray(limits, float),
+            self._gear_slot,
+            self._gear_addr,
+            self._glass_torque_arm,
+            self._bead_addr,
+            self._bead_limit,
+        )
 
     def glass_limits(self, load_n: np.ndarray) -> np.ndarray:
         """F_max of the glass-friction bodies (N) for contact loads L (N, one per body)."""
@@ -646,8 +670,8 @@ class PymunkEngine(Engine):
         space, dt = self.space, self.dt
         before = self.damped or self.janssen
         tally, ledger = self._tally, self._ledger
-        for k in self.freeze_chunks(n):   # n at once unless a freeze rule is attached (base.Engine)
-            read = None     # the tally's arbiter read of the last step, reused by the glass update
+        for k in self.freeze_chunks(n):  # n at once unless a freeze rule is attached (base.Engine)
+            read = None  # the tally's arbiter read of the last step, reused by the glass update
             for _ in range(k):
                 if before:
                     self.apply_wall_damping(read)
@@ -677,7 +701,7 @@ class PymunkEngine(Engine):
         v, f = np.empty((len(self._body_addr), 3)), np.empty((len(self._body_addr), 3))
         damping_forces(self._body_addr, self._inertia, self._gterm, self._lose, touching, self._still, v, f)
         if self._tally is not None:
-            self._tally.f_applied[:] = f[self.bed_count:]
+            self._tally.f_applied[:] = f[self.bed_count :]
         if self._ledger is not None:
             self._ledger.before(v, f)
 
@@ -710,11 +734,16 @@ class PymunkEngine(Engine):
             raise RuntimeError("energy_ledger needs enable_energy_ledger() first")
         spin_bed, spin_intr = self._ledger.spins()
         elastic = None
-        if self.layout.kind == "flexible":    # the rotary springs, k dtheta^2 / 2 (the pivots store nothing)
-            th = self.batch.get(pb.BodyFields.ANGLE)[self.bed_count:, 0]
+        if self.layout.kind == "flexible":  # the rotary springs, k dtheta^2 / 2 (the pivots store nothing)
+            th = self.batch.get(pb.BodyFields.ANGLE)[self.bed_count :, 0]
             elastic = 0.5 * self.rotary_stiffness * float(np.sum(np.diff(th) ** 2))
-        return {**self._ledger.book, "contacts_normal": None, "spin_bed": spin_bed, "spin_intruder": spin_intr,
-                "elastic": elastic}
+        return {
+            **self._ledger.book,
+            "contacts_normal": None,
+            "spin_bed": spin_bed,
+            "spin_intruder": spin_intr,
+            "elastic": elastic,
+        }
 
     # -- forces on the intruder ----------------------------------------------
     _tally: ForceTally | None = None
@@ -754,7 +783,7 @@ class PymunkEngine(Engine):
             pivot = None if k is None else self._glass_joints[k][0]
             if k is not None:
                 self._glass_live[k] = not mask[i]
-            if mask[i]:   # a static grain needs no glass
+            if mask[i]:  # a static grain needs no glass
                 if pivot is not None:
                     self.space.remove(pivot)
                 b.velocity = (0.0, 0.0)
@@ -766,7 +795,7 @@ class PymunkEngine(Engine):
                 b.mass = m
                 b.moment = pymunk.moment_for_circle(m, 0, r)
                 b.velocity = (0.0, 0.0)
-                if pivot is not None:   # a woken grain is held where it is now (a joint needs a dynamic body)
+                if pivot is not None:  # a woken grain is held where it is now (a joint needs a dynamic body)
                     pivot.anchor_a = tuple(b.position)
                     self.space.add(pivot)
         self._frozen = mask.copy()
@@ -792,7 +821,7 @@ class PymunkEngine(Engine):
         f = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 2) / self.dt
         who = self.batch.who(ids)
         a, b = who[0::2], who[1::2]
-        static = np.concatenate([self._frozen, np.zeros(self.n_intr_bodies, bool), [True]])   # [-1]: not ours
+        static = np.concatenate([self._frozen, np.zeros(self.n_intr_bodies, bool), [True]])  # [-1]: not ours
         live = ~(static[a] & static[b])
         a, b, f = a[live], b[live], f[live]
         return np.concatenate([a, b]), np.concatenate([b, a]), np.concatenate([f, -f])
@@ -802,7 +831,7 @@ class PymunkEngine(Engine):
         return pair_sums(self.bed_count, i, f)
 
     def state(self, bed: bool = False) -> State:
-        a = self.batch.get(_POSE)          # angle, x, y, vx, vy, w
+        a = self.batch.get(_POSE)  # angle, x, y, vx, vy, w
         nb = self.bed_count
         intr = a[nb:]
         if self.layout.kind == "rigid":

@@ -26,12 +26,11 @@ from numba.extending import intrinsic
 
 from .neighbours import insertion_sort
 
-
 #: positions of fields in Chipmunk's structs, in doubles from the struct's start (64-bit builds;
 #: chipmunk.check_layout verifies them against pymunk's getters and setters)
-BODY_V, BODY_F, BODY_W, BODY_T = 10, 12, 15, 16     # cpBody: v (x, y), f (x, y), w, t
-CONSTRAINT_MAX_FORCE = 6                            # cpConstraint: maxForce
-PIVOT_ANCHOR_A, PIVOT_R2, PIVOT_K = 13, 19, 21      # cpPivotJoint: anchorA, r2 (x, y), k (a, b, c, d)
+BODY_V, BODY_F, BODY_W, BODY_T = 10, 12, 15, 16  # cpBody: v (x, y), f (x, y), w, t
+CONSTRAINT_MAX_FORCE = 6  # cpConstraint: maxForce
+PIVOT_ANCHOR_A, PIVOT_R2, PIVOT_K = 13, 19, 21  # cpPivotJoint: anchorA, r2 (x, y), k (a, b, c, d)
 
 
 @intrinsic
@@ -45,12 +44,12 @@ def _doubles(typingctx, addr):
     return sig, codegen
 
 
-_GOLD = np.uint64(11400714819323198485)    # 2^64 / golden ratio: Fibonacci hashing
+_GOLD = np.uint64(11400714819323198485)  # 2^64 / golden ratio: Fibonacci hashing
 
 
 @njit(cache=True)
 def _slot(x, shift):
-    return ((x >> np.uint64(4)) * _GOLD) >> shift     # handles are 16-byte aligned addresses
+    return ((x >> np.uint64(4)) * _GOLD) >> shift  # handles are 16-byte aligned addresses
 
 
 def id_table(ids: np.ndarray) -> tuple:
@@ -106,7 +105,7 @@ def contact_loads(who, rec, n, impulses, touching, load):
     for r in range(len(who) // 2):
         i, k = who[2 * r], who[2 * r + 1]
         if i >= 0 or k >= 0:
-            m = math.hypot(rec[r, 0], rec[r, 1])     # each arbiter loads both its bodies
+            m = math.hypot(rec[r, 0], rec[r, 1])  # each arbiter loads both its bodies
             if i >= 0:
                 mag[fill[i]] = m
                 fill[i] += 1
@@ -115,7 +114,7 @@ def contact_loads(who, rec, n, impulses, touching, load):
                 fill[k] += 1
     for i in range(n):
         lo, hi = start[i], start[i + 1]
-        insertion_sort(mag, lo, hi)      # a body has a handful of contacts
+        insertion_sort(mag, lo, hi)  # a body has a handful of contacts
         s = 0.0
         for k in range(lo, hi):
             s += mag[k]
@@ -146,7 +145,7 @@ def rod_bead_loads(who, rec, rod, x, y, angle, offsets, load):
             continue
         dx = px - x
         dy = py - y
-        bx = c * dx + s * dy         # the point in the body frame
+        bx = c * dx + s * dy  # the point in the body frame
         by = -s * dx + c * dy
         best, q_best = math.inf, 0
         for q in range(k):
@@ -168,7 +167,7 @@ def rod_bead_loads(who, rec, rod, x, y, angle, offsets, load):
         fill[bead[a]] += 1
     for q in range(k):
         lo, hi = count[q], count[q + 1]
-        for a in range(lo + 1, hi):      # insertion sort: a bead has a handful of contacts
+        for a in range(lo + 1, hi):  # insertion sort: a bead has a handful of contacts
             v = ordered[a]
             b = a - 1
             while b >= lo and ordered[b] > v:

@@ -195,7 +195,7 @@ def _build(x, x_old, rad, group, mat, skin, tables, old, full):
                 mu[k] = old.mu[q0 + k - a]
                 ft[k] = old_ft[q0 + k - a]
             continue
-        insertion_sort(nbr, a, b)   # rows hold a handful of partners
+        insertion_sort(nbr, a, b)  # rows hold a handful of partners
         for k in range(a, b):
             j = nbr[k]
             mi, mj = mat[i], mat[j]
@@ -226,5 +226,4 @@ def insertion_sort(a, lo, hi):
 
 def empty_pair_list() -> PairList:
     """A list of no pairs (the `old` of a first build)."""
-    return PairList(np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0),
-                    np.zeros(0))
+    return PairList(np.zeros(1, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0))

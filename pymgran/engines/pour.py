@@ -8,10 +8,27 @@ import math
 
 import numpy as np
 
-from ..bed.bed import (LAYER_M, LAYER_SKIN_D, SETTLE_ACCEPT_SPEED_M_S, SETTLE_DT_S, SETTLE_FINAL_MAX_S,
-                       SETTLE_ITERATIONS, SETTLE_MAX_S, SETTLE_REF_DEPTH_M, SETTLE_REST_SPEED_M_S,
-                       SETTLE_REST_WINDOW_S, BedState, bed_key, bulk_phi, cache_dir, free_surface,
-                       friction_for_phi, layered, load_bed, save_bed)
+from ..bed.bed import (
+    LAYER_M,
+    LAYER_SKIN_D,
+    SETTLE_ACCEPT_SPEED_M_S,
+    SETTLE_DT_S,
+    SETTLE_FINAL_MAX_S,
+    SETTLE_ITERATIONS,
+    SETTLE_MAX_S,
+    SETTLE_REF_DEPTH_M,
+    SETTLE_REST_SPEED_M_S,
+    SETTLE_REST_WINDOW_S,
+    BedState,
+    bed_key,
+    bulk_phi,
+    cache_dir,
+    free_surface,
+    friction_for_phi,
+    layered,
+    load_bed,
+    save_bed,
+)
 from ..model.errors import BedError, SceneError
 from ..model.progress import LogTicker, progress_bar
 
@@ -34,7 +51,7 @@ def _initial_column(scene, rng, n, base_y: float = 0.0):
     pos = np.column_stack([x, y])
     radius = 0.5 * diam
     q = diam / d
-    mass = eps.mass_kg * q * q * q   # not q ** 3: numpy's power calls libm's pow, which rounds by CPU
+    mass = eps.mass_kg * q * q * q  # not q ** 3: numpy's power calls libm's pow, which rounds by CPU
     return pos, radius, mass
 
 
@@ -88,9 +105,11 @@ def _settle(scene, pos, radius, mass, friction, vel, max_s, label, fixed=None):
                 space.step(SETTLE_DT_S)
             bar.update(check)
             if ticker.due():  # in a log (stderr not a terminal): a line every few seconds
-                ticker.write(f"{label}: {len(bodies)} grains, {(k + check) * SETTLE_DT_S:.2f} s of at most "
-                             f"{max_s:g} s settled, fastest grain {speed * 1000:.1f} mm/s (rest below "
-                             f"{SETTLE_REST_SPEED_M_S * 1000:g}), {ticker.wall_s:.1f} s wall")
+                ticker.write(
+                    f"{label}: {len(bodies)} grains, {(k + check) * SETTLE_DT_S:.2f} s of at most "
+                    f"{max_s:g} s settled, fastest grain {speed * 1000:.1f} mm/s (rest below "
+                    f"{SETTLE_REST_SPEED_M_S * 1000:g}), {ticker.wall_s:.1f} s wall"
+                )
             p = batch.get(pb.BodyFields.POSITION).copy()
             if not np.all(np.isfinite(p)):
                 raise BedError(f"bed settling went unstable (NaN positions) after {(k + check) * SETTLE_DT_S:.2f} s")
@@ -109,7 +128,7 @@ def _pour_layers(scene, rng, n, friction):
     """Pour n grains in layers of about LAYER_M (see LAYERED_ABOVE_M); returns their
     (positions, radii, masses) after the last layer has settled."""
     eps = scene.materials.eps
-    per_layer = max(1, int(math.ceil(scene.cell.width_m * LAYER_M * 0.80 / (math.pi * eps.radius_m ** 2))))
+    per_layer = max(1, int(math.ceil(scene.cell.width_m * LAYER_M * 0.80 / (math.pi * eps.radius_m**2))))
     skin = LAYER_SKIN_D * eps.diameter_m
     pos, radius, mass = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
     layers = int(math.ceil(n / per_layer))
@@ -121,8 +140,15 @@ def _pour_layers(scene, rng, n, friction):
         dyn = (np.vstack([pos[move], p]), np.concatenate([radius[move], r]), np.concatenate([mass[move], m]))
         vel = np.vstack([np.zeros((int(move.sum()), 2)), rng.normal(0.0, 0.05, (len(p), 2))])
         pour_s, _ = settle_limits(scene, float(p[:, 1].max()) - top)
-        out, _, _ = _settle(scene, *dyn, friction, vel, pour_s, f"pouring bed, layer {k + 1} of {layers}",
-                            fixed=(pos[support], radius[support]))
+        out, _, _ = _settle(
+            scene,
+            *dyn,
+            friction,
+            vel,
+            pour_s,
+            f"pouring bed, layer {k + 1} of {layers}",
+            fixed=(pos[support], radius[support]),
+        )
         nm = int(move.sum())
         pos[move] = out[:nm]
         pos, radius, mass = np.vstack([pos, out[nm:]]), np.concatenate([radius, r]), np.concatenate([mass, m])
@@ -139,7 +165,7 @@ def generate_bed(scene, friction: float | None = None) -> BedState:
     rng = np.random.default_rng(b.seed)
     width = scene.cell.width_m
     # a little more than fills the depth at the loosest packing; the excess is cut off
-    n = int(math.ceil(width * (b.depth_m + 3 * eps.diameter_m) * 0.80 / (math.pi * eps.radius_m ** 2)))
+    n = int(math.ceil(width * (b.depth_m + 3 * eps.diameter_m) * 0.80 / (math.pi * eps.radius_m**2)))
     if layered(scene):
         pos, radius, mass = _pour_layers(scene, rng, n, friction)
     else:
@@ -154,9 +180,11 @@ def generate_bed(scene, friction: float | None = None) -> BedState:
     pos, radius, mass = pos[keep], radius[keep], mass[keep]
     pos, ok, speed = _settle(scene, pos, radius, mass, friction, np.zeros_like(pos), final_s, "settling bed")
     if not ok and not speed < SETTLE_ACCEPT_SPEED_M_S:
-        raise BedError(f"bed ({width:g} m x {b.depth_m:g} m, seed {b.seed}) did not come to rest within "
-                       f"{final_s:g} s of settling: fastest grain {speed * 1000:.2f} mm/s over the last "
-                       f"{SETTLE_REST_WINDOW_S:g} s (needs < {SETTLE_ACCEPT_SPEED_M_S * 1000:g} mm/s)")
+        raise BedError(
+            f"bed ({width:g} m x {b.depth_m:g} m, seed {b.seed}) did not come to rest within "
+            f"{final_s:g} s of settling: fastest grain {speed * 1000:.2f} mm/s over the last "
+            f"{SETTLE_REST_WINDOW_S:g} s (needs < {SETTLE_ACCEPT_SPEED_M_S * 1000:g} mm/s)"
+        )
     surface = free_surface(pos, radius, width)
     phi = bulk_phi(pos, radius, width, surface)
     return BedState(pos, radius, mass, surface, phi, (0.0, width, 0.0), b.seed, bed_key(scene, friction), speed)
@@ -175,8 +203,9 @@ def _settled_bed(scene, use_cache: bool) -> BedState:
     if scene.bed.file is not None:
         bed = load_bed(scene.bed.file)
         if abs(bed.walls[1] - scene.cell.width_m) > 1e-9:
-            raise SceneError(f"cell.width_m ({scene.cell.width_m:g} m) must equal the bed file's width "
-                             f"({bed.walls[1]:g} m)")
+            raise SceneError(
+                f"cell.width_m ({scene.cell.width_m:g} m) must equal the bed file's width ({bed.walls[1]:g} m)"
+            )
         return bed
     friction = None
     if scene.bed.target_phi is not None:

@@ -42,21 +42,61 @@ import warnings
 import numpy as np
 
 from ..bed.bed import free_surface
-from ..physics.contact import stiffness
 from ..model.glass import particle_limits, rigid_lever_m
+from ..physics.contact import stiffness
+from ..physics.forces import rigid_share
 from ..physics.intruder import IntruderLayout, rigid_rod_moment, rod_offsets, rotary_spring
 from ..physics.material_map import pair_models
-from ..physics.forces import rigid_share
 from .base import Engine, IntruderForces, State
 from .neighbours import PairList, PairTables, build_verlet_list, empty_pair_list
+from .reference_kernel import (
+    RB_ANGLE,
+    RB_DECAY_V,
+    RB_DECAY_W,
+    RB_GLASS_CONST,
+    RB_GLASS_PER_LOAD,
+    RB_INV_INERTIA,
+    RB_INV_MASS,
+    RB_KICK_V,
+    RB_KICK_W,
+    RB_LEVER,
+    RB_OMEGA,
+    RB_PER_BEAD,
+    RB_SIZE,
+    RB_VX,
+    RB_VY,
+    RB_X,
+    RB_Y,
+    Chain,
+    Numerics,
+    Particles,
+    Rigid,
+    Walls,
+    forces,
+    half_kick_factors,
+    hold_changed,
+    live_set,
+    new_tally,
+    no_rod,
+    not_frozen,
+    place_rigid,
+    run,
+    run_frozen,
+)
+from .reference_ledger import (
+    BONDS,
+    BOOK_SIZE,
+    NORMAL,
+    STATIC_BED,
+    STATIC_INTR,
+    TANGENTIAL,
+    VISC_BED,
+    VISC_INTR,
+    run_booked,
+    spin,
+    stored,
+)
 from .reference_relax import relax_bed, settle_bed, settled_contacts
-from .reference_ledger import (BOOK_SIZE, BONDS, NORMAL, STATIC_BED, STATIC_INTR, TANGENTIAL, VISC_BED, VISC_INTR,
-                               run_booked, spin, stored)
-from .reference_kernel import (RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD,
-                               RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_PER_BEAD,
-                               RB_SIZE, RB_VX, RB_VY, RB_X, RB_Y, Chain, Numerics, Particles, Rigid,
-                               Tally, Walls, forces, half_kick_factors, hold_changed, live_set, new_tally, no_rod, not_frozen,
-                               place_rigid, run, run_frozen)
 
 #: damping ratio of the fastest mode of a flexible rod's bonds
 BOND_DAMPING_RATIO = 0.5
@@ -91,8 +131,8 @@ class ReferenceEngine(Engine):
     name = "reference"
     supports_forces = True
     supports_freezing = True
-    freeze_margin = 0.0   # the kernel wakes a frozen grain in the step its load reaches F_max: exact without one
-    computes_frozen_contacts = True   # a frozen grain's F and L are complete: held sums + live contacts (run_frozen)
+    freeze_margin = 0.0  # the kernel wakes a frozen grain in the step its load reaches F_max: exact without one
+    computes_frozen_contacts = True  # a frozen grain's F and L are complete: held sums + live contacts (run_frozen)
 
     def __init__(self, scene, bed, layout: IntruderLayout):
         self.scene = scene
@@ -121,8 +161,16 @@ class ReferenceEngine(Engine):
         # a bed settle_bed made starts with its contact history; any other is relaxed first
         settled = settled_contacts(scene, bed_pos, bed.radius, bed.mass) if nb > 0 else None
         if nb > 0 and settled is None:
-            bed_pos = relax_bed(bed_pos, np.asarray(bed.radius, float), np.asarray(bed.mass, float), pairs,
-                                scene.cell.width_m, g, num.friction, num.skin_m)
+            bed_pos = relax_bed(
+                bed_pos,
+                np.asarray(bed.radius, float),
+                np.asarray(bed.mass, float),
+                pairs,
+                scene.cell.width_m,
+                g,
+                num.friction,
+                num.skin_m,
+            )
         self.bed_start = bed_pos.copy()
         x = np.concatenate([bed_pos, layout.pos]).astype(float)
         vel0 = np.broadcast_to(np.asarray(layout.velocity, float), (k, 2))
@@ -134,28 +182,34 @@ class ReferenceEngine(Engine):
         matid[nb:] = 1
         group = np.zeros(n, np.int64)
         if kind != "jet":
-            group[nb:] = 1 if kind == "rigid" else -1   # neighbours.py: a chain's non-neighbours touch
+            group[nb:] = 1 if kind == "rigid" else -1  # neighbours.py: a chain's non-neighbours touch
         dyn = np.ones(n, np.bool_)
         inv_m = 1.0 / mass
         rotates = num.friction or kind == "flexible"
         inv_I = np.zeros(n)
         if num.friction:
-            inv_I[:] = 2.0 / (mass * rad ** 2)
+            inv_I[:] = 2.0 / (mass * rad**2)
         if kind == "flexible":
-            inv_I[nb:] = 2.0 / (layout.bead_mass * layout.radius ** 2)
+            inv_I[nb:] = 2.0 / (layout.bead_mass * layout.radius**2)
 
         # -- contact tables: materials 0 = EPS, 1 = intruder; walls per particle
         names = {(0, 0): "eps-eps", (0, 1): "intruder-eps", (1, 0): "intruder-eps", (1, 1): "intruder-intruder"}
         tables = PairTables(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros((2, 2)))
         for (a, b), name in names.items():
             if name in pairs:
-                tables.e_star[a, b], tables.alpha[a, b], tables.mu[a, b] = (pairs[name].E_star, pairs[name].alpha,
-                                                                            pairs[name].mu)
+                tables.e_star[a, b], tables.alpha[a, b], tables.mu[a, b] = (
+                    pairs[name].E_star,
+                    pairs[name].alpha,
+                    pairs[name].mu,
+                )
         wall = [pairs.get("eps-wall"), pairs["intruder-wall"]]
-        walls = Walls(np.array([0.0 if wall[m] is None else stiffness(wall[m].E_star, r) for m, r in zip(matid, rad)]),
-                      np.array([0.0 if wall[m] is None else wall[m].alpha for m in matid]),
-                      np.array([0.0 if wall[m] is None else wall[m].mu for m in matid]),
-                      np.zeros((n, 3)), float(scene.cell.width_m))
+        walls = Walls(
+            np.array([0.0 if wall[m] is None else stiffness(wall[m].E_star, r) for m, r in zip(matid, rad)]),
+            np.array([0.0 if wall[m] is None else wall[m].alpha for m in matid]),
+            np.array([0.0 if wall[m] is None else wall[m].mu for m in matid]),
+            np.zeros((n, 3)),
+            float(scene.cell.width_m),
+        )
 
         # -- rigid rod body
         rb = np.zeros(RB_SIZE)
@@ -170,11 +224,11 @@ class ReferenceEngine(Engine):
             com = layout.pos.mean(axis=0)
             V = (vel0 * layout.bead_mass[:, None]).sum(axis=0) / M
             r = layout.pos - com
-            rr = (layout.bead_mass * (r ** 2).sum(axis=1)).sum()
+            rr = (layout.bead_mass * (r**2).sum(axis=1)).sum()
             L = float((layout.bead_mass * (r[:, 0] * (vel0[:, 1] - V[1]) - r[:, 1] * (vel0[:, 0] - V[0]))).sum())
-            W = L / rr if rr > 0 else 0.0   # one bead: its velocity carries no spin
+            W = L / rr if rr > 0 else 0.0  # one bead: its velocity carries no spin
             k_v = layout.bead_beta.sum() / M
-            k_w = layout.bead_beta[0] * (rb_off ** 2).sum() / inertia
+            k_w = layout.bead_beta[0] * (rb_off**2).sum() / inertia
             rb[[RB_X, RB_Y, RB_ANGLE, RB_VX, RB_VY, RB_OMEGA]] = [com[0], com[1], layout.angle, V[0], V[1], W]
             rb[RB_INV_MASS], rb[RB_INV_INERTIA] = 1.0 / M, 1.0 / inertia
             self.rod_mass, self.rod_moment = M, inertia
@@ -191,7 +245,7 @@ class ReferenceEngine(Engine):
             # (bead on bead, only when it folds: it sets the step, not the bonds)
             t_bond = min((t for name, t in times.items() if name != "intruder-intruder"), default=t_c_min)
             omega = math.pi / t_bond
-            kb = m_b * omega ** 2 / 6.0         # that mode: omega^2 = 6 kb / m (two beads, I = m r^2/2)
+            kb = m_b * omega**2 / 6.0  # that mode: omega^2 = 6 kb / m (two beads, I = m r^2/2)
             cb = 2.0 * BOND_DAMPING_RATIO * math.sqrt(kb * m_b / 6.0)
             chain = Chain(bonds, float(kb), float(cb), float(kr), float(cr), float(layout.radius[0]))
             self.bond_stiffness, self.bond_damping = kb, cb
@@ -204,7 +258,7 @@ class ReferenceEngine(Engine):
         spc = num.steps_per_contact
         steady = {name: t for name, t in times.items() if name not in REACH_PAIRS}
         if kind == "flexible" and k > 1:
-            steady["flexible-bond"] = t_bond   # the bond mode's half period: as a contact time
+            steady["flexible-bond"] = t_bond  # the bond mode's half period: as a contact time
         self.adaptive = bool(num.adaptive_dt and num.dt_s is None and steady)
         self._reach_dt = {name: times[name] / spc for name in REACH_PAIRS if name in times and self.adaptive}
         if self.adaptive:
@@ -217,22 +271,25 @@ class ReferenceEngine(Engine):
                 f"reference.dt_s = {dt:.3g} s is above the stability bound {self.stability_bound:.3g} s "
                 f"({self.bound_pair} at {pairs.get(self.bound_pair, pairs[self.stiffest_pair]).v_max:.2f} m/s); "
                 f"the default would be {self.default_dt:.3g} s (Hertz contact time of {self.stiffest_pair} / "
-                f"{num.steps_per_contact}); expect an unstable run", RuntimeWarning, stacklevel=2)
+                f"{num.steps_per_contact}); expect an unstable run",
+                RuntimeWarning,
+                stacklevel=2,
+            )
         self.dt = dt
         self.time = 0.0
         self.steps = 0
         self._kernel_steps = 0
         self.rebuilds = 0
-        self.substeps = 0          # kernel steps per clock step now (0: not set yet, _set_substeps)
+        self.substeps = 0  # kernel steps per clock step now (0: not set yet, _set_substeps)
         self._dt_used = (math.inf, 0.0)
         self._stretch = max(1, int(round(REACH_SPAN_S / dt))) if self.adaptive else None
         rigid = Rigid(rb, rb_first, np.ascontiguousarray(rb_off, float))
         g_const, g_per_load = (np.array(a, float) for a in particle_limits(scene, bed.mass, layout.bead_mass))
-        if kind == "rigid":   # the rod is one body: its beads' limits act on it (glass.py)
+        if kind == "rigid":  # the rod is one body: its beads' limits act on it (glass.py)
             rb[RB_GLASS_CONST], rb[RB_GLASS_PER_LOAD] = g_const[nb:].sum(), g_per_load[nb:].max(initial=0.0)
-            if scene.glass.rigid_friction == "per_bead":   # each bead's own limit at the bead (rod_coulomb)
+            if scene.glass.rigid_friction == "per_bead":  # each bead's own limit at the bead (rod_coulomb)
                 rb[RB_PER_BEAD] = 1.0
-            else:                                          # at the centre, the torque by a lever
+            else:  # at the centre, the torque by a lever
                 rb[RB_LEVER] = rigid_lever_m(rb_off)
                 g_const[nb:], g_per_load[nb:] = 0.0, 0.0
         self.g = g
@@ -242,29 +299,45 @@ class ReferenceEngine(Engine):
         self.skin = float(num.skin_m)
         self.mass = mass
         self.beta = beta
-        self.particles = Particles(pos=x, vel=v, angle=th, omega=w, force=np.zeros((n, 2)), torque=np.zeros(n),
-                                   inv_mass=inv_m, inv_inertia=inv_I, radius=rad, material=matid, group=group,
-                                   moves=dyn, decay=np.ones(n), kick=np.zeros(n), pos_at_build=x.copy(),
-                                   glass_const=g_const, glass_per_load=g_per_load, load=np.zeros(n),
-                                   **not_frozen(n))   # decay, kick: _set_substeps
+        self.particles = Particles(
+            pos=x,
+            vel=v,
+            angle=th,
+            omega=w,
+            force=np.zeros((n, 2)),
+            torque=np.zeros(n),
+            inv_mass=inv_m,
+            inv_inertia=inv_I,
+            radius=rad,
+            material=matid,
+            group=group,
+            moves=dyn,
+            decay=np.ones(n),
+            kick=np.zeros(n),
+            pos_at_build=x.copy(),
+            glass_const=g_const,
+            glass_per_load=g_per_load,
+            load=np.zeros(n),
+            **not_frozen(n),
+        )  # decay, kick: _set_substeps
         self.walls, self.tables, self.rigid, self.chain = walls, tables, rigid, chain
-        self._frozen_all = self.particles.frozen   # frozen bed grains (set_frozen; the kernel wakes them)
-        self._live = None   # the particles a frozen run visits (reference_kernel.LiveSet; set_frozen)
+        self._frozen_all = self.particles.frozen  # frozen bed grains (set_frozen; the kernel wakes them)
+        self._live = None  # the particles a frozen run visits (reference_kernel.LiveSet; set_frozen)
         self.numerics = Numerics(dt, float(g), self.friction, self.skin)
         self._set_substeps(1)
         if kind == "rigid":
             place_rigid(self.particles, rigid)
         history = empty_pair_list()
         self.bed_at_rest = settled is not None
-        if settled is not None:   # the settled bed's tangential springs, carried into this list
+        if settled is not None:  # the settled bed's tangential springs, carried into this list
             history = PairList(settled.start, settled.nbr, settled.ft, settled.ft, settled.ft, settled.ft)
             walls.ft[:nb] = settled.wall_ft
         self._list = build_verlet_list(x, rad, group, matid, self.skin, tables, history)
         self.particles.pos_at_build[:] = x
         forces(self.particles, walls, self._list, rigid, chain, self.friction, 0.0)
         self._tally = new_tally(0)
-        self._tally_since = None   # (steps, bead positions) at the last read; None: not recording
-        self._book = None          # the energy ledger's sums (reference_ledger.py); None: off
+        self._tally_since = None  # (steps, bead positions) at the last read; None: not recording
+        self._book = None  # the energy ledger's sums (reference_ledger.py); None: off
 
     @classmethod
     def prepare_bed(cls, scene, bed, use_cache: bool = True):
@@ -279,10 +352,20 @@ class ReferenceEngine(Engine):
         if np.any(const > 0) or np.any(coeff > 0):
             x = settle_bed(scene, bed, cls, use_cache)
         else:
-            x = relax_bed(bed.pos, bed.radius, bed.mass, pair_models(scene, None, has_bed=True), scene.cell.width_m,
-                          scene.drop.gravity_m_s2, scene.reference.friction, scene.reference.skin_m, use_cache)
-        return dataclasses.replace(bed, pos=x, surface_y=free_surface(x, np.asarray(bed.radius, float),
-                                                                     scene.cell.width_m))
+            x = relax_bed(
+                bed.pos,
+                bed.radius,
+                bed.mass,
+                pair_models(scene, None, has_bed=True),
+                scene.cell.width_m,
+                scene.drop.gravity_m_s2,
+                scene.reference.friction,
+                scene.reference.skin_m,
+                use_cache,
+            )
+        return dataclasses.replace(
+            bed, pos=x, surface_y=free_surface(x, np.asarray(bed.radius, float), scene.cell.width_m)
+        )
 
     # -- running ------------------------------------------------------------
     def step(self, n: int = 1) -> None:
@@ -290,7 +373,7 @@ class ReferenceEngine(Engine):
         each of its clock steps split into the kernel steps _substeps asks for."""
         if n <= 0:
             return
-        for k in self.freeze_chunks(n):   # n at once unless a freeze rule is attached (base.Engine)
+        for k in self.freeze_chunks(n):  # n at once unless a freeze rule is attached (base.Engine)
             while k > 0:
                 s = k if self._stretch is None else min(k, self._stretch)
                 if self.adaptive:
@@ -307,18 +390,49 @@ class ReferenceEngine(Engine):
         """k kernel steps of numerics.dt."""
         if self._frozen_all.any():
             if self._book is not None:
-                raise RuntimeError("the reference engine's energy ledger does not run with frozen bed grains "
-                                   "(skip.freeze_bed): turn one of them off")
+                raise RuntimeError(
+                    "the reference engine's energy ledger does not run with frozen bed grains "
+                    "(skip.freeze_bed): turn one of them off"
+                )
             self._list, self._live, rebuilds, woken = run_frozen(
-                int(k), self.particles, self.walls, self._list, self.tables, self.rigid, self.chain,
-                self.numerics, self._tally, self._live)
+                int(k),
+                self.particles,
+                self.walls,
+                self._list,
+                self.tables,
+                self.rigid,
+                self.chain,
+                self.numerics,
+                self._tally,
+                self._live,
+            )
         elif self._book is None:
-            self._list, rebuilds = run(int(k), self.particles, self.walls, self._list, self.tables, self.rigid,
-                                       self.chain, self.numerics, self._tally)
+            self._list, rebuilds = run(
+                int(k),
+                self.particles,
+                self.walls,
+                self._list,
+                self.tables,
+                self.rigid,
+                self.chain,
+                self.numerics,
+                self._tally,
+            )
         else:
-            self._list, rebuilds = run_booked(int(k), self.particles, self.walls, self._list, self.tables,
-                                              self.rigid, self.chain, self.numerics, self._tally, self._book,
-                                              self.bed_count, self._book_scratch)
+            self._list, rebuilds = run_booked(
+                int(k),
+                self.particles,
+                self.walls,
+                self._list,
+                self.tables,
+                self.rigid,
+                self.chain,
+                self.numerics,
+                self._tally,
+                self._book,
+                self.bed_count,
+                self._book_scratch,
+            )
         self.rebuilds += int(rebuilds)
 
     # -- the adaptive step --------------------------------------------------------
@@ -423,15 +537,22 @@ class ReferenceEngine(Engine):
         u_n, u_t, u_b = self._stored()
         sp = spin(p.inv_inertia, p.omega, p.moves)
         spin_intr = float(sp[nb:].sum())
-        if self.kind == "rigid":   # the beads' own spin about their centres: I - sum m r^2
+        if self.kind == "rigid":  # the beads' own spin about their centres: I - sum m r^2
             rb = self.rigid.body
-            r2 = float((self.layout.bead_mass * (self.rigid.offsets ** 2).sum(axis=1)).sum())
+            r2 = float((self.layout.bead_mass * (self.rigid.offsets**2).sum(axis=1)).sum())
             spin_intr += 0.5 * (self.rod_moment - r2) * rb[RB_OMEGA] ** 2
-        return {"glass_viscous_bed": float(b[VISC_BED]), "glass_viscous_intruder": float(b[VISC_INTR]),
-                "glass_static_bed": float(b[STATIC_BED]), "glass_static_intruder": float(b[STATIC_INTR]),
-                "contacts": float(b[NORMAL] + b[TANGENTIAL] - (u_t - self._tangential0)),
-                "contacts_normal": float(b[NORMAL]), "bonds": float(b[BONDS]),
-                "spin_bed": float(sp[:nb].sum()), "spin_intruder": spin_intr, "elastic": float(u_n + u_t + u_b)}
+        return {
+            "glass_viscous_bed": float(b[VISC_BED]),
+            "glass_viscous_intruder": float(b[VISC_INTR]),
+            "glass_static_bed": float(b[STATIC_BED]),
+            "glass_static_intruder": float(b[STATIC_INTR]),
+            "contacts": float(b[NORMAL] + b[TANGENTIAL] - (u_t - self._tangential0)),
+            "contacts_normal": float(b[NORMAL]),
+            "bonds": float(b[BONDS]),
+            "spin_bed": float(sp[:nb].sum()),
+            "spin_intruder": spin_intr,
+            "elastic": float(u_n + u_t + u_b),
+        }
 
     # -- forces on the intruder ----------------------------------------------
     def record_forces(self, on: bool = True) -> None:
@@ -452,8 +573,9 @@ class ReferenceEngine(Engine):
             static = rigid_share(st[k, :2], st[k, 2], r)
         else:
             static = st[:k, :2]
-        out = IntruderForces.from_impulses((self.steps - steps0) * self.dt, c[:, :2], c[:, 2], static,
-                                           self.layout.bead_beta, pos - pos0)
+        out = IntruderForces.from_impulses(
+            (self.steps - steps0) * self.dt, c[:, :2], c[:, 2], static, self.layout.bead_beta, pos - pos0
+        )
         c[:] = 0.0
         st[:] = 0.0
         self._tally_since = (self.steps, pos)
@@ -475,8 +597,9 @@ class ReferenceEngine(Engine):
         angle = self.angles()
         if bed:
             nb = self.bed_count
-            return State(self.time, self.steps, pos, vel, self.particles.pos[:nb].copy(),
-                         self.particles.vel[:nb].copy(), angle)
+            return State(
+                self.time, self.steps, pos, vel, self.particles.pos[:nb].copy(), self.particles.vel[:nb].copy(), angle
+            )
         return State(self.time, self.steps, pos, vel, intruder_angle=angle)
 
     # -- inspection (tests, diagnostics) ------------------------------------------
@@ -485,8 +608,14 @@ class ReferenceEngine(Engine):
         if self.kind != "rigid":
             raise ValueError("no rigid rod in this scene")
         rb = self.rigid.body
-        return dict(x=rb[[RB_X, RB_Y]].copy(), v=rb[[RB_VX, RB_VY]].copy(), angle=float(rb[RB_ANGLE]),
-                    omega=float(rb[RB_OMEGA]), mass=self.rod_mass, moment=self.rod_moment)
+        return dict(
+            x=rb[[RB_X, RB_Y]].copy(),
+            v=rb[[RB_VX, RB_VY]].copy(),
+            angle=float(rb[RB_ANGLE]),
+            omega=float(rb[RB_OMEGA]),
+            mass=self.rod_mass,
+            moment=self.rod_moment,
+        )
 
     def set_rigid_omega(self, omega: float) -> None:
         """Set the rigid rod's angular velocity about its centre of mass, rad/s (tests)."""
@@ -497,7 +626,7 @@ class ReferenceEngine(Engine):
     def angles(self) -> np.ndarray:
         """Body angles of the intruder's beads (flexible rods: each bead's own; a rigid
         rod's beads share the rod's)."""
-        th = self.particles.angle[self.bed_count:].copy()
+        th = self.particles.angle[self.bed_count :].copy()
         if self.kind == "rigid":
             th[:] = self.rigid.body[RB_ANGLE]
         return th

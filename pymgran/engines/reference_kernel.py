@@ -38,9 +38,12 @@ KT_RATIO = 2.0 / 7.0
 #: glass friction's F_max = glass_const + glass_per_load * load (N), load = sum of |contact force|;
 #: frozen: bed grains held static (freezing), whose contacts with walls and with each other
 #: are constant and summed once into held_force (n, 2) N, held_torque (N m), held_load (N)
-Particles = namedtuple("Particles", "pos vel angle omega force torque inv_mass inv_inertia radius material "
-                                    "group moves decay kick pos_at_build glass_const glass_per_load load "
-                                    "frozen held_force held_torque held_load")
+Particles = namedtuple(
+    "Particles",
+    "pos vel angle omega force torque inv_mass inv_inertia radius material "
+    "group moves decay kick pos_at_build glass_const glass_per_load load "
+    "frozen held_force held_torque held_load",
+)
 #: per particle, its contact with a flat wall (left x = 0, right x = width, floor y = 0):
 #: k_n (N m^-1.5), alpha (kg/s), mu, tangential spring force per wall ft (n, 3) N; width (m)
 Walls = namedtuple("Walls", "k_n alpha mu ft width")
@@ -65,9 +68,28 @@ Tally = namedtuple("Tally", "contact static")
 # (N), its load coefficient, the current F_max (N), the torque lever (m), and 1.0 if the
 # glass acts per bead (glass.rigid_friction "per_bead": rod_coulomb, each bead's own
 # glass_const + glass_per_load load), 0.0 at the centre (F_max, the lever)
-(RB_X, RB_Y, RB_ANGLE, RB_VX, RB_VY, RB_OMEGA, RB_FX, RB_FY, RB_TORQUE, RB_INV_MASS, RB_INV_INERTIA,
- RB_DECAY_V, RB_KICK_V, RB_DECAY_W, RB_KICK_W, RB_GLASS_CONST, RB_GLASS_PER_LOAD, RB_GLASS_FMAX,
- RB_LEVER, RB_PER_BEAD) = range(20)
+(
+    RB_X,
+    RB_Y,
+    RB_ANGLE,
+    RB_VX,
+    RB_VY,
+    RB_OMEGA,
+    RB_FX,
+    RB_FY,
+    RB_TORQUE,
+    RB_INV_MASS,
+    RB_INV_INERTIA,
+    RB_DECAY_V,
+    RB_KICK_V,
+    RB_DECAY_W,
+    RB_KICK_W,
+    RB_GLASS_CONST,
+    RB_GLASS_PER_LOAD,
+    RB_GLASS_FMAX,
+    RB_LEVER,
+    RB_PER_BEAD,
+) = range(20)
 RB_SIZE = 20
 #: rod_coulomb: at most this many Gauss-Seidel sweeps over the beads, stopping early when no
 #: bead's impulse changed by more than ROD_TOL x the largest bead limit in a sweep (a rod
@@ -90,8 +112,9 @@ def new_tally(k: int) -> Tally:
 
 def not_frozen(n: int) -> dict:
     """Particles' freezing fields for n discs, none frozen."""
-    return dict(frozen=np.zeros(n, np.bool_), held_force=np.zeros((n, 2)), held_torque=np.zeros(n),
-                held_load=np.zeros(n))
+    return dict(
+        frozen=np.zeros(n, np.bool_), held_force=np.zeros((n, 2)), held_torque=np.zeros(n), held_load=np.zeros(n)
+    )
 
 
 def no_rod():
@@ -132,7 +155,7 @@ def rod_coulomb(vx, vy, w, angle, offsets, gc, gpl, load, first, im, ii, kick):
     Returns (vx', vy', w'). One bead: coulomb's projection. Deterministic (fixed order)."""
     k = offsets.shape[0]
     s, c = sincos(angle)
-    b = np.empty((k, 6))       # per bead: r x, r y, limit (N s), c_q, accumulated J x, J y
+    b = np.empty((k, 6))  # per bead: r x, r y, limit (N s), c_q, accumulated J x, J y
     lmax = 0.0
     for q in range(k):
         rx = c * offsets[q, 0] - s * offsets[q, 1]
@@ -157,7 +180,7 @@ def rod_coulomb(vx, vy, w, angle, offsets, gc, gpl, load, first, im, ii, kick):
             rx = b[q, 0]
             ry = b[q, 1]
             cq = b[q, 3]
-            nx = b[q, 4] - cq * (vx - w * ry)       # u = v + w z x r, z x r = (-ry, rx)
+            nx = b[q, 4] - cq * (vx - w * ry)  # u = v + w z x r, z x r = (-ry, rx)
             ny = b[q, 5] - cq * (vy + w * rx)
             n2 = nx * nx + ny * ny
             if n2 > lim * lim:
@@ -239,7 +262,7 @@ def _wall_contact(p, walls, i, friction, dt_t):
     fyi = 0.0
     tqi = 0.0
     load = 0.0
-    for s in range(3):   # t = (-n_y, n_x)
+    for s in range(3):  # t = (-n_y, n_x)
         delta, nx, ny = wall_overlap(x[i], r, walls.width, s)
         if delta <= 0.0:
             walls.ft[i, s] = 0.0
@@ -403,7 +426,7 @@ def hold_frozen(p, walls, pl, friction):
             j = pl.nbr[k]
             if fr[j]:
                 _hold_pair(p, pl, k, i, j, friction, 1.0, 1.0)
-    for i in range(n):   # what a frozen grain outside the live rows reads (bed_loads)
+    for i in range(n):  # what a frozen grain outside the live rows reads (bed_loads)
         if fr[i]:
             p.force[i, 0] = hf[i, 0]
             p.force[i, 1] = hf[i, 1]
@@ -430,7 +453,7 @@ def hold_changed(p, walls, pl, friction, live, changed):
             _hold_delta(p, pl, k, c, nbr[k], friction, changed)
         for r in range(live.rev_start[c], live.rev_start[c + 1]):
             i = live.rev_i[r]
-            if not changed[i]:   # else its own row holds the pair
+            if not changed[i]:  # else its own row holds the pair
                 _hold_delta(p, pl, live.rev_k[r], i, c, friction, changed)
     for c in range(fr.shape[0]):
         if changed[c] and fr[c]:
@@ -597,8 +620,20 @@ def _kick_rigid(p, rigid, g, static):
     w = rb[RB_OMEGA] * rb[RB_DECAY_W] + rb[RB_TORQUE] * rb[RB_INV_INERTIA] * rb[RB_KICK_W]
     if rb[RB_GLASS_FMAX] > 0.0:
         if rb[RB_PER_BEAD] != 0.0:
-            ux, uy, uw = rod_coulomb(vx, vy, w, rb[RB_ANGLE], rigid.offsets, p.glass_const, p.glass_per_load,
-                                     p.load, rigid.first, rb[RB_INV_MASS], rb[RB_INV_INERTIA], rb[RB_KICK_V])
+            ux, uy, uw = rod_coulomb(
+                vx,
+                vy,
+                w,
+                rb[RB_ANGLE],
+                rigid.offsets,
+                p.glass_const,
+                p.glass_per_load,
+                p.load,
+                rigid.first,
+                rb[RB_INV_MASS],
+                rb[RB_INV_INERTIA],
+                rb[RB_KICK_V],
+            )
         else:
             ux, uy = coulomb(vx, vy, rb[RB_GLASS_FMAX] * rb[RB_INV_MASS] * rb[RB_KICK_V])
             uw, _ = coulomb(w, 0.0, rb[RB_GLASS_FMAX] * rb[RB_LEVER] * rb[RB_INV_INERTIA] * rb[RB_KICK_W])
@@ -619,8 +654,16 @@ def _kick(p, rigid, g, h, static, rows, nrows):
     + F/m over h with F constant, then static glass friction (coulomb), its intruder
     impulses into static (tally)."""
     w, tq, inv_I, moves = p.omega, p.torque, p.inv_inertia, p.moves
-    v, f, inv_m, dh, ph, gc, gpl, load = p.vel, p.force, p.inv_mass, p.decay, p.kick, p.glass_const, \
-        p.glass_per_load, p.load
+    v, f, inv_m, dh, ph, gc, gpl, load = (
+        p.vel,
+        p.force,
+        p.inv_mass,
+        p.decay,
+        p.kick,
+        p.glass_const,
+        p.glass_per_load,
+        p.load,
+    )
     n = p.pos.shape[0]
     # the tallied beads in a loop of their own: the tally's writes in the bed's loop cost it 5x
     first = n - static.shape[0] + 1 if static.shape[0] > 0 else n
@@ -664,8 +707,16 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
     static = tally.static
     tallying = tally.contact.shape[0] > 0
     x, v, w, th, xb, inv_I, tq = p.pos, p.vel, p.omega, p.angle, p.pos_at_build, p.inv_inertia, p.torque
-    f, inv_m, dh, ph, gc, gpl, load, moves = p.force, p.inv_mass, p.decay, p.kick, p.glass_const, \
-        p.glass_per_load, p.load, p.moves
+    f, inv_m, dh, ph, gc, gpl, load, moves = (
+        p.force,
+        p.inv_mass,
+        p.decay,
+        p.kick,
+        p.glass_const,
+        p.glass_per_load,
+        p.load,
+        p.moves,
+    )
     h = 0.5 * dt
     n = x.shape[0]
     lim2 = 0.25 * num.skin * num.skin
@@ -709,7 +760,7 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
             d2 = ddx * ddx + ddy * ddy
             if d2 > dmax or d2 != d2:
                 dmax = d2
-    rebuilt = not dmax <= lim2   # also true for NaN: the list is rebuilt, the guard reports it
+    rebuilt = not dmax <= lim2  # also true for NaN: the list is rebuilt, the guard reports it
     if rebuilt:
         pl = rebuild_verlet_list(x, xb, p.radius, p.group, p.material, num.skin, tables, pl)
         for i in range(n):
@@ -867,7 +918,7 @@ def run_frozen(nsteps, p, walls, pl, tables, rigid, chain, num, tally, live):
     none = np.zeros(p.pos.shape[0], np.bool_)
     for _ in range(nsteps):
         pl, rebuilt = _step(p, walls, pl, tables, rigid, chain, num, tally, live.rows, live.count[0])
-        if rebuilt:   # new partners: the live rows again (a frozen grain may have gained a live one)
+        if rebuilt:  # new partners: the live rows again (a frozen grain may have gained a live one)
             rebuilds += 1
             live = live_set(p, pl, none)
         _step_forces(p, walls, pl, rigid, chain, num, tally, live.rows, live.count[0])

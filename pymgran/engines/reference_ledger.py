@@ -34,9 +34,31 @@ from numba import njit
 
 from ..physics.contact import normal_force
 from .portable_math import sincos
-from .reference_kernel import (KT_RATIO, RB_ANGLE, RB_DECAY_V, RB_DECAY_W, RB_FX, RB_FY, RB_GLASS_FMAX, RB_INV_INERTIA,
-                               RB_INV_MASS, RB_KICK_V, RB_KICK_W, RB_LEVER, RB_OMEGA, RB_PER_BEAD, RB_TORQUE, RB_VX,
-                               RB_VY, RB_X, RB_Y, coulomb, wall_overlap, rod_coulomb, run)
+from .reference_kernel import (
+    KT_RATIO,
+    RB_ANGLE,
+    RB_DECAY_V,
+    RB_DECAY_W,
+    RB_FX,
+    RB_FY,
+    RB_GLASS_FMAX,
+    RB_INV_INERTIA,
+    RB_INV_MASS,
+    RB_KICK_V,
+    RB_KICK_W,
+    RB_LEVER,
+    RB_OMEGA,
+    RB_PER_BEAD,
+    RB_TORQUE,
+    RB_VX,
+    RB_VY,
+    RB_X,
+    RB_Y,
+    coulomb,
+    rod_coulomb,
+    run,
+    wall_overlap,
+)
 
 #: the book's slots, J: glass viscous (bed, intruder), glass static (bed, intruder), normal
 #: dashpots, energy given to tangential forces, bond and rotary dashpots
@@ -68,7 +90,7 @@ def run_booked(nsteps, p, walls, pl, tables, rigid, chain, num, tally, book, nb,
     rebuilds = 0
     rb = rigid.body
     rb0 = rb.copy()
-    limit0 = np.zeros(n)    # every particle's F_max before the step (save[:, 4], contiguous)
+    limit0 = np.zeros(n)  # every particle's F_max before the step (save[:, 4], contiguous)
     zero = np.zeros(n)
     for _ in range(nsteps):
         for i in range(n):
@@ -88,11 +110,13 @@ def run_booked(nsteps, p, walls, pl, tables, rigid, chain, num, tally, book, nb,
             if not p.moves[i]:
                 continue
             m = 1.0 / p.inv_mass[i]
-            ax, ay, v1, s1 = _half_kick(save[i, 0], save[i, 1], save[i, 2], save[i, 3], p.inv_mass[i], g,
-                                        p.decay[i], p.kick[i], h, save[i, 4])
+            ax, ay, v1, s1 = _half_kick(
+                save[i, 0], save[i, 1], save[i, 2], save[i, 3], p.inv_mass[i], g, p.decay[i], p.kick[i], h, save[i, 4]
+            )
             fmax = p.glass_const[i] + p.glass_per_load[i] * p.load[i]
-            _, _, v2, s2 = _half_kick(ax, ay, p.force[i, 0], p.force[i, 1], p.inv_mass[i], g, p.decay[i],
-                                      p.kick[i], h, fmax)
+            _, _, v2, s2 = _half_kick(
+                ax, ay, p.force[i, 0], p.force[i, 1], p.inv_mass[i], g, p.decay[i], p.kick[i], h, fmax
+            )
             q = 0 if i < nb else 1
             book[VISC_BED + q] += 0.5 * m * (v1 + v2)
             book[STATIC_BED + q] += 0.5 * m * (s1 + s2)
@@ -117,16 +141,16 @@ def _rigid_kick(vx, vy, w, fx, fy, tq, rb, g, h, fmax, rigid, gc, gpl, load):
     limits gc + gpl load (rod_coulomb's arrays, at the kick's time)."""
     im, ii = rb[RB_INV_MASS], rb[RB_INV_INERTIA]
     per_bead = rb[RB_PER_BEAD] != 0.0
-    ax, ay, visc, stat = _half_kick(vx, vy, fx, fy, im, g, rb[RB_DECAY_V], rb[RB_KICK_V], h,
-                                    0.0 if per_bead else fmax)
+    ax, ay, visc, stat = _half_kick(vx, vy, fx, fy, im, g, rb[RB_DECAY_V], rb[RB_KICK_V], h, 0.0 if per_bead else fmax)
     tw = w * rb[RB_DECAY_W] + tq * ii * rb[RB_KICK_W]
     dw = tw - (w + tq * ii * h)
     aw = tw
     if fmax > 0.0:
-        if per_bead:   # the KE the projection removes: its static loss (it only removes)
+        if per_bead:  # the KE the projection removes: its static loss (it only removes)
             tx, ty = ax, ay
-            ax, ay, aw = rod_coulomb(tx, ty, tw, rb[RB_ANGLE], rigid.offsets, gc, gpl, load, rigid.first, im,
-                                     ii, rb[RB_KICK_V])
+            ax, ay, aw = rod_coulomb(
+                tx, ty, tw, rb[RB_ANGLE], rigid.offsets, gc, gpl, load, rigid.first, im, ii, rb[RB_KICK_V]
+            )
             stat = (tx * tx + ty * ty) - (ax * ax + ay * ay)
         else:
             aw, _ = coulomb(tw, 0.0, fmax * rb[RB_LEVER] * ii * rb[RB_KICK_W])
@@ -137,11 +161,38 @@ def _rigid_kick(vx, vy, w, fx, fy, tq, rb, g, h, fmax, rigid, gc, gpl, load):
 def _book_rigid(rb0, rb, g, h, book, rigid, p, limit0, zero):
     """The rigid rod's two half kicks: rb0 before the step, rb after; limit0 (n,): every
     particle's F_max before the step (its beads': the per-bead limits), zero (n,) zeros."""
-    ax, ay, aw, visc1, stat1 = _rigid_kick(rb0[RB_VX], rb0[RB_VY], rb0[RB_OMEGA], rb0[RB_FX], rb0[RB_FY],
-                                              rb0[RB_TORQUE], rb0, g, h, rb0[RB_GLASS_FMAX], rigid, limit0,
-                                              zero, zero)
-    _, _, _, visc2, stat2 = _rigid_kick(ax, ay, aw, rb[RB_FX], rb[RB_FY], rb[RB_TORQUE], rb, g, h,
-                                           rb[RB_GLASS_FMAX], rigid, p.glass_const, p.glass_per_load, p.load)
+    ax, ay, aw, visc1, stat1 = _rigid_kick(
+        rb0[RB_VX],
+        rb0[RB_VY],
+        rb0[RB_OMEGA],
+        rb0[RB_FX],
+        rb0[RB_FY],
+        rb0[RB_TORQUE],
+        rb0,
+        g,
+        h,
+        rb0[RB_GLASS_FMAX],
+        rigid,
+        limit0,
+        zero,
+        zero,
+    )
+    _, _, _, visc2, stat2 = _rigid_kick(
+        ax,
+        ay,
+        aw,
+        rb[RB_FX],
+        rb[RB_FY],
+        rb[RB_TORQUE],
+        rb,
+        g,
+        h,
+        rb[RB_GLASS_FMAX],
+        rigid,
+        p.glass_const,
+        p.glass_per_load,
+        p.load,
+    )
     book[VISC_INTR] += visc1 + visc2
     book[STATIC_INTR] += stat1 + stat2
 
@@ -182,7 +233,7 @@ def _touching(x, rad, width, pl):
     c = 0
     for i in range(n):
         r = rad[i]
-        if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:   # clear of every wall (the usual case)
+        if x[i, 0] > r and x[i, 0] + r < width and x[i, 1] > r:  # clear of every wall (the usual case)
             continue
         for s in range(3):
             delta, nx, ny = wall_overlap(x[i], r, width, s)
@@ -218,7 +269,7 @@ def _book_contacts(p, walls, pl, chain, rigid, friction, save, dt, book):
         delta, nx, ny = geo[c, 0], geo[c, 1], geo[c, 2]
         vix, viy, wi = _end_velocity(p, rigid, i)
         # (hx, hy): the relative velocity at the half step, (ex, ey) at the end; vt_h, vt_e tangential
-        if j < 0:   # wall q, at rest
+        if j < 0:  # wall q, at rest
             kn, al, mu, ft = walls.k_n[i], walls.alpha[i], walls.mu[i], walls.ft[i, q]
             hx, hy, ex, ey = save[i, 0], save[i, 1], vix, viy
             vt_h = -hx * ny + hy * nx + save[i, 5] * rad[i]
@@ -269,7 +320,7 @@ def stored(p, walls, pl, chain, friction):
         u += 0.4 * kn * delta * delta * math.sqrt(delta)
         if friction:
             kt = KT_RATIO * 1.5 * kn * math.sqrt(delta)
-            ut += ft ** 2 / (2.0 * kt)
+            ut += ft**2 / (2.0 * kt)
     ub = 0.0
     th = p.angle
     ra = chain.anchor

@@ -52,9 +52,24 @@ def _digest(arrays, parts) -> str:
 
 def _key(pos, radius, mass, pairs, width, g, friction, skin) -> str:
     consts = [getattr(pairs[name], a) for name in ("eps-eps", "eps-wall") for a in ("E_star", "alpha", "mu")]
-    return _digest((pos, radius, mass), consts + [width, g, bool(friction), skin, RELAX_RATE_M_S, RELAX_RATE_MAX,
-                                                  RELAX_TOL, RELAX_CHUNK_S, RELAX_MAX_S, RELAX_SPEED_M_S,
-                                                  RELAX_STEPS_PER_CONTACT, RELAX_VERSION])
+    return _digest(
+        (pos, radius, mass),
+        consts
+        + [
+            width,
+            g,
+            bool(friction),
+            skin,
+            RELAX_RATE_M_S,
+            RELAX_RATE_MAX,
+            RELAX_TOL,
+            RELAX_CHUNK_S,
+            RELAX_MAX_S,
+            RELAX_SPEED_M_S,
+            RELAX_STEPS_PER_CONTACT,
+            RELAX_VERSION,
+        ],
+    )
 
 
 def imbalance(p, mass, g) -> np.ndarray:
@@ -69,14 +84,35 @@ def _relax(pos, radius, mass, pairs, width, g, friction, skin) -> tuple[np.ndarr
     x = np.array(pos, float)
     height = float(np.max(x[:, 1] + radius))
     decay, kick = half_kick_factors(np.full(n, min(RELAX_RATE_MAX, RELAX_RATE_M_S / height)), 0.5 * dt)
-    p = Particles(pos=x, vel=np.zeros((n, 2)), angle=np.zeros(n), omega=np.zeros(n), force=np.zeros((n, 2)),
-                  torque=np.zeros(n), inv_mass=1.0 / mass, inv_inertia=np.zeros(n), radius=radius,
-                  material=np.zeros(n, np.int64), group=np.zeros(n, np.int64), moves=np.ones(n, np.bool_),
-                  decay=decay, kick=kick, pos_at_build=x.copy(), glass_const=np.zeros(n),
-                  glass_per_load=np.zeros(n), load=np.zeros(n), **not_frozen(n))
+    p = Particles(
+        pos=x,
+        vel=np.zeros((n, 2)),
+        angle=np.zeros(n),
+        omega=np.zeros(n),
+        force=np.zeros((n, 2)),
+        torque=np.zeros(n),
+        inv_mass=1.0 / mass,
+        inv_inertia=np.zeros(n),
+        radius=radius,
+        material=np.zeros(n, np.int64),
+        group=np.zeros(n, np.int64),
+        moves=np.ones(n, np.bool_),
+        decay=decay,
+        kick=kick,
+        pos_at_build=x.copy(),
+        glass_const=np.zeros(n),
+        glass_per_load=np.zeros(n),
+        load=np.zeros(n),
+        **not_frozen(n),
+    )
     tables = PairTables(*[np.full((2, 2), getattr(pe, a)) for a in ("E_star", "alpha", "mu")])
-    walls = Walls(np.array([stiffness(pw.E_star, r) for r in radius]), np.full(n, pw.alpha), np.full(n, pw.mu),
-                  np.zeros((n, 3)), float(width))
+    walls = Walls(
+        np.array([stiffness(pw.E_star, r) for r in radius]),
+        np.full(n, pw.alpha),
+        np.full(n, pw.mu),
+        np.zeros((n, 3)),
+        float(width),
+    )
     pl = build_verlet_list(x, radius, p.group, p.material, skin, tables, empty_pair_list())
     rigid, chain = no_rod()
     num = Numerics(dt, g, bool(friction), float(skin))
@@ -107,7 +143,7 @@ def relax_bed(pos, radius, mass, pairs, width, g, friction, skin, use_cache: boo
                 return x
         except (OSError, ValueError, KeyError):
             pass
-        path.unlink(missing_ok=True)   # a damaged entry is made again
+        path.unlink(missing_ok=True)  # a damaged entry is made again
     x, steps = _relax(pos, radius, mass, pairs, width, g, friction, skin)
     if use_cache and steps:
         _save(path, pos=x)
@@ -137,9 +173,21 @@ Contacts = namedtuple("Contacts", "start nbr ft wall_ft")
 
 
 def _scene_key(scene, pos, radius, mass) -> str:
-    return _digest((pos, radius, mass), (scene.materials, scene.glass, scene.reference, scene.cell,
-                                         scene.drop.gravity_m_s2, RELAX_VERSION, SETTLE_CHUNK_S, SETTLE_SPEED_M_S,
-                                         SETTLE_MAX_S, SETTLE_LIFT_M))
+    return _digest(
+        (pos, radius, mass),
+        (
+            scene.materials,
+            scene.glass,
+            scene.reference,
+            scene.cell,
+            scene.drop.gravity_m_s2,
+            RELAX_VERSION,
+            SETTLE_CHUNK_S,
+            SETTLE_SPEED_M_S,
+            SETTLE_MAX_S,
+            SETTLE_LIFT_M,
+        ),
+    )
 
 
 def _settled_path(key: str):
@@ -153,8 +201,10 @@ def settling_scene(scene):
     the bed's own, the EPS-wall contact's), the default step, fixed."""
     from ..model.scene import Intruder
 
-    return scene.replace(intruder=Intruder(kind="jet", rows=1, columns=1, material="eps"),
-                         reference=dataclasses.replace(scene.reference, dt_s=None, adaptive_dt=False))
+    return scene.replace(
+        intruder=Intruder(kind="jet", rows=1, columns=1, material="eps"),
+        reference=dataclasses.replace(scene.reference, dt_s=None, adaptive_dt=False),
+    )
 
 
 def settled_contacts(scene, pos, radius, mass) -> Contacts | None:
@@ -189,19 +239,22 @@ def settle_bed(scene, bed, engine_class, use_cache: bool = True) -> np.ndarray:
         except (OSError, ValueError, KeyError):
             path.unlink(missing_ok=True)
     layout = layout_intruder(probe, bed)
-    lifted = dataclasses.replace(layout, pos=layout.pos + np.array([0.0, SETTLE_LIFT_M]),
-                                 velocity=np.zeros((len(layout.pos), 2)))
+    lifted = dataclasses.replace(
+        layout, pos=layout.pos + np.array([0.0, SETTLE_LIFT_M]), velocity=np.zeros((len(layout.pos), 2))
+    )
     eng = engine_class(probe, bed, lifted)
     nb, p = eng.bed_count, eng.particles
     chunk = max(1, int(round(SETTLE_CHUNK_S / eng.dt)))
-    while True:   # at least one chunk: the bed starts at rest, not in equilibrium
+    while True:  # at least one chunk: the bed starts at rest, not in equilibrium
         eng.step(chunk)
         if eng.time >= SETTLE_MAX_S - 0.5 * eng.dt or np.hypot(*p.vel[:nb].T).max() <= SETTLE_SPEED_M_S:
             break
     x = p.pos[:nb].copy()
     if not (np.isfinite(x).all() and np.isfinite(p.vel[:nb]).all()):
-        raise StabilityError("settling the bed under the reference engine went unstable (a non-finite "
-                             "position or velocity): check reference.steps_per_contact and the materials")
+        raise StabilityError(
+            "settling the bed under the reference engine went unstable (a non-finite "
+            "position or velocity): check reference.steps_per_contact and the materials"
+        )
     if use_cache:
         pl = eng._list
         rows = pl.start[: nb + 1]

@@ -27,8 +27,9 @@ class StabilityError(PymgranError, RuntimeError):
     exit_code = 3
 
 
-def check_range(name: str, value, lo: float = 0.0, hi: float = math.inf, *,
-                lo_open: bool = True, hi_open: bool = False) -> float:
+def check_range(
+    name: str, value, lo: float = 0.0, hi: float = math.inf, *, lo_open: bool = True, hi_open: bool = False
+) -> float:
     """Return float(value) if lo < value <= hi (brackets set by *_open), else raise
     SceneError with a one-line message naming the parameter and the range."""
     if isinstance(value, (bool, str, bytes)):  # float("0.1") would pass and keep the string

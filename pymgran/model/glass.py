@@ -93,8 +93,9 @@ def particle_limits(scene, bed_mass: np.ndarray, bead_mass: np.ndarray) -> tuple
     const, coeff = glass_law(scene.glass.law).limits(scene, bed_mass, bead_mass)
     n = len(bed_mass) + len(bead_mass)
     if np.shape(const) != (n,) or np.shape(coeff) != (n,):
-        raise ValueError(f"glass law {scene.glass.law!r} must give {n} limits, got {np.shape(const)}, "
-                         f"{np.shape(coeff)}")
+        raise ValueError(
+            f"glass law {scene.glass.law!r} must give {n} limits, got {np.shape(const)}, {np.shape(coeff)}"
+        )
     return const, coeff
 
 

@@ -16,13 +16,13 @@ only constants fitted to the study; they are read from ``data/calibration.json``
 from __future__ import annotations
 
 import json
-import math
 import os
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 from importlib import resources
 from pathlib import Path
 
-from .errors import SceneError, check_range as _check
+from .errors import SceneError
+from .errors import check_range as _check
 from .glass import glass_law as _glass_law
 
 #: Environment variable naming an alternative calibration file (tests use it).
@@ -106,12 +106,11 @@ def default_materials(glass_law: str = "janssen") -> Materials:
     """The study's materials with the constants calibrated for ``glass_law`` applied
     (the default Glass law's; SceneError if that law has no calibration)."""
     base = dict(
-        eps=Material("eps", 4.7e-3, 1.69e-6, 5.0e6, 0.3, elasticity=0.5, friction=0.5,
-                     wall_damping_kg_s=0.0),
-        steel=Material("steel", 4.7e-3, 0.44e-3, 200e9, 0.3, elasticity=0.9, friction=0.3,
-                       wall_damping_kg_s=0.0),
-        magnet=Material("magnet", 4.7e-3, 0.48e-3, 160e9, 0.24, elasticity=0.9, friction=0.3,
-                        wall_damping_kg_s=0.0, remanence_t=1.3),
+        eps=Material("eps", 4.7e-3, 1.69e-6, 5.0e6, 0.3, elasticity=0.5, friction=0.5, wall_damping_kg_s=0.0),
+        steel=Material("steel", 4.7e-3, 0.44e-3, 200e9, 0.3, elasticity=0.9, friction=0.3, wall_damping_kg_s=0.0),
+        magnet=Material(
+            "magnet", 4.7e-3, 0.48e-3, 160e9, 0.24, elasticity=0.9, friction=0.3, wall_damping_kg_s=0.0, remanence_t=1.3
+        ),
     )
     known = {f.name for f in fields(Material)}
     calibrated = load_calibration(glass_law)

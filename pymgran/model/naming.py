@@ -44,9 +44,13 @@ def default_for(scene):
     base = Scene()
     intr = Intruder(kind=it.kind, n=it.n, rows=it.rows, columns=it.columns)
     law = base.replace(glass=dataclasses.replace(base.glass, law=scene.glass.law))
-    return base.replace(intruder=intr, drop=dataclasses.replace(base.drop, h0_m=scene.drop.h0_m),
-                        bed=dataclasses.replace(base.bed, seed=scene.bed.seed), engine=scene.engine,
-                        materials=law.with_glass_calibration(base.glass.law).materials)
+    return base.replace(
+        intruder=intr,
+        drop=dataclasses.replace(base.drop, h0_m=scene.drop.h0_m),
+        bed=dataclasses.replace(base.bed, seed=scene.bed.seed),
+        engine=scene.engine,
+        materials=law.with_glass_calibration(base.glass.law).materials,
+    )
 
 
 #: single Scene fields and the word each adds to a run name: (dotted path, word(scene, num))
@@ -119,5 +123,4 @@ def check_not_a_run(out, overwrite: bool) -> None:
     """Refuse (SceneError, exit 2) to write a run into a folder that holds one, unless overwrite."""
     out = Path(out)
     if not overwrite and (out / RUN_MARKER).exists():
-        raise SceneError(f"{out} already holds a run ({RUN_MARKER}); pass --overwrite to replace it, "
-                         f"or another --out")
+        raise SceneError(f"{out} already holds a run ({RUN_MARKER}); pass --overwrite to replace it, or another --out")

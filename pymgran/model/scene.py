@@ -20,8 +20,8 @@ from typing import Any
 from .engine_registry import REGISTRY as ENGINES  # noqa: F401 (re-exported: the engine names, live)
 from .errors import SceneError, check_int, check_range
 from .glass import GLASS_LAWS, glass_law  # noqa: F401 (GLASS_LAWS re-exported: the law names, live)
-from .numerics import PYMUNK_DT_MAX_S, PymunkNumerics, ReferenceNumerics, Skipping  # noqa: F401 (re-exported)
 from .materials import Material, Materials, default_materials, load_calibration
+from .numerics import PYMUNK_DT_MAX_S, PymunkNumerics, ReferenceNumerics, Skipping  # noqa: F401 (re-exported)
 
 INTRUDER_KINDS = ("rigid", "flexible", "jet")
 DEFAULT_MATERIAL = {"rigid": "steel", "flexible": "magnet", "jet": "steel"}
@@ -83,12 +83,14 @@ class Glass:
         check_range("glass.weight_fraction", self.weight_fraction, 0.0, 100.0, lo_open=False)
         check_range("glass.tilt_sine", self.tilt_sine, 0.0, 1.0, lo_open=False)
         if self.rigid_friction not in self.RIGID_FRICTIONS:
-            raise SceneError(f"glass.rigid_friction must be one of {', '.join(self.RIGID_FRICTIONS)}, "
-                             f"got {self.rigid_friction!r}")
+            raise SceneError(
+                f"glass.rigid_friction must be one of {', '.join(self.RIGID_FRICTIONS)}, got {self.rigid_friction!r}"
+            )
         if not law.uses_weight_fraction and self.weight_fraction != 0.0:
             users = " or ".join(repr(n) for n, g in GLASS_LAWS.items() if g.uses_weight_fraction)
-            raise SceneError(f"glass.weight_fraction is for glass.law = {users}, not {self.law!r}; "
-                             f"got {self.weight_fraction!r}")
+            raise SceneError(
+                f"glass.weight_fraction is for glass.law = {users}, not {self.law!r}; got {self.weight_fraction!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -186,7 +188,9 @@ class Intruder:
         check_range("intruder.offset_m", self.offset_m, -5.0, 5.0, lo_open=False)
         check_range("intruder.joint_damping_ratio", self.joint_damping_ratio, 0.0, 10.0, lo_open=False)
         if self.jet_release not in self.JET_RELEASES:
-            raise SceneError(f"intruder.jet_release must be one of {', '.join(self.JET_RELEASES)}, got {self.jet_release!r}")
+            raise SceneError(
+                f"intruder.jet_release must be one of {', '.join(self.JET_RELEASES)}, got {self.jet_release!r}"
+            )
         # s <= 1/3 keeps every beta_i = beta (1 + s xi_i) >= 0 at the 3 sigma clip
         check_range("intruder.jet_beta_spread", self.jet_beta_spread, 0.0, 1.0 / 3.0, lo_open=False)
         check_range("intruder.jet_lateral_jitter_m", self.jet_lateral_jitter_m, 0.0, 1e-3, lo_open=False)
@@ -196,8 +200,10 @@ class Intruder:
             defaults = type(self).__dataclass_fields__
             for name in ("jet_release", "jet_beta_spread", "jet_lateral_jitter_m", "release_seed"):
                 if getattr(self, name) != defaults[name].default:
-                    raise SceneError(f"intruder.{name} is for jets only (kind 'jet'), not for {self.kind!r} rods; "
-                                     f"leave it at {defaults[name].default!r}")
+                    raise SceneError(
+                        f"intruder.{name} is for jets only (kind 'jet'), not for {self.kind!r} rods; "
+                        f"leave it at {defaults[name].default!r}"
+                    )
 
 
 @dataclass(frozen=True)
@@ -256,17 +262,20 @@ class Scene:
     skip: Skipping = field(default_factory=Skipping)
 
     def __post_init__(self):
-        if not isinstance(self.engine, str) or self.engine not in ENGINES:   # engines.REGISTRY: names only
+        if not isinstance(self.engine, str) or self.engine not in ENGINES:  # engines.REGISTRY: names only
             raise SceneError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
         if self.bed.depth_m + self.drop.h0_m + self.intruder_height_m() > self.cell.height_m:
             raise SceneError(
                 f"bed.depth_m + drop.h0_m + intruder height must fit in cell.height_m = "
                 f"{self.cell.height_m:g} m, got {self.bed.depth_m:g} + {self.drop.h0_m:g} + "
-                f"{self.intruder_height_m():.3g} m")
+                f"{self.intruder_height_m():.3g} m"
+            )
         half = 0.5 * self.cell.width_m - self.intruder_width_m() / 2 - self.materials.eps.diameter_m
         if abs(self.intruder.offset_m) > half:
-            raise SceneError(f"intruder.offset_m must be in [{-half:.4g}, {half:.4g}] m for this cell and "
-                             f"intruder, got {self.intruder.offset_m!r}")
+            raise SceneError(
+                f"intruder.offset_m must be in [{-half:.4g}, {half:.4g}] m for this cell and "
+                f"intruder, got {self.intruder.offset_m!r}"
+            )
         if self.cell.width_m < 4 * self.materials.eps.diameter_m:
             raise SceneError("cell.width_m must be at least 4 EPS diameters")
 

@@ -393,8 +393,7 @@ def binary_collision(m_star, k_n, alpha, v, clamp=True, steps_per_contact=2000, 
         t_fend = math.inf
     traj = {}
     if record:
-        traj = dict(t=recs[0][: n + 1], delta=recs[1][: n + 1],
-                    delta_dot=recs[2][: n + 1], force=recs[3][: n + 1])
+        traj = dict(t=recs[0][: n + 1], delta=recs[1][: n + 1], delta_dot=recs[2][: n + 1], force=recs[3][: n + 1])
     return CollisionResult(
         restitution=max(0.0, -u_exit / u0) if sep else 0.0,
         contact_duration=t_exit if sep else math.inf,
@@ -415,8 +414,7 @@ def restitution(m_star, k_n, alpha, v, clamp=True, *, steps_per_contact=2000):
     return binary_collision(m_star, k_n, alpha, v, clamp, steps_per_contact).restitution
 
 
-def alpha_for_restitution(m_star, k_n, e_target, v, clamp=True, *, steps_per_contact=2000,
-                          rtol=1e-9):
+def alpha_for_restitution(m_star, k_n, e_target, v, clamp=True, *, steps_per_contact=2000, rtol=1e-9):
     """Dashpot alpha [kg/s] giving restitution e_target at impact speed v (brentq root).
 
     e_target in (0, 1] (1 -> alpha = 0). Uses the same integrator and clamp
@@ -426,8 +424,10 @@ def alpha_for_restitution(m_star, k_n, e_target, v, clamp=True, *, steps_per_con
     k = _scalar("k_n", k_n, _pos)
     u0 = _scalar("v", v, _pos)
     clamp = _check_bool("clamp", clamp)
-    if isinstance(e_target, bool) or not isinstance(e_target, (Real, np.floating)) or not (
-        0.0 < float(e_target) <= 1.0
+    if (
+        isinstance(e_target, bool)
+        or not isinstance(e_target, (Real, np.floating))
+        or not (0.0 < float(e_target) <= 1.0)
     ):
         _fail("e_target", "a restitution coefficient in (0, 1]", e_target)
     e_target = float(e_target)

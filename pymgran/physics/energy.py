@@ -49,8 +49,13 @@ def mechanical(state, intruder_mass: np.ndarray, bed_mass: np.ndarray | None, gr
     return {"kinetic": ke, "potential": pe, "total": ke + pe, "intruder_kinetic": ke_i}
 
 
-def default_tolerance(intruder_kinetic0: float, total_mass: float, gravity: float,
-                      rel: float = ENERGY_REL_TOL, abs_height_m: float = ENERGY_ABS_HEIGHT_M) -> float:
+def default_tolerance(
+    intruder_kinetic0: float,
+    total_mass: float,
+    gravity: float,
+    rel: float = ENERGY_REL_TOL,
+    abs_height_m: float = ENERGY_ABS_HEIGHT_M,
+) -> float:
     """Allowed rise of the counted energy above the initial one, J:
     rel x the intruder's initial kinetic energy + the system's weight x abs_height_m."""
     return rel * intruder_kinetic0 + total_mass * gravity * abs_height_m

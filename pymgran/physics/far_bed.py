@@ -99,7 +99,7 @@ class FarBedShadow(FarBedRule):
     def _set(self, engine, mask: np.ndarray, st) -> None:
         if self.start_pos is None:
             self.start_pos = st.bed_pos.copy()
-        held = self.mask   # static up to this check (the grains it wakes now included)
+        held = self.mask  # static up to this check (the grains it wakes now included)
         if held.any():
             d = st.bed_pos[held] - self.start_pos[held]
             self.max_displacement_m = max(self.max_displacement_m, float(np.hypot(d[:, 0], d[:, 1]).max()))

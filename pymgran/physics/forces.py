@@ -19,7 +19,7 @@ def rigid_share(force, torque, offsets) -> np.ndarray:
     own velocity v_i = V + omega z x r_i then gives sum f_i . v_i = F . V + T omega).
     One bead (sum |r_i|^2 = 0): f_0 = F, the torque is dropped."""
     r = np.asarray(offsets, float)
-    rr = float((r ** 2).sum())
+    rr = float((r**2).sum())
     f = np.broadcast_to(np.asarray(force, float) / len(r), r.shape).copy()
     if rr > 0:
         f += (float(torque) / rr) * np.column_stack([-r[:, 1], r[:, 0]])

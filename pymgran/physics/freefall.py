@@ -14,7 +14,6 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-
 #: |x| up to which expm1 is the series (1/16: the 12th term is below 1e-20 of the sum)
 EXPM1_SERIES_MAX = 1.0 / 16.0
 _INV_FACTORIALS = tuple(1.0 / math.factorial(n) for n in range(1, 12))

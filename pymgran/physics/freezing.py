@@ -55,8 +55,9 @@ def glass_limit(load: np.ndarray, const: np.ndarray, coeff: np.ndarray) -> np.nd
     return const + coeff * load
 
 
-def near_moving(pos: np.ndarray, radius: np.ndarray, movers: np.ndarray, mover_radius: float,
-                skin: float) -> np.ndarray:
+def near_moving(
+    pos: np.ndarray, radius: np.ndarray, movers: np.ndarray, mover_radius: float, skin: float
+) -> np.ndarray:
     """Grains whose surface is within ``skin`` (m) of a moving body's: centre distance
     < r_i + mover_radius + skin, mover_radius the largest moving body's radius (so a
     smaller mover counts a little farther: the conservative side). The movers are binned
@@ -74,7 +75,7 @@ NEAR_MAX_CELLS = 1_000_000
 
 @njit(cache=True)
 def _near(pos, reach, movers, cell):
-    ok = np.empty(movers.shape[0], np.bool_)   # a NaN or infinite mover is within no finite reach
+    ok = np.empty(movers.shape[0], np.bool_)  # a NaN or infinite mover is within no finite reach
     x0, x1, y0, y1 = np.inf, -np.inf, np.inf, -np.inf
     for k in range(movers.shape[0]):
         ok[k] = np.isfinite(movers[k, 0]) and np.isfinite(movers[k, 1])
@@ -107,7 +108,7 @@ def _near(pos, reach, movers, cell):
     for i in range(pos.shape[0]):
         fx, fy = (pos[i, 0] - x0) / cell, (pos[i, 1] - y0) / cell
         if not (fx > -1.0 and fx < ncx + 1.0 and fy > -1.0 and fy < ncy + 1.0):
-            continue   # more than a cell outside the movers' box (or NaN): none within reach
+            continue  # more than a cell outside the movers' box (or NaN): none within reach
         cx, cy = int(np.floor(fx)), int(np.floor(fy))
         for gy in range(max(cy - 1, 0), min(cy + 2, ncy)):
             for gx in range(max(cx - 1, 0), min(cx + 2, ncx)):
@@ -185,7 +186,7 @@ class HeldContacts:
 
 
 #: fixed-point quantum of pair_sums, N (2^-50 N ~ 1e-15 N, 1e-10 of a grain's weight)
-FORCE_QUANTUM = 2.0 ** -50
+FORCE_QUANTUM = 2.0**-50
 
 
 def pair_sums(n: int, i, f) -> tuple[np.ndarray, np.ndarray]:
@@ -219,10 +220,10 @@ class FreezeRule:
         self.mover_radius = max(float(self.radius.max(initial=0.0)), float(intruder_radius))
         self.n = len(self.mass)
         self.held = HeldContacts(self.n)
-        self.active = bool(np.any(self.const > 0) or np.any(self.coeff > 0))   # glass "none": nothing freezes
+        self.active = bool(np.any(self.const > 0) or np.any(self.coeff > 0))  # glass "none": nothing freezes
         self.checks = 0
         self.wakes = 0
-        self.still = np.zeros(self.n, dtype=np.int64)   # consecutive checks each grain has been a candidate
+        self.still = np.zeros(self.n, dtype=np.int64)  # consecutive checks each grain has been a candidate
         self.after = 1 if dt is None else skip.freeze_after_checks(dt)
 
     def set_freeze_after(self, checks: int) -> None:
@@ -237,7 +238,7 @@ class FreezeRule:
         self.checks += 1
         if engine.computes_frozen_contacts:
             F, L = engine.bed_loads()
-        else:   # live contacts from the engine, plus the held ones of frozen grains
+        else:  # live contacts from the engine, plus the held ones of frozen grains
             pairs = engine.contact_pairs()
             F, L = pair_sums(self.n, pairs[0], pairs[2])
             if len(self.held.key):
@@ -246,21 +247,20 @@ class FreezeRule:
         st = engine.state(bed=True)
         speed = np.hypot(st.bed_vel[:, 0], st.bed_vel[:, 1])
         moving = ~frozen & (speed > self.mover_speed)
-        movers = np.concatenate([st.bed_pos[moving],
-                                 st.intruder_pos[np.hypot(*st.intruder_vel.T) > self.mover_speed]])
+        movers = np.concatenate([st.bed_pos[moving], st.intruder_pos[np.hypot(*st.intruder_vel.T) > self.mover_speed]])
         near = np.zeros(self.n, dtype=bool)
-        ask = frozen | (speed <= self.rest_speed)   # only frozen grains and slow ones can use the answer
+        ask = frozen | (speed <= self.rest_speed)  # only frozen grains and slow ones can use the answer
         near[ask] = near_moving(st.bed_pos[ask], self.radius[ask], movers, self.mover_radius, self.skin)
         net, limit = net_force(F, self.mass, self.g), glass_limit(L, self.const, self.coeff)
         margin = engine.freeze_margin if self.margin is None else self.margin
         cand = candidates(frozen, speed, net, limit, near, self.rest_speed, margin)
         self.still = np.where(cand, self.still + 1, 0)
-        if self.checks == 1 and engine.bed_at_rest:   # still since the bed settled: no wait
+        if self.checks == 1 and engine.bed_at_rest:  # still since the bed settled: no wait
             self.still[cand] = self.after
         new = decide(frozen, self.still >= self.after, net, limit, near, self.allowance * L)
         if not np.array_equal(new, frozen):
             self.wakes += int((frozen & ~new).sum())
             if not engine.computes_frozen_contacts:
-                self.held.update(new, *pairs)   # the last step's live contacts that turn static now
+                self.held.update(new, *pairs)  # the last step's live contacts that turn static now
             engine.set_frozen(new)
         return new

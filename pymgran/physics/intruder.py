@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .freefall import damped_distance, damped_velocity, fall_speed
 from ..model.scene import Scene
+from .freefall import damped_distance, damped_velocity, fall_speed
 
 #: vertical gap between the intruder's lowest point and the highest bed grain below it
 START_GAP_FRACTION = 0.05
@@ -25,14 +25,14 @@ RELEASE_STREAM = 0x6A6574
 @dataclass(frozen=True)
 class IntruderLayout:
     kind: str
-    pos: np.ndarray          # (k, 2) bead centres at the start, m
-    radius: np.ndarray       # (k,) m
-    bead_mass: np.ndarray    # (k,) kg
-    bead_beta: np.ndarray    # (k,) wall damping per bead, kg/s
-    angle: float             # body angle at the start, rad (rods)
-    velocity: np.ndarray     # (k, 2) m/s, per bead at the start
-    fall_time_s: float       # duration of the skipped free fall
-    fall_height_m: float     # height fallen in the skipped free fall (the lowest bead's)
+    pos: np.ndarray  # (k, 2) bead centres at the start, m
+    radius: np.ndarray  # (k,) m
+    bead_mass: np.ndarray  # (k,) kg
+    bead_beta: np.ndarray  # (k,) wall damping per bead, kg/s
+    angle: float  # body angle at the start, rad (rods)
+    velocity: np.ndarray  # (k, 2) m/s, per bead at the start
+    fall_time_s: float  # duration of the skipped free fall
+    fall_height_m: float  # height fallen in the skipped free fall (the lowest bead's)
     #: (k, 2) bead centres on the rail before the skipped fall, where beads fell unequal
     #: heights (gapped jets); None: every bead fell fall_height_m
     release_pos: np.ndarray | None = None
@@ -70,8 +70,8 @@ def rigid_rod_moment(bead_mass: float, radius: float, offsets: np.ndarray) -> fl
     the beads, so each bead with its share of putty is a solid sphere of mass
     bead_mass at its own centre: I = sum_i (m r_i^2 + 2/5 m R^2).
     """
-    r2 = (offsets ** 2).sum(axis=1)
-    return float(np.sum(bead_mass * r2) + len(offsets) * 0.4 * bead_mass * radius ** 2)
+    r2 = (offsets**2).sum(axis=1)
+    return float(np.sum(bead_mass * r2) + len(offsets) * 0.4 * bead_mass * radius**2)
 
 
 def rotary_spring(scene) -> tuple[float, float]:
@@ -86,7 +86,7 @@ def rotary_spring(scene) -> tuple[float, float]:
 
     mat = scene.intruder_material
     k = joint_rotary_stiffness(mat.diameter_m, mat.remanence_t)
-    i_pivot = 1.4 * mat.mass_kg * mat.radius_m ** 2
+    i_pivot = 1.4 * mat.mass_kg * mat.radius_m**2
     c = scene.intruder.joint_damping_ratio * 2.0 * math.sqrt(k * 0.5 * i_pivot)
     return k, c
 
@@ -127,14 +127,13 @@ def layout_intruder(scene: Scene, bed) -> IntruderLayout:
     beta = np.full(len(local), mat.wall_damping_kg_s)
     xs = local[:, 0] + x0
     top = bed.top_between(xs.min() - r, xs.max() + r)
-    bottom = top + START_GAP_FRACTION * d          # lowest point of the intruder
+    bottom = top + START_GAP_FRACTION * d  # lowest point of the intruder
     pos = np.column_stack([xs, local[:, 1] + bottom + r])
     fall = scene.drop.h0_m - (bottom - bed.surface_y)
     k = beta.sum() / mass.sum()
     speed, t_fall = fall_speed(max(fall, 0.0), scene.drop.gravity_m_s2, k)
     velocity = np.tile([0.0, -speed], (len(local), 1))
-    return IntruderLayout(it.kind, pos, np.full(len(local), r), mass, beta, theta,
-                          velocity, t_fall, max(fall, 0.0))
+    return IntruderLayout(it.kind, pos, np.full(len(local), r), mass, beta, theta, velocity, t_fall, max(fall, 0.0))
 
 
 def release_draws(scene, k: int) -> tuple[np.ndarray, np.ndarray]:
@@ -160,7 +159,7 @@ def falling_clusters(beta: np.ndarray, mass: np.ndarray) -> list[tuple[int, int]
     is less damped (faster) than the group above. The signs do not change in the
     fall, so the groups are those of the weighted isotonic (pool-adjacent-violators)
     fit of k upward. Returns [(start, stop)] index ranges, bottom first."""
-    blocks: list[list] = []                      # [beta sum, mass sum, start, stop]
+    blocks: list[list] = []  # [beta sum, mass sum, start, stop]
     for i, (b, m) in enumerate(zip(beta, mass)):
         blocks.append([float(b), float(m), i, i + 1])
         while len(blocks) > 1 and blocks[-2][0] * blocks[-1][1] > blocks[-1][0] * blocks[-2][1]:
@@ -188,24 +187,23 @@ def gapped_jet_release(scene: Scene, bed, local: np.ndarray, mass: np.ndarray, x
     xi, u = release_draws(scene, k)
     beta = mat.wall_damping_kg_s * (1.0 + it.jet_beta_spread * xi)
     jitter = it.jet_lateral_jitter_m
-    col = np.arange(k) % it.columns                # beads are row-major, bottom row first
+    col = np.arange(k) % it.columns  # beads are row-major, bottom row first
     xs = x0 + local[:, 0] + (col - 0.5 * (it.columns - 1)) * jitter + jitter * u
     top = bed.top_between(xs.min() - r, xs.max() + r)
-    bottom = top + START_GAP_FRACTION * d          # lowest point of the jet at the start
+    bottom = top + START_GAP_FRACTION * d  # lowest point of the jet at the start
     fall = max(scene.drop.h0_m - (bottom - bed.surface_y), 0.0)
-    k_bead = np.empty(k)                           # decay rate of each bead's group, 1/s
+    k_bead = np.empty(k)  # decay rate of each bead's group, 1/s
     for c in range(it.columns):
-        idx = np.flatnonzero(col == c)             # bottom to top
+        idx = np.flatnonzero(col == c)  # bottom to top
         for a, b in falling_clusters(beta[idx], mass[idx]):
             group = idx[a:b]
             k_bead[group] = beta[group].sum() / mass[group].sum()
-    k_low = float(k_bead[: it.columns].min())     # the least damped bottom group reaches the start first
+    k_low = float(k_bead[: it.columns].min())  # the least damped bottom group reaches the start first
     _, t_fall = fall_speed(fall, g, k_low)
     drop_low = damped_distance(g, k_low, t_fall)
-    lag = np.array([drop_low - damped_distance(g, kb, t_fall) for kb in k_bead])   # >= 0, m
+    lag = np.array([drop_low - damped_distance(g, kb, t_fall) for kb in k_bead])  # >= 0, m
     speed = np.array([damped_velocity(0.0, g, kb, t_fall) for kb in k_bead])
     pos = np.column_stack([xs, local[:, 1] + bottom + r + lag])
     velocity = np.column_stack([np.zeros(k), -speed])
     rail = np.column_stack([xs, local[:, 1] + bottom + r + fall])
     return IntruderLayout(it.kind, pos, np.full(k, r), mass, beta, 0.0, velocity, t_fall, fall, rail)
-

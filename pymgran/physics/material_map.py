@@ -72,14 +72,14 @@ class PairModel:
     """Contact constants of one material pair (SI)."""
 
     name: str
-    m_star: float       # effective mass, kg
-    R_star: float       # effective radius, m
-    E_star: float       # effective modulus, Pa
-    k_n: float          # (4/3) E* sqrt(R*), N m^-1.5
+    m_star: float  # effective mass, kg
+    R_star: float  # effective radius, m
+    E_star: float  # effective modulus, Pa
+    k_n: float  # (4/3) E* sqrt(R*), N m^-1.5
     restitution: float  # pymunk pair elasticity (the target at v_ref)
-    alpha: float        # normal dashpot, kg/s
-    mu: float           # Coulomb friction coefficient (pymunk pair value)
-    v_max: float        # largest expected impact speed of the pair, m/s
+    alpha: float  # normal dashpot, kg/s
+    mu: float  # Coulomb friction coefficient (pymunk pair value)
+    v_max: float  # largest expected impact speed of the pair, m/s
 
     def contact_time(self, v: float | None = None) -> float:
         """Elastic Hertz contact duration at speed v (default v_max)."""
@@ -135,8 +135,7 @@ def pair_models(scene, layout=None, *, has_bed: bool = True) -> dict[str, PairMo
     bodies = {
         "eps": (eps.mass_kg, eps.radius_m, eps.youngs_pa, eps.poisson, eps.elasticity, eps.friction),
         "intruder": (m_i, mat.radius_m, mat.youngs_pa, mat.poisson, mat.elasticity, mat.friction),
-        "wall": (math.inf, math.inf, cell.wall_youngs_pa, cell.wall_poisson, cell.wall_elasticity,
-                 cell.wall_friction),
+        "wall": (math.inf, math.inf, cell.wall_youngs_pa, cell.wall_poisson, cell.wall_elasticity, cell.wall_friction),
     }
     wanted = []
     if has_bed:
@@ -160,8 +159,9 @@ def pair_models(scene, layout=None, *, has_bed: bool = True) -> dict[str, PairMo
         else:
             alpha = _alpha(float(m_star), float(k_n), float(e), float(num.restitution_speed_m_s))
         name = f"{a}-{b}"
-        out[name] = PairModel(name, float(m_star), float(r_star), float(e_star), float(k_n), float(e),
-                              alpha, float(mu), v)
+        out[name] = PairModel(
+            name, float(m_star), float(r_star), float(e_star), float(k_n), float(e), alpha, float(mu), v
+        )
     return out
 
 

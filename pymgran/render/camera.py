@@ -18,8 +18,17 @@ from .record import as_record
 from .text import overlay_bands
 from .view import View
 
-__all__ = ["follow", "intruder_track", "intruder_positions", "default_view", "impact_view", "follow_views", "snapshot_view",
-           "DEFAULT_PX_PER_MM", "CAMERA_PX"]
+__all__ = [
+    "follow",
+    "intruder_track",
+    "intruder_positions",
+    "default_view",
+    "impact_view",
+    "follow_views",
+    "snapshot_view",
+    "DEFAULT_PX_PER_MM",
+    "CAMERA_PX",
+]
 
 DEFAULT_PX_PER_MM = 2.5
 CAMERA_PX = (1280, 1024)
@@ -169,7 +178,7 @@ def intruder_positions(rec: Record) -> np.ndarray:
         mask = np.ones(rec.n, bool)
     idx = np.flatnonzero(mask)
     if idx.size and idx[-1] - idx[0] + 1 == idx.size:  # contiguous (a states file): a strided view
-        sub = rec.pos[:, idx[0]:idx[-1] + 1]
+        sub = rec.pos[:, idx[0] : idx[-1] + 1]
     else:
         sub = rec.pos[:, idx]
     return np.asarray(sub, dtype=np.float64)
@@ -189,8 +198,9 @@ def _fit(xmin, xmax, ymin, ymax, px_per_m, max_px=CAMERA_PX, *, bands: bool = Tr
     return View.fit(xmin, xmax, ymin, ymax, px_per_m=s)
 
 
-def impact_view(record, px_per_mm: float = DEFAULT_PX_PER_MM, *, above_m: float = 0.05,
-                margin_m: float = 0.003, max_px=CAMERA_PX) -> View:
+def impact_view(
+    record, px_per_mm: float = DEFAULT_PX_PER_MM, *, above_m: float = 0.05, margin_m: float = 0.003, max_px=CAMERA_PX
+) -> View:
     """The fixed default view: the cell's width, floor to ``above_m`` over the surface.
 
     Raised to include the intruder's highest point over the run (a rod taller
@@ -206,15 +216,24 @@ def impact_view(record, px_per_mm: float = DEFAULT_PX_PER_MM, *, above_m: float 
         xl, xr, yf = rec.cell
     else:
         first = np.asarray(rec.pos[0], dtype=np.float64)
-        xl, xr, yf = float(np.nanmin(first[:, 0])) - rmax, float(np.nanmax(first[:, 0])) + rmax, \
-            float(np.nanmin(first[:, 1])) - rmax
+        xl, xr, yf = (
+            float(np.nanmin(first[:, 0])) - rmax,
+            float(np.nanmax(first[:, 0])) + rmax,
+            float(np.nanmin(first[:, 1])) - rmax,
+        )
     surface = rec.surface_y if rec.surface_y is not None else top_intruder
     top = max(surface + above_m, top_intruder + margin_m)
     return _fit(xl - margin_m, xr + margin_m, yf - margin_m, top, px_per_mm * 1e3, max_px)
 
 
-def follow_views(record, px_per_mm: float = DEFAULT_PX_PER_MM, *, width_m: float = 0.16,
-                 height_m: float | None = None, smooth_frames: int = 9) -> list[View]:
+def follow_views(
+    record,
+    px_per_mm: float = DEFAULT_PX_PER_MM,
+    *,
+    width_m: float = 0.16,
+    height_m: float | None = None,
+    smooth_frames: int = 9,
+) -> list[View]:
     """Views of a fixed size following the intruder's centre, one per recorded frame."""
     rec = as_record(record)
     if rec.cell is not None:

@@ -54,5 +54,6 @@ def draw_cell(img, view: View, cell, surface_y, look: Look) -> None:
             fill_rect_m(img, view, xl - t, xr + t, yf - t, yf, look.wall)
     if surface_y is not None and look.surface is not None:
         x_lo, x_hi = (cell[0], cell[1]) if cell is not None else (-inf, inf)
-        fill_rect_m(img, view, x_lo, x_hi, surface_y - 0.5 / view.px_per_m, surface_y + 0.5 / view.px_per_m,
-                    look.surface)
+        fill_rect_m(
+            img, view, x_lo, x_hi, surface_y - 0.5 / view.px_per_m, surface_y + 0.5 / view.px_per_m, look.surface
+        )

@@ -27,11 +27,20 @@ import numpy as np
 
 from .look import Look
 
-__all__ = ["draw_discs", "TileRedraw", "draw_solid_disc", "disc_reference", "BACKENDS", "SUB_Q", "RADIUS_Q", "SPRITE_MAX_R"]
+__all__ = [
+    "draw_discs",
+    "TileRedraw",
+    "draw_solid_disc",
+    "disc_reference",
+    "BACKENDS",
+    "SUB_Q",
+    "RADIUS_Q",
+    "SPRITE_MAX_R",
+]
 
 BACKENDS = ("numba", "numpy")
-SUB_Q = 4          # sub-pixel offset quantum: 1/4 px (position error <= 1/8 px)
-RADIUS_Q = 8       # radius quantum: 1/8 px
+SUB_Q = 4  # sub-pixel offset quantum: 1/4 px (position error <= 1/8 px)
+RADIUS_Q = 8  # radius quantum: 1/8 px
 SPRITE_MAX_R = 16  # px; larger discs use the analytic path
 
 
@@ -55,8 +64,13 @@ def _shade(dx: np.ndarray, dy: np.ndarray, r: float, style_k: tuple) -> tuple[np
 
 
 def _style_k(tab: dict, k: int) -> tuple:
-    return (tab["fill"][k].astype(np.float64), tab["rim"][k].astype(np.float64),
-            float(tab["fill_alpha"][k]), float(tab["rim_alpha"][k]), float(tab["rim_frac"][k]))
+    return (
+        tab["fill"][k].astype(np.float64),
+        tab["rim"][k].astype(np.float64),
+        float(tab["fill_alpha"][k]),
+        float(tab["rim_alpha"][k]),
+        float(tab["rim_frac"][k]),
+    )
 
 
 def _disc_box(cx: float, cy: float, r: float) -> tuple:
@@ -134,7 +148,7 @@ class _SpriteBank:
                     dx = np.arange(P) - half + 0.5 - fx
                     dy = np.arange(P) - half + 0.5 - fy
                     a, col = _shade(dx, dy, r, style)
-                    ia = np.repeat(1.0 - a, 3, axis=1)           # (P, 3P)
+                    ia = np.repeat(1.0 - a, 3, axis=1)  # (P, 3P)
                     ca = (col * a[..., None]).reshape(P, 3 * P)  # (P, 3P)
                     vis = a > 0.0
                     cols = np.arange(P)
@@ -244,8 +258,9 @@ def _footprints_nb(u, v, rpx, base, sub_q, side, half, foot):  # pragma: no cove
 
 
 @numba.njit(cache=True, nogil=True, fastmath=True, boundscheck=False)
-def _draw_nb(img2, foot, u, v, rpx, kind, order, off, side, row_off, span, inv_a, col_a,
-             fill, rim, fa, ra, rf, dirty, tile):  # pragma: no cover - jitted
+def _draw_nb(
+    img2, foot, u, v, rpx, kind, order, off, side, row_off, span, inv_a, col_a, fill, rim, fa, ra, rf, dirty, tile
+):  # pragma: no cover - jitted
     """Composite the discs ``order`` at footprints ``foot`` over the tiles (``tile`` px
     square) marked in ``dirty``, each clipped to each tile: blitted from its sprite, or
     shaded per pixel by the formula (sprite -1).  One tile over the image draws it all."""
@@ -273,8 +288,7 @@ def _draw_nb(img2, foot, u, v, rpx, kind, order, off, side, row_off, span, inv_a
                 y_lo, y_hi = ty * tile, min((ty + 1) * tile, H)
                 tx += 1
                 if s == -1:
-                    _analytic_disc_nb(img2, u[i], v[i], rpx[i], kind[i], fill, rim, fa, ra, rf,
-                                      x_lo, x_hi, y_lo, y_hi)
+                    _analytic_disc_nb(img2, u[i], v[i], rpx[i], kind[i], fill, rim, fa, ra, rf, x_lo, x_hi, y_lo, y_hi)
                     continue
                 P = side[s]
                 j0 = 0 if c0 >= x_lo else x_lo - c0
@@ -294,9 +308,9 @@ def _draw_nb(img2, foot, u, v, rpx, kind, order, off, side, row_off, span, inv_a
                     if lo >= hi:
                         continue
                     so = o + ky * stride
-                    dst = img2[r0 + ky, 3 * (c0 + lo):3 * (c0 + hi)]
-                    ia = inv_a[so + 3 * lo:so + 3 * hi]
-                    ca = col_a[so + 3 * lo:so + 3 * hi]
+                    dst = img2[r0 + ky, 3 * (c0 + lo) : 3 * (c0 + hi)]
+                    ia = inv_a[so + 3 * lo : so + 3 * hi]
+                    ca = col_a[so + 3 * lo : so + 3 * hi]
                     for jj in range(dst.shape[0]):
                         dst[jj] = np.uint8(dst[jj] * ia[jj] + ca[jj] + np.float32(0.5))
 
@@ -319,8 +333,12 @@ def _changed_nb(img2, ground2, foot, new, uv, u, v, dirty, tile):  # pragma: no 
     W = img2.shape[1] // 3
     for i in range(foot.shape[0]):
         s = new[i, 0]
-        if s == foot[i, 0] and new[i, 1] == foot[i, 1] and new[i, 2] == foot[i, 2] and (
-                s != -1 or (u[i] == uv[i, 0] and v[i] == uv[i, 1])):
+        if (
+            s == foot[i, 0]
+            and new[i, 1] == foot[i, 1]
+            and new[i, 2] == foot[i, 2]
+            and (s != -1 or (u[i] == uv[i, 0] and v[i] == uv[i, 1]))
+        ):
             continue
         if foot[i, 0] != -2:
             _mark_nb(dirty, tile, W, H, foot[i, 1], foot[i, 2], foot[i, 3], foot[i, 4])
@@ -361,9 +379,28 @@ def _plan(rpx, kind, look: Look) -> tuple:
 
 
 def _draw(img2, foot, u, v, rpx_draw, kind, order, bank, tab, dirty, tile) -> None:
-    _draw_nb(img2, foot, u, v, rpx_draw, kind, order, bank.off, bank.side, bank.row_off, bank.span,
-             bank.inv_a, bank.col_a, tab["fill"], tab["rim"], tab["fill_alpha"], tab["rim_alpha"],
-             tab["rim_frac"], dirty, tile)
+    _draw_nb(
+        img2,
+        foot,
+        u,
+        v,
+        rpx_draw,
+        kind,
+        order,
+        bank.off,
+        bank.side,
+        bank.row_off,
+        bank.span,
+        bank.inv_a,
+        bank.col_a,
+        tab["fill"],
+        tab["rim"],
+        tab["fill_alpha"],
+        tab["rim_alpha"],
+        tab["rim_frac"],
+        dirty,
+        tile,
+    )
 
 
 def draw_discs(img, u, v, rpx, kind, order, look: Look, backend: str = "numba") -> None:
@@ -427,10 +464,8 @@ class TileRedraw:
         H, W = self.img.shape[:2]
         img2 = self.img.reshape(H, W * 3)
         _footprints_nb(u, v, self.rpx, self.base, SUB_Q, self.bank.side, self.bank.half, self._new)
-        if _changed_nb(img2, self.ground.reshape(H, W * 3), self.foot, self._new, self.uv, u, v, self.dirty,
-                       self.tile):
-            _draw(img2, self.foot, u, v, self.rpx, self.kind, self.order, self.bank, self.tab, self.dirty,
-                  self.tile)
+        if _changed_nb(img2, self.ground.reshape(H, W * 3), self.foot, self._new, self.uv, u, v, self.dirty, self.tile):
+            _draw(img2, self.foot, u, v, self.rpx, self.kind, self.order, self.bank, self.tab, self.dirty, self.tile)
         return self.img
 
 
@@ -440,5 +475,6 @@ def draw_solid_disc(img, u: float, v: float, r: float, rgb) -> None:
     c = np.asarray(rgb, np.float32).reshape(1, 3)
     one = np.ones(1, np.float32)
     img2 = img.reshape(img.shape[0], img.shape[1] * 3)
-    _analytic_disc_nb(img2, float(u), float(v), float(r), 0, c, c, one, one, np.zeros(1, np.float32),
-                      0, img.shape[1], 0, img.shape[0])
+    _analytic_disc_nb(
+        img2, float(u), float(v), float(r), 0, c, c, one, one, np.zeros(1, np.float32), 0, img.shape[1], 0, img.shape[0]
+    )

@@ -79,20 +79,33 @@ def _default_styles() -> dict[int, BeadStyle]:
         # EPS: pale, translucent; the rim is darker and denser (light is
         # refracted away at the sphere's edge), which separates neighbours.
         KIND_BED: BeadStyle(
-            fill=(206, 216, 228), rim=(128, 140, 160),
-            fill_alpha=0.45, rim_alpha=0.85, rim_frac=0.38, layer=0,
+            fill=(206, 216, 228),
+            rim=(128, 140, 160),
+            fill_alpha=0.45,
+            rim_alpha=0.85,
+            rim_frac=0.38,
+            layer=0,
         ),
         # Glued steel beads of a rigid rod: dark grey.
         KIND_RIGID: BeadStyle(
-            fill=(72, 72, 74), rim=(34, 34, 36), rim_frac=0.35, layer=1,
+            fill=(72, 72, 74),
+            rim=(34, 34, 36),
+            rim_frac=0.35,
+            layer=1,
         ),
         # Magnets of a flexible rod: dark, a blue-ish tint.
         KIND_FLEXIBLE: BeadStyle(
-            fill=(44, 54, 92), rim=(20, 24, 46), rim_frac=0.35, layer=1,
+            fill=(44, 54, 92),
+            rim=(20, 24, 46),
+            rim_frac=0.35,
+            layer=1,
         ),
         # Loose steel beads of a jet: near black.
         KIND_JET: BeadStyle(
-            fill=(26, 26, 28), rim=(10, 10, 12), rim_frac=0.35, layer=1,
+            fill=(26, 26, 28),
+            rim=(10, 10, 12),
+            rim_frac=0.35,
+            layer=1,
         ),
     }
 
@@ -212,8 +225,13 @@ class Look:
             layer[k] = s.layer
             defined[k] = True
         return {
-            "fill": fill, "rim": rim, "fill_alpha": fa, "rim_alpha": ra,
-            "rim_frac": rf, "layer": layer, "defined": defined,
+            "fill": fill,
+            "rim": rim,
+            "fill_alpha": fa,
+            "rim_alpha": ra,
+            "rim_frac": rf,
+            "layer": layer,
+            "defined": defined,
         }
 
 

@@ -23,8 +23,15 @@ from .record import as_record
 from .text import draw_overlay
 from .view import View, view_at
 
-__all__ = ["diff_step", "difference_accumulate", "normalise_montage", "montage_image", "difference_montage",
-           "snapshot_strip", "save_png"]
+__all__ = [
+    "diff_step",
+    "difference_accumulate",
+    "normalise_montage",
+    "montage_image",
+    "difference_montage",
+    "snapshot_strip",
+    "save_png",
+]
 
 
 @numba.njit(cache=True, nogil=True, boundscheck=False)
@@ -36,8 +43,10 @@ def _diff_step_nb(img, prev, acc, first, thr, dirty, tile):  # pragma: no cover 
                 continue
             for r in range(ty * tile, min((ty + 1) * tile, H)):
                 for c in range(tx * tile, min((tx + 1) * tile, W)):
-                    g = np.float32((np.uint32(img[r, c, 0]) * 77 + np.uint32(img[r, c, 1]) * 150
-                                    + np.uint32(img[r, c, 2]) * 29) >> 8)
+                    g = np.float32(
+                        (np.uint32(img[r, c, 0]) * 77 + np.uint32(img[r, c, 1]) * 150 + np.uint32(img[r, c, 2]) * 29)
+                        >> 8
+                    )
                     if not first:
                         d = abs(g - prev[r, c])
                         if d >= thr:
@@ -45,8 +54,15 @@ def _diff_step_nb(img, prev, acc, first, thr, dirty, tile):  # pragma: no cover 
                     prev[r, c] = g
 
 
-def diff_step(img: np.ndarray, prev: np.ndarray, acc: np.ndarray, first: bool, threshold: float = 0.0,
-              dirty: np.ndarray | None = None, tile_px: int = 0) -> None:
+def diff_step(
+    img: np.ndarray,
+    prev: np.ndarray,
+    acc: np.ndarray,
+    first: bool,
+    threshold: float = 0.0,
+    dirty: np.ndarray | None = None,
+    tile_px: int = 0,
+) -> None:
     """One frame of the montage: ``acc += |g - prev|`` where that is ``>= threshold`` (not
     for the ``first`` frame), then ``prev = g``; ``img`` (H, W, 3) uint8, ``prev``/``acc`` (H, W) float32.
     ``dirty``: only the ``tile_px`` square tiles marked there (the others are unchanged since the last frame)."""
@@ -59,8 +75,10 @@ def _fixed_view(rec, view) -> View:
     if view is None:
         return default_view(rec)
     if not isinstance(view, View):
-        raise ValueError("difference_montage needs one fixed View (frame subtraction of a moving window is "
-                         "meaningless); got a sequence")
+        raise ValueError(
+            "difference_montage needs one fixed View (frame subtraction of a moving window is "
+            "meaningless); got a sequence"
+        )
     return view
 
 
@@ -120,8 +138,16 @@ def normalise_montage(
     return np.repeat(g[..., None], 3, axis=2)
 
 
-def montage_image(acc: np.ndarray, view: View, look: Look | None = None, *, percentile: float = 99.5,
-                  gamma: float = 0.5, dark_on_light: bool = True, scalebar: bool = True) -> np.ndarray:
+def montage_image(
+    acc: np.ndarray,
+    view: View,
+    look: Look | None = None,
+    *,
+    percentile: float = 99.5,
+    gamma: float = 0.5,
+    dark_on_light: bool = True,
+    scalebar: bool = True,
+) -> np.ndarray:
     """:func:`normalise_montage` of ``acc``, with the scale bar of ``view`` (boxed in the background colour)."""
     img = normalise_montage(acc, percentile=percentile, gamma=gamma, dark_on_light=dark_on_light)
     if scalebar:
@@ -152,10 +178,10 @@ def difference_montage(
     then :func:`montage_image`); ``scalebar`` adds the 10 cm bar."""
     rec = as_record(record)
     vw = _fixed_view(rec, view)
-    acc = difference_accumulate(rec, vw, look, capture_every=capture_every, start=start, stop=stop,
-                                threshold=threshold)
-    return montage_image(acc, vw, look, percentile=percentile, gamma=gamma, dark_on_light=dark_on_light,
-                         scalebar=scalebar)
+    acc = difference_accumulate(rec, vw, look, capture_every=capture_every, start=start, stop=stop, threshold=threshold)
+    return montage_image(
+        acc, vw, look, percentile=percentile, gamma=gamma, dark_on_light=dark_on_light, scalebar=scalebar
+    )
 
 
 def snapshot_strip(
@@ -199,7 +225,7 @@ def snapshot_strip(
     out[...] = np.asarray(gap_rgb, np.uint8)
     c = 0
     for p in panels:
-        out[: p.shape[0], c:c + p.shape[1]] = p
+        out[: p.shape[0], c : c + p.shape[1]] = p
         c += p.shape[1] + gap
     return out
 

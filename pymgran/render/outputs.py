@@ -32,11 +32,20 @@ from .montage import diff_step, difference_accumulate, montage_image, save_png, 
 from .raster import FixedFrames, render_frame
 from .record import as_record
 from .text import draw_overlay
-from .view import view_at
 from .video import H264Stream, yuv420
+from .view import view_at
 
-__all__ = ["RenderOptions", "RenderReport", "render_outputs", "motion_end_index", "default_snapshot_times",
-           "parse_times", "DEFAULT_PRESET", "DEFAULT_CRF", "DEFAULT_PX_PER_MM"]
+__all__ = [
+    "RenderOptions",
+    "RenderReport",
+    "render_outputs",
+    "motion_end_index",
+    "default_snapshot_times",
+    "parse_times",
+    "DEFAULT_PRESET",
+    "DEFAULT_CRF",
+    "DEFAULT_PX_PER_MM",
+]
 
 DEFAULT_PRESET = "ultrafast"
 DEFAULT_CRF = 20
@@ -46,14 +55,14 @@ DEFAULT_CRF = 20
 class RenderOptions:
     """How a run is rendered (the CLI's rendering flags)."""
 
-    view: str = "fixed"                 # "fixed" | "follow"
+    view: str = "fixed"  # "fixed" | "follow"
     px_per_mm: float = DEFAULT_PX_PER_MM
-    fps: float = 30.0                   # playback rate: 1000 Hz captured at 30 fps is ~33x slow motion
+    fps: float = 30.0  # playback rate: 1000 Hz captured at 30 fps is ~33x slow motion
     crf: int = DEFAULT_CRF
     preset: str = DEFAULT_PRESET
-    markers: bool = True                # tip grey / centre blue / tail red
-    overlay: bool = True                # time stamp (ms) and 10 cm scale bar
-    every: int = 1                      # render every this many recorded frames
+    markers: bool = True  # tip grey / centre blue / tail red
+    overlay: bool = True  # time stamp (ms) and 10 cm scale bar
+    every: int = 1  # render every this many recorded frames
     snapshot_times: Sequence[float] | None = None  # s; None: evenly spread over the intruder's motion
     snapshot_count: int = 6
     #: montage: a change of a pixel between consecutive frames under this many
@@ -91,11 +100,11 @@ class RenderReport:
     montage: str | None = None
     snapshots: str | None = None
     snapshot_times_s: list = field(default_factory=list)
-    raster_s: float = 0.0          # drawing, montage step, overlay, yuv conversion, all frames
-    encode_s: float = 0.0          # waiting on the encoder (pipe, ffmpeg's start and last frames)
-    montage_s: float = 0.0         # the montage PNG after the frames (normalising, writing)
-    snapshots_s: float = 0.0       # the snapshot strip (rendering its panels, writing)
-    total_s: float = 0.0           # everything, from reading the record to the last PNG
+    raster_s: float = 0.0  # drawing, montage step, overlay, yuv conversion, all frames
+    encode_s: float = 0.0  # waiting on the encoder (pipe, ffmpeg's start and last frames)
+    montage_s: float = 0.0  # the montage PNG after the frames (normalising, writing)
+    snapshots_s: float = 0.0  # the snapshot strip (rendering its panels, writing)
+    total_s: float = 0.0  # everything, from reading the record to the last PNG
     #: per-frame stages summed over the frames, s: bare frame, montage step, overlay, yuv, pipe
     frame_stages_s: dict = field(default_factory=dict)
 
@@ -112,9 +121,11 @@ class RenderReport:
     def summary(self) -> str:
         parts = []
         if self.video:
-            parts.append(f"video {self.video} ({self.frames} frames, {self.width_px}x{self.height_px}, "
-                         f"{self.video_bytes / 1e6:.2f} MB; {self.ms_per_frame:.2f} ms/frame: raster "
-                         f"{1e3 * self.raster_s / self.frames:.2f} + encode {1e3 * self.encode_s / self.frames:.2f})")
+            parts.append(
+                f"video {self.video} ({self.frames} frames, {self.width_px}x{self.height_px}, "
+                f"{self.video_bytes / 1e6:.2f} MB; {self.ms_per_frame:.2f} ms/frame: raster "
+                f"{1e3 * self.raster_s / self.frames:.2f} + encode {1e3 * self.encode_s / self.frames:.2f})"
+            )
         if self.montage:
             parts.append(f"montage {self.montage}")
         if self.snapshots:
@@ -162,8 +173,9 @@ def parse_times(text: str) -> list[float]:
 # --------------------------------------------------------------------------
 
 
-def render_outputs(record, *, video=None, montage=None, snapshots=None,
-                   options: RenderOptions | None = None) -> RenderReport:
+def render_outputs(
+    record, *, video=None, montage=None, snapshots=None, options: RenderOptions | None = None
+) -> RenderReport:
     """Write the asked-for products of a recorded run; returns a :class:`RenderReport`.
 
     ``record``: a :class:`~pymgran.run.states.States`, a run folder or
@@ -210,8 +222,9 @@ def render_outputs(record, *, video=None, montage=None, snapshots=None,
                 t2 = time.perf_counter()
                 if opt.overlay or opt.markers:  # drawn into the frame, redrawn under next time
                     mk = rec.markers_at(i) if (opt.markers and rec.markers) else None
-                    draw_overlay(img, vw, rec.t[i] if opt.overlay else None, mk, look, scalebar=opt.overlay,
-                                 touched=touched)
+                    draw_overlay(
+                        img, vw, rec.t[i] if opt.overlay else None, mk, look, scalebar=opt.overlay, touched=touched
+                    )
                 t3 = time.perf_counter()
                 if still is not None:
                     for rect in touched:
@@ -234,8 +247,7 @@ def render_outputs(record, *, video=None, montage=None, snapshots=None,
     t_montage = time.perf_counter()
     if montage:
         if acc is None:
-            acc = difference_accumulate(rec, fixed, look, capture_every=int(opt.every),
-                                        threshold=opt.montage_threshold)
+            acc = difference_accumulate(rec, fixed, look, capture_every=int(opt.every), threshold=opt.montage_threshold)
         rep.montage = save_png(montage, montage_image(acc, fixed, look))
     t_snap = time.perf_counter()
     rep.montage_s = t_snap - t_montage
@@ -245,12 +257,13 @@ def render_outputs(record, *, video=None, montage=None, snapshots=None,
         half_frame = 0.5 * float(rec.t[1] - rec.t[0]) if rec.n_frames > 1 else 0.0
         late = [t for t in times if t > t_max + half_frame + 1e-12]
         if late:
-            raise ValueError(f"snapshot time(s) {', '.join(f'{t:g}' for t in late)} s are after the last "
-                             f"recorded frame ({t_max:g} s)")
+            raise ValueError(
+                f"snapshot time(s) {', '.join(f'{t:g}' for t in late)} s are after the last "
+                f"recorded frame ({t_max:g} s)"
+            )
         strip = snapshot_strip(rec, times, snapshot_view(rec, opt.px_per_mm), look, markers=opt.markers)
         rep.snapshots = save_png(snapshots, strip)
         rep.snapshot_times_s = [float(rec.t[rec.frame_index(t)]) for t in times]
     rep.total_s = time.perf_counter() - wall0
     rep.snapshots_s = rep.total_s - (t_snap - wall0)
     return rep
-

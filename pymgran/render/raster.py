@@ -96,8 +96,10 @@ def rasterize(
 def bead_px(pos, view: View) -> tuple[np.ndarray, np.ndarray]:
     """Pixel coordinates (float64 columns ``u``, rows ``v``) of (n, 2) positions in metres."""
     s = view.px_per_m
-    return ((pos[:, 0].astype(np.float64) - view.x0_m) * s,
-            (view.y0_m + view.height_m - pos[:, 1].astype(np.float64)) * s)
+    return (
+        (pos[:, 0].astype(np.float64) - view.x0_m) * s,
+        (view.y0_m + view.height_m - pos[:, 1].astype(np.float64)) * s,
+    )
 
 
 def layer_order(kind: np.ndarray, look: Look) -> np.ndarray:
@@ -186,8 +188,9 @@ def render_frame(
     if view is None:
         view = default_view(rec)
     vw = view_at(view, i)
-    img = rasterize(rec.pos[i], rec.radius, rec.kind, vw, look, out,
-                    cell=rec.cell, surface_y=rec.surface_y, backend=backend)
+    img = rasterize(
+        rec.pos[i], rec.radius, rec.kind, vw, look, out, cell=rec.cell, surface_y=rec.surface_y, backend=backend
+    )
     if overlay or markers:
         mk = rec.markers_at(i) if (markers and rec.markers) else None
         draw_overlay(img, vw, (rec.t[i] - t0_s) if overlay else None, mk, look, scalebar=overlay)

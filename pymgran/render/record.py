@@ -38,7 +38,7 @@ def _markers(obj, n_frames: int) -> dict[str, np.ndarray]:
     for k in keys:
         for p in _MARKER_PREFIXES:
             if isinstance(k, str) and k.startswith(p) and len(k) > len(p):
-                markers[k[len(p):]] = obj[k]
+                markers[k[len(p) :]] = obj[k]
     clean = {}
     for name, m in markers.items():
         if m is None:
@@ -98,5 +98,6 @@ def as_record(obj) -> Record:
     sy = _get(obj, "surface_y")
     if sy is not None:
         sy = float(np.asarray(sy).reshape(-1)[0]) if np.size(sy) else None
-    return Record(t=t, pos=pos, radius=radius, kind=kind, markers=_markers(obj, t.shape[0]), cell=_cell(obj),
-                  surface_y=sy)
+    return Record(
+        t=t, pos=pos, radius=radius, kind=kind, markers=_markers(obj, t.shape[0]), cell=_cell(obj), surface_y=sy
+    )

@@ -106,7 +106,7 @@ def _text_alpha(text: str, scale: int) -> tuple[np.ndarray, int, int]:
     y1 = max(gy + a.shape[0] for (a, _, gy), _ in glyphs)
     out = np.zeros((y1 - y0, x1 - x0), np.float32)
     for (a, gx, gy), p in glyphs:
-        sub = out[gy - y0:gy - y0 + a.shape[0], p + gx - x0:p + gx - x0 + a.shape[1]]
+        sub = out[gy - y0 : gy - y0 + a.shape[0], p + gx - x0 : p + gx - x0 + a.shape[1]]
         np.maximum(sub, a, out=sub)
     return out, x0, y0
 
@@ -127,7 +127,7 @@ def draw_text(img: np.ndarray, text: str, row: int, col: int, rgb, scale: int = 
         return img
     if touched is not None:
         touched.append((r0, r1, c0, c1))
-    a = alpha[r0 - top:r1 - top, c0 - left:c1 - left, None]
+    a = alpha[r0 - top : r1 - top, c0 - left : c1 - left, None]
     sub = img[r0:r1, c0:c1]
     sub[...] = (sub * (1 - a) + np.asarray(rgb, np.float32) * a + np.float32(0.5)).astype(np.uint8)
     return img
@@ -220,8 +220,15 @@ def draw_overlay(
             text_row = top_bar - sc * 2 - th
             c0 = m
             if look.text_box is not None:
-                _box(img, text_row - sc - 1, bot + sc + 1, c0 - sc - 1, c0 + max(lpx, tw) + sc + 1, look.text_box,
-                     touched)
+                _box(
+                    img,
+                    text_row - sc - 1,
+                    bot + sc + 1,
+                    c0 - sc - 1,
+                    c0 + max(lpx, tw) + sc + 1,
+                    look.text_box,
+                    touched,
+                )
             _box(img, top_bar, bot, c0, c0 + lpx, look.text, touched)
             draw_text(img, label, text_row, c0 + max(0, (lpx - tw) // 2), look.text, sc, touched)
     return img

@@ -40,8 +40,10 @@ def track_plot(t, pos, radius: float, surface_y: float, result: dict):
 
     t, pos = np.asarray(t, float), np.asarray(pos, float)
     if pos.ndim != 3 or pos.shape[2] != 2 or pos.shape[0] != len(t) or len(t) == 0 or pos.shape[1] == 0:
-        raise SceneError(f"track: pos must be (samples >= 1, beads >= 1, 2) with one t per sample, "
-                         f"got pos {pos.shape} and t {t.shape}")
+        raise SceneError(
+            f"track: pos must be (samples >= 1, beads >= 1, 2) with one t per sample, "
+            f"got pos {pos.shape} and t {t.shape}"
+        )
     kind = result.get("intruder", "rigid")
     cols = track_table(kind, t, pos, radius, surface_y)
     beads = pos.shape[1]
@@ -70,12 +72,20 @@ def track_plot(t, pos, radius: float, surface_y: float, result: dict):
         for name, p in rod_points(pos).items():
             cell.plot(p[:, 0] * CM, p[:, 1] * CM, color=_colour(name), lw=1.5, label=name)
     cell.set(xlim=(x_lo * CM, x_hi * CM), ylim=(0.0, y_hi * CM), xlabel="x (cm)", ylabel="y (cm)", aspect="equal")
-    cell.legend(frameon=False, fontsize="small", loc="lower left", bbox_to_anchor=(0.0, 1.0), ncol=4,
-                handlelength=1.5, columnspacing=1.0, borderaxespad=0.2)   # above the cell: never on a path
+    cell.legend(
+        frameon=False,
+        fontsize="small",
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.0),
+        ncol=4,
+        handlelength=1.5,
+        columnspacing=1.0,
+        borderaxespad=0.2,
+    )  # above the cell: never on a path
 
     ms = t * MS
     depth.plot(ms, cols["depth_m"] * CM, color="k", lw=1.2)
-    depth.invert_yaxis()   # deeper is lower, as in the cell
+    depth.invert_yaxis()  # deeper is lower, as in the cell
     what = "centre of mass" if kind == "jet" else ("bead" if beads == 1 else "centre")
     depth.set(ylabel=f"depth of the {what} (cm)")
     time_axes = [depth]
@@ -109,7 +119,9 @@ def _title(result: dict) -> str:
     if result.get("final_tilt_deg") is not None:
         words.append(f"tilt {result['final_tilt_deg']:.0f} deg")
     if result.get("stop_time_s") is not None:
-        words.append(("at rest at " if result.get("at_rest") else "stopped at ") + f"{result['stop_time_s'] * MS:.0f} ms")
+        words.append(
+            ("at rest at " if result.get("at_rest") else "stopped at ") + f"{result['stop_time_s'] * MS:.0f} ms"
+        )
     return ", ".join(words)
 
 

@@ -14,8 +14,8 @@ from dataclasses import asdict, dataclass
 import numba
 import numpy as np
 
-from .look import DEFAULT_LOOK, Look
 from .camera import default_view
+from .look import DEFAULT_LOOK, Look
 from .raster import render_frame
 from .record import as_record
 from .view import View, view_at
@@ -50,8 +50,15 @@ def _yuv420_nb(img2, out, tiles, tile, ky0, ky1, ky2, ku0, ku1, ku2, kv0, kv1, k
                 row = img2[r]
                 o = r * W
                 for c in range(c0, c1):
-                    out[o + c] = np.uint8((1081344 + np.int32(row[3 * c]) * ky0 + np.int32(row[3 * c + 1]) * ky1
-                                           + np.int32(row[3 * c + 2]) * ky2) >> 16)
+                    out[o + c] = np.uint8(
+                        (
+                            1081344
+                            + np.int32(row[3 * c]) * ky0
+                            + np.int32(row[3 * c + 1]) * ky1
+                            + np.int32(row[3 * c + 2]) * ky2
+                        )
+                        >> 16
+                    )
             for r in range(ty * tile, min((ty + 1) * tile, H), 2):
                 a = img2[r]
                 b = img2[r + 1]
@@ -65,8 +72,9 @@ def _yuv420_nb(img2, out, tiles, tile, ky0, ky1, ky2, ku0, ku1, ku2, kv0, kv1, k
                     out[vo + o + c] = np.uint8((8421376 + sr * kv0 + sg * kv1 + sb * kv2) >> 16)
 
 
-def yuv420(img: np.ndarray, out: np.ndarray | None = None, tiles: np.ndarray | None = None,
-           tile_px: int = 0) -> np.ndarray:
+def yuv420(
+    img: np.ndarray, out: np.ndarray | None = None, tiles: np.ndarray | None = None, tile_px: int = 0
+) -> np.ndarray:
     """A uint8 (H, W, 3) RGB image (even H and W) as planar yuv420p bytes (flat, H W 3 / 2):
     BT.601 limited range, chroma the mean of each 2 x 2 block.  With ``tiles`` (a mask of
     even ``tile_px`` square tiles) only those tiles of ``out`` are brought up to date."""
@@ -110,8 +118,9 @@ class H264Stream:
     ffmpeg of ``imageio-ffmpeg`` (libx264 at ``crf`` and ``preset``), which encodes while the
     caller draws the next frame.  ``width_px`` and ``height_px`` must be even."""
 
-    def __init__(self, path, width_px: int, height_px: int, fps: float = 30, *, crf: int = 18,
-                 preset: str = "medium") -> None:
+    def __init__(
+        self, path, width_px: int, height_px: int, fps: float = 30, *, crf: int = 18, preset: str = "medium"
+    ) -> None:
         import imageio_ffmpeg
 
         fps = float(fps)
@@ -124,9 +133,17 @@ class H264Stream:
         self.size = int(width_px) * int(height_px) * 3 // 2
         self.frames = 0
         self._gen = imageio_ffmpeg.write_frames(
-            path, (int(width_px), int(height_px)), pix_fmt_in="yuv420p", pix_fmt_out="yuv420p", fps=fps,
-            quality=None, codec="libx264", macro_block_size=1, ffmpeg_log_level="error",
-            output_params=["-crf", str(int(crf)), "-preset", str(preset)])
+            path,
+            (int(width_px), int(height_px)),
+            pix_fmt_in="yuv420p",
+            pix_fmt_out="yuv420p",
+            fps=fps,
+            quality=None,
+            codec="libx264",
+            macro_block_size=1,
+            ffmpeg_log_level="error",
+            output_params=["-crf", str(int(crf)), "-preset", str(preset)],
+        )
         self._gen.send(None)
 
     def write(self, yuv: np.ndarray) -> None:
@@ -258,8 +275,16 @@ def render_video(
     recorded frames/s, ``fps=30`` plays ~33x slower than real time.
     """
     frames = iter_frames(
-        record, view, capture_every=capture_every, start=start, stop=stop, markers=markers,
-        overlay=overlay, look=look, t0_s=t0_s, reuse_buffer=True,
+        record,
+        view,
+        capture_every=capture_every,
+        start=start,
+        stop=stop,
+        markers=markers,
+        overlay=overlay,
+        look=look,
+        t0_s=t0_s,
+        reuse_buffer=True,
     )
     return write_mp4(path, frames, fps=fps, crf=crf, preset=preset)
 
@@ -300,6 +325,12 @@ def probe(path) -> VideoInfo:
     size = meta.get("size")
     width, height = (int(size[0]), int(size[1])) if size else (None, None)
     pix_fmt = meta.get("pix_fmt")
-    return VideoInfo(duration_s=meta.get("duration"), n_frames=int(n_frames), codec=meta.get("codec"),
-                     width=width, height=height, fps=meta.get("fps"),
-                     pix_fmt=pix_fmt.split("(")[0] if pix_fmt else None)
+    return VideoInfo(
+        duration_s=meta.get("duration"),
+        n_frames=int(n_frames),
+        codec=meta.get("codec"),
+        width=width,
+        height=height,
+        fps=meta.get("fps"),
+        pix_fmt=pix_fmt.split("(")[0] if pix_fmt else None,
+    )

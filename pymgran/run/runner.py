@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 @dataclass
 class RunOutcome:
-    reason: str            # "rest" or another observer's reason, or "t_max"
-    state: object          # the last State
+    reason: str  # "rest" or another observer's reason, or "t_max"
+    state: object  # the last State
     steps: int
     wall_time_s: float
 

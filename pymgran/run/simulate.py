@@ -23,16 +23,24 @@ import numpy as np
 
 from .. import __version__
 from ..analysis.track import final_numbers, track_table
-from ..engines.pour import get_bed
 from ..engines import make_engine
+from ..engines.pour import get_bed
 from ..model.errors import StabilityError
+from ..model.scene import Scene
 from ..physics.forces import force_table
 from ..physics.intruder import layout_intruder
-from .observers import (BedFreezer, BedReach, ForceRecorder, FrameCapture, ProgressObserver, RestDetector,
-                        StabilityGuard, TrackRecorder)
+from .observers import (
+    BedFreezer,
+    BedReach,
+    ForceRecorder,
+    FrameCapture,
+    ProgressObserver,
+    RestDetector,
+    StabilityGuard,
+    TrackRecorder,
+)
 from .observers.frames import capture_interval
 from .runner import run
-from ..model.scene import Scene
 from .tables import write_csv
 
 
@@ -47,12 +55,15 @@ def write_track(out: Path, kind: str, t, pos, radius, surface_y, forces: dict | 
     given; 9 significant digits) and track.npz (every bead; forces: ForceRecorder.arrays(),
     each (samples, k, ...), the means over the interval ending at each sample, NaN at t = 0)."""
     cols = track_table(kind, t, pos, radius, surface_y)
-    forces = {} if forces is None else {name: a[:len(t)] for name, a in forces.items()}
+    forces = {} if forces is None else {name: a[: len(t)] for name, a in forces.items()}
     if forces:
         cols.update(force_table(kind, pos, forces["contact"], forces["contact_moment"]))
     names = list(cols)
-    write_csv(out / "track.csv", ({n: f"{v:.9g}" for n, v in zip(names, row)} for row in zip(*(cols[n] for n in names))),
-              names)
+    write_csv(
+        out / "track.csv",
+        ({n: f"{v:.9g}" for n, v in zip(names, row)} for row in zip(*(cols[n] for n in names))),
+        names,
+    )
     np.savez_compressed(out / "track.npz", t=t, pos=pos, radius=radius, surface_y=surface_y, **forces)
 
 
@@ -79,8 +90,17 @@ class RunObservers:
         return iter([o for o in core if o is not None] + list(self.extra))
 
 
-def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture_hz: float | None = None,
-              states_path=None, forces: bool = False, observers=()) -> tuple:
+def build_run(
+    scene: Scene,
+    bed,
+    *,
+    layout=None,
+    progress: bool = False,
+    capture_hz: float | None = None,
+    states_path=None,
+    forces: bool = False,
+    observers=(),
+) -> tuple:
     """(engine, RunObservers) for a scene on a bed: the one assembly of a run.
 
     layout: the intruder's (default: ``layout_intruder(scene, bed)``; returned as
@@ -95,13 +115,21 @@ def build_run(scene: Scene, bed, *, layout=None, progress: bool = False, capture
     rc = scene.run
     rest = RestDetector(rc.rest_window_s, rc.rest_displacement_m, 1.0 / rc.sample_hz, stop=rc.stop_at_rest)
     obs = RunObservers(
-        layout=layout, guard=StabilityGuard(scene, bed), track=TrackRecorder(), rest=rest,
-        freezer=(BedFreezer(scene, bed) if (scene.skip.freeze_bed or scene.skip.static_far_bed) and len(bed)
-                 and engine.supports_freezing else None),
+        layout=layout,
+        guard=StabilityGuard(scene, bed),
+        track=TrackRecorder(),
+        rest=rest,
+        freezer=(
+            BedFreezer(scene, bed)
+            if (scene.skip.freeze_bed or scene.skip.static_far_bed) and len(bed) and engine.supports_freezing
+            else None
+        ),
         reach=BedReach(bed) if len(bed) else None,
         progress=ProgressObserver(rc.t_max_s, scene.name, rest=rest, surface_y=bed.surface_y) if progress else None,
         capture=None if capture_hz is None else FrameCapture(states_path, bed, capture_hz),
-        forces=ForceRecorder() if forces else None, extra=list(observers))
+        forces=ForceRecorder() if forces else None,
+        extra=list(observers),
+    )
     return engine, obs
 
 
@@ -116,14 +144,25 @@ def no_skip(scene: Scene) -> tuple:
     Off: the frozen far bed, stop at rest (the run goes to t_max), the bed cache.
     The analytic free fall is not a Scene switch (intruder.layout_intruder always
     skips the fall); the benchmark measures it with ``bench.run_scene(freefall=False)``."""
-    scene = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=False, static_far_bed=False),
-                          run=dataclasses.replace(scene.run, stop_at_rest=False))
+    scene = scene.replace(
+        skip=dataclasses.replace(scene.skip, freeze_bed=False, static_far_bed=False),
+        run=dataclasses.replace(scene.run, stop_at_rest=False),
+    )
     return scene, get_bed(scene, use_cache=False)
 
 
-def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bool = True,
-             capture_hz: float | None = None, forces: bool = False, drag_fit: bool = False,
-             energy: bool = False) -> dict:
+def simulate(
+    scene: Scene,
+    out_dir=None,
+    *,
+    bed=None,
+    observers=(),
+    progress: bool = True,
+    capture_hz: float | None = None,
+    forces: bool = False,
+    drag_fit: bool = False,
+    energy: bool = False,
+) -> dict:
     """Run a scene; return the result dict (what result.json holds).
 
     observers: extra observers, run after the built-in ones.
@@ -150,9 +189,15 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
 
         ledger = EnergyLedger(bed)
         observers = (*observers, ledger)
-    engine, obs = build_run(scene, bed, progress=progress, capture_hz=capture_hz,
-                            states_path=None if out is None else out / "states.npz", forces=forces,
-                            observers=observers)
+    engine, obs = build_run(
+        scene,
+        bed,
+        progress=progress,
+        capture_hz=capture_hz,
+        states_path=None if out is None else out / "states.npz",
+        forces=forces,
+        observers=observers,
+    )
     layout, rc = obs.layout, scene.run
     guard, track, rest, reach, freezer, capture = obs.guard, obs.track, obs.rest, obs.reach, obs.freezer, obs.capture
     radius = float(layout.radius[0])
@@ -193,8 +238,10 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
         "at_rest": at_rest,
         # floor-limited: the intruder's deepest point within one bead radius of the floor at the end, or
         # bed grains starting within 2 grain diameters of the floor moved > 0.5 diameter (observers/reach.py)
-        "reached_floor": bool(outcome.state.intruder_pos[:, 1].min() - radius < bed.walls[2] + radius
-                              or (reach is not None and reach.floor_moved > 0)),
+        "reached_floor": bool(
+            outcome.state.intruder_pos[:, 1].min() - radius < bed.walls[2] + radius
+            or (reach is not None and reach.floor_moved > 0)
+        ),
         # wall-limited: an intruder bead's surface within 2 of its diameters of a side wall at any sample, or
         # bed grains starting within 2 grain diameters of a side wall moved > 0.5 diameter (observers/reach.py)
         "reached_wall": bool(wall_gap < 2 * (2 * radius) or (reach is not None and reach.wall_moved > 0)),
@@ -232,16 +279,20 @@ def simulate(scene: Scene, out_dir=None, *, bed=None, observers=(), progress: bo
     if drag_fit:
         from ..analysis.dragfit import com_depth, fit_track
 
-        result["drag_fit"] = fit_track(track.t, com_depth(track.pos, bed.surface_y), layout.total_mass,
-                                       scene.drop.gravity_m_s2)
+        result["drag_fit"] = fit_track(
+            track.t, com_depth(track.pos, bed.surface_y), layout.total_mass, scene.drop.gravity_m_s2
+        )
     if ledger is not None:
         result["energy"] = ledger.summary()
         if out is not None:
             ledger.write_csv(out / "energy.csv")
     if capture is not None:
-        result["frames"] = {"capture_hz": capture.effective_hz, "count": capture.n_frames,
-                            "capture_wall_s": capture.wall_s,
-                            "file": None if capture.states_file is None else capture.states_file.name}
+        result["frames"] = {
+            "capture_hz": capture.effective_hz,
+            "count": capture.n_frames,
+            "capture_wall_s": capture.wall_s,
+            "file": None if capture.states_file is None else capture.states_file.name,
+        }
     if out is not None:
         write_track(out, layout.kind, track.t, track.pos, radius, bed.surface_y, _forces(obs))
         write_json(out / "result.json", result)

@@ -61,8 +61,25 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["FORMAT_VERSION", "KIND_BED", "KIND_RIGID", "KIND_FLEXIBLE", "KIND_JET", "KIND_CODES", "STATES_NAME",
-           "CHUNK_FRAMES", "encode_positions", "decode_positions", "Record", "StatesWriter", "StatesBuffer", "States", "load_states", "states_path", "intruder_markers"]
+__all__ = [
+    "FORMAT_VERSION",
+    "KIND_BED",
+    "KIND_RIGID",
+    "KIND_FLEXIBLE",
+    "KIND_JET",
+    "KIND_CODES",
+    "STATES_NAME",
+    "CHUNK_FRAMES",
+    "encode_positions",
+    "decode_positions",
+    "Record",
+    "StatesWriter",
+    "StatesBuffer",
+    "States",
+    "load_states",
+    "states_path",
+    "intruder_markers",
+]
 
 FORMAT_VERSION = 2
 #: the unit of pos_delta_um and intruder_delta_um, m
@@ -133,8 +150,8 @@ def encode_positions(pos, chunk: int = 256) -> np.ndarray:
     out = np.empty(np.shape(pos), np.int32)
     prev = None
     for a in range(0, F, chunk):
-        q = np.rint(np.asarray(pos[a:a + chunk], np.float64) / POSITION_UNIT_M).astype(np.int64)
-        out[a:a + chunk] = np.diff(q, axis=0, prepend=q[:1] * 0 if prev is None else prev[None])
+        q = np.rint(np.asarray(pos[a : a + chunk], np.float64) / POSITION_UNIT_M).astype(np.int64)
+        out[a : a + chunk] = np.diff(q, axis=0, prepend=q[:1] * 0 if prev is None else prev[None])
         prev = q[-1]
     return out
 
@@ -152,8 +169,21 @@ class StatesWriter:
     beads; ``append(t, bed_pos, intruder_pos)`` adds one frame.
     """
 
-    def __init__(self, path, *, radius, kind, n_bed: int, intruder_kind: str, cell, surface_y: float,
-                 capture_hz: float, name: str = "", seed: int = -1, scene_json: str = ""):
+    def __init__(
+        self,
+        path,
+        *,
+        radius,
+        kind,
+        n_bed: int,
+        intruder_kind: str,
+        cell,
+        surface_y: float,
+        capture_hz: float,
+        name: str = "",
+        seed: int = -1,
+        scene_json: str = "",
+    ):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.raw_path = self.path.with_name(self.path.name + ".pos.part")
@@ -162,9 +192,16 @@ class StatesWriter:
         self.n = len(self.radius)
         self.n_bed = int(n_bed)
         self.intruder_kind = intruder_kind
-        self.meta = dict(cell=np.asarray(cell, np.float64), surface_y=np.float64(surface_y),
-                         capture_hz=np.float64(capture_hz), name=np.str_(name), seed=np.int64(seed),
-                         scene=np.str_(scene_json), n_bed=np.int64(n_bed), format=np.int64(FORMAT_VERSION))
+        self.meta = dict(
+            cell=np.asarray(cell, np.float64),
+            surface_y=np.float64(surface_y),
+            capture_hz=np.float64(capture_hz),
+            name=np.str_(name),
+            seed=np.int64(seed),
+            scene=np.str_(scene_json),
+            n_bed=np.int64(n_bed),
+            format=np.int64(FORMAT_VERSION),
+        )
         self._raw = open(self.raw_path, "wb")
         self._chunk = np.empty((CHUNK_FRAMES, self.n, 2), POS_DTYPE)
         self._fill = 0
@@ -180,7 +217,7 @@ class StatesWriter:
     def append(self, t: float, bed_pos, intruder_pos) -> None:
         row = self._chunk[self._fill]
         row[: self.n_bed] = bed_pos
-        row[self.n_bed:] = intruder_pos
+        row[self.n_bed :] = intruder_pos
         self._t.append(float(t))
         self._fill += 1
         if self._fill == CHUNK_FRAMES:
@@ -208,14 +245,21 @@ class StatesWriter:
             if F == 0:
                 return None
             pos = np.memmap(self.raw_path, dtype=POS_DTYPE, mode="r", shape=(F, self.n, 2))
-            markers = intruder_markers(self.intruder_kind, pos[:, self.n_bed:])
+            markers = intruder_markers(self.intruder_kind, pos[:, self.n_bed :])
             k = self.n - self.n_bed
             ipos = np.stack(self._ipos) if self._ipos else np.zeros((0, k, 2), np.float32)
-            arrays = dict(t=np.asarray(self._t, np.float64), pos_delta_um=encode_positions(pos),
-                          radius=self.radius, kind=self.kind,
-                          **{f"markers_{k}": v for k, v in markers.items()}, **self.meta,
-                          intruder_t=np.asarray(self._it, np.float64), intruder_delta_um=encode_positions(ipos),
-                          complete=np.bool_(complete), stopped_by=np.str_(stopped_by))
+            arrays = dict(
+                t=np.asarray(self._t, np.float64),
+                pos_delta_um=encode_positions(pos),
+                radius=self.radius,
+                kind=self.kind,
+                **{f"markers_{k}": v for k, v in markers.items()},
+                **self.meta,
+                intruder_t=np.asarray(self._it, np.float64),
+                intruder_delta_um=encode_positions(ipos),
+                complete=np.bool_(complete),
+                stopped_by=np.str_(stopped_by),
+            )
             tmp = self.path.with_name(self.path.name + ".part")
             with open(tmp, "wb") as f:
                 np.savez_compressed(f, **arrays)
@@ -258,11 +302,17 @@ class StatesBuffer:
         if not self._t:
             raise RuntimeError("no frame was captured yet")
         pos = np.stack(self._pos)
-        markers = intruder_markers(self.intruder_kind, pos[:, self.n_bed:])  # as the writer: before rounding
+        markers = intruder_markers(self.intruder_kind, pos[:, self.n_bed :])  # as the writer: before rounding
         pos = decode_positions(encode_positions(pos))  # the file's micrometres
-        return Record(t=np.asarray(self._t), pos=pos, radius=self.radius, kind=self.kind,
-                      markers=markers,
-                      cell=self.cell, surface_y=self.surface_y)
+        return Record(
+            t=np.asarray(self._t),
+            pos=pos,
+            radius=self.radius,
+            kind=self.kind,
+            markers=markers,
+            cell=self.cell,
+            surface_y=self.surface_y,
+        )
 
 
 # --------------------------------------------------------------------------
@@ -293,7 +343,7 @@ class States:
     @property
     def intruder_pos(self) -> np.ndarray:
         """(F, k, 2) intruder beads (a view; not read until used)."""
-        return self.record.pos[:, self.n_bed:]
+        return self.record.pos[:, self.n_bed :]
 
 
 def states_path(run) -> Path:
@@ -302,8 +352,7 @@ def states_path(run) -> Path:
     if p.is_dir():
         p = p / STATES_NAME
     if not p.is_file():
-        raise FileNotFoundError(f"no states file at {p} (was the run made with --video, --montage or "
-                                f"--snapshots?)")
+        raise FileNotFoundError(f"no states file at {p} (was the run made with --video, --montage or --snapshots?)")
     return p
 
 
@@ -355,12 +404,16 @@ def load_states(run, *, mmap: bool = True) -> States:
     if pos is None:
         with np.load(path, allow_pickle=False) as z:
             pos = z["pos"]
-    markers = {k[len("markers_"):]: v for k, v in data.items() if k.startswith("markers_")}
+    markers = {k[len("markers_") :]: v for k, v in data.items() if k.startswith("markers_")}
     rec = Record(
-        t=np.asarray(data["t"], np.float64), pos=pos, radius=np.asarray(data["radius"], np.float32),
-        kind=np.asarray(data["kind"], np.uint8), markers=markers,
+        t=np.asarray(data["t"], np.float64),
+        pos=pos,
+        radius=np.asarray(data["radius"], np.float32),
+        kind=np.asarray(data["kind"], np.uint8),
+        markers=markers,
         cell=tuple(float(c) for c in data["cell"]) if "cell" in data else None,
-        surface_y=float(data["surface_y"]) if "surface_y" in data else None)
+        surface_y=float(data["surface_y"]) if "surface_y" in data else None,
+    )
     if rec.pos.shape != (rec.n_frames, rec.n, 2):
         raise ValueError(f"{path}: pos has shape {rec.pos.shape}, expected ({rec.n_frames}, {rec.n}, 2)")
 
@@ -368,7 +421,14 @@ def load_states(run, *, mmap: bool = True) -> States:
         return cast(data[key][()]) if key in data else default
 
     n_bed = scalar("n_bed", int(np.sum(rec.kind == KIND_BED)), int)
-    return States(record=rec, path=path, n_bed=n_bed, capture_hz=scalar("capture_hz", float("nan"), float),
-                  complete=scalar("complete", True, bool), stopped_by=scalar("stopped_by", "", str),
-                  name=scalar("name", path.parent.name, str), seed=scalar("seed", -1, int),
-                  scene_json=scalar("scene", "", str))
+    return States(
+        record=rec,
+        path=path,
+        n_bed=n_bed,
+        capture_hz=scalar("capture_hz", float("nan"), float),
+        complete=scalar("complete", True, bool),
+        stopped_by=scalar("stopped_by", "", str),
+        name=scalar("name", path.parent.name, str),
+        seed=scalar("seed", -1, int),
+        scene_json=scalar("scene", "", str),
+    )

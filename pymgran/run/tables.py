@@ -100,7 +100,7 @@ class ResultsTable:
         """The rows to keep (lists of strings), or None for an empty / headless file."""
         data = self.path.read_bytes()
         cut = data.rfind(b"\n")
-        complete = data[:cut + 1]
+        complete = data[: cut + 1]
         if cut + 1 < len(data):
             self.dropped += 1  # a line cut short by a kill
         try:
@@ -112,8 +112,10 @@ class ResultsTable:
             return None
         header = tuple(lines[0])
         if header != self.columns:
-            raise SweepError(f"{self.path} has other columns than this sweep writes (another spec?); "
-                             f"use another --out file. Has: {', '.join(header)}; wants: {', '.join(self.columns)}")
+            raise SweepError(
+                f"{self.path} has other columns than this sweep writes (another spec?); "
+                f"use another --out file. Has: {', '.join(header)}; wants: {', '.join(self.columns)}"
+            )
         i_hash, i_status = self.columns.index("scene_hash"), self.columns.index("status")
         by_hash: dict = {}
         order = []
@@ -200,5 +202,5 @@ class ResultsTable:
 def read_rows(path) -> list[dict]:
     """The complete rows of a sweep table as dicts of strings (a partial last line is left out)."""
     data = Path(path).read_bytes()
-    text = data[:data.rfind(b"\n") + 1].decode("utf-8")
+    text = data[: data.rfind(b"\n") + 1].decode("utf-8")
     return list(csv.DictReader(io.StringIO(text)))

@@ -61,9 +61,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..run.tables import write_csv
 from .bench_report import plot, write_readme
 from .bench_stats import attach_errors, failed_configs, recommend, skip_table, summarise
-from ..run.tables import write_csv
 
 SCENES = {
     "bead": dict(kind="jet", rows=1, columns=1),
@@ -80,7 +80,7 @@ H0_M = 0.15
 QUICK_PYMUNK = [
     (1 / 1000, 10, None, None),
     (1 / 2000, 30, None, None),
-    (1 / 4000, 30, None, None),   # --fast
+    (1 / 4000, 30, None, None),  # --fast
     (1 / 4000, 60, None, None),
     (1 / 10000, 30, None, None),
     (1 / 10000, 60, None, None),  # the default at H0 = 0.15 m
@@ -90,7 +90,7 @@ QUICK_PYMUNK = [
 FULL_PYMUNK = [
     (1 / 500, 80, None, None),
     (1 / 2000, 30, None, None),
-    (1 / 4000, 30, None, None),   # --fast
+    (1 / 4000, 30, None, None),  # --fast
     (1 / 4000, 60, None, None),
     (1 / 10000, 30, None, None),
     (1 / 10000, 60, None, None),  # the default at H0 = 0.15 m
@@ -104,13 +104,60 @@ FULL_FROZEN = QUICK_FROZEN + (("reference", 2.5e-6),)
 
 SKIP_VARIANTS = ("all_on", "no_freeze", "no_freefall", "no_rest", "record_all", "no_cache", "all_off")
 
-COLUMNS = ("group", "scene", "engine", "frozen", "variant", "dt_s", "iterations", "collision_slop_m", "collision_bias",
-           "seed", "bed_width_m", "bed_depth_m", "bed_particles", "status", "wall_s", "cpu_s", "loop_s", "bed_s",
-           "steps", "ms_per_step", "final_depth_m", "y_conv_m", "error_rel", "track_rms_m", "stop_reason",
-           "stop_time_s", "reached_floor", "above_bound", "frozen_fraction", "error")
-SUMMARY_COLUMNS = ("scene", "engine", "frozen", "dt_s", "iterations", "collision_slop_m", "collision_bias", "seeds",
-                   "failed", "wall_s_median", "cpu_s_median", "y_mean_m", "y_sem_m", "y_conv_mean_m", "error_mean_rel", "error_sem_rel", "error_rel_mean",
-                   "track_rms_m_mean", "speedup_vs_ref5us", "pareto")
+COLUMNS = (
+    "group",
+    "scene",
+    "engine",
+    "frozen",
+    "variant",
+    "dt_s",
+    "iterations",
+    "collision_slop_m",
+    "collision_bias",
+    "seed",
+    "bed_width_m",
+    "bed_depth_m",
+    "bed_particles",
+    "status",
+    "wall_s",
+    "cpu_s",
+    "loop_s",
+    "bed_s",
+    "steps",
+    "ms_per_step",
+    "final_depth_m",
+    "y_conv_m",
+    "error_rel",
+    "track_rms_m",
+    "stop_reason",
+    "stop_time_s",
+    "reached_floor",
+    "above_bound",
+    "frozen_fraction",
+    "error",
+)
+SUMMARY_COLUMNS = (
+    "scene",
+    "engine",
+    "frozen",
+    "dt_s",
+    "iterations",
+    "collision_slop_m",
+    "collision_bias",
+    "seeds",
+    "failed",
+    "wall_s_median",
+    "cpu_s_median",
+    "y_mean_m",
+    "y_sem_m",
+    "y_conv_mean_m",
+    "error_mean_rel",
+    "error_sem_rel",
+    "error_rel_mean",
+    "track_rms_m_mean",
+    "speedup_vs_ref5us",
+    "pareto",
+)
 
 
 @dataclasses.dataclass
@@ -140,21 +187,40 @@ class Plan:
 def quick_plan(seeds=3) -> Plan:
     from .bench_size import QUICK_SIZES
 
-    return Plan(width_m=0.10, depth_m=0.08, seeds=tuple(range(seeds)), scenes=tuple(SCENES), pymunk=QUICK_PYMUNK,
-                t_max_s=1.2, no_rest_t_max_s=1.2, width_seeds=(0,), frozen=QUICK_FROZEN, sizes=QUICK_SIZES,
-                size_t_s=0.02)
+    return Plan(
+        width_m=0.10,
+        depth_m=0.08,
+        seeds=tuple(range(seeds)),
+        scenes=tuple(SCENES),
+        pymunk=QUICK_PYMUNK,
+        t_max_s=1.2,
+        no_rest_t_max_s=1.2,
+        width_seeds=(0,),
+        frozen=QUICK_FROZEN,
+        sizes=QUICK_SIZES,
+        size_t_s=0.02,
+    )
 
 
 def full_plan(seeds=3, scenes=("bead", "rigid15")) -> Plan:
     from .bench_size import FULL_SIZES
 
-    return Plan(width_m=0.25, depth_m=0.15, seeds=tuple(range(seeds)), scenes=tuple(scenes), pymunk=FULL_PYMUNK,
-                t_max_s=1.5, frozen=FULL_FROZEN, sizes=FULL_SIZES)
+    return Plan(
+        width_m=0.25,
+        depth_m=0.15,
+        seeds=tuple(range(seeds)),
+        scenes=tuple(scenes),
+        pymunk=FULL_PYMUNK,
+        t_max_s=1.5,
+        frozen=FULL_FROZEN,
+        sizes=FULL_SIZES,
+    )
 
 
 # -- scenes and one run ------------------------------------------------------------
-def make_scene(label, seed, width_m, depth_m, *, engine="pymunk", numerics=None, t_max_s=1.5, freeze=False,
-               stop_at_rest=True):
+def make_scene(
+    label, seed, width_m, depth_m, *, engine="pymunk", numerics=None, t_max_s=1.5, freeze=False, stop_at_rest=True
+):
     from ..model.scene import Bed, Cell, Drop, Intruder, PymunkNumerics, ReferenceNumerics, RunControl, Scene, Skipping
 
     kw = {}
@@ -162,9 +228,16 @@ def make_scene(label, seed, width_m, depth_m, *, engine="pymunk", numerics=None,
         kw["pymunk"] = PymunkNumerics(**(numerics or {}))
     else:
         kw["reference"] = ReferenceNumerics(friction=True, **(numerics or {}))
-    return Scene(cell=Cell(width_m=width_m), bed=Bed(depth_m=depth_m, seed=seed), intruder=Intruder(**SCENES[label]),
-                 drop=Drop(h0_m=H0_M), run=RunControl(t_max_s=t_max_s, stop_at_rest=stop_at_rest), engine=engine,
-                 skip=Skipping(freeze_bed=freeze), **kw)
+    return Scene(
+        cell=Cell(width_m=width_m),
+        bed=Bed(depth_m=depth_m, seed=seed),
+        intruder=Intruder(**SCENES[label]),
+        drop=Drop(h0_m=H0_M),
+        run=RunControl(t_max_s=t_max_s, stop_at_rest=stop_at_rest),
+        engine=engine,
+        skip=Skipping(freeze_bed=freeze),
+        **kw,
+    )
 
 
 def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=True) -> dict:
@@ -189,8 +262,9 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
     if not freefall and layout.fall_height_m > 0:
         t_shift = layout.fall_time_s
         rail = layout.pos + np.array([0.0, layout.fall_height_m]) if layout.release_pos is None else layout.release_pos
-        layout = dataclasses.replace(layout, pos=rail, release_pos=None,
-                                     velocity=np.zeros(2), fall_time_s=0.0, fall_height_m=0.0)
+        layout = dataclasses.replace(
+            layout, pos=rail, release_pos=None, velocity=np.zeros(2), fall_time_s=0.0, fall_height_m=0.0
+        )
     rc = scene.run
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # the reference's dt-above-bound warning: flagged below
@@ -200,13 +274,23 @@ def run_scene(scene, bed=None, *, freefall=True, record_all=False, use_cache=Tru
     radius = float(layout.radius[0])
     final = final_numbers(layout.kind, outcome.state.intruder_pos, radius, bed.surface_y)
     at_rest = outcome.reason == "rest"
-    return dict(final_depth_m=final["final_depth_m"], wall_s=t2 - t1, cpu_s=c2 - c1, loop_s=outcome.wall_time_s, bed_s=t1 - t0,
-                steps=outcome.steps, dt_s=engine.dt, stop_reason=outcome.reason,
-                stop_time_s=(obs.rest.rest_time_s if at_rest else outcome.state.t) - t_shift,
-                reached_floor=bool(outcome.state.intruder_pos[:, 1].min() - radius < bed.walls[2] + radius),
-                above_bound=bool(engine.dt > engine.stability_bound),
-                frozen_fraction=None if obs.freezer is None else obs.freezer.mean_frozen_fraction,
-                bed_particles=len(bed), t=obs.track.t - t_shift, centre=obs.track.pos.mean(axis=1))
+    return dict(
+        final_depth_m=final["final_depth_m"],
+        wall_s=t2 - t1,
+        cpu_s=c2 - c1,
+        loop_s=outcome.wall_time_s,
+        bed_s=t1 - t0,
+        steps=outcome.steps,
+        dt_s=engine.dt,
+        stop_reason=outcome.reason,
+        stop_time_s=(obs.rest.rest_time_s if at_rest else outcome.state.t) - t_shift,
+        reached_floor=bool(outcome.state.intruder_pos[:, 1].min() - radius < bed.walls[2] + radius),
+        above_bound=bool(engine.dt > engine.stability_bound),
+        frozen_fraction=None if obs.freezer is None else obs.freezer.mean_frozen_fraction,
+        bed_particles=len(bed),
+        t=obs.track.t - t_shift,
+        centre=obs.track.pos.mean(axis=1),
+    )
 
 
 # -- jobs --------------------------------------------------------------------------------
@@ -224,9 +308,17 @@ def _numerics(engine, cfg):
 
 def _job_scene(job):
     sw = job.get("switches", {})
-    return make_scene(job["scene"], job["seed"], job["width_m"], job["depth_m"], engine=job["engine"],
-                      numerics=job["numerics"], t_max_s=job["t_max_s"], freeze=sw.get("freeze", False),
-                      stop_at_rest=sw.get("rest", True))
+    return make_scene(
+        job["scene"],
+        job["seed"],
+        job["width_m"],
+        job["depth_m"],
+        engine=job["engine"],
+        numerics=job["numerics"],
+        t_max_s=job["t_max_s"],
+        freeze=sw.get("freeze", False),
+        stop_at_rest=sw.get("rest", True),
+    )
 
 
 def job_key(job: dict) -> str:
@@ -239,11 +331,21 @@ def run_job(job: dict) -> dict:
     os.environ.setdefault("PYMGRAN_NO_PROGRESS", "1")
     sw = job.get("switches", {})
     num = job["numerics"]
-    row = dict(_job=job_key(job), group=job["group"], scene=job["scene"], engine=job["engine"], frozen=bool(sw.get("freeze", False)),
-               variant=job.get("variant", ""),
-               dt_s=num.get("dt_s"), iterations=num.get("iterations"),
-               collision_slop_m=num.get("collision_slop_m"), collision_bias=num.get("collision_bias"),
-               seed=job["seed"], bed_width_m=job["width_m"], bed_depth_m=job["depth_m"])
+    row = dict(
+        _job=job_key(job),
+        group=job["group"],
+        scene=job["scene"],
+        engine=job["engine"],
+        frozen=bool(sw.get("freeze", False)),
+        variant=job.get("variant", ""),
+        dt_s=num.get("dt_s"),
+        iterations=num.get("iterations"),
+        collision_slop_m=num.get("collision_slop_m"),
+        collision_bias=num.get("collision_bias"),
+        seed=job["seed"],
+        bed_width_m=job["width_m"],
+        bed_depth_m=job["depth_m"],
+    )
     try:
         scene = _job_scene(job)
         if job["engine"] == "pymunk":
@@ -252,13 +354,32 @@ def run_job(job: dict) -> dict:
             row["collision_bias"] = scene.pymunk.collision_bias
         walls, cpus, res = [], [], None
         for _ in range(max(1, job.get("repeats", 1))):
-            res = run_scene(scene, freefall=sw.get("freefall", True), record_all=sw.get("record_all", False),
-                            use_cache=sw.get("cache", True))
-            extra = res["bed_s"] if not sw.get("cache", True) else 0.0   # settling a bed: one process, CPU-bound
+            res = run_scene(
+                scene,
+                freefall=sw.get("freefall", True),
+                record_all=sw.get("record_all", False),
+                use_cache=sw.get("cache", True),
+            )
+            extra = res["bed_s"] if not sw.get("cache", True) else 0.0  # settling a bed: one process, CPU-bound
             walls.append(res["wall_s"] + extra)
             cpus.append(res["cpu_s"] + extra)
-        row.update({k: res[k] for k in ("final_depth_m", "loop_s", "bed_s", "steps", "stop_reason", "stop_time_s",
-                                        "reached_floor", "above_bound", "frozen_fraction", "bed_particles")})
+        row.update(
+            {
+                k: res[k]
+                for k in (
+                    "final_depth_m",
+                    "loop_s",
+                    "bed_s",
+                    "steps",
+                    "stop_reason",
+                    "stop_time_s",
+                    "reached_floor",
+                    "above_bound",
+                    "frozen_fraction",
+                    "bed_particles",
+                )
+            }
+        )
         row["dt_s"] = res["dt_s"]
         row["wall_s"] = statistics.median(walls)
         row["cpu_s"] = statistics.median(cpus)
@@ -279,35 +400,92 @@ def plan_jobs(plan: Plan) -> list[dict]:
     for dt in sorted(plan.ref_dts):
         for label in plan.scenes:
             for seed in plan.seeds:
-                jobs.append(dict(base, group="grid", scene=label, engine="reference", seed=seed,
-                                 numerics=_numerics("reference", dt), cost=1.0 / dt))
+                jobs.append(
+                    dict(
+                        base,
+                        group="grid",
+                        scene=label,
+                        engine="reference",
+                        seed=seed,
+                        numerics=_numerics("reference", dt),
+                        cost=1.0 / dt,
+                    )
+                )
     for cfg in plan.pymunk:
         for label in plan.scenes:
             for seed in plan.seeds:
-                jobs.append(dict(base, group="grid", scene=label, engine="pymunk", seed=seed,
-                                 numerics=_numerics("pymunk", cfg), cost=cfg[1] / cfg[0] * 1e-3))
+                jobs.append(
+                    dict(
+                        base,
+                        group="grid",
+                        scene=label,
+                        engine="pymunk",
+                        seed=seed,
+                        numerics=_numerics("pymunk", cfg),
+                        cost=cfg[1] / cfg[0] * 1e-3,
+                    )
+                )
     for engine, cfg in plan.frozen:
         for label in plan.scenes:
             for seed in plan.seeds:
-                jobs.append(dict(base, group="grid", scene=label, engine=engine, seed=seed,
-                                 numerics=_numerics(engine, cfg), switches=dict(freeze=True), cost=0.0))
+                jobs.append(
+                    dict(
+                        base,
+                        group="grid",
+                        scene=label,
+                        engine=engine,
+                        seed=seed,
+                        numerics=_numerics(engine, cfg),
+                        switches=dict(freeze=True),
+                        cost=0.0,
+                    )
+                )
     if plan.skip_study:
         on = dict(freeze=True, freefall=True, rest=True, record_all=False, cache=True)
-        flips = {"all_on": {}, "no_freeze": {"freeze": False}, "no_freefall": {"freefall": False},
-                 "no_rest": {"rest": False}, "record_all": {"record_all": True}, "no_cache": {"cache": False},
-                 "all_off": {"freeze": False, "freefall": False, "rest": False, "record_all": True, "cache": False}}
+        flips = {
+            "all_on": {},
+            "no_freeze": {"freeze": False},
+            "no_freefall": {"freefall": False},
+            "no_rest": {"rest": False},
+            "record_all": {"record_all": True},
+            "no_cache": {"cache": False},
+            "all_off": {"freeze": False, "freefall": False, "rest": False, "record_all": True, "cache": False},
+        }
         for variant in SKIP_VARIANTS:
             for seed in plan.seeds:
                 t_max = plan.no_rest_t_max_s if not dict(on, **flips[variant])["rest"] else plan.t_max_s
-                jobs.append(dict(base, group="skip", scene=DEFAULT_SCENE, engine="pymunk", seed=seed, variant=variant,
-                                 numerics={}, switches=dict(on, **flips[variant]), t_max_s=t_max, cost=0.0))
+                jobs.append(
+                    dict(
+                        base,
+                        group="skip",
+                        scene=DEFAULT_SCENE,
+                        engine="pymunk",
+                        seed=seed,
+                        variant=variant,
+                        numerics={},
+                        switches=dict(on, **flips[variant]),
+                        t_max_s=t_max,
+                        cost=0.0,
+                    )
+                )
     if plan.width_study:
         for factor in (1, 2):
             for variant, freeze in (("freeze", True), ("no_freeze", False)):
-                for seed in (plan.width_seeds or plan.seeds):
-                    jobs.append(dict(base, group="width", scene=DEFAULT_SCENE, engine="pymunk", seed=seed,
-                                     variant=f"x{factor}_{variant}", width_m=plan.width_m * factor, numerics={},
-                                     switches=dict(freeze=freeze), cost=0.0))
+                for seed in plan.width_seeds or plan.seeds:
+                    jobs.append(
+                        dict(
+                            base,
+                            group="width",
+                            scene=DEFAULT_SCENE,
+                            engine="pymunk",
+                            seed=seed,
+                            variant=f"x{factor}_{variant}",
+                            width_m=plan.width_m * factor,
+                            numerics={},
+                            switches=dict(freeze=freeze),
+                            cost=0.0,
+                        )
+                    )
     return jobs
 
 
@@ -345,11 +523,14 @@ def run_jobs(jobs, workers: int, log=print, partial=None) -> list[dict]:
                 raise exc
             i = todo[q]
             rows[i] = r
-            what = r["variant"] or (f"dt {r['dt_s']:.3g} it {r['iterations']}" if r["engine"] == "pymunk"
-                                    else f"dt {r['dt_s']:.3g}")
+            what = r["variant"] or (
+                f"dt {r['dt_s']:.3g} it {r['iterations']}" if r["engine"] == "pymunk" else f"dt {r['dt_s']:.3g}"
+            )
             depth = f"{r['final_depth_m'] * 100:5.2f} cm" if r["status"] == "ok" else r.get("error", "")
-            log(f"[{k}/{len(todo)} {time.perf_counter() - t0:5.0f} s] {r['group']} {r['scene']} {r['engine']} "
-                f"{what} seed {r['seed']}: {depth} in {r.get('wall_s') or 0:.2f} s")
+            log(
+                f"[{k}/{len(todo)} {time.perf_counter() - t0:5.0f} s] {r['group']} {r['scene']} {r['engine']} "
+                f"{what} seed {r['seed']}: {depth} in {r.get('wall_s') or 0:.2f} s"
+            )
             if partial is not None:
                 _dump(partial, [x for x in rows if x is not None])
     finally:
@@ -387,8 +568,8 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
     2. the whole runner loop (guard, track, rest detector; what ``pymgran run``
        does) against ``PymunkEngine.step`` alone over the same ``run_steps`` steps
        from the same start (deterministic: the same trajectory), CPU time."""
-    from ..engines.pour import get_bed
     from ..engines import make_engine
+    from ..engines.pour import get_bed
     from ..physics.intruder import layout_intruder
     from ..run.runner import steps_per_sample
 
@@ -425,12 +606,22 @@ def measure_overhead(width_m=0.25, depth_m=0.15, steps=50, repeats=9, seed=0, ru
     res = run_scene(sc, bed)
     runner_cpu = time.process_time() - c0 - (res["wall_s"] - res["loop_s"])  # the loop, not the engine's build
     b, w = statistics.median(bare), statistics.median(wrapped)
-    return dict(bed_particles=len(bed), iterations=scene.pymunk.iterations, dt_s=dt, steps_per_repeat=steps,
-                repeats=repeats, bare_ms_per_step=1e3 * b, engine_ms_per_step=1e3 * w, engine_ratio=w / b,
-                damping_ms_per_step=1e3 * corr, run_steps=res["steps"],
-                engine_loop_cpu_ms_per_step=1e3 * engine_cpu / res["steps"],
-                runner_loop_cpu_ms_per_step=1e3 * runner_cpu / res["steps"],
-                runner_over_engine=runner_cpu / engine_cpu, runner_over_bare=runner_cpu / engine_cpu * w / b)
+    return dict(
+        bed_particles=len(bed),
+        iterations=scene.pymunk.iterations,
+        dt_s=dt,
+        steps_per_repeat=steps,
+        repeats=repeats,
+        bare_ms_per_step=1e3 * b,
+        engine_ms_per_step=1e3 * w,
+        engine_ratio=w / b,
+        damping_ms_per_step=1e3 * corr,
+        run_steps=res["steps"],
+        engine_loop_cpu_ms_per_step=1e3 * engine_cpu / res["steps"],
+        runner_loop_cpu_ms_per_step=1e3 * runner_cpu / res["steps"],
+        runner_over_engine=runner_cpu / engine_cpu,
+        runner_over_bare=runner_cpu / engine_cpu * w / b,
+    )
 
 
 # -- the whole benchmark -----------------------------------------------------------------------
@@ -458,10 +649,13 @@ def run_sizes(plan: Plan, out, log=print) -> None:
         where = Path(out) / f"size_{engine}"
         where.mkdir(parents=True, exist_ok=True)
         table = where / "bed_size_cost.csv"
-        if table.exists():   # a resumed benchmark: a complete series is not measured again
+        if table.exists():  # a resumed benchmark: a complete series is not measured again
             with open(table, newline="") as f:
-                have = {(float(r["width_m"]), float(r["depth_m"]), r["frozen"]) for r in csv.DictReader(f)
-                        if r["status"] == "ok"}
+                have = {
+                    (float(r["width_m"]), float(r["depth_m"]), r["frozen"])
+                    for r in csv.DictReader(f)
+                    if r["status"] == "ok"
+                }
             if all((w, d, fr) in have for w, d in plan.sizes for fr in ("false", "true")):
                 log(f"size series ({engine}): already in {table}")
                 continue
@@ -489,7 +683,7 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
     if summary:
         plot(summary, out / "time_vs_error.png", tuple(SCENES))
     overhead = None
-    if not plan.overhead and (out / "overhead.json").exists():   # measured before: kept
+    if not plan.overhead and (out / "overhead.json").exists():  # measured before: kept
         overhead = json.loads((out / "overhead.json").read_text())
     if plan.overhead:
         try:
@@ -498,9 +692,11 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
             log(f"overhead not measured: {type(exc).__name__}: {exc}")
     if overhead is not None:
         (out / "overhead.json").write_text(json.dumps(overhead, indent=2) + "\n")
-        log(f"overhead: bare space.step {overhead['bare_ms_per_step']:.3f} ms/step, engine.step "
+        log(
+            f"overhead: bare space.step {overhead['bare_ms_per_step']:.3f} ms/step, engine.step "
             f"{overhead['engine_ms_per_step']:.3f} ms/step, ratio {overhead['engine_ratio']:.3f}; runner loop / "
-            f"engine.step {overhead['runner_over_engine']:.3f}, runner loop / bare {overhead['runner_over_bare']:.3f}")
+            f"engine.step {overhead['runner_over_engine']:.3f}, runner loop / bare {overhead['runner_over_bare']:.3f}"
+        )
     rec = recommend(summary) if summary else None
     elapsed = time.perf_counter() - t0
     sizes = []
@@ -509,9 +705,8 @@ def finish(out, plan: Plan, rows=None, log=print, t0=None) -> dict:
         if path.exists():
             with open(path, newline="") as f:
                 sizes += list(csv.DictReader(f))
-    write_readme(out, plan, summary, skips, overhead, rec, None if again else elapsed, ref_dt, failed_configs(rows), H0_M,
-                 sizes)
+    write_readme(
+        out, plan, summary, skips, overhead, rec, None if again else elapsed, ref_dt, failed_configs(rows), H0_M, sizes
+    )
     log(f"wrote {out / 'time_vs_error.csv'}, {out / 'time_vs_error.png'}, {out / 'README.md'} in {elapsed:.0f} s")
     return dict(rows=rows, summary=summary, skips=skips, overhead=overhead, recommended=rec, elapsed_s=elapsed)
-
-

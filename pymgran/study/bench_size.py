@@ -18,25 +18,52 @@ import numpy as np
 WARM_UP_S = 2e-3
 FULL_SIZES = ((0.25, 0.15), (0.5, 0.15), (1.0, 0.15), (0.25, 0.3), (0.25, 0.6))
 QUICK_SIZES = ((0.08, 0.06), (0.16, 0.06))
-COLUMNS = ("width_m", "depth_m", "frozen", "status", "grains", "bed_s", "steps", "sim_s", "cpu_s", "cpu_per_sim_s",
-           "moving_grains", "moving_fraction", "awake_end", "awake_mean", "dt_s", "engine")
+COLUMNS = (
+    "width_m",
+    "depth_m",
+    "frozen",
+    "status",
+    "grains",
+    "bed_s",
+    "steps",
+    "sim_s",
+    "cpu_s",
+    "cpu_per_sim_s",
+    "moving_grains",
+    "moving_fraction",
+    "awake_end",
+    "awake_mean",
+    "dt_s",
+    "engine",
+)
 
 
-def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, moving: float,
-            freeze: bool = False, engine: str = "pymunk") -> tuple[dict, list]:
+def measure(
+    width: float,
+    depth: float,
+    *,
+    seed: int,
+    t_s: float,
+    dt: float,
+    moving: float,
+    freeze: bool = False,
+    engine: str = "pymunk",
+) -> tuple[dict, list]:
     """(table row, [(t s, awake grains), ...]) of one bed: the scene run for t_s through
     the run's own loop and observers (frozen: with skip.freeze_bed on)."""
     import dataclasses
 
     from ..engines.pour import get_bed
-    from ..run.runner import run
     from ..model.scene import Bed, Cell, PymunkNumerics, Scene
+    from ..run.runner import run
     from ..run.simulate import build_run
 
-    sc = Scene(cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed), pymunk=PymunkNumerics(dt_s=dt),
-               engine=engine)
-    sc = sc.replace(skip=dataclasses.replace(sc.skip, freeze_bed=freeze),
-                    run=dataclasses.replace(sc.run, stop_at_rest=False))
+    sc = Scene(
+        cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=seed), pymunk=PymunkNumerics(dt_s=dt), engine=engine
+    )
+    sc = sc.replace(
+        skip=dataclasses.replace(sc.skip, freeze_bed=freeze), run=dataclasses.replace(sc.run, stop_at_rest=False)
+    )
     t0 = time.process_time()
     bed = get_bed(sc)
     bed_s = time.process_time() - t0
@@ -50,11 +77,24 @@ def measure(width: float, depth: float, *, seed: int, t_s: float, dt: float, mov
     k = int((speed > moving).sum())
     awake = list(obs.freezer.awake) if obs.freezer is not None else []
     counts = [a for _, a in awake]
-    row = dict(engine=sc.engine, width_m=width, depth_m=depth, frozen=freeze, status="ok", grains=len(bed), bed_s=round(bed_s, 2),
-               steps=n, sim_s=round(n * engine.dt, 6), cpu_s=round(cpu, 3),
-               cpu_per_sim_s=round(cpu / (n * engine.dt), 2), moving_grains=k, moving_fraction=round(k / len(bed), 4),
-               awake_end=counts[-1] if counts else len(bed),
-               awake_mean=round(float(np.mean(counts)), 1) if counts else len(bed), dt_s=engine.dt)
+    row = dict(
+        engine=sc.engine,
+        width_m=width,
+        depth_m=depth,
+        frozen=freeze,
+        status="ok",
+        grains=len(bed),
+        bed_s=round(bed_s, 2),
+        steps=n,
+        sim_s=round(n * engine.dt, 6),
+        cpu_s=round(cpu, 3),
+        cpu_per_sim_s=round(cpu / (n * engine.dt), 2),
+        moving_grains=k,
+        moving_fraction=round(k / len(bed), 4),
+        awake_end=counts[-1] if counts else len(bed),
+        awake_mean=round(float(np.mean(counts)), 1) if counts else len(bed),
+        dt_s=engine.dt,
+    )
     return row, awake
 
 
@@ -63,6 +103,7 @@ def plot_awake(csvs, png, engines=None) -> None:
     import csv
 
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -89,9 +130,9 @@ def plot_awake(csvs, png, engines=None) -> None:
     plt.close(fig)
 
 
-
-def series(sizes, *, engine="pymunk", freeze=(False, True), seed=0, t_s=0.2, dt=2.5e-4, moving=1e-3,
-           out=None, log=print) -> tuple[list, list]:
+def series(
+    sizes, *, engine="pymunk", freeze=(False, True), seed=0, t_s=0.2, dt=2.5e-4, moving=1e-3, out=None, log=print
+) -> tuple[list, list]:
     """measure() over sizes x freeze: (rows, awake rows). A bed that cannot be made is a row
     that says so (the others go on); with out, bed_size_cost.csv and awake.csv are rewritten
     after every run, so nothing is lost on a failure. First a short untimed run of the first
@@ -108,11 +149,11 @@ def series(sizes, *, engine="pymunk", freeze=(False, True), seed=0, t_s=0.2, dt=
             if awake_rows:
                 write_csv(Path(out) / "awake.csv", awake_rows, ("width_m", "depth_m", "t_s", "awake"))
 
-    for fr in freeze:   # the warm-up, not recorded
+    for fr in freeze:  # the warm-up, not recorded
         try:
             measure(*sizes[0], seed=seed, t_s=min(t_s, WARM_UP_S), dt=dt, moving=moving, freeze=fr, engine=engine)
         except BedError:
-            break   # the first size's row says so below
+            break  # the first size's row says so below
     for w, d in sizes:
         for fr in freeze:
             try:
@@ -125,9 +166,11 @@ def series(sizes, *, engine="pymunk", freeze=(False, True), seed=0, t_s=0.2, dt=
             rows.append(row)
             awake_rows += [dict(width_m=w, depth_m=d, t_s=round(t, 6), awake=n) for t, n in awake[::10]]
             save()
-            log(f"{engine} {w:.2f} x {d:.2f} m{' frozen' if fr else ''}: {row['grains']:6d} grains, bed "
+            log(
+                f"{engine} {w:.2f} x {d:.2f} m{' frozen' if fr else ''}: {row['grains']:6d} grains, bed "
                 f"{row['bed_s']:7.1f} s CPU, {row['cpu_per_sim_s']:8.1f} s CPU per simulated s, {row['moving_grains']} "
-                f"moving ({100 * row['moving_fraction']:.1f} %), {row['awake_end']} awake after {row['sim_s']} s")
+                f"moving ({100 * row['moving_fraction']:.1f} %), {row['awake_end']} awake after {row['sim_s']} s"
+            )
     return rows, awake_rows
 
 
@@ -139,6 +182,7 @@ def plot_cost(csvs, png, labels=None) -> None:
     import csv
 
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -149,20 +193,34 @@ def plot_cost(csvs, png, labels=None) -> None:
         name = labels[k] if labels else (rows[0]["engine"] if rows else str(path))
         for frozen in (False, True):
             mine = [r for r in rows if (r["frozen"].lower() == "true") == frozen]
-            series = [(f"widths at {d} m deep", [r for r in mine if r["depth_m"] == d])
-                      for d in dict.fromkeys(r["depth_m"] for r in mine)]
-            series += [(f"depths at {w} m wide", [r for r in mine if r["width_m"] == w])
-                       for w in dict.fromkeys(r["width_m"] for r in mine)]
+            series = [
+                (f"widths at {d} m deep", [r for r in mine if r["depth_m"] == d])
+                for d in dict.fromkeys(r["depth_m"] for r in mine)
+            ]
+            series += [
+                (f"depths at {w} m wide", [r for r in mine if r["width_m"] == w])
+                for w in dict.fromkeys(r["width_m"] for r in mine)
+            ]
             for what, sel in series:
                 if len(sel) < 2:
                     continue
                 sel = sorted(sel, key=lambda r: int(r["grains"]))
                 n, cost = [int(r["grains"]) for r in sel], [float(r["cpu_per_sim_s"]) for r in sel]
-                ax.plot(n, cost, marker="o" if frozen else "s", ls="-" if frozen else "--",
-                        label=f"{name}, {'frozen far bed' if frozen else 'every grain'}, {what}")
+                ax.plot(
+                    n,
+                    cost,
+                    marker="o" if frozen else "s",
+                    ls="-" if frozen else "--",
+                    label=f"{name}, {'frozen far bed' if frozen else 'every grain'}, {what}",
+                )
                 for r, x, y in zip(sel, n, cost):
-                    ax.annotate(f"{float(r['width_m']):g}x{float(r['depth_m']):g}", (x, y), fontsize=6,
-                                textcoords="offset points", xytext=(3, 3))
+                    ax.annotate(
+                        f"{float(r['width_m']):g}x{float(r['depth_m']):g}",
+                        (x, y),
+                        fontsize=6,
+                        textcoords="offset points",
+                        xytext=(3, 3),
+                    )
     ax.set(xscale="log", yscale="log", xlabel="grains in the bed", ylabel="CPU s per simulated s")
     ax.set_title("cost against bed size: the rigid rod of 15 (bed W x D, m)", fontsize=9)
     ax.legend(fontsize=6)
@@ -178,7 +236,9 @@ def ratios(rows) -> list[str]:
         for fr in (False, True):
             ok = [r for r in rows if r["engine"] == eng and r["status"] == "ok" and r["frozen"] == fr]
             for r in ok[1:]:
-                lines.append(f"{eng} {r['width_m']:.2f} x {r['depth_m']:.2f} m{' frozen' if fr else ''} costs "
-                             f"x{r['cpu_per_sim_s'] / ok[0]['cpu_per_sim_s']:.2f} the {ok[0]['width_m']:.2f} x "
-                             f"{ok[0]['depth_m']:.2f} m bed per simulated second")
+                lines.append(
+                    f"{eng} {r['width_m']:.2f} x {r['depth_m']:.2f} m{' frozen' if fr else ''} costs "
+                    f"x{r['cpu_per_sim_s'] / ok[0]['cpu_per_sim_s']:.2f} the {ok[0]['width_m']:.2f} x "
+                    f"{ok[0]['depth_m']:.2f} m bed per simulated second"
+                )
     return lines

@@ -27,9 +27,15 @@ def track_rms(t_a, c_a, t_b, c_b) -> float:
 
 def attach_errors(rows: list[dict], ref_dt: float) -> None:
     """error_rel, y_conv_m, track_rms_m of every grid row against the reference at ref_dt (same scene, seed)."""
-    conv = {(r["scene"], r["seed"]): r for r in rows
-            if r["group"] == "grid" and r["engine"] == "reference" and r["status"] == "ok"
-            and not r.get("frozen") and abs(r["dt_s"] - ref_dt) < 1e-12}
+    conv = {
+        (r["scene"], r["seed"]): r
+        for r in rows
+        if r["group"] == "grid"
+        and r["engine"] == "reference"
+        and r["status"] == "ok"
+        and not r.get("frozen")
+        and abs(r["dt_s"] - ref_dt) < 1e-12
+    }
     for r in rows:
         if r["group"] != "grid" or r["status"] != "ok":
             continue
@@ -71,16 +77,25 @@ def summarise(rows: list[dict]) -> list[dict]:
         y = np.array([r["final_depth_m"] for r in rs])
         yc = np.array([r["y_conv_m"] for r in rs])
         s = dict(zip(KEY, key))
-        s.update(seeds=len(rs), failed=failed.get(key, 0), wall_s_median=float(np.median([r["wall_s"] for r in rs])),
-                 cpu_s_median=float(np.median([r["cpu_s"] for r in rs])),
-                 y_mean_m=float(y.mean()), y_sem_m=float(y.std(ddof=1) / math.sqrt(len(y))) if len(y) > 1 else None,
-                 y_conv_mean_m=float(yc.mean()), error_mean_rel=float(abs(y.mean() - yc.mean()) / yc.mean()),
-                 # how well the seeds resolve that error: the two means' standard errors combined
-                 # (chaos makes a run and its converged twin independent draws)
-                 error_sem_rel=(float(math.hypot(y.std(ddof=1), yc.std(ddof=1)) / math.sqrt(len(y)) / yc.mean())
-                                if len(y) > 1 and not np.array_equal(y, yc) else None),   # None: converged itself
-                 error_rel_mean=float(np.mean([r["error_rel"] for r in rs])),
-                 track_rms_m_mean=float(np.nanmean([r["track_rms_m"] for r in rs])))
+        s.update(
+            seeds=len(rs),
+            failed=failed.get(key, 0),
+            wall_s_median=float(np.median([r["wall_s"] for r in rs])),
+            cpu_s_median=float(np.median([r["cpu_s"] for r in rs])),
+            y_mean_m=float(y.mean()),
+            y_sem_m=float(y.std(ddof=1) / math.sqrt(len(y))) if len(y) > 1 else None,
+            y_conv_mean_m=float(yc.mean()),
+            error_mean_rel=float(abs(y.mean() - yc.mean()) / yc.mean()),
+            # how well the seeds resolve that error: the two means' standard errors combined
+            # (chaos makes a run and its converged twin independent draws)
+            error_sem_rel=(
+                float(math.hypot(y.std(ddof=1), yc.std(ddof=1)) / math.sqrt(len(y)) / yc.mean())
+                if len(y) > 1 and not np.array_equal(y, yc)
+                else None
+            ),  # None: converged itself
+            error_rel_mean=float(np.mean([r["error_rel"] for r in rs])),
+            track_rms_m_mean=float(np.nanmean([r["track_rms_m"] for r in rs])),
+        )
         if s["engine"] == "reference" and abs(s["dt_s"] - 5e-6) < 1e-12 and not s["frozen"]:
             ref5[s["scene"]] = s["cpu_s_median"]
         out.append(s)
@@ -112,14 +127,21 @@ def skip_table(rows) -> list[dict]:
         rel = [abs(d) / ref[s]["final_depth_m"] for d, s in zip(dy, common)]
         wall = float(np.median([r["cpu_s"] for r in seeds.values()]))
         wall_ref = float(np.median([ref[s]["cpu_s"] for s in common])) if common else float("nan")
-        out.append(dict(group=group, variant=variant, seeds=len(seeds), cpu_s_median=wall,
-                        wall_s_median=float(np.median([r["wall_s"] for r in seeds.values()])),
-                        time_ratio=wall / wall_ref if wall_ref else None,
-                        y_mean_m=float(np.mean([r["final_depth_m"] for r in seeds.values()])),
-                        dy_max_cm=100 * max(map(abs, dy)) if dy else None,
-                        dy_mean_cm=100 * float(np.mean(dy)) if dy else None,
-                        rel_change_max=max(rel) if rel else None,
-                        frozen_fraction=np.mean([r["frozen_fraction"] or 0 for r in seeds.values()])))
+        out.append(
+            dict(
+                group=group,
+                variant=variant,
+                seeds=len(seeds),
+                cpu_s_median=wall,
+                wall_s_median=float(np.median([r["wall_s"] for r in seeds.values()])),
+                time_ratio=wall / wall_ref if wall_ref else None,
+                y_mean_m=float(np.mean([r["final_depth_m"] for r in seeds.values()])),
+                dy_max_cm=100 * max(map(abs, dy)) if dy else None,
+                dy_mean_cm=100 * float(np.mean(dy)) if dy else None,
+                rel_change_max=max(rel) if rel else None,
+                frozen_fraction=np.mean([r["frozen_fraction"] or 0 for r in seeds.values()]),
+            )
+        )
     out.sort(key=lambda d: (d["group"], d["variant"]))
     return out
 
@@ -156,13 +178,25 @@ def recommend(summary, max_error=0.05):
     ok, _, cfg, worst, wall, ss = cands[0]
     # error + 2 standard errors: how far off the setting may be, given the seeds' scatter
     upper = {s["scene"]: s["error_mean_rel"] + 2 * (s.get("error_sem_rel") or math.inf) for s in ss}
-    return dict(meets_target=ok, dt_s=cfg[0], iterations=cfg[1], collision_slop_m=cfg[2], collision_bias=cfg[3],
-                frozen=cfg[4],
-                worst_error_mean_rel=worst, total_wall_s=wall, worst_error_upper_rel=max(upper.values()),
-                worst_upper_scene=max(upper, key=upper.get),
-                min_speedup_vs_ref5us=min((s["speedup_vs_ref5us"] for s in ss if s["speedup_vs_ref5us"]), default=None),
-                per_scene={s["scene"]: dict(error_mean_rel=s["error_mean_rel"], cpu_s=s["cpu_s_median"],
-                                            speedup_vs_ref5us=s["speedup_vs_ref5us"]) for s in ss})
+    return dict(
+        meets_target=ok,
+        dt_s=cfg[0],
+        iterations=cfg[1],
+        collision_slop_m=cfg[2],
+        collision_bias=cfg[3],
+        frozen=cfg[4],
+        worst_error_mean_rel=worst,
+        total_wall_s=wall,
+        worst_error_upper_rel=max(upper.values()),
+        worst_upper_scene=max(upper, key=upper.get),
+        min_speedup_vs_ref5us=min((s["speedup_vs_ref5us"] for s in ss if s["speedup_vs_ref5us"]), default=None),
+        per_scene={
+            s["scene"]: dict(
+                error_mean_rel=s["error_mean_rel"], cpu_s=s["cpu_s_median"], speedup_vs_ref5us=s["speedup_vs_ref5us"]
+            )
+            for s in ss
+        },
+    )
 
 
 def failed_configs(rows) -> list[str]:
@@ -172,5 +206,4 @@ def failed_configs(rows) -> list[str]:
     for r in rows:
         if r["group"] == "grid" and r["status"] != "ok" and config_key(r) not in ok:
             out.setdefault(config_key(r), r.get("error", ""))
-    return [f"{k[0]} {cfg_label(dict(zip(KEY, k)))}"
-            f": all seeds failed ({e[:160]})" for k, e in out.items()]
+    return [f"{k[0]} {cfg_label(dict(zip(KEY, k)))}: all seeds failed ({e[:160]})" for k, e in out.items()]

@@ -39,7 +39,7 @@ def sigterm_as_interrupt():
         old = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         yield
-    finally:   # (a generator holding this may be finalised in another thread)
+    finally:  # (a generator holding this may be finalised in another thread)
         if old is not None and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, old)
 
@@ -60,8 +60,9 @@ def _local(fn, tasks, workers: int):
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_quiet_worker)
+    ex = ProcessPoolExecutor(
+        max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=_quiet_worker
+    )
     clean = False
     with sigterm_as_interrupt():
         try:
@@ -94,7 +95,9 @@ def _dask(fn, tasks, address: str, keys):
     try:
         client = Client(address, timeout="20s")
     except (OSError, TimeoutError, ValueError) as exc:
-        raise SweepError(f"cannot reach the dask scheduler at {address}: {type(exc).__name__}: {' '.join(str(exc).split())}") from None
+        raise SweepError(
+            f"cannot reach the dask scheduler at {address}: {type(exc).__name__}: {' '.join(str(exc).split())}"
+        ) from None
     futures = {}
     try:
         for i, t in enumerate(tasks):
@@ -112,8 +115,14 @@ def _dask(fn, tasks, address: str, keys):
             client.close()
 
 
-def run_tasks(fn: Callable, tasks: Sequence, *, workers: int | None = None, scheduler: str | None = None,
-              keys: Sequence[str] | None = None) -> Iterator[tuple[int, object, BaseException | None]]:
+def run_tasks(
+    fn: Callable,
+    tasks: Sequence,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    keys: Sequence[str] | None = None,
+) -> Iterator[tuple[int, object, BaseException | None]]:
     """Yield ``(index into tasks, fn(task) or None, exception or None)`` as tasks finish.
 
     workers: local processes (default ``os.cpu_count()``, never more than the tasks;
@@ -127,8 +136,14 @@ def run_tasks(fn: Callable, tasks: Sequence, *, workers: int | None = None, sche
     return _in_process(fn, tasks) if n == 1 else _local(fn, tasks, n)
 
 
-def map_tasks(fn: Callable, tasks: Sequence, *, workers: int | None = None, scheduler: str | None = None,
-              each: Callable[[int, object], None] | None = None) -> list:
+def map_tasks(
+    fn: Callable,
+    tasks: Sequence,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    each: Callable[[int, object], None] | None = None,
+) -> list:
     """fn over every task, results in the tasks' order; the first task that raised re-raises.
     each(index, result): called as each task finishes (in finishing order), e.g. to log it."""
     tasks = list(tasks)

@@ -48,8 +48,7 @@ def deck_notes(scene) -> list[str]:
         "slip: LAMMPS caps the total tangential force (spring + dashpot) at mu F_n and rescales the "
         "spring; the reference",
         "  caps the spring first, then the total",
-        "damping: the reference integrates -beta v exactly over each half step; LAMMPS adds it as "
-        "a force (relative",
+        "damping: the reference integrates -beta v exactly over each half step; LAMMPS adds it as a force (relative",
         "  difference ~ (k dt)^2 per step, k = beta / m)",
         "start: the settled bed's tangential springs are not carried (they start at zero); no far-bed "
         "freezing, no stop at rest",
@@ -73,8 +72,10 @@ class Deck:
 
 def _check(scene) -> None:
     if scene.intruder.kind == "flexible":
-        raise SceneError("intruder.kind 'flexible' cannot be exported to LAMMPS: its rim bonds and rotary "
-                         "springs have no stock atom_style sphere counterpart (rigid or jet only)")
+        raise SceneError(
+            "intruder.kind 'flexible' cannot be exported to LAMMPS: its rim bonds and rotary "
+            "springs have no stock atom_style sphere counterpart (rigid or jet only)"
+        )
 
 
 def _engine(scene, bed):
@@ -95,8 +96,11 @@ def _engine(scene, bed):
 def _model(pm, friction: bool) -> str:
     """The pair granular / wall/gran model of one PairModel (see the module docstring)."""
     normal = f"hertz/material {2.0 * pm.E_star:.10g} {pm.alpha:.10g} 0.0 damping velocity"
-    tangential = (f"tangential mindlin/force {4.0 / 7.0 * pm.E_star:.10g} 1.0 {pm.mu:.10g}" if friction
-                  else "tangential linear_nohistory 0.0 0.0")
+    tangential = (
+        f"tangential mindlin/force {4.0 / 7.0 * pm.E_star:.10g} 1.0 {pm.mu:.10g}"
+        if friction
+        else "tangential linear_nohistory 0.0 0.0"
+    )
     return f"{normal} {tangential} limit_damping"
 
 
@@ -108,25 +112,29 @@ def build_deck(scene, bed=None) -> Deck:
     p, nb = eng.particles, eng.bed_count
     n = len(p.radius)
     rigid = eng.kind == "rigid"
-    k = eng.beta / eng.mass                      # the glass's damping rate per particle, 1/s
+    k = eng.beta / eng.mass  # the glass's damping rate per particle, 1/s
     # types: 1 the bed grains, then one per damping rate among the intruder's beads
     rates, inverse = np.unique(np.round(k[nb:], 12), return_inverse=True)
     types = np.concatenate([np.ones(nb, int), 2 + inverse.reshape(-1)])
     n_types = 1 + len(rates)
-    type_rate = np.concatenate([[k[0] if nb else 0.0], rates])   # rate of type t at [t - 1]
-    rho = eng.mass / (4.0 / 3.0 * np.pi * p.radius ** 3)
+    type_rate = np.concatenate([[k[0] if nb else 0.0], rates])  # rate of type t at [t - 1]
+    rho = eng.mass / (4.0 / 3.0 * np.pi * p.radius**3)
     width = float(eng.width)
     top = float((p.pos[:, 1] + p.radius).max())
     y_hi = top + BOX_HEADROOM * (scene.drop.h0_m + 4 * float(p.radius.max()))
     z = float(p.radius.max())
     box = (0.0, width, 0.0, y_hi, -z, z)
-    rows = "\n".join(f"{i + 1} {types[i]} {2 * p.radius[i]:.12g} {rho[i]:.12g} {p.pos[i, 0]:.12g} "
-                     f"{p.pos[i, 1]:.12g} 0" for i in range(n))
+    rows = "\n".join(
+        f"{i + 1} {types[i]} {2 * p.radius[i]:.12g} {rho[i]:.12g} {p.pos[i, 0]:.12g} {p.pos[i, 1]:.12g} 0"
+        for i in range(n)
+    )
     vels = "\n".join(f"{i + 1} {p.vel[i, 0]:.12g} {p.vel[i, 1]:.12g} 0 0 0 {p.omega[i]:.12g}" for i in range(n))
-    data = (f"pymgran scene {scene.name} ({scene.hash()}): {nb} bed grains, {n - nb} intruder beads; SI units\n\n"
-            f"{n} atoms\n{n_types} atom types\n\n{box[0]:.12g} {box[1]:.12g} xlo xhi\n"
-            f"{box[2]:.12g} {box[3]:.12g} ylo yhi\n"
-            f"{box[4]:.12g} {box[5]:.12g} zlo zhi\n\nAtoms # sphere\n\n{rows}\n\nVelocities\n\n{vels}\n")
+    data = (
+        f"pymgran scene {scene.name} ({scene.hash()}): {nb} bed grains, {n - nb} intruder beads; SI units\n\n"
+        f"{n} atoms\n{n_types} atom types\n\n{box[0]:.12g} {box[1]:.12g} xlo xhi\n"
+        f"{box[2]:.12g} {box[3]:.12g} ylo yhi\n"
+        f"{box[4]:.12g} {box[5]:.12g} zlo zhi\n\nAtoms # sphere\n\n{rows}\n\nVelocities\n\n{vels}\n"
+    )
     steps = max(1, int(round(scene.run.t_max_s / eng.dt)))
     script = _script(scene, eng, n_types, type_rate, rigid, steps)
     return Deck(data, script, n, n_types, float(eng.dt), steps, eng.mass.copy(), box)
@@ -136,46 +144,72 @@ def _script(scene, eng, n_types, type_rate, rigid, steps) -> str:
     pairs, friction, nb = eng.pairs, eng.friction, eng.bed_count
     intr = f"2*{n_types}" if n_types > 2 else "2"
     ii = pairs.get("intruder-intruder", pairs["intruder-wall"])
-    lines = [f"# pymgran {scene.name} (scene {scene.hash()}) as a LAMMPS deck: the reference engine's "
-             f"particles, contacts and dt", "# what differs from the reference engine:"]
+    lines = [
+        f"# pymgran {scene.name} (scene {scene.hash()}) as a LAMMPS deck: the reference engine's "
+        f"particles, contacts and dt",
+        "# what differs from the reference engine:",
+    ]
     lines += [f"#   {s}" for s in deck_notes(scene)]
     if "intruder-intruder" not in pairs:
         lines.append("# the intruder's beads never touch each other here (type pairs excluded)")
-    lines += ["", "units si", "dimension 2", "atom_style sphere", "boundary f fm p", "comm_modify vel yes",
-              "variable data index data.lammps", f"variable steps index {steps}",
-              "read_data ${data}", "group bed type 1", f"group intruder type {intr.replace('*', ':')}",
-              f"neighbor {eng.skin:.6g} bin", "neigh_modify delay 0 every 1 check yes"]
+    lines += [
+        "",
+        "units si",
+        "dimension 2",
+        "atom_style sphere",
+        "boundary f fm p",
+        "comm_modify vel yes",
+        "variable data index data.lammps",
+        f"variable steps index {steps}",
+        "read_data ${data}",
+        "group bed type 1",
+        f"group intruder type {intr.replace('*', ':')}",
+        f"neighbor {eng.skin:.6g} bin",
+        "neigh_modify delay 0 every 1 check yes",
+    ]
     if rigid or "intruder-intruder" not in pairs:
         lines.append("neigh_modify exclude group intruder intruder")
     lines.append("pair_style granular")
     if nb:
-        lines += [f"pair_coeff 1 1 {_model(pairs['eps-eps'], friction)}",
-                  f"pair_coeff 1 {intr} {_model(pairs['intruder-eps'], friction)}"]
+        lines += [
+            f"pair_coeff 1 1 {_model(pairs['eps-eps'], friction)}",
+            f"pair_coeff 1 {intr} {_model(pairs['intruder-eps'], friction)}",
+        ]
     else:
         lines.append(f"pair_coeff 1 {intr} {_model(pairs['intruder-wall'], friction)}   # no bed: unused")
     lines.append(f"pair_coeff {intr} {intr} {_model(ii, friction)}")
     for group, name in (("bed", "eps-wall"), ("intruder", "intruder-wall")):
         if name in pairs:
             m = _model(pairs[name], friction)
-            lines += [f"fix wall_{group} {group} wall/gran granular {m} xplane 0.0 {eng.width:.12g}",
-                      f"fix floor_{group} {group} wall/gran granular {m} yplane 0.0 NULL"]
+            lines += [
+                f"fix wall_{group} {group} wall/gran granular {m} xplane 0.0 {eng.width:.12g}",
+                f"fix floor_{group} {group} wall/gran granular {m} yplane 0.0 NULL",
+            ]
     lines.append(f"fix gravity all gravity {eng.g:.10g} vector 0 -1 0")
     damped = [t + 1 for t in range(n_types) if type_rate[t] > 0 and (t > 0 or nb)]
     if damped:
         ref = type_rate[damped[0] - 1]
         scale = " ".join(f"scale {t} {ref / type_rate[t - 1]:.12g}" for t in damped[1:])
-        lines += [f"group glass type {' '.join(map(str, damped))}",
-                  "# glass -beta v: F = -m v / (damp ratio_t), damp ratio_t = m / beta of each type",
-                  f"fix glass glass langevin 0.0 0.0 {1.0 / ref:.12g} 1 {scale}".rstrip()]
+        lines += [
+            f"group glass type {' '.join(map(str, damped))}",
+            "# glass -beta v: F = -m v / (damp ratio_t), damp ratio_t = m / beta of each type",
+            f"fix glass glass langevin 0.0 0.0 {1.0 / ref:.12g} 1 {scale}".rstrip(),
+        ]
     move = "nve/sphere disc" if friction else "nve"
     if rigid:
         lines += [f"fix move bed {move}" if nb else "", "fix rod intruder rigid single"]
     else:
         lines.append(f"fix move all {move}")
     every = max(1, int(round(1.0 / (scene.run.sample_hz * eng.dt))))
-    lines += ["fix plane all enforce2d", f"timestep {eng.dt:.12g}",
-              f"dump track intruder custom {every} track.dump id type x y vx vy",
-              "dump_modify track sort id", "thermo 1000", "run ${steps}", ""]
+    lines += [
+        "fix plane all enforce2d",
+        f"timestep {eng.dt:.12g}",
+        f"dump track intruder custom {every} track.dump id type x y vx vy",
+        "dump_modify track sort id",
+        "thermo 1000",
+        "run ${steps}",
+        "",
+    ]
     return "\n".join(line for line in lines if line != "") + "\n"
 
 
@@ -203,7 +237,7 @@ def load_lammps():
         lib = next(f for f in metadata.files("mpich") or () if f.name == "libmpi.so.12")
         ctypes.CDLL(str(lib.locate()), mode=ctypes.RTLD_GLOBAL)
     except (metadata.PackageNotFoundError, StopIteration, OSError):
-        pass   # an MPI of the system's, or the import below says what is missing
+        pass  # an MPI of the system's, or the import below says what is missing
     from lammps import lammps
 
     return lammps
@@ -230,9 +264,13 @@ def run_deck(out_dir, steps: int, *, dump: bool = False) -> dict:
             wall = time.perf_counter() - t0
             ids = lmp.numpy.extract_atom("id").copy()
             order = np.argsort(ids)
-            out = {"id": ids[order], "type": lmp.numpy.extract_atom("type")[order].copy(),
-                   "x": lmp.numpy.extract_atom("x")[order, :2].copy(),
-                   "v": lmp.numpy.extract_atom("v")[order, :2].copy(), "wall_s": wall}
+            out = {
+                "id": ids[order],
+                "type": lmp.numpy.extract_atom("type")[order].copy(),
+                "x": lmp.numpy.extract_atom("x")[order, :2].copy(),
+                "v": lmp.numpy.extract_atom("v")[order, :2].copy(),
+                "wall_s": wall,
+            }
         finally:
             lmp.close()
     finally:

@@ -32,9 +32,22 @@ SCENES = {
     "jet15x1": dict(kind="jet", rows=15, columns=1),
 }
 AWAKE_EVERY_S = 0.01
-RESULT_COLUMNS = ("final_depth_m", "final_tilt_deg", "stop_reason", "stop_time_s", "steps", "wall_time_s", "cpu_time_s",
-                  "floor_limited", "wall_limited", "frozen_fraction_mean", "bed_particles", "awake",
-                  "shadow_displacement_m", "shadow_speed_m_s")
+RESULT_COLUMNS = (
+    "final_depth_m",
+    "final_tilt_deg",
+    "stop_reason",
+    "stop_time_s",
+    "steps",
+    "wall_time_s",
+    "cpu_time_s",
+    "floor_limited",
+    "wall_limited",
+    "frozen_fraction_mean",
+    "bed_particles",
+    "awake",
+    "shadow_displacement_m",
+    "shadow_speed_m_s",
+)
 
 
 def columns(arm_col: str) -> tuple:
@@ -108,16 +121,42 @@ def run_row(scene, label: str, seed: int, arm_col: str, arm, shadow: bool = Fals
     try:
         res = simulate(scene, None, bed=bed, observers=extra, progress=False)
     except StabilityError as exc:
-        return dict(head, final_depth_m=math.nan, final_tilt_deg=math.nan, stop_reason=f"unstable: {exc}",
-                    stop_time_s=math.nan, steps=0, wall_time_s=time.perf_counter() - t,
-                    cpu_time_s=time.process_time() - c, floor_limited="",
-                    wall_limited="", frozen_fraction_mean=math.nan, bed_particles=0, awake="")
-    return dict(head, **{k: res[k] for k in ("final_depth_m", "final_tilt_deg", "stop_reason", "stop_time_s",
-                                             "steps", "frozen_fraction_mean", "bed_particles")},
-                wall_time_s=time.perf_counter() - t, cpu_time_s=time.process_time() - c,
-                floor_limited=int(res["reached_floor"]),
-                wall_limited=int(res["reached_wall"]), awake=" ".join(f"{a}:{b}" for a, b in log.rows),
-                **shadow_columns(extra[-1] if len(extra) > 1 else None))
+        return dict(
+            head,
+            final_depth_m=math.nan,
+            final_tilt_deg=math.nan,
+            stop_reason=f"unstable: {exc}",
+            stop_time_s=math.nan,
+            steps=0,
+            wall_time_s=time.perf_counter() - t,
+            cpu_time_s=time.process_time() - c,
+            floor_limited="",
+            wall_limited="",
+            frozen_fraction_mean=math.nan,
+            bed_particles=0,
+            awake="",
+        )
+    return dict(
+        head,
+        **{
+            k: res[k]
+            for k in (
+                "final_depth_m",
+                "final_tilt_deg",
+                "stop_reason",
+                "stop_time_s",
+                "steps",
+                "frozen_fraction_mean",
+                "bed_particles",
+            )
+        },
+        wall_time_s=time.perf_counter() - t,
+        cpu_time_s=time.process_time() - c,
+        floor_limited=int(res["reached_floor"]),
+        wall_limited=int(res["reached_wall"]),
+        awake=" ".join(f"{a}:{b}" for a, b in log.rows),
+        **shadow_columns(extra[-1] if len(extra) > 1 else None),
+    )
 
 
 def shadow_columns(log) -> dict:
@@ -129,24 +168,37 @@ def shadow_columns(log) -> dict:
 
 def read_rows(path, arm_col: str, arm_type: Callable = str) -> list[dict]:
     """The runs a CSV of this module holds, with their numbers as numbers (blank: None)."""
+
     def num(v, kind=float):
         return None if v in ("", "None", None) else kind(v)
 
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    return [dict(r, seed=int(r["seed"]), **{arm_col: arm_type(r[arm_col])}, final_depth_m=num(r["final_depth_m"]),
-                 final_tilt_deg=num(r["final_tilt_deg"]), wall_time_s=float(r["wall_time_s"]),
-                 cpu_time_s=num(r.get("cpu_time_s")),
-                 frozen_fraction_mean=num(r["frozen_fraction_mean"])) for r in rows]
+    return [
+        dict(
+            r,
+            seed=int(r["seed"]),
+            **{arm_col: arm_type(r[arm_col])},
+            final_depth_m=num(r["final_depth_m"]),
+            final_tilt_deg=num(r["final_tilt_deg"]),
+            wall_time_s=float(r["wall_time_s"]),
+            cpu_time_s=num(r.get("cpu_time_s")),
+            frozen_fraction_mean=num(r["frozen_fraction_mean"]),
+        )
+        for r in rows
+    ]
 
 
 def paired(rows, key: str, arm_col: str, a, b):
     """(mean, sem, n) of arm b - arm a of `key` over the seeds with both runs."""
     by = {(r["seed"], r[arm_col]): r[key] for r in rows}
-    d = [by[(s, b)] - by[(s, a)] for s, arm in by if arm == b and (s, a) in by
-         and by[(s, b)] is not None and by[(s, a)] is not None]
+    d = [
+        by[(s, b)] - by[(s, a)]
+        for s, arm in by
+        if arm == b and (s, a) in by and by[(s, b)] is not None and by[(s, a)] is not None
+    ]
     d = np.array(d, float)
-    d = d[np.isfinite(d)]   # a pair with an unstable run (no depth) is left out
+    d = d[np.isfinite(d)]  # a pair with an unstable run (no depth) is left out
     if len(d) == 0:
         return math.nan, math.nan, 0
     return float(d.mean()), float(d.std(ddof=1) / math.sqrt(len(d))) if len(d) > 1 else math.nan, len(d)
@@ -165,8 +217,10 @@ def limited(rows) -> int:
 def summary(rows, arm_col: str, a, b, names=("a", "b")) -> list[str]:
     """The table: per scene, n pairs, <y_F> of arm a, the paired difference b - a of y_F (cm, %)
     and of the tilt (deg), CPU time a / b (wall time where a row has none), the frozen fraction, unstable and limited runs."""
-    lines = [f"scene        n  y_F {names[0]} (cm)  dy_F {names[1]}-{names[0]} (cm)    (%)    dtilt (deg)"
-             "   time a/b  frozen  unstable  limited"]
+    lines = [
+        f"scene        n  y_F {names[0]} (cm)  dy_F {names[1]}-{names[0]} (cm)    (%)    dtilt (deg)"
+        "   time a/b  frozen  unstable  limited"
+    ]
     for label in dict.fromkeys(r["scene"] for r in rows):
         mine = [r for r in rows if r["scene"] == label]
         bad = sum(str(r["stop_reason"]).startswith("unstable") for r in mine)
@@ -178,14 +232,17 @@ def summary(rows, arm_col: str, a, b, names=("a", "b")) -> list[str]:
         cost = {(r["seed"], r[arm_col]): r.get("cpu_time_s") or r["wall_time_s"] for r in ok}
         ratio = [cost[(s, a)] / cost[(s, b)] for s, arm in cost if arm == b and (s, a) in cost]
         frac = [r["frozen_fraction_mean"] for r in mine if r["frozen_fraction_mean"] is not None]
-        lines.append(f"{label:11s} {n:2d}  {base * 100:8.2f}     {dy * 100:+6.2f} +- {sy * 100:4.2f}    "
-                     f"{dy / base * 100:+5.1f}   {dt:+6.1f} +- {st:4.1f}   x{np.mean(ratio):5.2f}   "
-                     f"{np.nanmean(frac) if frac else math.nan:5.2f}  {bad:5d}  {limited(mine):5d}")
+        lines.append(
+            f"{label:11s} {n:2d}  {base * 100:8.2f}     {dy * 100:+6.2f} +- {sy * 100:4.2f}    "
+            f"{dy / base * 100:+5.1f}   {dt:+6.1f} +- {st:4.1f}   x{np.mean(ratio):5.2f}   "
+            f"{np.nanmean(frac) if frac else math.nan:5.2f}  {bad:5d}  {limited(mine):5d}"
+        )
     return lines
 
 
-def run_study(name: str, fn: Callable, tasks: list, out: str, arm_col: str, arm_type: Callable,
-              key: Callable, workers: int) -> list[dict]:
+def run_study(
+    name: str, fn: Callable, tasks: list, out: str, arm_col: str, arm_type: Callable, key: Callable, workers: int
+) -> list[dict]:
     """Run `fn` over the tasks not yet in OUT/<name>.csv (key(task) = (scene, seed, arm)),
     appending each row as it finishes; every row, old and new."""
     from pymgran.study.executor import map_tasks
@@ -204,8 +261,11 @@ def run_study(name: str, fn: Callable, tasks: list, out: str, arm_col: str, arm_
             writer.writeheader()
 
         def each(i, row):
-            print(f"{row['scene']} seed {row['seed']} {arm_col} {row[arm_col]}: y_F {row['final_depth_m'] * 100:.2f} cm, "
-                  f"{row['wall_time_s']:.1f} s, {row['stop_reason']}", flush=True)
+            print(
+                f"{row['scene']} seed {row['seed']} {arm_col} {row[arm_col]}: y_F {row['final_depth_m'] * 100:.2f} cm, "
+                f"{row['wall_time_s']:.1f} s, {row['stop_reason']}",
+                flush=True,
+            )
             writer.writerow(row)
             f.flush()
 

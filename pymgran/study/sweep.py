@@ -88,20 +88,47 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..model.errors import SceneError
-from .executor import run_tasks
 from ..run.tables import ResultsTable, SweepError, read_rows  # noqa: F401 - the sweep's table, re-exported
+from .executor import run_tasks
 
 #: the scalars of result.json (pymgran/run/simulate.py), in their order there; the
 #: scene itself is in the scene_hash column, frames are never captured in a sweep.
 #: A scalar of result.json that is not listed here is not lost: it goes into the
 #: ``extra`` column (JSON); add it here to give it a column of its own.
 RESULT_COLUMNS = (
-    "engine", "intruder", "n", "rows", "columns", "h0_m", "seed",
-    "final_depth_m", "final_depth_max_m", "final_tilt_deg", "turn_side",
-    "at_rest", "reached_floor", "reached_wall", "wall_gap_min_m", "floor_grains_moved", "wall_grains_moved",
-    "stop_reason", "stop_time_s", "rest_window_s", "rest_displacement_max_m", "rest_speed_m_s",
-    "sim_time_s", "steps", "dt_s", "wall_time_s",
-    "bed_particles", "phi", "surface_y_m", "impact_speed_m_s", "fall_time_s", "max_joint_drift", "frozen_fraction_mean",
+    "engine",
+    "intruder",
+    "n",
+    "rows",
+    "columns",
+    "h0_m",
+    "seed",
+    "final_depth_m",
+    "final_depth_max_m",
+    "final_tilt_deg",
+    "turn_side",
+    "at_rest",
+    "reached_floor",
+    "reached_wall",
+    "wall_gap_min_m",
+    "floor_grains_moved",
+    "wall_grains_moved",
+    "stop_reason",
+    "stop_time_s",
+    "rest_window_s",
+    "rest_displacement_max_m",
+    "rest_speed_m_s",
+    "sim_time_s",
+    "steps",
+    "dt_s",
+    "wall_time_s",
+    "bed_particles",
+    "phi",
+    "surface_y_m",
+    "impact_speed_m_s",
+    "fall_time_s",
+    "max_joint_drift",
+    "frozen_fraction_mean",
     "pymgran_version",
 )
 #: result columns that are known from the scene alone (filled on error rows too)
@@ -113,6 +140,7 @@ MAX_ERROR_CHARS = 2000
 
 
 # -- the spec ------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Task:
@@ -178,8 +206,7 @@ def _check_path(path: str, template: dict, where: str) -> None:
             raise SceneError(f"sweep spec {where}: unknown scene key {path!r} ({here} has fields {allowed})")
         node = node[part]
     if isinstance(node, dict):
-        raise SceneError(f"sweep spec {where}: {path!r} is a section; give one of its fields "
-                         f"({', '.join(node)})")
+        raise SceneError(f"sweep spec {where}: {path!r} is a section; give one of its fields ({', '.join(node)})")
 
 
 def _axes(table, where: str, template: dict, *, lists_only: bool) -> tuple[dict, dict, list]:
@@ -236,8 +263,7 @@ def expand(spec: dict, base_dir=None) -> Sweep:
     for path, value in base_flat.items():
         _check_path(path, template, "[base]")
         if isinstance(value, list):
-            raise SceneError(f"sweep spec [base]: {path!r} is a list; lists of values belong in [grid] "
-                             f"or [[cases]]")
+            raise SceneError(f"sweep spec [base]: {path!r} is a list; lists of values belong in [grid] or [[cases]]")
 
     groups = []  # (where, fixed, axes)
     if "grid" in spec or "cases" not in spec:
@@ -285,21 +311,33 @@ def load_sweep(path) -> Sweep:
 
 # -- one run (in a worker) -----------------------------------------------------
 
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     text = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
-    return text if len(text) <= MAX_ERROR_CHARS else text[:MAX_ERROR_CHARS - 3] + "..."
+    return text if len(text) <= MAX_ERROR_CHARS else text[: MAX_ERROR_CHARS - 3] + "..."
 
 
 def _scene_columns(scene_dict: dict) -> dict:
     it = scene_dict["intruder"]
-    return {"engine": scene_dict["engine"], "intruder": it["kind"], "n": it["n"], "rows": it["rows"],
-            "columns": it["columns"], "h0_m": scene_dict["drop"]["h0_m"], "seed": scene_dict["bed"]["seed"]}
+    return {
+        "engine": scene_dict["engine"],
+        "intruder": it["kind"],
+        "n": it["n"],
+        "rows": it["rows"],
+        "columns": it["columns"],
+        "h0_m": scene_dict["drop"]["h0_m"],
+        "seed": scene_dict["bed"]["seed"],
+    }
 
 
 def _base_row(payload: dict) -> dict:
-    return {"scene_hash": payload["hash"], "scene_name": payload["name"], **payload["params"],
-            **_scene_columns(payload["scene"])}
+    return {
+        "scene_hash": payload["hash"],
+        "scene_name": payload["name"],
+        **payload["params"],
+        **_scene_columns(payload["scene"]),
+    }
 
 
 def error_row(payload: dict, exc: BaseException) -> dict:
@@ -317,25 +355,35 @@ def run_task(payload: dict) -> dict:
 
         scene = Scene.from_dict(payload["scene"])
         if scene.hash() != payload["hash"]:
-            raise SweepError(f"the scene changed on its way to the worker (hash {scene.hash()}, "
-                             f"expected {payload['hash']}): different pymgran versions?")
+            raise SweepError(
+                f"the scene changed on its way to the worker (hash {scene.hash()}, "
+                f"expected {payload['hash']}): different pymgran versions?"
+            )
         result = simulate(scene, payload.get("run_dir"), progress=False)
     except Exception as exc:  # the sweep goes on; the row says what went wrong
         return {**row, "status": "error", ERROR_COLUMN: _one_line(exc)}
     row.update({k: result.get(k) for k in RESULT_COLUMNS})
-    extra = {k: v for k, v in result.items() if k not in RESULT_COLUMNS and k != "scene_hash"
-             and (v is None or isinstance(v, (bool, int, float, str)))}
-    row.update(status="ok", **{EXTRA_COLUMN: json.dumps(extra, sort_keys=True) if extra else None,
-                               ERROR_COLUMN: None})
+    extra = {
+        k: v
+        for k, v in result.items()
+        if k not in RESULT_COLUMNS and k != "scene_hash" and (v is None or isinstance(v, (bool, int, float, str)))
+    }
+    row.update(status="ok", **{EXTRA_COLUMN: json.dumps(extra, sort_keys=True) if extra else None, ERROR_COLUMN: None})
     return row
 
 
 def _payload(task: Task, runs_dir) -> dict:
-    return {"scene": task.scene.to_dict(), "hash": task.hash, "name": task.name, "params": dict(task.params),
-            "run_dir": None if runs_dir is None else str(Path(runs_dir) / task.hash)}
+    return {
+        "scene": task.scene.to_dict(),
+        "hash": task.hash,
+        "name": task.name,
+        "params": dict(task.params),
+        "run_dir": None if runs_dir is None else str(Path(runs_dir) / task.hash),
+    }
 
 
 # -- the sweep -----------------------------------------------------------------
+
 
 @dataclass
 class Summary:
@@ -373,8 +421,16 @@ def row_line(row: dict, done: int, total: int) -> str:
     return text + (f"; {', '.join(words)}" if words else "")
 
 
-def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int | None = None,
-              keep_runs: bool = False, progress: bool = True, on_row=None) -> Summary:
+def run_sweep(
+    sweep: Sweep,
+    out,
+    *,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    keep_runs: bool = False,
+    progress: bool = True,
+    on_row=None,
+) -> Summary:
     """Run every task of the sweep that has no ok row in ``out`` yet; rows stream into it.
 
     on_row(row, done, total): called as each run finishes (``pymgran sweep`` prints row_line)."""
@@ -389,8 +445,13 @@ def run_sweep(sweep: Sweep, out, *, scheduler: str | None = None, workers: int |
         if not todo:
             return summary
         payloads = [_payload(t, runs_dir) for t in todo]
-        results = run_tasks(run_task, payloads, workers=workers, scheduler=scheduler,
-                            keys=[f"pymgran-sweep-{p['hash']}" for p in payloads])
+        results = run_tasks(
+            run_task,
+            payloads,
+            workers=workers,
+            scheduler=scheduler,
+            keys=[f"pymgran-sweep-{p['hash']}" for p in payloads],
+        )
         rows = (res if exc is None else error_row(payloads[i], exc) for i, res, exc in results)
         bar = progress_bar(total=len(todo), desc="sweep", unit="run") if progress else _NoBar()
         with bar:

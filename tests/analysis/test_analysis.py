@@ -21,8 +21,9 @@ def test_tilt_convention(theta):
     assert out["final_depth_m"] == pytest.approx(5.0)
 
 
-@pytest.mark.parametrize("theta, folded, side", [(95.0, 85.0, "right"), (-94.0, 86.0, "left"), (180.0, 0.0, "none"),
-                                                 (135.0, 45.0, "right")])
+@pytest.mark.parametrize(
+    "theta, folded, side", [(95.0, 85.0, "right"), (-94.0, 86.0, "left"), (180.0, 0.0, "none"), (135.0, 45.0, "right")]
+)
 def test_final_tilt_is_an_axis_angle_in_0_90(theta, folded, side):
     """A rod rolled past horizontal (tip above tail) reports the angle of its line from the
     vertical, 0-90 deg, not 94-95 deg; the signed track tilt keeps the full range."""
@@ -46,7 +47,7 @@ def test_buckling_sign():
     straight = rod(45.0)
     assert buckling(straight) == pytest.approx(0.0, abs=1e-12)
     bent = straight.copy()
-    bent[-1] += (0.0, -0.3)   # tail drops below the tip-centre line
+    bent[-1] += (0.0, -0.3)  # tail drops below the tip-centre line
     assert buckling(bent) > 0
 
 

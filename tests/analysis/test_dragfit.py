@@ -8,12 +8,13 @@ from scipy.integrate import solve_ivp
 from pymgran.analysis import dragfit
 
 G = 9.81
-M = 7.2e-3          # kg: a rigid rod of 15
-V0 = 1.7            # m/s: the impact from 0.15 m
+M = 7.2e-3  # kg: a rigid rod of 15
+V0 = 1.7  # m/s: the impact from 0.15 m
 
 
 def track(force, hz=1000.0, t_end=0.3, noise_m=0.0, seed=0):
     """z(t) of m z'' = m g - force(z, v) from z = 0, v = V0, until v = 0; then held (as at rest)."""
+
     def rhs(_t, y):
         return [y[1], G - force(y[0], y[1]) / M]
 
@@ -30,7 +31,7 @@ def track(force, hz=1000.0, t_end=0.3, noise_m=0.0, seed=0):
 def test_katsuragi_durian_recovered(kappa, eta):
     t, z = track(lambda z, v: kappa * z + eta * v * v)
     fit = dragfit.fit_track(t, z, M, G)["katsuragi_durian"]
-    assert fit["params"]["kappa_n_m"] == pytest.approx(kappa, rel=0.01)   # measured: within 0.03 %
+    assert fit["params"]["kappa_n_m"] == pytest.approx(kappa, rel=0.01)  # measured: within 0.03 %
     assert fit["params"]["eta_kg_m"] == pytest.approx(eta, rel=0.01)
     assert fit["r2"] > 0.99
 
@@ -39,7 +40,7 @@ def test_poncelet_recovered():
     f0, eta = 0.12, 0.03
     t, z = track(lambda z, v: f0 + eta * v * v)
     fit = dragfit.fit_track(t, z, M, G)["poncelet"]
-    assert fit["params"]["f0_n"] == pytest.approx(f0, rel=0.01)   # measured: within 0.1 %
+    assert fit["params"]["f0_n"] == pytest.approx(f0, rel=0.01)  # measured: within 0.1 %
     assert fit["params"]["eta_kg_m"] == pytest.approx(eta, rel=0.01)
 
 

@@ -13,8 +13,8 @@ def rod_track(theta_deg, centre_y):
     """(samples, K, 2) bead positions of a straight rod, tip (bead 0) below, at signed
     tilts theta (tip to the right for theta > 0), centre at (0, centre_y)."""
     th = np.radians(np.asarray(theta_deg, float))
-    u = np.stack([np.sin(th), -np.cos(th)], axis=-1)      # tail -> tip
-    s = (np.arange(K)[::-1] - (K - 1) / 2) * D             # bead 0 farthest along u
+    u = np.stack([np.sin(th), -np.cos(th)], axis=-1)  # tail -> tip
+    s = (np.arange(K)[::-1] - (K - 1) / 2) * D  # bead 0 farthest along u
     return np.stack([np.zeros_like(th), centre_y], axis=-1)[:, None, :] + s[None, :, None] * u[:, None, :]
 
 
@@ -28,7 +28,7 @@ def normal_load(pos, tip_n, tail_n):
 
 def test_rod_normal_and_halves():
     pos = rod_track([0.0], np.array([0.0]))
-    assert np.allclose(rod_normal(pos), [[1.0, 0.0]])       # vertical rod, tip down: n = z x (0, -1) = (1, 0)
+    assert np.allclose(rod_normal(pos), [[1.0, 0.0]])  # vertical rod, tip down: n = z x (0, -1) = (1, 0)
     f1, f2 = normal_halves(pos, normal_load(pos, 2.0, 0.5))
     assert f1[0] == pytest.approx(3 * 2.0) and f2[0] == pytest.approx(3 * 0.5)
 
@@ -40,7 +40,7 @@ def test_f1_above_f2_and_a_torque_that_tilts_the_rod():
     t = np.arange(0, 0.2, 1e-3)
     theta = 10 + 250 * t
     pos = rod_track(theta, -0.5 * t)
-    f = normal_load(pos, 1e-2, 4e-3)        # along +n (upward, against the sinking): counter-clockwise
+    f = normal_load(pos, 1e-2, 4e-3)  # along +n (upward, against the sinking): counter-clockwise
     out = analyse(t, pos, f)
     assert out["samples"] > 150
     assert out["f1_gt_f2"] == 1.0 and out["torque_with_rotation"] == 1.0 and out["torque_tilts"] == 1.0
@@ -60,7 +60,7 @@ def test_early_and_late_halves():
 
 def test_f2_above_f1_turns_the_rod_back():
     t = np.arange(0, 0.2, 1e-3)
-    pos = rod_track(30 - 100 * t, -0.5 * t)       # a left-turning, 30 -> 10 deg rod
+    pos = rod_track(30 - 100 * t, -0.5 * t)  # a left-turning, 30 -> 10 deg rod
     out = analyse(t, pos, normal_load(pos, 1e-3, 5e-3))
     assert out["f1_gt_f2"] == 0.0 and out["torque_tilts"] == 0.0 and np.isnan(out["first_s"])
     assert out["torque_with_rotation"] == 1.0
@@ -68,7 +68,7 @@ def test_f2_above_f1_turns_the_rod_back():
 
 def test_upright_or_resting_rods_are_left_out():
     t = np.arange(0, 0.1, 1e-3)
-    pos = rod_track(np.full_like(t, 2.0), -0.5 * t)          # below tilt_min
+    pos = rod_track(np.full_like(t, 2.0), -0.5 * t)  # below tilt_min
     assert analyse(t, pos, normal_load(pos, 1, 0))["samples"] == 0
     pos = rod_track(np.full_like(t, 40.0), np.zeros_like(t))  # tilted but still
     out = analyse(t, pos, normal_load(pos, 1, 0))
@@ -79,7 +79,7 @@ def test_lead_lag_finds_a_known_shift():
     dt = 1e-3
     t = np.arange(0, 0.5, dt)
     a = np.sin(2 * np.pi * 7 * t)
-    assert lead_lag_s(a, np.roll(a, 6), dt) == pytest.approx(6e-3)    # b is a, 6 ms later: a leads
+    assert lead_lag_s(a, np.roll(a, 6), dt) == pytest.approx(6e-3)  # b is a, 6 ms later: a leads
     assert lead_lag_s(a, np.roll(a, -4), dt) == pytest.approx(-4e-3)
     assert np.isnan(lead_lag_s(np.zeros_like(t), a, dt))
 

@@ -5,8 +5,8 @@ import pytest
 from conftest import small_scene
 
 from pymgran.bed import bed as bedmod
-from pymgran.engines import pour
 from pymgran.bed.bed import BedState, bulk_phi, free_surface, load_bed, max_overlap, save_bed
+from pymgran.engines import pour
 from pymgran.engines.pour import get_bed
 from pymgran.model.errors import SceneError
 
@@ -34,6 +34,7 @@ def test_same_seed_same_bed_other_seed_other_packing(beds, tmp_path, monkeypatch
     assert len(a) != len(b) or not np.allclose(a.pos, b.pos)
     # visibly different: most grains of seed 1 sit more than a radius from any grain of seed 0
     from scipy.spatial import cKDTree
+
     dist, _ = cKDTree(a.pos).query(b.pos)
     assert np.mean(dist > 0.5 * 2.35e-3) > 0.5
 
@@ -41,6 +42,7 @@ def test_same_seed_same_bed_other_seed_other_packing(beds, tmp_path, monkeypatch
 def test_cache_is_used(beds, monkeypatch):
     def boom(*a, **k):
         raise AssertionError("settled again despite the cache")
+
     monkeypatch.setattr(pour, "generate_bed", boom)
     cached = get_bed(small_scene(seed=0))
     assert np.array_equal(cached.pos, beds[0].pos)
@@ -64,14 +66,28 @@ def test_npz_round_trip_and_bad_files(beds, tmp_path):
         load_bed(tmp_path / "partial.npz")
     bad = b.pos.copy()
     bad[3] = np.nan
-    np.savez(tmp_path / "nan.npz", pos=bad, radius=b.radius, mass=b.mass, surface_y=b.surface_y, phi=b.phi,
-             walls=np.array(b.walls))
+    np.savez(
+        tmp_path / "nan.npz",
+        pos=bad,
+        radius=b.radius,
+        mass=b.mass,
+        surface_y=b.surface_y,
+        phi=b.phi,
+        walls=np.array(b.walls),
+    )
     with pytest.raises(SceneError, match="NaN"):
         load_bed(tmp_path / "nan.npz")
     out = b.pos.copy()
     out[0, 0] = -0.01
-    np.savez(tmp_path / "out.npz", pos=out, radius=b.radius, mass=b.mass, surface_y=b.surface_y, phi=b.phi,
-             walls=np.array(b.walls))
+    np.savez(
+        tmp_path / "out.npz",
+        pos=out,
+        radius=b.radius,
+        mass=b.mass,
+        surface_y=b.surface_y,
+        phi=b.phi,
+        walls=np.array(b.walls),
+    )
     with pytest.raises(SceneError, match="outside the walls"):
         load_bed(tmp_path / "out.npz")
 
@@ -125,7 +141,7 @@ def test_settle_limits_grow_with_depth():
     shallow = pour.settle_limits(Scene(bed=Bed(depth_m=0.15)), 0.3)
     deep = pour.settle_limits(Scene(bed=Bed(depth_m=0.45)), 0.9)
     assert shallow[1] == bedmod.SETTLE_FINAL_MAX_S and deep[1] == pytest.approx(3 * bedmod.SETTLE_FINAL_MAX_S)
-    assert deep[0] - shallow[0] == pytest.approx((0.9 ** 0.5 - 0.3 ** 0.5) * (2 / 9.81) ** 0.5)
+    assert deep[0] - shallow[0] == pytest.approx((0.9**0.5 - 0.3**0.5) * (2 / 9.81) ** 0.5)
 
 
 @pytest.mark.slow
@@ -137,8 +153,9 @@ def test_a_deeper_bed_settles_to_rest_and_stays_there():
     assert bed.rest_speed_m_s < bedmod.SETTLE_ACCEPT_SPEED_M_S
     assert max_overlap(bed.pos, bed.radius) < 0.05
     sc = small_scene(width=0.10, depth=0.20)
-    _, _, speed = pour._settle(sc, bed.pos, bed.radius, bed.mass, sc.bed.deposition_friction,
-                                 np.zeros_like(bed.pos), 0.3, "again")
+    _, _, speed = pour._settle(
+        sc, bed.pos, bed.radius, bed.mass, sc.bed.deposition_friction, np.zeros_like(bed.pos), 0.3, "again"
+    )
     assert speed < bedmod.SETTLE_ACCEPT_SPEED_M_S  # its fastest grain, mean over 0.25 s
 
 
@@ -163,10 +180,10 @@ def test_a_bed_poured_in_layers_is_at_rest_uniform_and_keyed_apart(tmp_path, mon
     assert bed.rest_speed_m_s < bedmod.SETTLE_ACCEPT_SPEED_M_S
     assert max_overlap(bed.pos, bed.radius) < 0.05
     d = 2 * float(np.median(bed.radius))
-    for lo in (3 * d, 0.04, 0.07):   # bottom, middle and top bands, each 2 cm
+    for lo in (3 * d, 0.04, 0.07):  # bottom, middle and top bands, each 2 cm
         sel = (bed.pos[:, 1] >= lo) & (bed.pos[:, 1] < lo + 0.02)
         n_expected = 0.08 * 0.02 * bed.phi / (np.pi * (d / 2) ** 2)
-        assert abs(sel.sum() - n_expected) < 0.2 * n_expected   # no gap or pile-up at a layer's seam
+        assert abs(sel.sum() - n_expected) < 0.2 * n_expected  # no gap or pile-up at a layer's seam
 
 
 def test_the_key_holds_the_pouring_code_and_nothing_else(monkeypatch):
@@ -193,8 +210,12 @@ def test_the_key_holds_the_pouring_code_and_nothing_else(monkeypatch):
         assert key_with("engines/chipmunk.py", "space.collision_bias = ", "space.collision_bias = 1.0 * ") != base
         assert key_with("engines/chipmunk_kernel.py", "(x >> np.uint64(4))", "(x >> np.uint64(5))") != base
         # the run's code and the bed files' checks are not the pour
-        assert key_with("engines/chipmunk.py", "class PymunkEngine(Engine):",
-                        "class PymunkEngine(Engine):\n    edited = True") == base
+        assert (
+            key_with(
+                "engines/chipmunk.py", "class PymunkEngine(Engine):", "class PymunkEngine(Engine):\n    edited = True"
+            )
+            == base
+        )
         assert key_with("bed/bed.py", "def load_bed(path) -> BedState:", "def load_bed(path, x=0) -> BedState:") == base
         assert key_with("engines/chipmunk_kernel.py", "def contact_loads(", "def contact_loads_(") == base
         # a listed definition that no longer exists is an error, not a silent key
@@ -218,12 +239,17 @@ def test_every_definition_the_pour_names_is_in_the_key():
     top = {}
     for rel, tree in trees.items():
         for node in tree.body:
-            names = [node.name] if isinstance(node, (ast.FunctionDef, ast.ClassDef)) else \
-                [t.id for t in getattr(node, "targets", [getattr(node, "target", None)]) if isinstance(t, ast.Name)]
+            names = (
+                [node.name]
+                if isinstance(node, (ast.FunctionDef, ast.ClassDef))
+                else [
+                    t.id for t in getattr(node, "targets", [getattr(node, "target", None)]) if isinstance(t, ast.Name)
+                ]
+            )
             for name in names:
                 top[name] = node
     entries = [n for _, names in bedmod.POUR_CODE for n in names]
-    listed = set(entries) | {n.split(".")[0] for n in entries}   # "Class.method": the class is named
+    listed = set(entries) | {n.split(".")[0] for n in entries}  # "Class.method": the class is named
 
     def body(name):
         head, _, method = name.partition(".")
@@ -239,7 +265,11 @@ def test_every_definition_the_pour_names_is_in_the_key():
 
     # bed_key's settings, the key itself, and the container the pour returns its bed in
     not_code = set(named(top["bed_key"])) | {"bed_key", "BedState"}
-    missing = {(name, used) for name in entries for used in named(body(name))
-               if used in top and used not in listed and used not in not_code}
+    missing = {
+        (name, used)
+        for name in entries
+        for used in named(body(name))
+        if used in top and used not in listed and used not in not_code
+    }
     assert not missing, f"add these to bed.POUR_CODE (or to bed_key's settings): {sorted(missing)}"
     assert {"_settle", "generate_bed", "make_space", "add_walls", "add_discs", "body_index"} <= listed

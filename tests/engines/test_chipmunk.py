@@ -9,23 +9,23 @@ import pytest
 from conftest import small_scene
 
 from pymgran.bed.bed import BedState
-
-from pymgran.engines.pour import get_bed
 from pymgran.engines.chipmunk import _PAIR_IMPULSE, PymunkEngine
 from pymgran.engines.chipmunk_kernel import damping_forces
+from pymgran.engines.pour import get_bed
+from pymgran.model.scene import Cell, Drop, Glass, Intruder, PymunkNumerics, Scene
 from pymgran.physics.freefall import damped_velocity
 from pymgran.physics.intruder import layout_intruder
 from pymgran.physics.magnets import joint_rotary_stiffness
 from pymgran.run.observers.guard import chain_drift
-from pymgran.model.scene import Cell, Drop, Glass, Intruder, PymunkNumerics, Scene
 
 
 def in_empty_cell(intruder, dt=2.5e-4, h=0.5, v0=0.0):
     """An engine with the intruder h above the floor of an empty cell, moving down at v0:
     the viscous glass alone, with its calibrated beta (the static glass part has its own
     tests, tests/model/test_glass.py)."""
-    scene = Scene(intruder=intruder, pymunk=PymunkNumerics(dt_s=dt), drop=Drop(h0_m=0.0),
-                  glass=Glass(law="none")).with_glass_calibration(Glass.law)
+    scene = Scene(
+        intruder=intruder, pymunk=PymunkNumerics(dt_s=dt), drop=Drop(h0_m=0.0), glass=Glass(law="none")
+    ).with_glass_calibration(Glass.law)
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
     lay = dataclasses.replace(lay, pos=lay.pos + (0.0, h), velocity=np.array([0.0, -v0]))
@@ -75,7 +75,7 @@ def test_rigid_rod_body():
     assert rod.mass == pytest.approx(15 * 0.48e-3)
     d, m, r = 4.7e-3, 0.48e-3, 2.35e-3
     s = (np.arange(15) - 7) * d
-    assert rod.moment == pytest.approx(np.sum(m * s ** 2) + 15 * 0.4 * m * r * r, rel=1e-12)
+    assert rod.moment == pytest.approx(np.sum(m * s**2) + 15 * 0.4 * m * r * r, rel=1e-12)
     assert len(rod.shapes) == 15
     pos = eng.state().intruder_pos
     assert np.allclose(np.diff(pos[:, 1]), d) and np.allclose(pos[:, 0], pos[0, 0])
@@ -152,7 +152,7 @@ def test_a_resting_steel_bead_does_not_creep_into_the_bed():
     scene = small_scene("jet", n=1, h0=0.0, width=0.06, depth=0.05)
     bed = get_bed(scene)
     eng = PymunkEngine(scene, bed, layout_intruder(scene, bed))
-    eng.step(int(1.0 / eng.dt))       # sinks in and stops
+    eng.step(int(1.0 / eng.dt))  # sinks in and stops
     y0 = eng.state().intruder_pos[0, 1]
     assert bed.surface_y - y0 > 0.005  # it did go in
     eng.step(int(1.0 / eng.dt))
@@ -188,7 +188,7 @@ def test_contact_loads_do_not_depend_on_the_arbiters_order(loaded_bed):
     who, rec = batch.arbiters(_PAIR_IMPULSE)
     touching, load = batch.contacts(True, (who, rec))
     pairs = who.reshape(-1, 2)
-    assert np.bincount(pairs[pairs >= 0], minlength=len(batch.ids)).max() >= 4   # bodies with several contacts
+    assert np.bincount(pairs[pairs >= 0], minlength=len(batch.ids)).max() >= 4  # bodies with several contacts
     mag = np.repeat(np.hypot(rec[:, 0], rec[:, 1]), 2)
     ours = who >= 0
     order = np.lexsort((mag[ours], who[ours]))
@@ -197,7 +197,7 @@ def test_contact_loads_do_not_depend_on_the_arbiters_order(loaded_bed):
     rng = np.random.default_rng(1)
     for _ in range(5):
         p = rng.permutation(len(rec))
-        flip = rng.random(len(rec)) < 0.5                 # A and B swapped: the same contact
+        flip = rng.random(len(rec)) < 0.5  # A and B swapped: the same contact
         pw = np.where(flip[:, None], pairs[p][:, ::-1], pairs[p]).ravel()
         t2, l2 = batch.contacts(True, (pw, rec[p].copy()))
         assert np.array_equal(l2, load) and np.array_equal(t2, touching)
@@ -207,7 +207,7 @@ def test_body_ids_map_to_the_batch_order(loaded_bed):
     batch = loaded_bed.batch
     rng = np.random.default_rng(2)
     p = rng.permutation(len(batch.ids))
-    others = np.array([loaded_bed.space.static_body.id, 16, 2 ** 60 + 32], dtype=np.uintp)
+    others = np.array([loaded_bed.space.static_body.id, 16, 2**60 + 32], dtype=np.uintp)
     assert np.array_equal(batch.who(batch.ids[p]), p)
     assert np.array_equal(batch.who(others), [-1, -1, -1])
 
@@ -248,7 +248,7 @@ def test_damping_forces_read_and_write_the_bodies(loaded_bed):
     v0 = np.array([(*b.velocity, b.angular_velocity) for b in bodies])
     w = rng.normal(size=len(bodies))
     for b, x in zip(bodies, w):
-        b.angular_velocity = x       # a spin of every body, not only of the few that turn
+        b.angular_velocity = x  # a spin of every body, not only of the few that turn
     touching, still = rng.random(len(bodies)) < 0.5, rng.random(len(bodies)) < 0.2
     v, f = np.empty((len(bodies), 3)), np.empty((len(bodies), 3))
     damping_forces(eng._body_addr, eng._inertia, eng._gterm, eng._lose, touching, still, v, f)
@@ -265,7 +265,7 @@ def test_damping_forces_read_and_write_the_bodies(loaded_bed):
 def test_layout_check_catches_a_wrong_field_position(monkeypatch, field):
     from pymgran.engines import chipmunk, chipmunk_kernel
 
-    chipmunk.check_layout.__wrapped__()                # the positions in use pass
+    chipmunk.check_layout.__wrapped__()  # the positions in use pass
     monkeypatch.setattr(chipmunk_kernel, field, getattr(chipmunk_kernel, field) + 1)
     with pytest.raises(RuntimeError, match="layout"):
         chipmunk.check_layout.__wrapped__()

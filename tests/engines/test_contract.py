@@ -16,14 +16,14 @@ import numpy as np
 import pytest
 from conftest import small_scene
 
-from pymgran.physics import energy
 from pymgran.bed.bed import BedState
-from pymgran.engines.pour import get_bed
 from pymgran.engines import REGISTRY, Engine, State, engine_class, make_engine
-from pymgran.physics.freefall import damped_velocity
-from pymgran.physics.intruder import layout_intruder
+from pymgran.engines.pour import get_bed
 from pymgran.model.scene import ENGINES as ENGINE_NAMES
 from pymgran.model.scene import Drop, Glass, Intruder, Scene
+from pymgran.physics import energy
+from pymgran.physics.freefall import damped_velocity
+from pymgran.physics.intruder import layout_intruder
 
 ENGINES = ["pymunk", "reference"]
 
@@ -33,8 +33,9 @@ def build(engine, intruder, h, v0=0.0, **scene):
     scene = Scene(intruder=intruder, drop=Drop(h0_m=0.0), engine=engine, **scene)
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
-    lay = dataclasses.replace(lay, pos=lay.pos + (0.0, h - lay.pos[:, 1].min() + lay.radius[0]),
-                              velocity=np.array([0.0, -v0]))
+    lay = dataclasses.replace(
+        lay, pos=lay.pos + (0.0, h - lay.pos[:, 1].min() + lay.radius[0]), velocity=np.array([0.0, -v0])
+    )
     return scene, make_engine(scene, bed, lay)
 
 
@@ -98,10 +99,10 @@ def test_two_bead_bounce(engine):
     # (v dt = 0.16 mm at 2.5e-4 s); the reference's Hertz overlap is ~1 um
     assert gap.min() > -0.15 * r
     assert pos[:, :, 1].min() > r - 0.15 * r
-    assert vel[:, 0, 1].max() > 0.1            # the lower bead bounced up
-    assert vel[:, 1, 1].max() > 0.05           # and pushed the upper one up
+    assert vel[:, 0, 1].max() > 0.1  # the lower bead bounced up
+    assert vel[:, 1, 1].max() > 0.05  # and pushed the upper one up
     hit = np.argmax(vel[:, 0, 1] > 0)
-    assert pos[hit:, 1, 1].max() < y_top0      # neither rises to its release height
+    assert pos[hit:, 1, 1].max() < y_top0  # neither rises to its release height
     assert np.allclose(pos[:, :, 0], scene.cell.width_m / 2, atol=1e-9)
     assert pos[-1, 0, 1] == pytest.approx(r, abs=5e-5)
     assert pos[-1, 1, 1] == pytest.approx(3 * r, abs=1e-4)
@@ -109,7 +110,7 @@ def test_two_bead_bounce(engine):
 
 
 def test_registry_and_interface_declarations():
-    assert ENGINE_NAMES is REGISTRY                                  # what a Scene accepts
+    assert ENGINE_NAMES is REGISTRY  # what a Scene accepts
     for name in REGISTRY:
         cls = engine_class(name)
         assert issubclass(cls, Engine) and cls.name == name
@@ -134,18 +135,18 @@ def test_tilted_rod_falls_topples_and_lies_on_the_floor(engine, kind, glass):
     t_hit = math.sqrt(2 * 0.01 / scene.drop.gravity_m_s2)
     states = run_for(eng, 0.4, every=0.005)
     t = np.array([s.t for s in states])
-    ang = np.degrees([s.intruder_angle for s in states])            # (samples, beads)
+    ang = np.degrees([s.intruder_angle for s in states])  # (samples, beads)
     pos = np.array([s.intruder_pos for s in states])
     falling = t < 0.9 * t_hit
-    assert np.allclose(ang[falling], 30.0, atol=1e-6)              # no spin in free flight
-    assert ang[~falling].max() > 80.0 and ang.min() > 30.0 - 1.0    # it turned the right way
+    assert np.allclose(ang[falling], 30.0, atol=1e-6)  # no spin in free flight
+    assert ang[~falling].max() > 80.0 and ang.min() > 30.0 - 1.0  # it turned the right way
     last = states[-1]
     assert np.allclose(np.degrees(last.intruder_angle), 90.0, atol=1.0)
     assert np.allclose(last.intruder_pos[:, 1], r, atol=2e-3 * r)  # every bead on the floor
-    assert np.all(np.diff(last.intruder_pos[:, 0]) < 0)             # tip (bead 0) on the right
-    assert np.abs(last.intruder_vel[:, 1]).max() < 1e-3             # at rest on it (it may still slide)
-    gaps = np.linalg.norm(np.diff(pos, axis=1), axis=2)             # centre distances of neighbours
-    assert np.all(np.abs(gaps / d - 1.0) < 0.01)                   # rigid; or the chain's joints held
+    assert np.all(np.diff(last.intruder_pos[:, 0]) < 0)  # tip (bead 0) on the right
+    assert np.abs(last.intruder_vel[:, 1]).max() < 1e-3  # at rest on it (it may still slide)
+    gaps = np.linalg.norm(np.diff(pos, axis=1), axis=2)  # centre distances of neighbours
+    assert np.all(np.abs(gaps / d - 1.0) < 0.01)  # rigid; or the chain's joints held
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -167,22 +168,24 @@ def test_bead_enters_a_small_bed(engine):
     e0 = total(s0)
     tol = energy.default_tolerance(e0["intruder_kinetic"], steel.mass_kg + bed.mass.sum(), g)
     rise = []
-    for _ in range(8):                                                 # 80 ms, sampled every 10 ms
+    for _ in range(8):  # 80 ms, sampled every 10 ms
         eng.step(int(round(0.01 / eng.dt)))
         st = eng.state(bed=True)
         rise.append(total(st)["total"] - e0["total"])
     assert np.all(np.isfinite(st.bed_pos)) and np.all(np.isfinite(st.intruder_pos))
-    assert bed.surface_y - st.intruder_pos[0, 1] > 0.01              # it went in by more than 1 cm
+    assert bed.surface_y - st.intruder_pos[0, 1] > 0.01  # it went in by more than 1 cm
     r = bed.radius
     assert np.all(st.bed_pos[:, 0] > r * 0.9) and np.all(st.bed_pos[:, 0] < scene.cell.width_m - 0.9 * r)
     assert np.all(st.bed_pos[:, 1] > 0.9 * r)
-    assert max(rise) < tol and rise[-1] < 0                           # no energy made; the drop's is spent
+    assert max(rise) < tol and rise[-1] < 0  # no energy made; the drop's is spent
 
 
 def test_the_interface_imports_no_engine():
     """engines/base.py and the registry load no engine module (no import cycle back to base)."""
-    code = ("import sys, pymgran.engines, pymgran.engines.base; "
-            "print(sorted(m for m in sys.modules if m.startswith('pymgran.engines.')))")
+    code = (
+        "import sys, pymgran.engines, pymgran.engines.base; "
+        "print(sorted(m for m in sys.modules if m.startswith('pymgran.engines.')))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "['pymgran.engines.base']"
 
@@ -199,12 +202,17 @@ def test_a_folding_flexible_rod_does_not_pass_through_itself():
     from pymgran import api
     from pymgran.model.scene import Bed, Cell, RunControl
 
-    scene = Scene(intruder=Intruder(kind="flexible", n=15), drop=Drop(h0_m=0.15), engine=engine,
-                  cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08, seed=9),
-                  run=RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4))
+    scene = Scene(
+        intruder=Intruder(kind="flexible", n=15),
+        drop=Drop(h0_m=0.15),
+        engine=engine,
+        cell=Cell(width_m=0.08),
+        bed=Bed(depth_m=0.08, seed=9),
+        run=RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4),
+    )
     run = api.run(scene)
     assert run.result["stop_reason"] == "rest"
     d = scene.intruder_material.diameter_m
     i, j = np.triu_indices(15, 2)
     gap = np.hypot(*(run.pos[:, j] - run.pos[:, i]).transpose(2, 0, 1)) / d
-    assert 0.9 < gap.min() < 1.1          # it folded onto itself, and did not pass through
+    assert 0.9 < gap.min() < 1.1  # it folded onto itself, and did not pass through

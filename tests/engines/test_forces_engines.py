@@ -20,12 +20,11 @@ import numpy as np
 import pytest
 
 from pymgran.bed.bed import BedState
-
-from pymgran.engines.pour import get_bed
 from pymgran.engines import make_engine
+from pymgran.engines.pour import get_bed
+from pymgran.model.scene import Drop, Glass, Intruder, Scene
 from pymgran.physics.forces import torque_about
 from pymgran.physics.intruder import layout_intruder, rigid_rod_moment, rod_offsets
-from pymgran.model.scene import Cell, Drop, Glass, Intruder, Scene
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(__file__)))
 from conftest import small_scene  # noqa: E402
@@ -39,8 +38,9 @@ def build(engine, intruder, glass, y_low, v0=(0.0, 0.0)):
     scene = Scene(intruder=intruder, drop=Drop(h0_m=0.0), engine=engine, glass=glass)
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
-    lay = dataclasses.replace(lay, pos=lay.pos + (0.0, y_low - lay.pos[:, 1].min() + lay.radius[0]),
-                              velocity=np.array(v0, float))
+    lay = dataclasses.replace(
+        lay, pos=lay.pos + (0.0, y_low - lay.pos[:, 1].min() + lay.radius[0]), velocity=np.array(v0, float)
+    )
     return scene, make_engine(scene, bed, lay)
 
 
@@ -59,15 +59,15 @@ def test_resting_on_the_floor_the_forces_carry_the_weight(engine, what, law):
     scene, eng = build(engine, RESTING[what], Glass(law=law), 5e-4)
     assert eng.supports_forces
     eng.record_forces(True)
-    eng.step(int(round(0.2 / eng.dt)))      # settle
+    eng.step(int(round(0.2 / eng.dt)))  # settle
     eng.read_forces()
     eng.step(int(round(0.05 / eng.dt)))
     f = eng.read_forces()
     assert f.elapsed_s == pytest.approx(0.05, rel=1e-3)
     weight = eng.layout.bead_mass.sum() * G
     total = f.contact.sum(axis=0) + f.glass_static.sum(axis=0) + f.glass_viscous.sum(axis=0)
-    assert np.allclose(total, (0.0, weight), atol=1e-6 * weight)          # at rest: they carry the weight
-    assert np.abs(f.glass_viscous).max() < 1e-9 * weight                  # nothing moves
+    assert np.allclose(total, (0.0, weight), atol=1e-6 * weight)  # at rest: they carry the weight
+    assert np.abs(f.glass_viscous).max() < 1e-9 * weight  # nothing moves
     if law == "none":
         assert np.abs(f.glass_static).max() < 1e-9 * weight
         assert np.allclose(f.contact.sum(axis=0), (0.0, weight), atol=1e-6 * weight)
@@ -87,9 +87,9 @@ def test_reads_are_nan_without_a_step_and_need_recording(engine):
     f = eng.read_forces()
     assert f.elapsed_s == 0 and np.isnan(f.contact).all()
     eng.step(10)
-    f = eng.read_forces()   # free fall: no contact, no glass
+    f = eng.read_forces()  # free fall: no contact, no glass
     weight = eng.layout.bead_mass.sum() * G
-    assert np.all(f.contact == 0) and np.abs(f.glass_static).max() < 1e-12 * weight   # (rounding)
+    assert np.all(f.contact == 0) and np.abs(f.glass_static).max() < 1e-12 * weight  # (rounding)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -112,7 +112,7 @@ def _omega(state) -> float:
     """A rigid rod's angular velocity from its beads' velocities (rad/s)."""
     r = state.intruder_pos - state.intruder_pos.mean(axis=0)
     dv = state.intruder_vel - state.intruder_vel.mean(axis=0)
-    return float((r[:, 0] * dv[:, 1] - r[:, 1] * dv[:, 0]).sum() / (r ** 2).sum())
+    return float((r[:, 0] * dv[:, 1] - r[:, 1] * dv[:, 0]).sum() / (r**2).sum())
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -132,7 +132,7 @@ def test_rod_pushed_at_one_end_torque_is_force_times_lever(engine):
         eng.step(every)
         after = eng.state()
         f = eng.read_forces()
-        if np.any(f.contact[1:] != 0):          # another bead (the tail) landed: the window ends
+        if np.any(f.contact[1:] != 0):  # another bead (the tail) landed: the window ends
             break
         pushed |= bool(np.any(f.contact[0] != 0))
         mid = 0.5 * (before.intruder_pos + after.intruder_pos)
@@ -140,11 +140,14 @@ def test_rod_pushed_at_one_end_torque_is_force_times_lever(engine):
         angular += float(torque_about(mid, fa, f.contact_moment)) * f.elapsed_s
         linear += fa.sum(axis=0) * f.elapsed_s
         end = after
-    assert pushed and end.t - t0 > 1e-3                                    # the tip was pushed, for a while
-    inertia = rigid_rod_moment(float(eng.layout.bead_mass[0]), scene.intruder_material.radius_m,
-                               rod_offsets(n, scene.intruder_material.diameter_m))
+    assert pushed and end.t - t0 > 1e-3  # the tip was pushed, for a while
+    inertia = rigid_rod_moment(
+        float(eng.layout.bead_mass[0]),
+        scene.intruder_material.radius_m,
+        rod_offsets(n, scene.intruder_material.diameter_m),
+    )
     d_l = inertia * (_omega(end) - _omega(s0))
-    assert abs(d_l) > 1e-7                                                 # it was set turning
+    assert abs(d_l) > 1e-7  # it was set turning
     assert angular == pytest.approx(d_l, rel=0.02)
     mass = eng.layout.bead_mass.sum()
     d_p = mass * (end.intruder_vel.mean(axis=0) - s0.intruder_vel.mean(axis=0))
@@ -174,6 +177,6 @@ def test_bead_entering_a_bed_gains_the_impulse_of_its_forces(engine):
         impulse += (f.contact + f.glass_viscous + f.glass_static).sum(axis=0) * f.elapsed_s
         contact += np.abs(f.contact).sum() * f.elapsed_s
     s1 = eng.state()
-    assert contact > 0.5 * p_in                                            # the bed did stop it, mostly
+    assert contact > 0.5 * p_in  # the bed did stop it, mostly
     d_p = m * (s1.intruder_vel[0] - s0.intruder_vel[0])
     assert np.allclose(impulse - (0.0, m * G * (s1.t - s0.t)), d_p, atol=0.01 * p_in)

@@ -5,11 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from pymgran.physics.contact import hertz_stiffness
 from pymgran.engines.neighbours import MAX_CELLS, PairTables, build_verlet_list, empty_pair_list, rebuild_verlet_list
+from pymgran.physics.contact import hertz_stiffness
 
-TABLES = PairTables(e_star=np.array([[2.7e6, 5.4e6], [5.4e6, 1.1e11]]), alpha=np.array([[1e-2, 2e-2], [2e-2, 3e-2]]),
-                    mu=np.array([[0.5, 0.4], [0.4, 0.3]]))
+TABLES = PairTables(
+    e_star=np.array([[2.7e6, 5.4e6], [5.4e6, 1.1e11]]),
+    alpha=np.array([[1e-2, 2e-2], [2e-2, 3e-2]]),
+    mu=np.array([[0.5, 0.4], [0.4, 0.3]]),
+)
 
 
 def discs(n=300, seed=1, width=0.05):
@@ -18,8 +21,8 @@ def discs(n=300, seed=1, width=0.05):
     rad = rng.uniform(2.0e-3, 2.6e-3, n)
     mat = (rng.random(n) < 0.2).astype(np.int64)
     group = np.zeros(n, np.int64)
-    group[:5] = 1                      # a rigid rod: its beads are never paired
-    group[5:12] = -1                   # a flexible chain: only its neighbours i, i + 1 are not
+    group[:5] = 1  # a rigid rod: its beads are never paired
+    group[5:12] = -1  # a flexible chain: only its neighbours i, i + 1 are not
     return x, rad, group, mat
 
 
@@ -37,7 +40,7 @@ def brute_force(x, rad, group, skin):
 
 
 def pairs_of(pl):
-    return {(i, int(j)) for i in range(len(pl.start) - 1) for j in pl.nbr[pl.start[i]:pl.start[i + 1]]}
+    return {(i, int(j)) for i in range(len(pl.start) - 1) for j in pl.nbr[pl.start[i] : pl.start[i + 1]]}
 
 
 @pytest.mark.parametrize("skin", [0.0, 5e-4, 3e-3])
@@ -47,8 +50,8 @@ def test_the_list_is_every_pair_within_the_skin_with_its_constants(skin):
     assert pairs_of(pl) == brute_force(x, rad, group, skin)
     assert len(pl.start) == len(x) + 1 and pl.start[0] == 0 and pl.start[-1] == len(pl.nbr)
     for i in range(len(x)):
-        row = pl.nbr[pl.start[i]:pl.start[i + 1]]
-        assert np.all(np.diff(row) > 0) and np.all(row > i)       # sorted, i < j
+        row = pl.nbr[pl.start[i] : pl.start[i + 1]]
+        assert np.all(np.diff(row) > 0) and np.all(row > i)  # sorted, i < j
         for k in range(pl.start[i], pl.start[i + 1]):
             j = pl.nbr[k]
             a, b = mat[i], mat[j]
@@ -72,9 +75,9 @@ def test_tangential_force_is_carried_over_a_rebuild_and_the_build_is_determinist
     x, rad, group, mat = discs(seed=4)
     pl = build_verlet_list(x, rad, group, mat, 1e-3, TABLES, empty_pair_list())
     pl.ft[:] = np.arange(len(pl.ft)) + 1.0
-    old = {p: f for p, f in zip(sorted(pairs_of(pl)), pl.ft)}       # rows are sorted: same order
+    old = {p: f for p, f in zip(sorted(pairs_of(pl)), pl.ft)}  # rows are sorted: same order
     x2 = x + 2e-4
-    x2[7] += 0.01                                                     # one disc jumps: new partners
+    x2[7] += 0.01  # one disc jumps: new partners
     new = build_verlet_list(x2, rad, group, mat, 1e-3, TABLES, pl)
     for (i, j), f in zip(sorted(pairs_of(new)), new.ft):
         assert f == old.get((i, j), 0.0)
@@ -127,7 +130,7 @@ def test_a_rebuild_that_searches_only_what_moved_is_the_full_build_bit_for_bit(s
     x2 = x.copy()
     moving = rng.random(len(x)) < fraction
     x2[moving] += rng.normal(0, 3e-4, (int(moving.sum()), 2))
-    x2[np.flatnonzero(~moving)[-1]] += 0.02                      # a disc far from its old partners
+    x2[np.flatnonzero(~moving)[-1]] += 0.02  # a disc far from its old partners
     full = build_verlet_list(x2, rad, group, mat, 1e-3, TABLES, pl)
     part = rebuild_verlet_list(x2, x, rad, group, mat, 1e-3, TABLES, pl)
     for a, b in zip(full, part):

@@ -27,16 +27,25 @@ def _angles():
     """Random angles, a rod's angle as the kernel steps it, multiples of pi/2 and tiny ones."""
     rng = np.random.default_rng(1)
     near = np.arange(-500, 500) * (np.pi / 2)
-    return np.concatenate([rng.uniform(-10, 10, 40000), rng.uniform(-1e6, 1e6, 5000),
-                           np.cumsum(np.full(20000, -5.3e-6)), near, near + rng.uniform(-1e-9, 1e-9, near.size),
-                           rng.uniform(-1e-8, 1e-8, 500), [0.0, -0.0, 1e-300]])
+    return np.concatenate(
+        [
+            rng.uniform(-10, 10, 40000),
+            rng.uniform(-1e6, 1e6, 5000),
+            np.cumsum(np.full(20000, -5.3e-6)),
+            near,
+            near + rng.uniform(-1e-9, 1e-9, near.size),
+            rng.uniform(-1e-8, 1e-8, 500),
+            [0.0, -0.0, 1e-300],
+        ]
+    )
 
 
 def _rates():
     """k dt of damping factors: random, and spread over decades (ldexp, not geomspace: that calls libm)."""
     rng = np.random.default_rng(2)
-    r = np.concatenate([rng.uniform(0, EXPM1_SERIES_MAX, 40000),
-                        np.ldexp(rng.uniform(0.5, 1.0, 4000), rng.integers(-990, -4, 4000))])
+    r = np.concatenate(
+        [rng.uniform(0, EXPM1_SERIES_MAX, 40000), np.ldexp(rng.uniform(0.5, 1.0, 4000), rng.integers(-990, -4, 4000))]
+    )
     return np.concatenate([r, -r])
 
 
@@ -49,7 +58,7 @@ def test_expm1_is_within_one_and_a_half_ulp():
     got = expm1(x).astype(np.longdouble)
     ref = np.expm1(x.astype(np.longdouble))
     assert np.max(np.abs(got - ref) / np.spacing(np.abs(ref).astype(np.float64))) < 1.5
-    assert np.array_equal(expm1(np.array([0.5, -3.0])), np.expm1([0.5, -3.0]))   # beyond the series: libm's
+    assert np.array_equal(expm1(np.array([0.5, -3.0])), np.expm1([0.5, -3.0]))  # beyond the series: libm's
 
 
 def test_sincos_is_within_one_ulp():
@@ -68,9 +77,12 @@ def test_sincos_outside_its_range_is_nan():
 
 
 def test_sincos_and_expm1_give_the_same_bits_on_the_other_libm_path(tmp_path):
-    code = ("import sys, numpy as np; sys.path.insert(0, sys.argv[1]); import test_portable_math as t; "
-            "np.save(sys.argv[2], t._both())")
+    code = (
+        "import sys, numpy as np; sys.path.insert(0, sys.argv[1]); import test_portable_math as t; "
+        "np.save(sys.argv[2], t._both())"
+    )
     env = dict(os.environ, GLIBC_TUNABLES=NO_FMA)
-    subprocess.run([sys.executable, "-c", code, os.path.dirname(__file__), str(tmp_path / "there.npy")],
-                   env=env, check=True)
+    subprocess.run(
+        [sys.executable, "-c", code, os.path.dirname(__file__), str(tmp_path / "there.npy")], env=env, check=True
+    )
     assert np.array_equal(np.load(tmp_path / "there.npy"), _both())

@@ -7,12 +7,12 @@ import warnings
 import numpy as np
 import pytest
 
-from pymgran.physics import contact, material_map
 from pymgran.bed.bed import BedState
 from pymgran.engines.reference import ReferenceEngine, clock_step
+from pymgran.model.scene import Drop, Glass, Intruder, ReferenceNumerics, Scene, SceneError
+from pymgran.physics import contact, material_map
 from pymgran.physics.freefall import damped_distance, damped_velocity
 from pymgran.physics.intruder import layout_intruder, rigid_rod_moment, rod_offsets
-from pymgran.model.scene import Drop, Glass, Intruder, ReferenceNumerics, Scene, SceneError
 
 STEEL_NO_BETA = None
 
@@ -20,22 +20,31 @@ STEEL_NO_BETA = None
 def undamped(scene):
     """The scene with every wall damping beta = 0."""
     m = scene.materials
-    mats = dataclasses.replace(m, **{k: dataclasses.replace(getattr(m, k), wall_damping_kg_s=0.0)
-                                     for k in ("eps", "steel", "magnet")})
+    mats = dataclasses.replace(
+        m, **{k: dataclasses.replace(getattr(m, k), wall_damping_kg_s=0.0) for k in ("eps", "steel", "magnet")}
+    )
     return scene.replace(materials=mats)
 
 
 def empty_cell_engine(intruder, *, pos=None, vel=None, h=0.5, g=9.81, beta=True, **numerics):
     """A reference engine with only the intruder in an empty cell, lowest point h above the floor;
     no static glass friction (glass.law none), so that the contact law is checked alone."""
-    scene = Scene(intruder=intruder, drop=Drop(h0_m=0.0, gravity_m_s2=g), engine="reference",
-                  reference=ReferenceNumerics(**numerics), glass=Glass(law="none"))
+    scene = Scene(
+        intruder=intruder,
+        drop=Drop(h0_m=0.0, gravity_m_s2=g),
+        engine="reference",
+        reference=ReferenceNumerics(**numerics),
+        glass=Glass(law="none"),
+    )
     if not beta:
         scene = undamped(scene)
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
-    lay = dataclasses.replace(lay, pos=lay.pos + (0.0, h) if pos is None else np.asarray(pos, float),
-                              velocity=np.zeros(2) if vel is None else np.asarray(vel, float))
+    lay = dataclasses.replace(
+        lay,
+        pos=lay.pos + (0.0, h) if pos is None else np.asarray(pos, float),
+        velocity=np.zeros(2) if vel is None else np.asarray(vel, float),
+    )
     return scene, ReferenceEngine(scene, bed, lay)
 
 
@@ -59,8 +68,9 @@ def head_on(v, alpha=0.0, steps_per_tc=1000, beta=False):
     gap = 20 * v * dt
     pos = [[x0 - s.radius_m - gap / 2, 0.5], [x0 + s.radius_m + gap / 2, 0.5]]
     vel = [[v / 2, 0.0], [-v / 2, 0.0]]
-    scene, eng = empty_cell_engine(Intruder(kind="jet", rows=1, columns=2), pos=pos, vel=vel, beta=beta,
-                                   dt_s=dt, alpha_kg_s=alpha)
+    scene, eng = empty_cell_engine(
+        Intruder(kind="jet", rows=1, columns=2), pos=pos, vel=vel, beta=beta, dt_s=dt, alpha_kg_s=alpha
+    )
     g, m = scene.drop.gravity_m_s2, s.mass_kg
     n = int(3 * steps_per_tc)
     ts, ov, en = np.zeros(n + 1), np.zeros(n + 1), np.zeros(n + 1)
@@ -69,7 +79,7 @@ def head_on(v, alpha=0.0, steps_per_tc=1000, beta=False):
         st = eng.state()
         d = 2 * s.radius_m - np.linalg.norm(st.intruder_pos[1] - st.intruder_pos[0])
         ts[i], ov[i] = st.t, d
-        ke = 0.5 * m * np.sum(st.intruder_vel ** 2)
+        ke = 0.5 * m * np.sum(st.intruder_vel**2)
         en[i] = ke + 0.4 * k_n * max(d, 0.0) ** 2.5 + m * g * st.intruder_pos[:, 1].sum()
 
     sample(0)
@@ -165,12 +175,19 @@ def one_grain_engine(bead_pos, bead_vel, grain_pos, **numerics):
     """A steel bead and one EPS grain, frictionless, undamped (alpha = beta = 0, no glass), in a
     cell whose gravity is negligible (1e-6 m/s^2): a bed, so that the adaptive step has its
     steady pairs (EPS-EPS, EPS-wall, steel-EPS) and the steel-wall pair to check for reach."""
-    scene = undamped(Scene(intruder=Intruder(kind="jet", rows=1, columns=1),
-                           drop=Drop(h0_m=0.0, gravity_m_s2=1e-6), engine="reference", glass=Glass(law="none"),
-                           reference=ReferenceNumerics(friction=False, alpha_kg_s=0.0, **numerics)))
+    scene = undamped(
+        Scene(
+            intruder=Intruder(kind="jet", rows=1, columns=1),
+            drop=Drop(h0_m=0.0, gravity_m_s2=1e-6),
+            engine="reference",
+            glass=Glass(law="none"),
+            reference=ReferenceNumerics(friction=False, alpha_kg_s=0.0, **numerics),
+        )
+    )
     eps, w = scene.materials.eps, scene.cell.width_m
-    bed = BedState(np.array([grain_pos], float), np.array([eps.radius_m]), np.array([eps.mass_kg]), 0.0, 0.0,
-                   (0.0, w, 0.0))
+    bed = BedState(
+        np.array([grain_pos], float), np.array([eps.radius_m]), np.array([eps.mass_kg]), 0.0, 0.0, (0.0, w, 0.0)
+    )
     lay = layout_intruder(scene, BedState.empty(w))
     lay = dataclasses.replace(lay, pos=np.array([bead_pos], float), velocity=np.array(bead_vel, float))
     return scene, ReferenceEngine(scene, bed, lay)
@@ -193,18 +210,18 @@ def test_adaptive_step_shortens_before_the_bead_reaches_the_wall():
     eng, m, overlap = run_to_the_wall()
     wall = eng.pairs["intruder-wall"].contact_time() / 20
     steady = min(eng.pairs[k].contact_time() for k in ("eps-eps", "eps-wall", "intruder-eps")) / 20
-    assert eng.dt == pytest.approx(steady, rel=1e-12) and eng.dt > 3 * wall   # the clock step: steady pairs'
+    assert eng.dt == pytest.approx(steady, rel=1e-12) and eng.dt > 3 * wall  # the clock step: steady pairs'
     touching = np.flatnonzero(overlap > 0)
     first = touching[0]
-    assert first > 100 and m[0] == 1   # far from the wall: one kernel step per clock step
+    assert first > 100 and m[0] == 1  # far from the wall: one kernel step per clock step
     # every kernel step while the bead touches the wall, and in the clock step before, is at most
     # the steel-wall pair's step
-    assert np.all(eng.dt / m[first - 1: touching[-1] + 1] <= wall * (1 + 1e-12))
-    assert m[-1] == 1   # back out of reach: the long step again
+    assert np.all(eng.dt / m[first - 1 : touching[-1] + 1] <= wall * (1 + 1e-12))
+    assert m[-1] == 1  # back out of reach: the long step again
     assert eng.dt_range == pytest.approx((eng.dt / m.max(), eng.dt), rel=1e-12)
     assert eng.time == pytest.approx(len(m) * eng.dt, rel=1e-12) and eng.integrator_steps == m.sum()
     vel = eng.state().intruder_vel[0]
-    assert vel[0] == pytest.approx(-1.0, rel=1e-5)   # elastic: all kinetic again
+    assert vel[0] == pytest.approx(-1.0, rel=1e-5)  # elastic: all kinetic again
 
 
 def test_clock_step_gives_up_the_smaller_fraction():
@@ -217,7 +234,7 @@ def test_clock_step_gives_up_the_smaller_fraction():
 
 def test_explicit_dt_is_not_adapted():
     eng, m, overlap = run_to_the_wall(dt_s=3e-6)
-    assert overlap.max() > 0 and np.all(m == 1)   # through the wall contact at the one step
+    assert overlap.max() > 0 and np.all(m == 1)  # through the wall contact at the one step
     assert eng.dt == 3e-6 and eng.dt_range == (3e-6, 3e-6) and eng.integrator_steps == eng.steps
 
 
@@ -232,13 +249,13 @@ def test_energy_is_conserved_across_step_changes_in_a_collision():
     r_e = Scene().materials.eps.radius_m
     scene, eng = one_grain_engine([0.1 - r_s - r_e - 2e-5, 0.05], [v, 0.0], [0.1, 0.05])
     pair = eng.pairs["intruder-eps"]
-    eng.adaptive = False   # the switches made here: the bead is far from the walls
+    eng.adaptive = False  # the switches made here: the bead is far from the walls
     m_s, m_e = eng.layout.bead_mass[0], scene.materials.eps.mass_kg
 
     def energy():
         st = eng.state(bed=True)
         d = r_s + r_e - np.linalg.norm(st.intruder_pos[0] - st.bed_pos[0])
-        ke = 0.5 * m_s * np.sum(st.intruder_vel ** 2) + 0.5 * m_e * np.sum(st.bed_vel ** 2)
+        ke = 0.5 * m_s * np.sum(st.intruder_vel**2) + 0.5 * m_e * np.sum(st.bed_vel**2)
         return ke + 0.4 * pair.k_n * max(d, 0.0) ** 2.5, d
 
     e0, _ = energy()
@@ -250,7 +267,7 @@ def test_energy_is_conserved_across_step_changes_in_a_collision():
         en.append(e)
         ov.append(d)
     ov = np.array(ov)
-    assert (ov > 0).sum() > 10 and ov[-1] < 0   # through the whole contact
+    assert (ov > 0).sum() > 10 and ov[-1] < 0  # through the whole contact
     assert eng.dt_range == pytest.approx((eng.dt / 4, eng.dt), rel=1e-12)
     omega = math.sqrt(1.5 * pair.k_n * math.sqrt(ov.max()) / pair.m_star)
     bound = (omega * eng.dt) ** 2 / 4 * 0.5 * pair.m_star * v * v
@@ -317,7 +334,7 @@ def test_rigid_rod_in_free_flight_keeps_its_momenta():
     b = eng.rigid_body()
     g = scene.drop.gravity_m_s2
     assert np.allclose(b["v"], V + (0, -g * eng.time), rtol=0, atol=1e-12)  # P = P0 + M g t
-    assert b["omega"] == pytest.approx(omega, rel=1e-12)                      # L = I omega
+    assert b["omega"] == pytest.approx(omega, rel=1e-12)  # L = I omega
     assert b["angle"] == pytest.approx(lay.angle + omega * eng.time, rel=1e-9)
     st = eng.state()
     gaps = np.linalg.norm(np.diff(st.intruder_pos, axis=0), axis=1)
@@ -363,7 +380,7 @@ def test_bent_flexible_rod_springs_back_straight():
         peak = max(peak, straightness(st.intruder_pos))
         gaps = np.linalg.norm(np.diff(st.intruder_pos, axis=0), axis=1)
         assert np.allclose(gaps, d, rtol=1e-3)  # the bonds hold the beads at their contact points
-    assert peak > 0.1 * d                        # it did bend
+    assert peak > 0.1 * d  # it did bend
     assert straightness(eng.state().intruder_pos) < 0.02 * peak
     ang = eng.angles()
     assert np.ptp(ang) < 0.02 * peak / d
@@ -383,11 +400,13 @@ def test_same_seed_same_numbers_and_a_frictional_bed_stays_put(law, max_moved_d)
     that relaxing left unsupported falls freely into its gap (measured: 4 of ~290
     grains, at most 0.85 d in 0.03 s, against 0.06 d with the viscous glass)."""
     from conftest import small_scene
+
     from pymgran.engines.pour import get_bed
 
     scene = small_scene("jet", n=1, h0=0.05, seed=3)
-    scene = scene.replace(engine="reference", reference=ReferenceNumerics(friction=True),
-                          glass=Glass(law=law)).with_glass_calibration(Glass.law)
+    scene = scene.replace(
+        engine="reference", reference=ReferenceNumerics(friction=True), glass=Glass(law=law)
+    ).with_glass_calibration(Glass.law)
     bed = get_bed(scene)
     lay = layout_intruder(scene, bed)
     lay = dataclasses.replace(lay, pos=lay.pos + (0, 0.3), velocity=np.zeros(2))  # far above: no impact
@@ -400,9 +419,9 @@ def test_same_seed_same_numbers_and_a_frictional_bed_stays_put(law, max_moved_d)
     assert np.array_equal(runs[0].bed_pos, runs[1].bed_pos)
     assert np.array_equal(runs[0].intruder_pos, runs[1].intruder_pos)
     d = 4.7e-3
-    assert np.max(np.linalg.norm(start - bed.pos, axis=1)) < 0.25 * d      # relaxing moved grains a little
+    assert np.max(np.linalg.norm(start - bed.pos, axis=1)) < 0.25 * d  # relaxing moved grains a little
     moved = np.linalg.norm(runs[0].bed_pos - start, axis=1)
-    assert np.max(moved) < max_moved_d * d and np.median(moved) < 0.01 * d   # and then it stays
+    assert np.max(moved) < max_moved_d * d and np.median(moved) < 0.01 * d  # and then it stays
     if law == "none":
         assert np.max(np.abs(runs[0].bed_vel)) < 0.02
 
@@ -421,14 +440,14 @@ def test_flexible_rod_turning_rigidly_keeps_its_energy():
     vel = omega * np.column_stack([-r[:, 1], r[:, 0]])
     scene, eng = empty_cell_engine(intr, pos=pos, vel=vel, g=1e-6, beta=False)
     p = eng.particles
-    p.omega[:] = omega   # each bead spins with the rod
+    p.omega[:] = omega  # each bead spins with the rod
 
     def energy():
         ke = 0.5 * float(np.sum(lay.bead_mass * np.sum(eng.state().intruder_vel ** 2, axis=1)))
-        return ke + 0.5 * float(np.sum(p.omega ** 2 / p.inv_inertia))
+        return ke + 0.5 * float(np.sum(p.omega**2 / p.inv_inertia))
 
     e0 = energy()
     eng.step(int(0.05 / eng.dt))
-    assert float(np.ptp(eng.angles())) < 0.01           # still straight
+    assert float(np.ptp(eng.angles())) < 0.01  # still straight
     assert float(np.mean(eng.angles())) == pytest.approx(omega * eng.time, rel=0.02)
     assert energy() == pytest.approx(e0, rel=2e-5)

@@ -3,14 +3,13 @@
 import dataclasses
 
 import numpy as np
+from conftest import small_scene
 
-from pymgran.engines.pour import get_bed
 from pymgran.engines import reference_relax
+from pymgran.engines.pour import get_bed
 from pymgran.engines.reference import ReferenceEngine
 from pymgran.physics.intruder import layout_intruder
 from pymgran.physics.material_map import pair_models
-
-from conftest import small_scene
 
 
 def _pymunk_bed():
@@ -31,8 +30,8 @@ def test_relax_moves_the_grains_by_about_their_overlaps_and_is_cached(tmp_path, 
     assert steps0 > 0
     moved = np.hypot(*(x0 - bed.pos).T)
     d = 2 * bed.radius.min()
-    assert np.median(moved) < 0.05 * d and moved.max() < 0.25 * d   # the overlaps, not a rearrangement
-    assert np.array_equal(reference_relax.relax_bed(bed.pos, *args), x0)   # cached, same numbers
+    assert np.median(moved) < 0.05 * d and moved.max() < 0.25 * d  # the overlaps, not a rearrangement
+    assert np.array_equal(reference_relax.relax_bed(bed.pos, *args), x0)  # cached, same numbers
 
 
 def test_a_settled_bed_stays_still_in_the_engine_built_on_it(tmp_path, monkeypatch):
@@ -44,16 +43,16 @@ def test_a_settled_bed_stays_still_in_the_engine_built_on_it(tmp_path, monkeypat
     scene, raw = _pymunk_bed()
     scene = scene.replace(engine="reference")
     bed = get_bed(scene)
-    assert len(list(tmp_path.glob("beds/settled_*.npz"))) == 2   # keyed by the raw and the settled bed
+    assert len(list(tmp_path.glob("beds/settled_*.npz"))) == 2  # keyed by the raw and the settled bed
     assert bed.surface_y != raw.surface_y
 
     def moved_after(b, t=0.01):
         lay = layout_intruder(scene, b)
         lay = dataclasses.replace(lay, pos=lay.pos + (0.0, 1.0), velocity=np.zeros(2))
         eng = ReferenceEngine(scene, b, lay)
-        x0 = eng.particles.pos[:len(b)].copy()
+        x0 = eng.particles.pos[: len(b)].copy()
         eng.step(int(round(t / eng.dt)))
-        return np.abs(eng.particles.pos[:len(b)] - x0).max()
+        return np.abs(eng.particles.pos[: len(b)] - x0).max()
 
     assert moved_after(bed) < 1e-9
     assert moved_after(raw) > 1e-6

@@ -19,12 +19,18 @@ from pymgran.bed.bed import BedState
 from pymgran.cli import build_scene, make_parser
 from pymgran.engines import make_engine
 from pymgran.engines.chipmunk_kernel import rod_bead_loads
-from pymgran.engines.reference_kernel import (RB_ANGLE, RB_GLASS_FMAX, RB_INV_INERTIA, RB_INV_MASS, RB_KICK_V,
-                                              rod_coulomb)
+from pymgran.engines.reference_kernel import (
+    RB_ANGLE,
+    RB_GLASS_FMAX,
+    RB_INV_INERTIA,
+    RB_INV_MASS,
+    RB_KICK_V,
+    rod_coulomb,
+)
 from pymgran.model.glass import rigid_lever_m
-from pymgran.physics.intruder import layout_intruder, rigid_rod_moment, rod_offsets
 from pymgran.model.naming import run_name
 from pymgran.model.scene import Drop, Glass, Intruder, PymunkNumerics, Scene, SceneError
+from pymgran.physics.intruder import layout_intruder, rigid_rod_moment, rod_offsets
 
 ENGINES = ["pymunk", "reference"]
 N = 15
@@ -33,9 +39,13 @@ N = 15
 def rod_in_space(engine, rigid_friction, v0=(0.0, 0.0), w0=0.0, wf=2.0, n=N):
     """An engine with a horizontal rod of n EPS-material beads 0.4 m above the floor of an empty
     cell (constant glass law, F_i = wf m g per bead), moving at v0 (m/s) and turning at w0 (rad/s)."""
-    scene = Scene(intruder=Intruder(kind="rigid", n=n, tilt_deg=90.0, material="eps"), drop=Drop(h0_m=0.0),
-                  engine=engine, glass=Glass(law="constant", weight_fraction=wf, rigid_friction=rigid_friction),
-                  pymunk=PymunkNumerics(dt_s=1e-4))
+    scene = Scene(
+        intruder=Intruder(kind="rigid", n=n, tilt_deg=90.0, material="eps"),
+        drop=Drop(h0_m=0.0),
+        engine=engine,
+        glass=Glass(law="constant", weight_fraction=wf, rigid_friction=rigid_friction),
+        pymunk=PymunkNumerics(dt_s=1e-4),
+    )
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
     lay = dataclasses.replace(lay, pos=lay.pos + (0.0, 0.4), velocity=np.array(v0, float))
@@ -53,7 +63,7 @@ def rod_motion(eng):
     v = st.intruder_vel.mean(axis=0)
     r = st.intruder_pos - st.intruder_pos.mean(axis=0)
     dv = st.intruder_vel - v
-    return v, float(np.sum(r[:, 0] * dv[:, 1] - r[:, 1] * dv[:, 0]) / np.sum(r ** 2))
+    return v, float(np.sum(r[:, 0] * dv[:, 1] - r[:, 1] * dv[:, 0]) / np.sum(r**2))
 
 
 def rod_constants(scene, eng):
@@ -61,8 +71,13 @@ def rod_constants(scene, eng):
     mat = scene.intruder_material
     off = rod_offsets(eng.layout.count, mat.diameter_m)
     m = float(eng.layout.bead_mass[0])
-    return (off, m, rigid_rod_moment(m, mat.radius_m, off), scene.glass.weight_fraction * m * scene.drop.gravity_m_s2,
-            float(eng.layout.bead_beta[0]))
+    return (
+        off,
+        m,
+        rigid_rod_moment(m, mat.radius_m, off),
+        scene.glass.weight_fraction * m * scene.drop.gravity_m_s2,
+        float(eng.layout.bead_beta[0]),
+    )
 
 
 def per_bead_ode(scene, eng, v0, w0, t_end):
@@ -79,12 +94,13 @@ def per_bead_ode(scene, eng, v0, w0, t_end):
         ux, uy = vx - w * ry, vy + w * rx
         un = np.hypot(ux, uy)
         fx, fy = -f * ux / un, -f * uy / un
-        torque = np.sum(rx * fy - ry * fx) - beta * np.sum(rx ** 2 + ry ** 2) * w
+        torque = np.sum(rx * fy - ry * fx) - beta * np.sum(rx**2 + ry**2) * w
         return [vx, vy, (fx.sum() - k * beta * vx) / mass, (fy.sum() - k * beta * vy) / mass - g, w, torque / inertia]
 
     th0 = float(eng.state().intruder_angle[0])
-    return solve_ivp(rhs, (0.0, t_end), [0.0, 0.0, v0[0], v0[1], th0, w0], method="DOP853", rtol=1e-11,
-                     atol=1e-13, dense_output=True).sol
+    return solve_ivp(
+        rhs, (0.0, t_end), [0.0, 0.0, v0[0], v0[1], th0, w0], method="DOP853", rtol=1e-11, atol=1e-13, dense_output=True
+    ).sol
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -119,10 +135,10 @@ def test_fast_axial_slide_keeps_its_spin_per_bead_not_at_the_centre(engine):
         rate[rf] = (w0 - rod_motion(eng)[1]) / eng.time
     off, m, inertia, f, beta = rod_constants(scene, eng)
     r = np.hypot(off[:, 0], off[:, 1])
-    viscous = beta * np.sum(r ** 2) * w0 / inertia
+    viscous = beta * np.sum(r**2) * w0 / inertia
     centre = f * r.sum() / inertia + viscous
-    per_bead = f * np.sum(r ** 2) * w0 / (v0 * inertia) + viscous
-    assert f * r.sum() == pytest.approx(N * f * rigid_lever_m(off), rel=1e-12)   # the centre's limit, per bead
+    per_bead = f * np.sum(r**2) * w0 / (v0 * inertia) + viscous
+    assert f * r.sum() == pytest.approx(N * f * rigid_lever_m(off), rel=1e-12)  # the centre's limit, per bead
     assert rate["centre"] == pytest.approx(centre, rel=0.05)
     assert rate["per_bead"] == pytest.approx(per_bead, rel=0.05)
     assert rate["centre"] / rate["per_bead"] > 5.0
@@ -138,7 +154,7 @@ def test_spinning_rod_stops_by_the_per_bead_torque_limit(engine):
     scene, eng = rod_in_space(engine, "per_bead", w0=w0, wf=20.0)
     off, m, inertia, f, beta = rod_constants(scene, eng)
     r = np.hypot(off[:, 0], off[:, 1])
-    a, k = f * r.sum() / inertia, beta * np.sum(r ** 2) / inertia
+    a, k = f * r.sum() / inertia, beta * np.sum(r**2) / inertia
     t_stop = math.log(1 + k * w0 / a) / k
     turn = (w0 + a / k) * (-math.expm1(-k * t_stop)) / k - a * t_stop / k
     th0, c0 = float(eng.state().intruder_angle[0]), eng.state().intruder_pos.mean(axis=0)
@@ -160,8 +176,10 @@ def test_energy_ledger_books_the_per_bead_glass(engine):
 
     def energy():
         st = eng.state()
-        return float((0.5 * m * (st.intruder_vel ** 2).sum(axis=1) + m * g * st.intruder_pos[:, 1]).sum()
-                     + eng.energy_ledger()["spin_intruder"])
+        return float(
+            (0.5 * m * (st.intruder_vel**2).sum(axis=1) + m * g * st.intruder_pos[:, 1]).sum()
+            + eng.energy_ledger()["spin_intruder"]
+        )
 
     e0 = energy()
     eng.step(int(round(0.006 / eng.dt)))
@@ -183,10 +201,22 @@ def test_reference_projection_holds_a_torque_below_sum_f_r_and_turns_above():
     kick = rb[RB_KICK_V]
     for frac in (0.98, 1.02, 3.0):
         wt = frac * limit * kick * rb[RB_INV_INERTIA]
-        vx, vy, w = rod_coulomb(0.0, 0.0, wt, rb[RB_ANGLE], rigid.offsets, p.glass_const, p.glass_per_load, p.load,
-                                rigid.first, rb[RB_INV_MASS], rb[RB_INV_INERTIA], kick)
+        vx, vy, w = rod_coulomb(
+            0.0,
+            0.0,
+            wt,
+            rb[RB_ANGLE],
+            rigid.offsets,
+            p.glass_const,
+            p.glass_per_load,
+            p.load,
+            rigid.first,
+            rb[RB_INV_MASS],
+            rb[RB_INV_INERTIA],
+            kick,
+        )
         expect = max(frac - 1.0, 0.0) * limit * kick * rb[RB_INV_INERTIA]
-        assert abs(vx) + abs(vy) < 1e-12 * wt * np.abs(off).max()     # next to the ends' speed w_t r_max
+        assert abs(vx) + abs(vy) < 1e-12 * wt * np.abs(off).max()  # next to the ends' speed w_t r_max
         if frac < 1:
             assert abs(w) < 1e-12 * wt
         else:
@@ -203,7 +233,7 @@ def with_torque(eng, torque):
         apply(read)
         body.torque += torque
 
-    assert eng.damped     # else step() would not call apply_wall_damping
+    assert eng.damped  # else step() would not call apply_wall_damping
     eng.apply_wall_damping = damping_and_torque
 
 
@@ -220,7 +250,7 @@ def test_pymunk_rod_holds_a_torque_below_sum_f_r_and_turns_above(frac):
     body = eng.intruder_bodies[0]
     th0, c0 = body.angle, np.array(body.position)
     eng.step(200)
-    k = beta * np.sum(r ** 2) / inertia
+    k = beta * np.sum(r**2) / inertia
     if frac < 1:
         assert abs(body.angle - th0) < 1e-9 and abs(body.angular_velocity) < 1e-9
     else:
@@ -251,8 +281,13 @@ def test_per_bead_janssen_loads_are_each_beads_own(engine):
     1.5-2 % over, as with the centre rule). The reference's Hertz contacts share the weight equally
     (1e-6); Chipmunk's impulses on a rigid body's five floor contacts are a statically indeterminate
     share (measured 0.47-1.96 m g per bead), so there only each bead's is checked to be its own (> 0)."""
-    scene = Scene(intruder=Intruder(kind="rigid", n=5, tilt_deg=90.0), drop=Drop(h0_m=0.0), engine=engine,
-                  glass=Glass(law="janssen", rigid_friction="per_bead"), pymunk=PymunkNumerics(dt_s=1e-4))
+    scene = Scene(
+        intruder=Intruder(kind="rigid", n=5, tilt_deg=90.0),
+        drop=Drop(h0_m=0.0),
+        engine=engine,
+        glass=Glass(law="janssen", rigid_friction="per_bead"),
+        pymunk=PymunkNumerics(dt_s=1e-4),
+    )
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
     lay = dataclasses.replace(lay, pos=lay.pos + (0.0, lay.radius[0] - lay.pos[:, 1].min()))
@@ -287,9 +322,9 @@ def test_rod_bead_loads_take_each_contact_to_its_nearest_bead():
     for a in range(40):
         q = int(rng.integers(4))
         direction = rng.normal(size=2)
-        point = centres[q] + 0.005 * direction / np.linalg.norm(direction)   # on bead q's surface
+        point = centres[q] + 0.005 * direction / np.linalg.norm(direction)  # on bead q's surface
         j = rng.normal(size=2) * 1e-6
-        side = int(rng.integers(3))     # 0: the rod is body A, 1: B, 2: neither (another pair)
+        side = int(rng.integers(3))  # 0: the rod is body A, 1: B, 2: neither (another pair)
         other = np.zeros(2) + 9.0
         rows.append([*j, *(point if side == 0 else other), *(point if side == 1 else other)])
         who += [7, 3] if side == 0 else [3, 7] if side == 1 else [3, 5]

@@ -5,14 +5,14 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import small_scene
-from pymgran.engines.pour import get_bed
+
 from pymgran.engines.chipmunk import PymunkEngine
+from pymgran.engines.pour import get_bed
 from pymgran.engines.reference import ReferenceEngine
 from pymgran.engines.reference_kernel import RB_GLASS_CONST, RB_GLASS_PER_LOAD
-from pymgran.physics.intruder import layout_intruder
 from pymgran.model.scene import Glass, ReferenceNumerics
+from pymgran.physics.intruder import layout_intruder
 
 
 def _shape(body):
@@ -24,9 +24,16 @@ def _pymunk_pairs(eng):
     bed, intr = _shape(eng.bed_bodies[0]), _shape(eng.intruder_bodies[0])
     wall = next(iter(eng.space.static_body.shapes))
     shapes = {"eps": bed, "intruder": intr, "wall": wall}
-    return {f"{a}-{b}": (shapes[a].friction * shapes[b].friction, shapes[a].elasticity * shapes[b].elasticity)
-            for a, b in (("eps", "eps"), ("eps", "wall"), ("intruder", "eps"), ("intruder", "wall"),
-                         ("intruder", "intruder"))}
+    return {
+        f"{a}-{b}": (shapes[a].friction * shapes[b].friction, shapes[a].elasticity * shapes[b].elasticity)
+        for a, b in (
+            ("eps", "eps"),
+            ("eps", "wall"),
+            ("intruder", "eps"),
+            ("intruder", "wall"),
+            ("intruder", "intruder"),
+        )
+    }
 
 
 def _pymunk_glass(eng, n_bodies):
@@ -39,9 +46,15 @@ def test_reference_friction_is_on_by_default():
     assert ReferenceNumerics().friction is True
 
 
-@pytest.mark.parametrize("kind, glass", [("jet", Glass()), ("rigid", Glass()),
-                                         ("flexible", Glass(law="constant", weight_fraction=0.5)),
-                                         ("jet", Glass(law="none"))])
+@pytest.mark.parametrize(
+    "kind, glass",
+    [
+        ("jet", Glass()),
+        ("rigid", Glass()),
+        ("flexible", Glass(law="constant", weight_fraction=0.5)),
+        ("jet", Glass(law="none")),
+    ],
+)
 def test_both_engines_resolve_the_same_contact_physics(kind, glass):
     kw = dict(rows=2, columns=2) if kind == "jet" else dict(n=3)
     scene = small_scene(kind=kind, **kw).replace(glass=glass)

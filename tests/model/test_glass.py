@@ -16,10 +16,10 @@ import pytest
 
 from pymgran.bed.bed import BedState
 from pymgran.engines import make_engine
-from pymgran.physics.freefall import damped_velocity
 from pymgran.model.glass import particle_limits, rigid_lever_m
-from pymgran.physics.intruder import layout_intruder, rod_offsets
 from pymgran.model.scene import Cell, Drop, Glass, Intruder, Scene, SceneError
+from pymgran.physics.freefall import damped_velocity
+from pymgran.physics.intruder import layout_intruder, rod_offsets
 
 ENGINES = ["pymunk", "reference"]
 
@@ -29,8 +29,9 @@ def build(engine, intruder, glass, y_low, v0=(0.0, 0.0), cell=Cell()):
     scene = Scene(intruder=intruder, drop=Drop(h0_m=0.0), engine=engine, glass=glass, cell=cell)
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
-    lay = dataclasses.replace(lay, pos=lay.pos + (0.0, y_low - lay.pos[:, 1].min() + lay.radius[0]),
-                              velocity=np.array(v0, float))
+    lay = dataclasses.replace(
+        lay, pos=lay.pos + (0.0, y_low - lay.pos[:, 1].min() + lay.radius[0]), velocity=np.array(v0, float)
+    )
     return scene, make_engine(scene, bed, lay)
 
 
@@ -76,8 +77,7 @@ def test_janssen_law_slide_stops_where_the_analytic_one_does(engine, kind):
     """On a frictionless floor the load is the weight: a = mu_glass tilt_sine g. 2 % on the distance
     (pymunk's load lags a step; the reference's floor contact rings at first). A rod with its glass
     per bead (glass.rigid_friction) slides alike: every bead moves at V, its friction opposes V."""
-    intruder = (Intruder(kind="jet", rows=1, columns=1) if kind == "jet"
-                else Intruder(kind="rigid", n=3, tilt_deg=90.0))
+    intruder = Intruder(kind="jet", rows=1, columns=1) if kind == "jet" else Intruder(kind="rigid", n=3, tilt_deg=90.0)
     glass = Glass(law="janssen", rigid_friction="per_bead" if kind == "rigid_per_bead" else "centre")
     v0 = 0.05
     scene, eng = build(engine, intruder, glass, 0.0, v0=(v0, 0.0), cell=Cell(wall_friction=0.0))
@@ -89,7 +89,7 @@ def test_janssen_law_slide_stops_where_the_analytic_one_does(engine, kind):
     x0 = eng.state().intruder_pos[:, 0].mean()
     st = advance(eng, t_stop + 0.05)
     assert st.intruder_pos[:, 0].mean() - x0 == pytest.approx(x_stop, rel=0.02)
-    assert np.abs(st.intruder_vel[:, 0]).max() < 1e-6      # stopped, and stays stopped
+    assert np.abs(st.intruder_vel[:, 0]).max() < 1e-6  # stopped, and stays stopped
     x1 = st.intruder_pos[:, 0].mean()
     st = advance(eng, 0.05)
     assert abs(st.intruder_pos[:, 0].mean() - x1) < 1e-9
@@ -114,14 +114,14 @@ def test_glass_stops_a_spinning_rod_by_its_torque_limit(engine):
     it where the analytic motion does, and its centre never moves."""
     glass = Glass(law="constant", weight_fraction=1.5)
     scene, eng = build(engine, Intruder(kind="rigid", n=3, tilt_deg=90.0, material="eps"), glass, 0.3)
-    omega0 = 50.0      # stops within ~150 steps: one step's discretisation is < 1 %
+    omega0 = 50.0  # stops within ~150 steps: one step's discretisation is < 1 %
     spin(eng, omega0)
     th0, c0 = rod_angle(eng), eng.state().intruder_pos.mean(axis=0)
     off = rod_offsets(3, scene.materials.eps.diameter_m)
     inertia = eng.rod_moment if engine == "reference" else eng.intruder_bodies[0].moment
     m = float(np.sum(eng.layout.bead_mass))
     torque = glass.weight_fraction * m * scene.drop.gravity_m_s2 * rigid_lever_m(off)
-    k_w = float(eng.layout.bead_beta[0]) * float((off ** 2).sum()) / inertia
+    k_w = float(eng.layout.bead_beta[0]) * float((off**2).sum()) / inertia
     t_stop, th_stop = sliding_stop(omega0, torque / inertia, k_w)
     st = advance(eng, t_stop + 0.05)
     assert rod_angle(eng) - th0 == pytest.approx(th_stop, rel=1e-2)
@@ -132,7 +132,7 @@ def test_limits_per_law_and_material():
     scene = Scene(glass=Glass(law="constant", weight_fraction=0.5))
     const, coeff = particle_limits(scene, np.array([1e-6, 2e-6]), np.full(3, 0.48e-3))
     assert const[:2] == pytest.approx(0.5 * 9.81 * np.array([1e-6, 2e-6]))
-    assert np.all(const[2:] == 0) and np.all(coeff == 0)       # the steel rod gets none
+    assert np.all(const[2:] == 0) and np.all(coeff == 0)  # the steel rod gets none
     scene = Scene(glass=Glass(law="janssen"))
     const, coeff = particle_limits(scene, np.array([1e-6]), np.full(2, 0.44e-3))
     assert np.all(const == 0) and coeff == pytest.approx(0.5 * 0.3 / 4.7)
@@ -140,12 +140,15 @@ def test_limits_per_law_and_material():
     assert rigid_lever_m(rod_offsets(3, 1.0)) == pytest.approx(2 / 3)
 
 
-@pytest.mark.parametrize("bad, match", [
-    (dict(law="sticky"), "glass.law must be one of none, constant, janssen"),
-    (dict(law="constant", weight_fraction=-1), "glass.weight_fraction"),
-    (dict(law="janssen", weight_fraction=0.5), "glass.weight_fraction is for glass.law = 'constant'"),
-    (dict(tilt_sine=2.0), "glass.tilt_sine"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (dict(law="sticky"), "glass.law must be one of none, constant, janssen"),
+        (dict(law="constant", weight_fraction=-1), "glass.weight_fraction"),
+        (dict(law="janssen", weight_fraction=0.5), "glass.weight_fraction is for glass.law = 'constant'"),
+        (dict(tilt_sine=2.0), "glass.tilt_sine"),
+    ],
+)
 def test_bad_glass_is_a_one_line_error(bad, match):
     with pytest.raises(SceneError, match=match):
         Glass(**bad)

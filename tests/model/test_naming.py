@@ -20,21 +20,39 @@ def test_default_scene_keeps_its_plain_name():
     assert run_name(Scene()) == Scene().name == "rigid15_h15cm_seed0_pymunk"
 
 
-@pytest.mark.parametrize("argv, word", [
-    (["--fast"], "_fast"), (["--bed-depth", "0.1"], "_bed25x10cm"), (["--glass", "none"], "_glass-none"),
-    (["--intruder", "jet", "--rows", "25", "--columns", "5", "--jet-release", "gapped"], "_gapped"),
-    (["--dt", "5e-5"], "_dt5e-05s"), (["--iterations", "45"], "_it45"), (["--t-max", "0.5"], "_tmax0.5s"),
-    (["--tilt", "10"], "_tilt10deg"),
-])
+@pytest.mark.parametrize(
+    "argv, word",
+    [
+        (["--fast"], "_fast"),
+        (["--bed-depth", "0.1"], "_bed25x10cm"),
+        (["--glass", "none"], "_glass-none"),
+        (["--intruder", "jet", "--rows", "25", "--columns", "5", "--jet-release", "gapped"], "_gapped"),
+        (["--dt", "5e-5"], "_dt5e-05s"),
+        (["--iterations", "45"], "_it45"),
+        (["--t-max", "0.5"], "_tmax0.5s"),
+        (["--tilt", "10"], "_tilt10deg"),
+    ],
+)
 def test_the_name_says_what_differs_from_the_default(argv, word):
     assert name_of(*argv).endswith(word)
 
 
 def test_different_scenes_never_share_a_name():
-    variants = [[], ["--fast"], ["--dt", "2.5e-4"], ["--iterations", "30"], ["--bed-depth", "0.1"],
-                ["--bed-width", "0.1"], ["--glass", "none"], ["--glass", "constant", "--glass-weight-fraction", "0.5"],
-                ["--glass", "constant", "--glass-weight-fraction", "0.25"], ["--t-max", "1"], ["--phi", "0.85"],
-                ["--bed-depth", "0.1000000001"], ["--offset", "0.001"]]
+    variants = [
+        [],
+        ["--fast"],
+        ["--dt", "2.5e-4"],
+        ["--iterations", "30"],
+        ["--bed-depth", "0.1"],
+        ["--bed-width", "0.1"],
+        ["--glass", "none"],
+        ["--glass", "constant", "--glass-weight-fraction", "0.5"],
+        ["--glass", "constant", "--glass-weight-fraction", "0.25"],
+        ["--t-max", "1"],
+        ["--phi", "0.85"],
+        ["--bed-depth", "0.1000000001"],
+        ["--offset", "0.001"],
+    ]
     names = [name_of(*v) for v in variants]
     # a field without a word of its own (a material constant) adds the scene's hash
     s = Scene()
@@ -49,8 +67,10 @@ def test_fast_next_to_accurate_run_keeps_both(tmp_path, monkeypatch, capsys):
     assert main(["run", *TINY]) == 0
     assert main(["run", *TINY, "--fast"]) == 0
     runs = sorted(p for p in (tmp_path / "renders").iterdir())
-    assert [p.name for p in runs] == ["rigid3_h5cm_seed0_pymunk_bed8x6cm_tmax0.03s",
-                                      "rigid3_h5cm_seed0_pymunk_fast_bed8x6cm_tmax0.03s"]
+    assert [p.name for p in runs] == [
+        "rigid3_h5cm_seed0_pymunk_bed8x6cm_tmax0.03s",
+        "rigid3_h5cm_seed0_pymunk_fast_bed8x6cm_tmax0.03s",
+    ]
     dts = [json.loads((p / "result.json").read_text())["dt_s"] for p in runs]
     assert dts == [1e-4, 2.5e-4]
 
@@ -75,6 +95,7 @@ def test_glass_law_word_covers_its_calibrated_beta():
     """--glass none picks that law's beta: the word says it, no hash; a beta of one's own adds the hash."""
     assert name_of("--glass", "none") == "rigid15_h15cm_seed0_pymunk_glass-none"
     s = build_scene(make_parser().parse_args(["run", "--glass", "none"]))
-    own = s.replace(materials=dataclasses.replace(s.materials, steel=dataclasses.replace(
-        s.materials.steel, wall_damping_kg_s=3e-3)))
+    own = s.replace(
+        materials=dataclasses.replace(s.materials, steel=dataclasses.replace(s.materials.steel, wall_damping_kg_s=3e-3))
+    )
     assert run_name(own) == "rigid15_h15cm_seed0_pymunk_glass-none_" + own.hash()[:8]

@@ -1,8 +1,8 @@
 """Progress: towards rest, not towards t_max; status lines in a log; quiet when asked."""
 
 import pytest
-
 from conftest import small_scene
+
 from pymgran.model import progress as progress_mod
 from pymgran.run.observers.progress import ProgressObserver, rest_progress
 from pymgran.run.simulate import simulate

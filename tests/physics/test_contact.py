@@ -266,9 +266,14 @@ def test_one_compiled_law_for_the_engine_and_the_collision_integrator():
 
     assert reference_kernel.normal_force is c.normal_force
     k, alpha = 1e5, 0.02
-    for delta, vn, clamp in [(1e-5, 0.3, True), (1e-5, -5.0, True), (1e-5, -5.0, False), (0.0, 1.0, True),
-                             (-1e-6, 1.0, False)]:
-        want = max(0.0, k * delta ** 1.5 + alpha * vn) if clamp else k * max(delta, 0) ** 1.5 + alpha * vn
+    for delta, vn, clamp in [
+        (1e-5, 0.3, True),
+        (1e-5, -5.0, True),
+        (1e-5, -5.0, False),
+        (0.0, 1.0, True),
+        (-1e-6, 1.0, False),
+    ]:
+        want = max(0.0, k * delta**1.5 + alpha * vn) if clamp else k * max(delta, 0) ** 1.5 + alpha * vn
         if delta <= 0:
             want = 0.0
         assert c.normal_force(k, alpha, delta, vn, clamp) == pytest.approx(want, rel=1e-12, abs=1e-300)

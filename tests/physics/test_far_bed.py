@@ -11,12 +11,12 @@ from conftest import small_scene
 
 from pymgran.engines.pour import get_bed
 from pymgran.model.errors import SceneError
+from pymgran.model.scene import Drop, Skipping
 from pymgran.physics.far_bed import FarBedRule, FarBedShadow
 from pymgran.physics.intruder import layout_intruder
-from pymgran.model.scene import Drop, Skipping
 from pymgran.run.simulate import build_run, no_skip, simulate
 
-R = 0.0025          # grain radius, m
+R = 0.0025  # grain radius, m
 SKIP = Skipping(static_far_bed=True, far_reach_m=0.02, mover_speed_m_s=1e-3)
 
 
@@ -41,19 +41,19 @@ def test_grains_out_of_reach_start_static_and_wake_only_when_a_mover_comes_near(
     # reach from a centre: r + max(r, intruder radius 5 mm) + 2 cm = 2.75 cm
     eng = FakeEngine(np.array([0.0, 0.025, 0.05, 0.2]))
     rule = FarBedRule(SKIP, np.full(4, R), 0.005)
-    assert list(rule.start(eng)) == [False, True, True, True]     # only grain 0 is within 2.75 cm of the bead
+    assert list(rule.start(eng)) == [False, True, True, True]  # only grain 0 is within 2.75 cm of the bead
     rule.check(eng)
-    assert list(eng.frozen) == [False, True, True, True]          # grain 0 is slow: it wakes nobody
+    assert list(eng.frozen) == [False, True, True, True]  # grain 0 is slow: it wakes nobody
     eng.vel[0] = (0.0, -2e-3)
     rule.check(eng)
-    assert list(eng.frozen) == [False, False, True, True]         # grain 0 moves: grain 1 (2.5 cm away) wakes
+    assert list(eng.frozen) == [False, False, True, True]  # grain 0 moves: grain 1 (2.5 cm away) wakes
     eng.vel[1] = (0.0, 2e-3)
     rule.check(eng)
-    assert list(eng.frozen) == [False, False, False, True]        # the front goes on, grain by grain
+    assert list(eng.frozen) == [False, False, False, True]  # the front goes on, grain by grain
     eng.vel[:] = 0.0
     for _ in range(3):
         rule.check(eng)
-    assert list(eng.frozen) == [False, False, False, True]        # nobody freezes again; the far grain never woke
+    assert list(eng.frozen) == [False, False, False, True]  # nobody freezes again; the far grain never woke
     assert rule.wakes == 2
 
 
@@ -73,13 +73,13 @@ def test_the_shadow_freezes_nothing_and_reports_what_its_static_grains_did():
     shadow = FarBedShadow(SKIP, np.full(3, R), 0.005)
     shadow.start(eng)
     assert list(shadow.mask) == [False, True, True] and eng.sets == 0 and not eng.frozen.any()
-    eng.pos[2, 0] += 3e-6                 # the far grain creeps 3 um while the rule would hold it
-    eng.pos[1, 0] += 7e-6                 # grain 1 too, then it is woken at this check:
-    eng.vel[0] = (0.0, -2e-3)             # its 7 um count (it was held until now)
+    eng.pos[2, 0] += 3e-6  # the far grain creeps 3 um while the rule would hold it
+    eng.pos[1, 0] += 7e-6  # grain 1 too, then it is woken at this check:
+    eng.vel[0] = (0.0, -2e-3)  # its 7 um count (it was held until now)
     shadow.check(eng)
     assert list(shadow.mask) == [False, False, True]
     assert shadow.max_displacement_m == pytest.approx(7e-6)
-    eng.pos[1, 0] += 1e-3                 # an awake grain's motion is none of the shadow's business
+    eng.pos[1, 0] += 1e-3  # an awake grain's motion is none of the shadow's business
     shadow.check(eng)
     assert shadow.max_displacement_m == pytest.approx(7e-6)
 
@@ -120,7 +120,7 @@ def test_with_the_intruder_out_of_reach_the_whole_bed_is_static_and_never_steps(
 
 @pytest.mark.parametrize("engine", ["pymunk", "reference"])
 def test_an_impact_wakes_the_grains_it_reaches_and_the_static_ones_stay_put(engine):
-    eng = far_run(engine, lift=0.0, h0=0.05)        # the bead arrives at the surface at ~1 m/s
+    eng = far_run(engine, lift=0.0, h0=0.05)  # the bead arrives at the surface at ~1 m/s
     start, frozen0 = eng.state(bed=True), eng.frozen
     assert 0 < (~frozen0).sum() < 0.5 * len(frozen0)
     still = frozen0.copy()
@@ -128,9 +128,9 @@ def test_an_impact_wakes_the_grains_it_reaches_and_the_static_ones_stay_put(engi
         eng.step(int(round(2e-4 / eng.dt)))
         still &= eng.frozen
     st = eng.state(bed=True)
-    assert (~eng.frozen).sum() > (~frozen0).sum()    # the impact woke more
-    assert np.array_equal(st.bed_pos[still], start.bed_pos[still])   # static all along: never moved
-    assert not (~frozen0 & eng.frozen).any()          # nobody froze again
+    assert (~eng.frozen).sum() > (~frozen0).sum()  # the impact woke more
+    assert np.array_equal(st.bed_pos[still], start.bed_pos[still])  # static all along: never moved
+    assert not (~frozen0 & eng.frozen).any()  # nobody froze again
 
 
 def test_a_run_with_the_static_far_bed_reports_it_and_no_skip_turns_it_off():

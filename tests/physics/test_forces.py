@@ -40,7 +40,7 @@ def test_thirds(k, m):
     assert third_count(k) == m
     f = np.arange(2 * k, dtype=float).reshape(1, k, 2)
     lead, tail = thirds(f)
-    assert np.allclose(lead, f[0, :m].sum(axis=0)) and np.allclose(tail, f[0, k - m:].sum(axis=0))
+    assert np.allclose(lead, f[0, :m].sum(axis=0)) and np.allclose(tail, f[0, k - m :].sum(axis=0))
 
 
 def test_force_table_columns():

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from pymgran.physics import freezing as fz
 from pymgran.engines.base import Engine, State
 from pymgran.model.scene import Skipping
+from pymgran.physics import freezing as fz
 
 G = 9.81
 
@@ -14,7 +14,9 @@ def test_net_force_and_limit_are_the_glass_balance():
     F = np.array([[0.0, 2.0], [3.0, 1.0]])
     m = np.array([0.1, 0.1])
     assert fz.net_force(F, m, G) == pytest.approx([abs(2.0 - 0.981), np.hypot(3.0, 1.0 - 0.981)])
-    assert fz.glass_limit(np.array([10.0, 0.0]), np.array([0.5, 0.5]), np.array([0.1, 0.1])) == pytest.approx([1.5, 0.5])
+    assert fz.glass_limit(np.array([10.0, 0.0]), np.array([0.5, 0.5]), np.array([0.1, 0.1])) == pytest.approx(
+        [1.5, 0.5]
+    )
 
 
 def test_candidates_are_slow_held_with_margin_and_far_from_movers():
@@ -66,7 +68,8 @@ def test_near_moving_is_exact_for_grains_outside_the_movers_box_and_at_cell_edge
     reach = radius[:20] + 0.0024 + 0.0047
     angle = rng.uniform(0, 2 * np.pi, 20)
     pos[:20] = movers[:20] + (reach + np.where(np.arange(20) % 2, 1e-12, -1e-12))[:, None] * np.column_stack(
-        [np.cos(angle), np.sin(angle)])
+        [np.cos(angle), np.sin(angle)]
+    )
     got = fz.near_moving(pos, radius, movers, 0.0024, 0.0047)
     assert np.array_equal(got, brute_near(pos, radius, movers, 0.0024, 0.0047))
     assert 0 < got.sum() < len(got)
@@ -93,7 +96,7 @@ def test_near_moving_with_nan_and_infinite_movers_still_finds_the_others():
 def test_near_moving_measures_surface_gaps():
     pos = np.array([[0.0, 0.0], [0.011, 0.0], [0.02, 0.0]])
     radius = np.full(3, 0.002)
-    movers = np.array([[0.0, 0.006]])          # 2 mm from grain 0's surface (mover radius 2 mm)
+    movers = np.array([[0.0, 0.006]])  # 2 mm from grain 0's surface (mover radius 2 mm)
     assert fz.near_moving(pos, radius, movers, 0.002, skin=0.0025).tolist() == [True, False, False]
     assert fz.near_moving(pos, radius, movers, 0.002, skin=0.0015).tolist() == [False, False, False]
     assert fz.near_moving(pos, radius, np.zeros((0, 2)), 0.002, 1.0).tolist() == [False] * 3
@@ -123,9 +126,9 @@ def test_held_contacts_hold_static_pairs_and_drop_them_when_an_end_wakes():
     F, L = h.sums()
     # 0 holds its contact with 1 (frozen) and the wall; 1 holds 0; nothing with 2 (dynamic) or the intruder
     assert F.tolist() == [[0, 3], [0, -1], [0, 0], [0, 0]] and L.tolist() == [3, 1, 0, 0]
-    h.update(frozen, i, j, f * 5)   # already held: kept at the freeze value
+    h.update(frozen, i, j, f * 5)  # already held: kept at the freeze value
     assert np.array_equal(h.sums()[0], F)
-    h.update(np.array([True, False, False, False]), i, j, f)   # 1 wakes: both directions of 0-1 go
+    h.update(np.array([True, False, False, False]), i, j, f)  # 1 wakes: both directions of 0-1 go
     assert h.sums()[0].tolist() == [[0, 2], [0, 0], [0, 0], [0, 0]]
 
 
@@ -142,11 +145,11 @@ class StubEngine(Engine):
         self.bed_count, self.dt, self.time, self.steps = 2, 1e-4, 0.0, 0
         self.m = m
         self._frozen = np.zeros(2, bool)
-        self.extra = np.zeros(2)          # an external push on grain 1 (top), N
+        self.extra = np.zeros(2)  # an external push on grain 1 (top), N
 
     def all_contacts(self):
         w = self.m * G
-        top = np.array([0.0, w]) + self.extra       # grain 0 holds up grain 1 (plus the push)
+        top = np.array([0.0, w]) + self.extra  # grain 0 holds up grain 1 (plus the push)
         return (np.array([1, 0, 0]), np.array([0, 1, -1]), np.array([top, -top, top + [0.0, w]]))
 
     def contact_pairs(self):
@@ -163,14 +166,20 @@ class StubEngine(Engine):
         self._frozen = np.asarray(mask, bool).copy()
 
     def state(self, bed=False):
-        return State(self.time, self.steps, np.array([[1.0, 1.0]]), np.zeros((1, 2)), np.array([[0.0, 0.0], [0.0, 0.01]]),
-                     np.zeros((2, 2)))
+        return State(
+            self.time,
+            self.steps,
+            np.array([[1.0, 1.0]]),
+            np.zeros((1, 2)),
+            np.array([[0.0, 0.0], [0.0, 0.01]]),
+            np.zeros((2, 2)),
+        )
 
 
 def test_rule_freezes_a_resting_stack_and_holds_its_contacts():
     m = 1e-3
     skip = Skipping(freeze_bed=True, wake_allowance=0.0, margin=0.0, freeze_after_s=0.0, skin_m=0.0)
-    limit = 0.1 * m * G   # a constant glass limit of a tenth of the weight
+    limit = 0.1 * m * G  # a constant glass limit of a tenth of the weight
     eng = StubEngine(m)
     rule = fz.FreezeRule(skip, np.full(2, limit), np.zeros(2), np.full(2, m), np.full(2, 0.005), 0.005, G)
     assert rule.check(eng).tolist() == [True, True]
@@ -185,20 +194,21 @@ def test_rule_sees_a_push_from_a_dynamic_body_and_wakes_only_the_grain_it_loads(
     limit = 0.1 * m * G
     eng = StubEngine(m)
     rule = fz.FreezeRule(skip, np.full(2, limit), np.zeros(2), np.full(2, m), np.full(2, 0.005), 0.005, G)
-    eng.set_frozen(np.array([True, False]))          # the bottom grain frozen, the top one dynamic
+    eng.set_frozen(np.array([True, False]))  # the bottom grain frozen, the top one dynamic
     rule.held.update(eng.frozen, *eng.all_contacts())
     assert rule.check(eng).tolist() == [True, True]  # the top one rests: it joins
-    eng.set_frozen(np.array([True, False]))          # wake the top one by hand and push it sideways
+    eng.set_frozen(np.array([True, False]))  # wake the top one by hand and push it sideways
     rule.held.update(eng.frozen, *eng.all_contacts())
-    eng.extra = np.array([3.0 * limit, 0.0])         # its contact pushes the bottom one by 3 limits
+    eng.extra = np.array([3.0 * limit, 0.0])  # its contact pushes the bottom one by 3 limits
     new = rule.check(eng)
     assert not new[0] and rule.wakes == 1
 
 
 def test_glass_none_freezes_nothing():
     eng = StubEngine(1e-3)
-    rule = fz.FreezeRule(Skipping(freeze_bed=True), np.zeros(2), np.zeros(2), np.full(2, 1e-3), np.full(2, 0.005),
-                         0.005, G)
+    rule = fz.FreezeRule(
+        Skipping(freeze_bed=True), np.zeros(2), np.zeros(2), np.full(2, 1e-3), np.full(2, 0.005), 0.005, G
+    )
     assert not rule.active and rule.check(eng).tolist() == [False, False]
 
 

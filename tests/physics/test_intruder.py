@@ -9,9 +9,9 @@ import pytest
 
 from pymgran.bed.bed import BedState
 from pymgran.model.errors import SceneError
+from pymgran.model.scene import Bed, Drop, Intruder, Scene
 from pymgran.physics.freefall import damped_distance, damped_velocity, fall_speed
 from pymgran.physics.intruder import START_GAP_FRACTION, falling_clusters, layout_intruder, release_draws
-from pymgran.model.scene import Bed, Drop, Intruder, Scene
 
 WIDTH = 0.25
 
@@ -26,8 +26,9 @@ def bumpy_bed(surface=0.1):
 
 
 def jet_scene(rows, columns, h0=0.15, seed=0, **release):
-    return Scene(bed=Bed(seed=seed), intruder=Intruder(kind="jet", rows=rows, columns=columns, **release),
-                 drop=Drop(h0_m=h0))
+    return Scene(
+        bed=Bed(seed=seed), intruder=Intruder(kind="jet", rows=rows, columns=columns, **release), drop=Drop(h0_m=h0)
+    )
 
 
 def old_jet_layout(scene, bed):
@@ -147,7 +148,7 @@ def test_gapped_beads_fall_the_exact_damped_fall_of_their_own_beta(rows, columns
     assert lone >= 2  # the check covers beads falling alone with their own beta
     # the lowest bead fell exactly the skipped height in the skipped time
     low = int(np.argmin(lay.pos[:, 1]))
-    assert -lay.velocity[low, 1] == lay.max_speed   # the least damped group leads
+    assert -lay.velocity[low, 1] == lay.max_speed  # the least damped group leads
     assert bed.surface_y + scene.drop.h0_m - lay.fall_height_m == pytest.approx(lay.pos[low, 1] - r, abs=1e-12)
 
 
@@ -198,28 +199,32 @@ def test_gaps_grow_with_the_spread_and_vanish_without_it():
     # no spread and no jitter: the touching jet, to rounding
     for rows, columns in ((15, 1), (5, 2)):
         touching = layout_intruder(jet_scene(rows, columns), bed)
-        still = layout_intruder(jet_scene(rows, columns, jet_release="gapped", jet_beta_spread=0.0,
-                                          jet_lateral_jitter_m=0.0), bed)
+        still = layout_intruder(
+            jet_scene(rows, columns, jet_release="gapped", jet_beta_spread=0.0, jet_lateral_jitter_m=0.0), bed
+        )
         assert np.allclose(still.pos, touching.pos, rtol=0, atol=1e-12)
         assert np.allclose(still.velocity, touching.velocity, rtol=0, atol=1e-12)
         assert still.fall_time_s == pytest.approx(touching.fall_time_s, rel=1e-12)
 
 
 # -- validation ----------------------------------------------------------------------
-@pytest.mark.parametrize("kwargs, field", [
-    (dict(kind="jet", jet_release="apart"), "intruder.jet_release"),
-    (dict(kind="jet", jet_beta_spread=-0.1), "intruder.jet_beta_spread"),
-    (dict(kind="jet", jet_beta_spread=0.34), "intruder.jet_beta_spread"),
-    (dict(kind="jet", jet_beta_spread="0.1"), "intruder.jet_beta_spread"),
-    (dict(kind="jet", jet_lateral_jitter_m=-1e-4), "intruder.jet_lateral_jitter_m"),
-    (dict(kind="jet", jet_lateral_jitter_m=2e-3), "intruder.jet_lateral_jitter_m"),
-    (dict(kind="jet", release_seed=-1), "intruder.release_seed"),
-    (dict(kind="jet", release_seed=1.5), "intruder.release_seed"),
-    (dict(kind="rigid", jet_release="gapped"), "intruder.jet_release"),
-    (dict(kind="flexible", jet_beta_spread=0.1), "intruder.jet_beta_spread"),
-    (dict(kind="rigid", jet_lateral_jitter_m=0.0), "intruder.jet_lateral_jitter_m"),
-    (dict(kind="rigid", release_seed=2), "intruder.release_seed"),
-])
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        (dict(kind="jet", jet_release="apart"), "intruder.jet_release"),
+        (dict(kind="jet", jet_beta_spread=-0.1), "intruder.jet_beta_spread"),
+        (dict(kind="jet", jet_beta_spread=0.34), "intruder.jet_beta_spread"),
+        (dict(kind="jet", jet_beta_spread="0.1"), "intruder.jet_beta_spread"),
+        (dict(kind="jet", jet_lateral_jitter_m=-1e-4), "intruder.jet_lateral_jitter_m"),
+        (dict(kind="jet", jet_lateral_jitter_m=2e-3), "intruder.jet_lateral_jitter_m"),
+        (dict(kind="jet", release_seed=-1), "intruder.release_seed"),
+        (dict(kind="jet", release_seed=1.5), "intruder.release_seed"),
+        (dict(kind="rigid", jet_release="gapped"), "intruder.jet_release"),
+        (dict(kind="flexible", jet_beta_spread=0.1), "intruder.jet_beta_spread"),
+        (dict(kind="rigid", jet_lateral_jitter_m=0.0), "intruder.jet_lateral_jitter_m"),
+        (dict(kind="rigid", release_seed=2), "intruder.release_seed"),
+    ],
+)
 def test_bad_release_fields_are_one_line_errors(kwargs, field):
     with pytest.raises(SceneError) as exc:
         Intruder(**kwargs)
@@ -242,7 +247,7 @@ def test_cli_jet_release_option():
     assert parse("--intruder", "jet").intruder.jet_release == "touching"
     assert parse("--intruder", "jet", "--rows", "5", "--jet-release", "gapped").intruder.jet_release == "gapped"
     with pytest.raises(SceneError, match="--jet-release"):
-        parse("--jet-release", "gapped")            # the default intruder is a rigid rod
+        parse("--jet-release", "gapped")  # the default intruder is a rigid rod
 
 
 def test_cli_switching_a_gapped_scene_to_a_rod(tmp_path):

@@ -151,9 +151,7 @@ def test_ring_direct_sum_gives_the_nonlocal_ring_stiffness():
         pos, mom, kappa = ring_chain(n, m=m)
         rows.append(kappa**2)
         e_per_bead.append(dipole_chain_energy(pos, mom) / n)
-    intercept, slope = np.linalg.lstsq(
-        np.c_[np.ones(len(rows)), rows], np.array(e_per_bead), rcond=None
-    )[0]
+    intercept, slope = np.linalg.lstsq(np.c_[np.ones(len(rows)), rows], np.array(e_per_bead), rcond=None)[0]
     e_inf = -ZETA3 * MU0 * m**2 / (2.0 * math.pi * D**3)
     assert intercept == pytest.approx(e_inf, rel=1e-6)
     b_ring = 2.0 * slope / D
@@ -184,9 +182,9 @@ def _hessian(f, n, h=1e-3):
     e = np.eye(n) * h
     for i in range(n):
         for j in range(i, n):
-            hmat[i, j] = hmat[j, i] = (
-                f(e[i] + e[j]) - f(e[i] - e[j]) - f(e[j] - e[i]) + f(-e[i] - e[j])
-            ) / (4.0 * h * h)
+            hmat[i, j] = hmat[j, i] = (f(e[i] + e[j]) - f(e[i] - e[j]) - f(e[j] - e[i]) + f(-e[i] - e[j])) / (
+                4.0 * h * h
+            )
     return hmat
 
 
@@ -279,9 +277,7 @@ BAD = [0.0, -1.0, -4.7e-3, math.nan, math.inf, -math.inf, None, "abc", True]
 
 
 @pytest.mark.parametrize("bad", BAD)
-@pytest.mark.parametrize(
-    "func", [dipole_moment, chain_bending_stiffness, joint_rotary_stiffness]
-)
+@pytest.mark.parametrize("func", [dipole_moment, chain_bending_stiffness, joint_rotary_stiffness])
 def test_bad_diameter_and_remanence_raise(func, bad):
     with pytest.raises(ValueError, match=r"^diameter_m must be > 0 and finite, got "):
         func(bad, BR)

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from test_render_raster import dark_centroid
 
 from pymgran.render import DEFAULT_LOOK, View, rasterize
-from test_render_raster import dark_centroid
 
 
 def test_fast_kernel_matches_numpy_reference():

@@ -10,8 +10,7 @@ where the frame changed).
 import numpy as np
 import pytest
 
-from pymgran.render import View, rasterize
-from pymgran.render import outputs
+from pymgran.render import View, outputs, rasterize
 from pymgran.render.camera import impact_view
 from pymgran.render.montage import diff_step, difference_accumulate, montage_image
 from pymgran.render.raster import FixedFrames, render_frame
@@ -28,7 +27,7 @@ def scene(n_frames=40, seed=2):
     rng = np.random.default_rng(seed)
     d = 0.0047
     xs, ys = np.meshgrid(np.arange(0.002, 0.08, d * 1.02), np.arange(0.002, 0.04, d * 0.9))
-    bed = (np.column_stack([xs.ravel(), ys.ravel()]) + rng.normal(0, 3e-4, (xs.size, 2)))
+    bed = np.column_stack([xs.ravel(), ys.ravel()]) + rng.normal(0, 3e-4, (xs.size, 2))
     nb = len(bed)
     n = nb + 5
     pos = np.empty((n_frames, n, 2), np.float64)
@@ -40,20 +39,26 @@ def scene(n_frames=40, seed=2):
         pos[f, :nb][flow] = pos[f - 1, :nb][flow] + rng.normal(0, 6e-4, (flow.sum(), 2))
     s = np.arange(n_frames) / (n_frames - 1)
     for k in range(3):  # the rod, falling and drifting
-        pos[:, nb + k] = np.column_stack([0.03 + 0.01 * s, 0.07 - k * d - 0.04 * s ** 2])
+        pos[:, nb + k] = np.column_stack([0.03 + 0.01 * s, 0.07 - k * d - 0.04 * s**2])
     pos[:, nb + 3] = np.column_stack([0.06 + 0.0 * s, 0.05 - 0.002 * s])  # large, per pixel; 1/8 px a frame
     pos[:, nb + 4] = np.column_stack([0.075 + 0.02 * s, 0.045 + 0.0 * s])  # leaves the view on the right
     pos[10:15, 7] = np.nan  # a bed bead vanishes for 5 frames
     kind = np.zeros(n, np.uint8)
-    kind[nb:nb + 3] = 1
+    kind[nb : nb + 3] = 1
     kind[nb + 3] = 2
     kind[nb + 4] = 3
     radius = np.full(n, d / 2)
     radius[nb + 3] = 0.008  # 20 px: over the sprites' 16 px
     tip = np.column_stack([rng.uniform(0.005, 0.075, n_frames), rng.uniform(0.045, 0.06, n_frames)])  # jumps
-    rec = dict(t=np.arange(n_frames) * 1e-3, pos=pos.astype(np.float32), radius=radius.astype(np.float32),
-               kind=kind, cell=(0.001, 0.079, 0.001), surface_y=0.04,
-               markers={"tip": tip, "centre": pos[:, nb + 1], "tail": pos[:, nb]})
+    rec = dict(
+        t=np.arange(n_frames) * 1e-3,
+        pos=pos.astype(np.float32),
+        radius=radius.astype(np.float32),
+        kind=kind,
+        cell=(0.001, 0.079, 0.001),
+        surface_y=0.04,
+        markers={"tip": tip, "centre": pos[:, nb + 1], "tail": pos[:, nb]},
+    )
     return rec
 
 
@@ -98,8 +103,7 @@ def test_frames_sent_to_the_encoder_equal_full_redraws(tmp_path, monkeypatch):
     rec = scene(n_frames=30)
     sent = []
     write = outputs.H264Stream.write
-    monkeypatch.setattr(outputs.H264Stream, "write",
-                        lambda self, yuv: (sent.append(yuv.copy()), write(self, yuv)))
+    monkeypatch.setattr(outputs.H264Stream, "write", lambda self, yuv: (sent.append(yuv.copy()), write(self, yuv)))
     opt = outputs.RenderOptions(px_per_mm=2.5, montage_threshold=16.0)
     rep = outputs.render_outputs(rec, video=tmp_path / "a.mp4", montage=tmp_path / "m.png", options=opt)
     view = impact_view(rec, 2.5)
@@ -139,9 +143,27 @@ def test_yuv420_is_ffmpegs_conversion_within_a_level_or_two(tmp_path):
     rng = np.random.default_rng(6)
     img = np.repeat(np.repeat(rng.integers(0, 256, (6, 8, 3)), 8, 0), 8, 1).astype(np.uint8)  # 8 x 8 blocks
     (tmp_path / "a.rgb").write_bytes(img.tobytes())
-    subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-v", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-                    "-s", "64x48", "-i", str(tmp_path / "a.rgb"), "-pix_fmt", "yuv420p", "-f", "rawvideo",
-                    str(tmp_path / "a.yuv")], check=True)
+    subprocess.run(
+        [
+            imageio_ffmpeg.get_ffmpeg_exe(),
+            "-v",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            "64x48",
+            "-i",
+            str(tmp_path / "a.rgb"),
+            "-pix_fmt",
+            "yuv420p",
+            "-f",
+            "rawvideo",
+            str(tmp_path / "a.yuv"),
+        ],
+        check=True,
+    )
     ref = np.frombuffer((tmp_path / "a.yuv").read_bytes(), np.uint8).astype(int)
     ours = yuv420(img).astype(int)
     y = 48 * 64
@@ -149,5 +171,5 @@ def test_yuv420_is_ffmpegs_conversion_within_a_level_or_two(tmp_path):
     inner = np.zeros((24, 32), bool)  # chroma inside the blocks, away from where ffmpeg's filter blurs
     for k in (1, 2):
         inner[k::4, 1::4] = inner[k::4, 2::4] = True
-    for plane in (ours[y:y + 768] - ref[y:y + 768], ours[y + 768:] - ref[y + 768:]):
+    for plane in (ours[y : y + 768] - ref[y : y + 768], ours[y + 768 :] - ref[y + 768 :]):
         assert np.abs(plane.reshape(24, 32)[inner]).max() <= 2

@@ -41,7 +41,7 @@ def test_difference_montage_shows_path_only():
     # far from the path (static bed, empty cell): no change -> white
     for p in [(0.01, 0.02), (0.14, 0.1), (0.01, 0.11), (0.15, 0.01)]:
         r, c = VIEW.pixel_of(p)
-        assert acc[max(r - 3, 0):r + 3, max(c - 3, 0):c + 3].max() == 0
+        assert acc[max(r - 3, 0) : r + 3, max(c - 3, 0) : c + 3].max() == 0
         assert grey[r, c] >= 250
     inv = difference_montage(rec, VIEW, dark_on_light=False)
     assert inv[VIEW.pixel_of((0.01, 0.02))][0] <= 5
@@ -54,7 +54,7 @@ def test_snapshot_strip_nearest_frames_with_stamps(tmp_path):
     times = [0.002, 0.0114, 0.031]  # nearest frames 0, 9, 29 (clamped to the last)
     strip = snapshot_strip(rec, times, VIEW, gap_px=4)
     assert strip.shape == (120, 3 * 160 + 2 * 4, 3)
-    panels = [strip[:, k * 164:k * 164 + 160] for k in range(3)]
+    panels = [strip[:, k * 164 : k * 164 + 160] for k in range(3)]
     lum = [p.astype(float).mean(axis=2) for p in panels]
     for k, idx in enumerate([0, 9, 29]):
         assert (lum[k][:12, :70] < 60).sum() > 10  # time stamp in each panel

@@ -31,8 +31,19 @@ def read_track(path):
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "small"
-    argv = ["run", *SMALL, "--out", str(out), "--video", str(out / "bare.mp4"), "--no-markers",
-            "--montage", str(out / "montage.png"), "--snapshots", str(out / "snaps.png")]
+    argv = [
+        "run",
+        *SMALL,
+        "--out",
+        str(out),
+        "--video",
+        str(out / "bare.mp4"),
+        "--no-markers",
+        "--montage",
+        str(out / "montage.png"),
+        "--snapshots",
+        str(out / "snaps.png"),
+    ]
     assert main(argv) == 0
     return out
 
@@ -61,7 +72,7 @@ def test_video_frames_size_and_dark_centroid_follow_track(run_dir):
     r0, r1 = 0, view.pixel_of((0, yf))[0] - 1
     r0 = view.pixel_of((0, rec.surface_y + 0.05))[0]  # the stamp stays above this line
     assert (lum[:, :r0, :70] < 60).sum() > 10
-    assert (lum[:, r1 + 4:, :60] < 60).sum() > 10  # the scale bar is under the floor
+    assert (lum[:, r1 + 4 :, :60] < 60).sum() > 10  # the scale bar is under the floor
     centre = np.column_stack([track["centre_x_m"], track["centre_y_m"]])[: len(frames)]
     for k in range(len(frames)):
         rows, cols = np.nonzero(lum[k, r0:r1, c0:c1] < 100)
@@ -88,7 +99,7 @@ def test_montage_dark_along_track_blank_far_from_it(run_dir):
     top = view.bounds[3]
     for x in (xl + 0.006, xr - 0.006):
         r, c = view.pixel_of((x, top - 0.004))
-        assert grey[r - 2:r + 3, c - 2:c + 3].min() >= 250
+        assert grey[r - 2 : r + 3, c - 2 : c + 3].min() >= 250
 
 
 def test_montage_of_a_known_path_is_zero_off_the_path(tmp_path):
@@ -104,8 +115,15 @@ def test_montage_of_a_known_path_is_zero_off_the_path(tmp_path):
     pos = np.empty((n_f, len(bed) + 1, 2), np.float32)
     pos[:, :-1], pos[:, -1] = bed, path
     kind = np.r_[np.zeros(len(bed), np.uint8), 3]
-    rec = dict(t=t, pos=pos, radius=np.full(len(bed) + 1, d / 2, np.float32), kind=kind,
-               cell=(0.0, 0.084, 0.0), surface_y=0.05, markers={"centre": path.astype(np.float32)})
+    rec = dict(
+        t=t,
+        pos=pos,
+        radius=np.full(len(bed) + 1, d / 2, np.float32),
+        kind=kind,
+        cell=(0.0, 0.084, 0.0),
+        surface_y=0.05,
+        markers={"centre": path.astype(np.float32)},
+    )
     m = tmp_path / "m.png"
     render_outputs(rec, montage=m)
     grey = iio.imread(m)[..., 0].astype(int)
@@ -114,7 +132,7 @@ def test_montage_of_a_known_path_is_zero_off_the_path(tmp_path):
     assert np.median(grey[uv[:, 1], uv[:, 0]]) < 60
     u0 = int(view.to_px(path[0])[0])
     off = np.ones_like(grey, bool)
-    off[:, u0 - 8:u0 + 9] = False  # the bead's lane (radius 2.35 mm = 6 px at 2.5 px/mm)
+    off[:, u0 - 8 : u0 + 9] = False  # the bead's lane (radius 2.35 mm = 6 px at 2.5 px/mm)
     off[-30:, :] = False  # the scale bar
     assert (grey[off] == 255).mean() > 0.999
 
@@ -129,15 +147,30 @@ def test_snapshot_strip_default_times(run_dir):
     # every panel shows the dark rod
     lum = img.astype(float) @ LUMA
     for j in range(6):
-        panel = lum[14:, j * (sv.width_px + 4):j * (sv.width_px + 4) + sv.width_px]
+        panel = lum[14:, j * (sv.width_px + 4) : j * (sv.width_px + 4) + sv.width_px]
         assert (panel < 80).sum() > 30
 
 
 def test_render_from_record_without_simulating(run_dir, tmp_path, capsys):
     # markers on, chosen times, follow view; the record is re-rendered, not re-run
     v, s = tmp_path / "again.mp4", tmp_path / "chosen.png"
-    assert main(["render", str(run_dir), "--video", str(v), "--snapshots", str(s),
-                 "--snapshot-times", "0,0.02,0.04", "--fps", "60"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                str(run_dir),
+                "--video",
+                str(v),
+                "--snapshots",
+                str(s),
+                "--snapshot-times",
+                "0,0.02,0.04",
+                "--fps",
+                "60",
+            ]
+        )
+        == 0
+    )
     out = capsys.readouterr().out
     assert "frames at 1000 Hz" in out and "ms/frame" in out
     n = load_states(run_dir).record.n_frames
@@ -162,11 +195,9 @@ def test_render_from_record_without_simulating(run_dir, tmp_path, capsys):
 def test_render_errors(run_dir, tmp_path, capsys):
     assert main(["render", str(tmp_path)]) == 2
     assert "no states file" in capsys.readouterr().err
-    assert main(["render", str(run_dir), "--snapshots", str(tmp_path / "x.png"),
-                 "--snapshot-times", "0,5"]) == 2
+    assert main(["render", str(run_dir), "--snapshots", str(tmp_path / "x.png"), "--snapshot-times", "0,5"]) == 2
     assert "after the last recorded frame" in capsys.readouterr().err
-    assert main(["render", str(run_dir), "--snapshots", str(tmp_path / "x.png"),
-                 "--snapshot-times", "0,abc"]) == 2
+    assert main(["render", str(run_dir), "--snapshots", str(tmp_path / "x.png"), "--snapshot-times", "0,abc"]) == 2
     assert main(["render", str(run_dir), "--video", str(tmp_path / "x.mp4"), "--preset", "warp"]) == 2
     with pytest.raises(ValueError):
         parse_times("")
@@ -192,7 +223,7 @@ def test_default_run_renders_into_its_folder(tmp_path, monkeypatch, capsys):
         (d / f).unlink()
     assert main(["run", *SMALL, "--t-max", "0.02", "--no-video"]) == 0
     # another scene (t_max), so another default folder (pymgran/model/naming.py): the first run is kept
-    d2, = [p for p in (tmp_path / "renders").iterdir() if p != d]
+    (d2,) = [p for p in (tmp_path / "renders").iterdir() if p != d]
     assert sorted(p.name for p in d2.iterdir()) == ["result.json", "scene.json", "track.csv", "track.npz", "track.png"]
     assert (d / "result.json").is_file()
 
@@ -211,8 +242,16 @@ def test_streamed_montage_is_the_standalone_one(tmp_path):
     path = np.column_stack([np.full(n_f, 0.03), 0.05 - 0.03 * t / t[-1]])
     pos = np.empty((n_f, len(bed) + 1, 2), np.float32)
     pos[:, :-1], pos[:, -1] = bed + np.random.default_rng(0).normal(0, 3e-4, (n_f, len(bed), 2)), path
-    rec = as_record(dict(t=t, pos=pos, radius=np.full(len(bed) + 1, d / 2, np.float32),
-                         kind=np.r_[np.zeros(len(bed), np.uint8), 1], cell=(0.0, 0.064, 0.0), surface_y=0.03))
+    rec = as_record(
+        dict(
+            t=t,
+            pos=pos,
+            radius=np.full(len(bed) + 1, d / 2, np.float32),
+            kind=np.r_[np.zeros(len(bed), np.uint8), 1],
+            cell=(0.0, 0.064, 0.0),
+            surface_y=0.03,
+        )
+    )
     render_outputs(rec, video=tmp_path / "v.mp4", montage=tmp_path / "with_video.png")
     render_outputs(rec, montage=tmp_path / "alone.png")
     view = impact_view(rec)

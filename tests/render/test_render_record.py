@@ -10,9 +10,15 @@ def test_as_record_from_dict_npz_and_intruder_track(tmp_path):
     F, n = 4, 3
     pos = np.zeros((F, n, 2), np.float32)
     pos[:, 2, 0] = np.arange(F) * 0.01
-    d = dict(t=np.arange(F) * 1e-3, pos=pos, radius=np.full(n, 0.00235, np.float32),
-             kind=np.array([0, 0, 3], np.uint8), cell=np.array([-0.1, 0.1, 0.0]), surface_y=0.05,
-             markers_tip=np.ones((F, 2), np.float32))
+    d = dict(
+        t=np.arange(F) * 1e-3,
+        pos=pos,
+        radius=np.full(n, 0.00235, np.float32),
+        kind=np.array([0, 0, 3], np.uint8),
+        cell=np.array([-0.1, 0.1, 0.0]),
+        surface_y=0.05,
+        markers_tip=np.ones((F, 2), np.float32),
+    )
     np.savez(tmp_path / "run.npz", **d)
     for src in (d, tmp_path / "run.npz", str(tmp_path / "run.npz")):
         rec = as_record(src)

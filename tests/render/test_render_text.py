@@ -61,7 +61,7 @@ def test_text_put_together_from_glyphs_is_pillows(scale):
         got, gx, gy = T._text_alpha(text, scale)
         a = np.zeros((80, 400), np.float32)
         b = np.zeros_like(a)
-        a[40 + ry:40 + ry + ref.shape[0], 10 + rx:10 + rx + ref.shape[1]] = ref
-        b[40 + gy:40 + gy + got.shape[0], 10 + gx:10 + gx + got.shape[1]] = got
+        a[40 + ry : 40 + ry + ref.shape[0], 10 + rx : 10 + rx + ref.shape[1]] = ref
+        b[40 + gy : 40 + gy + got.shape[0], 10 + gx : 10 + gx + got.shape[1]] = got
         assert np.array_equal(a, b), text
         assert T.text_size(text, scale)[0] == int(np.ceil(T._font(scale).getlength(text))), text

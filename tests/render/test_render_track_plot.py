@@ -17,7 +17,7 @@ def rod_track(beads=5, samples=200):
     t = np.arange(samples) * 1e-3
     s = np.linspace(0.0, 1.0, samples)
     cx, cy, tilt = 0.12 + 0.02 * s, SURFACE + 0.01 - 0.06 * np.sqrt(s), np.radians(40.0 * s)
-    off = ((beads - 1) / 2 - np.arange(beads)) * 2 * RADIUS        # bead 0 (the tip) lowest
+    off = ((beads - 1) / 2 - np.arange(beads)) * 2 * RADIUS  # bead 0 (the tip) lowest
     pos = np.stack([cx[:, None] + off * np.sin(tilt)[:, None], cy[:, None] - off * np.cos(tilt)[:, None]], axis=-1)
     return t, pos
 
@@ -32,9 +32,17 @@ def jet_track(beads=6, samples=150):
 
 
 def result_for(kind, n, rows=None, columns=None):
-    return {"intruder": kind, "n": n, "rows": rows, "columns": columns, "final_depth_m": 0.05,
-            "final_tilt_deg": None if kind == "jet" else 40.0, "at_rest": True, "stop_time_s": 0.1,
-            "scene": {"cell": {"width_m": WIDTH}}}
+    return {
+        "intruder": kind,
+        "n": n,
+        "rows": rows,
+        "columns": columns,
+        "final_depth_m": 0.05,
+        "final_tilt_deg": None if kind == "jet" else 40.0,
+        "at_rest": True,
+        "stop_time_s": 0.1,
+        "scene": {"cell": {"width_m": WIDTH}},
+    }
 
 
 def write_run(tmp_path, name, t, pos, result):
@@ -60,18 +68,18 @@ def test_a_rod_has_its_path_depth_and_tilt(tmp_path):
     assert cell.get_xlim() == pytest.approx((0.0, WIDTH * 100))
     paths = lines_by_label(cell)
     assert {"tip", "centre", "tail"} <= set(paths)
-    assert np.allclose(paths["tip"].get_xydata(), pos[:, 0] * 100)          # first bead
-    assert np.allclose(paths["tail"].get_xydata(), pos[:, -1] * 100)        # last bead
+    assert np.allclose(paths["tip"].get_xydata(), pos[:, 0] * 100)  # first bead
+    assert np.allclose(paths["tail"].get_xydata(), pos[:, -1] * 100)  # last bead
     assert np.allclose(paths["centre"].get_xydata(), pos.mean(axis=1) * 100)
     surface = [ln for ln in cell.get_lines() if ln.get_label() == "bed surface"]
     assert len(surface) == 1 and np.allclose(surface[0].get_ydata(), SURFACE * 100)
     d_line = depth.get_lines()[0]
     assert np.allclose(d_line.get_xdata(), t * 1000)
     assert np.allclose(d_line.get_ydata(), (SURFACE - pos.mean(axis=1)[:, 1]) * 100)
-    assert depth.yaxis_inverted()                       # deeper is lower
+    assert depth.yaxis_inverted()  # deeper is lower
     tilt_line = tilt.get_lines()[0]
     assert tilt_line.get_ydata()[0] == pytest.approx(0.0, abs=1e-9)
-    assert tilt_line.get_ydata()[-1] == pytest.approx(40.0)   # tip to the right of the tail: positive
+    assert tilt_line.get_ydata()[-1] == pytest.approx(40.0)  # tip to the right of the tail: positive
     assert "rigid rod, 5 beads" in fig.get_suptitle() and "5.00 cm" in fig.get_suptitle()
 
     run = write_run(tmp_path, "rod", t, pos, result_for("rigid", 5))
@@ -94,8 +102,9 @@ def test_a_jet_draws_every_bead_and_its_centre_of_mass_without_tilt(tmp_path):
     assert np.allclose(depth.get_lines()[0].get_ydata(), (SURFACE - pos.mean(axis=1)[:, 1]) * 100)
     assert "jet 3 x 2" in fig.get_suptitle()
 
-    png = track_figure(write_run(tmp_path, "jet", t, pos, result_for("jet", 6, rows=3, columns=2)),
-                       tmp_path / "figs" / "jet.png")
+    png = track_figure(
+        write_run(tmp_path, "jet", t, pos, result_for("jet", 6, rows=3, columns=2)), tmp_path / "figs" / "jet.png"
+    )
     assert png == tmp_path / "figs" / "jet.png" and png.stat().st_size > 10_000
 
 

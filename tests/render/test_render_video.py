@@ -27,8 +27,15 @@ def moving_bead_record(n_frames=24, seed=0):
     kind[-1] = 3
     radius = np.full(len(bed) + 1, d / 2, np.float32)
     radius[-1] = 0.003
-    rec = dict(t=t, pos=pos, radius=radius, kind=kind, cell=(0.0, 0.16, 0.0), surface_y=0.06,
-               markers={"centre": path.astype(np.float32)})
+    rec = dict(
+        t=t,
+        pos=pos,
+        radius=radius,
+        kind=kind,
+        cell=(0.0, 0.16, 0.0),
+        surface_y=0.06,
+        markers={"centre": path.astype(np.float32)},
+    )
     return rec, path
 
 
@@ -40,7 +47,7 @@ def test_write_mp4_roundtrip_count_size_probe(tmp_path):
     frames = []
     for k in range(12):
         f = np.full((48, 64, 3), 40 + 15 * k, np.uint8)
-        f[10:20, 5 + 3 * k:15 + 3 * k] = 250
+        f[10:20, 5 + 3 * k : 15 + 3 * k] = 250
         frames.append(f)
     out = tmp_path / "a.mp4"
     n = write_mp4(out, iter(frames), fps=25)  # a generator: streamed

@@ -26,8 +26,14 @@ class FakeEngine:
     def state(self, bed=False):
         self.reads.append(bed)
         p = np.array([[0.0, -self.time]])
-        return State(self.time, self.steps, p, np.array([[0.0, -1.0]]),
-                     bed_pos=np.zeros((3, 2)) if bed else None, bed_vel=np.zeros((3, 2)) if bed else None)
+        return State(
+            self.time,
+            self.steps,
+            p,
+            np.array([[0.0, -1.0]]),
+            bed_pos=np.zeros((3, 2)) if bed else None,
+            bed_vel=np.zeros((3, 2)) if bed else None,
+        )
 
 
 class Log(Observer):

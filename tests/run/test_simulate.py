@@ -96,8 +96,14 @@ def test_the_cli_summary_says_when_a_run_is_limited_or_not_at_rest():
 
     ok = dict(reached_floor=False, reached_wall=False, at_rest=True)
     assert _run_warnings(ok) == []
-    bad = dict(reached_floor=True, reached_wall=True, at_rest=False, rest_speed_m_s=3e-4, rest_window_s=0.5,
-               stop_reason="t_max")
+    bad = dict(
+        reached_floor=True,
+        reached_wall=True,
+        at_rest=False,
+        rest_speed_m_s=3e-4,
+        rest_window_s=0.5,
+        stop_reason="t_max",
+    )
     notes = _run_warnings(bad)
     assert len(notes) == 3 and "floor-limited" in notes[0] and "wall-limited" in notes[1]
     assert "never came to rest (last 0.5 s: 0.300 mm/s)" in notes[2] and "t_max" in notes[2]
@@ -115,12 +121,20 @@ def test_build_run_is_the_one_assembly():
     engine, obs = build_run(scene, bed)
     assert [type(o) for o in obs] == [StabilityGuard, TrackRecorder, RestDetector, BedReach]
     assert obs.rest.stop == scene.run.stop_at_rest and obs.layout.count == 3 and engine.name == scene.engine
-    frozen = scene.replace(skip=dataclasses.replace(scene.skip, freeze_bed=True),
-                           run=dataclasses.replace(scene.run, stop_at_rest=False))
+    frozen = scene.replace(
+        skip=dataclasses.replace(scene.skip, freeze_bed=True), run=dataclasses.replace(scene.run, stop_at_rest=False)
+    )
     extra = TrackRecorder()
     engine, obs = build_run(frozen, bed, capture_hz=500.0, observers=[extra])
-    assert [type(o) for o in obs] == [StabilityGuard, BedFreezer, TrackRecorder, RestDetector, BedReach,
-                                      FrameCapture, TrackRecorder]
+    assert [type(o) for o in obs] == [
+        StabilityGuard,
+        BedFreezer,
+        TrackRecorder,
+        RestDetector,
+        BedReach,
+        FrameCapture,
+        TrackRecorder,
+    ]
     assert list(obs)[-1] is extra and not obs.rest.stop
 
 

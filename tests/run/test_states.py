@@ -6,8 +6,15 @@ from pymgran.run.states import CHUNK_FRAMES, KIND_CODES, StatesBuffer, StatesWri
 
 
 def static(n_bed, k):
-    return dict(radius=np.full(n_bed + k, 0.002), kind=np.r_[np.zeros(n_bed), 2 * np.ones(k)], n_bed=n_bed,
-                intruder_kind="flexible", cell=(0, 0.1, 0), surface_y=0.05, capture_hz=1000)
+    return dict(
+        radius=np.full(n_bed + k, 0.002),
+        kind=np.r_[np.zeros(n_bed), 2 * np.ones(k)],
+        n_bed=n_bed,
+        intruder_kind="flexible",
+        cell=(0, 0.1, 0),
+        surface_y=0.05,
+        capture_hz=1000,
+    )
 
 
 def test_writer_streams_in_chunks(tmp_path):

@@ -6,8 +6,8 @@ import os
 import numpy as np
 import pytest
 
-from pymgran.study.executor import map_tasks, run_tasks
 from pymgran.run.tables import cell, read_rows, write_csv
+from pymgran.study.executor import map_tasks, run_tasks
 
 
 def square_or_fail(x):
@@ -62,14 +62,14 @@ def test_sigterm_to_the_caller_stops_the_local_workers(tmp_path):
 
     code = "import time\nfrom pymgran.study.executor import map_tasks\nmap_tasks(time.sleep, [120] * 4, workers=2)\n"
     err = tmp_path / "stderr"
-    with open(err, "wb") as f:   # a file, not a pipe: orphaned workers would hold a pipe open
+    with open(err, "wb") as f:  # a file, not a pipe: orphaned workers would hold a pipe open
         proc = subprocess.Popen([sys.executable, "-c", code], stderr=f, start_new_session=True)
     try:
         deadline = time.monotonic() + 60
         while len(_live_in_group(proc.pid)) < 3 and time.monotonic() < deadline:  # the caller + 2 workers
             time.sleep(0.05)
         assert len(_live_in_group(proc.pid)) >= 3 and proc.poll() is None, err.read_text()
-        time.sleep(0.5)   # the workers have taken their tasks
+        time.sleep(0.5)  # the workers have taken their tasks
         proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=20)
         assert_group_gone(proc.pid, 10)

@@ -10,17 +10,23 @@ import pytest
 from pymgran.bed.bed import BedState
 from pymgran.cli import main
 from pymgran.model.errors import SceneError
-from pymgran.study.export_lammps import build_deck, run_deck, write_deck
+from pymgran.model.scene import Bed, Cell, Drop, Glass, Intruder, ReferenceNumerics, Scene
 from pymgran.physics.intruder import layout_intruder
 from pymgran.physics.material_map import time_step
-from pymgran.model.scene import Bed, Cell, Drop, Glass, Intruder, ReferenceNumerics, Scene
+from pymgran.study.export_lammps import build_deck, run_deck, write_deck
 
 
 def _scene(kind="jet", n=1, friction=True, width=0.06, depth=0.04, law="none"):
     intr = Intruder(kind="jet", rows=n) if kind == "jet" else Intruder(kind=kind, n=n)
-    return Scene(cell=Cell(width_m=width), bed=Bed(depth_m=depth, seed=0), intruder=intr, drop=Drop(h0_m=0.05),
-                 glass=Glass(law=law), engine="reference",
-                 reference=ReferenceNumerics(friction=friction)).with_glass_calibration("janssen")
+    return Scene(
+        cell=Cell(width_m=width),
+        bed=Bed(depth_m=depth, seed=0),
+        intruder=intr,
+        drop=Drop(h0_m=0.05),
+        glass=Glass(law=law),
+        engine="reference",
+        reference=ReferenceNumerics(friction=friction),
+    ).with_glass_calibration("janssen")
 
 
 def _row_bed(width=0.06, k=8, rows=3):
@@ -45,11 +51,11 @@ def test_deck_holds_the_scenes_particles_masses_box_and_dt(kind, n):
     layout = layout_intruder(scene, bed)
     a = _atoms(deck.data)
     assert deck.n_atoms == len(a) == len(bed) + n and f"{len(a)} atoms" in deck.data
-    mass = a[:, 3] * 4.0 / 3.0 * math.pi * (0.5 * a[:, 2]) ** 3        # LAMMPS: m = (4/3) pi r^3 rho
+    mass = a[:, 3] * 4.0 / 3.0 * math.pi * (0.5 * a[:, 2]) ** 3  # LAMMPS: m = (4/3) pi r^3 rho
     want = np.concatenate([bed.mass, layout.bead_mass])
     assert np.allclose(mass, want, rtol=1e-9)
     assert np.allclose(layout.bead_mass, 0.48e-3 if kind == "rigid" else 0.44e-3)
-    assert np.all(a[: len(bed), 1] == 1) and np.all(a[len(bed):, 1] == 2)
+    assert np.all(a[: len(bed), 1] == 1) and np.all(a[len(bed) :, 1] == 2)
     x0, x1, y0, y1, _, _ = deck.box
     assert (x0, x1, y0) == (0.0, scene.cell.width_m, 0.0)
     assert f"xplane 0.0 {scene.cell.width_m:.12g}" in deck.script
@@ -58,7 +64,7 @@ def test_deck_holds_the_scenes_particles_masses_box_and_dt(kind, n):
     dt = time_step(scene, layout)[0]
     assert float(re.search(r"^timestep (\S+)$", deck.script, re.M).group(1)) == pytest.approx(dt, rel=1e-10)
     assert deck.steps == round(scene.run.t_max_s / dt)
-    vel = deck.data.split("Velocities\n\n")[1].splitlines()[len(bed):]
+    vel = deck.data.split("Velocities\n\n")[1].splitlines()[len(bed) :]
     assert np.allclose([float(v.split()[2]) for v in vel], layout.velocity[:, 1], rtol=1e-9)
     assert ("fix rod intruder rigid single" in deck.script) == (kind == "rigid")
     assert ("exclude group intruder intruder" in deck.script) == (kind == "rigid" or n == 1)
@@ -84,8 +90,9 @@ def test_pair_moduli_are_twice_e_star():
     pairs = pair_models(scene, layout_intruder(scene, bed))
     e11 = float(re.search(r"^pair_coeff 1 1 hertz/material (\S+) (\S+) 0\.0", deck.script, re.M).group(1))
     alpha11 = float(re.search(r"^pair_coeff 1 1 hertz/material \S+ (\S+)", deck.script, re.M).group(1))
-    ew = float(re.search(r"^fix floor_intruder intruder wall/gran granular hertz/material (\S+)", deck.script,
-                         re.M).group(1))
+    ew = float(
+        re.search(r"^fix floor_intruder intruder wall/gran granular hertz/material (\S+)", deck.script, re.M).group(1)
+    )
     assert e11 == pytest.approx(2 * pairs["eps-eps"].E_star, rel=1e-9)
     assert alpha11 == pytest.approx(pairs["eps-eps"].alpha, rel=1e-9)
     assert ew == pytest.approx(2 * pairs["intruder-wall"].E_star, rel=1e-9)
@@ -102,19 +109,41 @@ def test_cli_export_writes_the_two_files(tmp_path, capsys):
 
     save_bed(bed, _row_bed())
     out = tmp_path / "deck"
-    assert main(["export", "lammps", "--out", str(out), "--bed", str(bed), "--h0", "0.05", "--intruder", "jet",
-                 "--n", "1", "--glass", "none"]) == 0
+    assert (
+        main(
+            [
+                "export",
+                "lammps",
+                "--out",
+                str(out),
+                "--bed",
+                str(bed),
+                "--h0",
+                "0.05",
+                "--intruder",
+                "jet",
+                "--n",
+                "1",
+                "--glass",
+                "none",
+            ]
+        )
+        == 0
+    )
     assert (out / "data.lammps").is_file() and (out / "in.lammps").is_file()
     assert "25 atoms" in (out / "data.lammps").read_text() and "lammps deck: 25 atoms" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv, name", [
-    (["export", "lammps", "--out", "X", "--intruder", "flexible"], "flexible"),
-    (["export", "lammps", "--out", "X", "--engine", "pymunk"], "--engine"),
-    (["export", "lammps", "--out", "X", "--h0=-1"], "drop.h0_m"),
-    (["export", "lammps"], "--out"),
-    (["export"], "target"),
-])
+@pytest.mark.parametrize(
+    "argv, name",
+    [
+        (["export", "lammps", "--out", "X", "--intruder", "flexible"], "flexible"),
+        (["export", "lammps", "--out", "X", "--engine", "pymunk"], "--engine"),
+        (["export", "lammps", "--out", "X", "--h0=-1"], "drop.h0_m"),
+        (["export", "lammps"], "--out"),
+        (["export"], "target"),
+    ],
+)
 def test_export_bad_input_is_one_line_exit_2(argv, name, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as ex:
@@ -143,8 +172,7 @@ def test_lammps_runs_the_bead_along_the_reference_track(friction, tmp_path):
       steel-EPS) of the normal impulse. Allowed: a quarter of that budget, 0.1 of the change of
       velocity, and 0.01 of the displacement (the position integrates the velocity difference,
       which grows from 0 over the window)."""
-    pytest.importorskip("lammps", reason="the LAMMPS Python package is not installed "
-                        "(pip install 'pymgran[lammps]')")
+    pytest.importorskip("lammps", reason="the LAMMPS Python package is not installed (pip install 'pymgran[lammps]')")
     from pymgran.study.export_lammps import _engine
 
     scene = _scene("jet", 1, friction=friction)
@@ -156,10 +184,10 @@ def test_lammps_runs_the_bead_along_the_reference_track(friction, tmp_path):
     s1 = eng.state()
     out = run_deck(tmp_path, steps)
     nb = eng.bed_count
-    assert len(out["x"]) == nb + 1   # no atom lost
+    assert len(out["x"]) == nb + 1  # no atom lost
     dx_ref = float(np.abs(s1.intruder_pos - s0.intruder_pos).max())
     dv_ref = float(np.abs(s1.intruder_vel - s0.intruder_vel).max())
-    assert dx_ref > 2e-3 and dv_ref > 0.05   # the bead went into the bed and was slowed
+    assert dx_ref > 2e-3 and dv_ref > 0.05  # the bead went into the bed and was slowed
     if friction:
         tol_x, tol_v = 0.01 * dx_ref, 0.1 * dv_ref
     else:

@@ -9,9 +9,19 @@ from pymgran.study import paired as pairs
 
 
 def row(seed, arm, depth, unstable=False, floor=0, wall=1.0):
-    return dict(scene="bead", seed=seed, arm=arm, final_depth_m=depth, final_tilt_deg=None,
-                stop_reason="unstable: at step 9" if unstable else "rest", wall_time_s=wall, cpu_time_s=None,
-                frozen_fraction_mean=None, floor_limited=floor, wall_limited=0)
+    return dict(
+        scene="bead",
+        seed=seed,
+        arm=arm,
+        final_depth_m=depth,
+        final_tilt_deg=None,
+        stop_reason="unstable: at step 9" if unstable else "rest",
+        wall_time_s=wall,
+        cpu_time_s=None,
+        frozen_fraction_mean=None,
+        floor_limited=floor,
+        wall_limited=0,
+    )
 
 
 def test_paired_mean_and_standard_error_by_hand():
@@ -23,13 +33,18 @@ def test_paired_mean_and_standard_error_by_hand():
 
 
 def test_an_unstable_run_leaves_its_pair_out_and_the_table_counts_it():
-    rows = [row(0, "a", 0.05, wall=2.0), row(0, "b", 0.049), row(1, "a", 0.06, floor=1),
-            row(1, "b", float("nan"), unstable=True), row(2, "a", 0.05)]   # seed 2 has no pair
+    rows = [
+        row(0, "a", 0.05, wall=2.0),
+        row(0, "b", 0.049),
+        row(1, "a", 0.06, floor=1),
+        row(1, "b", float("nan"), unstable=True),
+        row(2, "a", 0.05),
+    ]  # seed 2 has no pair
     mean, _, n = pairs.paired(rows, "final_depth_m", "arm", "a", "b")
     assert n == 1 and abs(mean + 0.001) < 1e-12
     line = pairs.summary(rows, "arm", "a", "b")[1].split()
-    assert line[:2] == ["bead", "1"] and line[-2:] == ["1", "1"]      # 1 unstable, 1 floor-limited
-    assert "x" in line[-5] and math.isclose(float(line[-4]), 2.0)        # time a / b of the one pair
+    assert line[:2] == ["bead", "1"] and line[-2:] == ["1", "1"]  # 1 unstable, 1 floor-limited
+    assert "x" in line[-5] and math.isclose(float(line[-4]), 2.0)  # time a / b of the one pair
 
 
 def test_a_study_appends_each_run_and_a_rerun_runs_only_what_is_missing(tmp_path):
@@ -44,7 +59,7 @@ def test_a_study_appends_each_run_and_a_rerun_runs_only_what_is_missing(tmp_path
     rows = pairs.run_study("t", fn, tasks[:3], str(tmp_path), "arm", str, lambda t: t, workers=1)
     assert len(rows) == 3 and len(calls) == 3
     rows = pairs.run_study("t", fn, tasks, str(tmp_path), "arm", str, lambda t: t, workers=1)
-    assert len(rows) == 4 and calls[3:] == [tasks[3]]                 # only the missing run
+    assert len(rows) == 4 and calls[3:] == [tasks[3]]  # only the missing run
     again = pairs.read_rows(tmp_path / "t.csv", "arm")
     assert sorted((r["seed"], r["arm"]) for r in again) == [(0, "a"), (0, "b"), (1, "a"), (1, "b")]
     mean, sem, n = pairs.paired(again, "final_depth_m", "arm", "a", "b")

@@ -17,16 +17,27 @@ import time
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pymgran import cli
 from pymgran.model.errors import SceneError
-from pymgran.study.sweep import RESULT_COLUMNS, ResultsTable, SweepError, columns_for, expand, load_sweep, read_rows, run_sweep
+from pymgran.study.sweep import (
+    RESULT_COLUMNS,
+    ResultsTable,
+    SweepError,
+    columns_for,
+    expand,
+    load_sweep,
+    read_rows,
+    run_sweep,
+)
 
 
 def main(argv):
     """``pymgran sweep ARGS``."""
     return cli.main(["sweep", *argv])
+
 
 TINY_BASE = """
 [base.cell]
@@ -44,7 +55,9 @@ dt_s = 1e-4
 
 # 2 kinds x 2 seeds of N = 3 rods, a 2 x 2 jet, and one scene whose bed file
 # does not exist: it passes validation (only values are checked) and fails when run
-MIXED_SPEC = TINY_BASE + """
+MIXED_SPEC = (
+    TINY_BASE
+    + """
 [grid]
 "intruder.kind" = ["rigid", "flexible"]
 "intruder.n" = [3]
@@ -59,14 +72,18 @@ MIXED_SPEC = TINY_BASE + """
 "intruder.n" = 3
 "bed.file" = "no_such_bed.npz"
 """
+)
 
 # six rod runs for the kill test
-KILL_SPEC = TINY_BASE + """
+KILL_SPEC = (
+    TINY_BASE
+    + """
 [grid]
 "intruder.kind" = ["rigid", "flexible"]
 "intruder.n" = [2, 3, 4]
 "bed.seed" = [0]
 """
+)
 
 
 def write(path: Path, text: str) -> Path:
@@ -81,14 +98,27 @@ def comparable(rows):
 
 # -- the spec ------------------------------------------------------------------
 
+
 def test_expand_grid_and_cases(tmp_path):
     sweep = load_sweep(write(tmp_path / "s.toml", MIXED_SPEC))
     names = [t.name for t in sweep.tasks]
-    assert names == ["rigid3_h5cm_seed0_pymunk", "rigid3_h5cm_seed1_pymunk", "flexible3_h5cm_seed0_pymunk",
-                     "flexible3_h5cm_seed1_pymunk", "jet2x2_h5cm_seed0_pymunk", "rigid3_h5cm_seed0_pymunk"]
+    assert names == [
+        "rigid3_h5cm_seed0_pymunk",
+        "rigid3_h5cm_seed1_pymunk",
+        "flexible3_h5cm_seed0_pymunk",
+        "flexible3_h5cm_seed1_pymunk",
+        "jet2x2_h5cm_seed0_pymunk",
+        "rigid3_h5cm_seed0_pymunk",
+    ]
     assert len({t.hash for t in sweep.tasks}) == 6
-    assert sweep.param_columns == ("intruder.kind", "intruder.n", "bed.seed", "intruder.rows",
-                                   "intruder.columns", "bed.file")
+    assert sweep.param_columns == (
+        "intruder.kind",
+        "intruder.n",
+        "bed.seed",
+        "intruder.rows",
+        "intruder.columns",
+        "bed.file",
+    )
     jet = sweep.tasks[4]
     assert jet.scene.intruder.material == "steel" and jet.params["intruder.n"] == 4
     assert sweep.tasks[2].scene.intruder.material == "magnet"  # the kind's own material
@@ -110,19 +140,22 @@ def test_key_spellings_are_equivalent():
     assert expand({"grid": {"engine": ["pymunk", "reference"]}}).columns.count("engine") == 1
 
 
-@pytest.mark.parametrize("spec, words", [
-    ({"grid": {"intruder.nn": [1]}}, ["intruder.nn", "[grid]"]),
-    ({"grid": {"intruder.n": [5, 0]}}, ["intruder.n", "intruder.n = 0"]),
-    ({"grid": {"drop.h0_m": [-1.0]}}, ["drop.h0_m"]),
-    ({"grid": {"intruder.rows": [3]}}, ["intruder.rows", "jets only"]),
-    ({"grid": {"engine": ["pymunk", "box2d"]}}, ["engine", "box2d"]),
-    ({"grid": {"bed.seed": []}}, ["bed.seed", "empty"]),
-    ({"grid": {"bed": [1]}}, ["'bed'", "section"]),
-    ({"base": {"bed": {"seed": [1, 2]}}}, ["bed.seed", "[base]"]),
-    ({"base": {"cell": {"width": 0.1}}}, ["cell.width", "[base]"]),
-    ({"cases": [{"intruder.kind": "jet", "intruder.columns": [1, 0]}]}, ["intruder.columns", "[[cases]] #1"]),
-    ({"grids": {}}, ["grids"]),
-])
+@pytest.mark.parametrize(
+    "spec, words",
+    [
+        ({"grid": {"intruder.nn": [1]}}, ["intruder.nn", "[grid]"]),
+        ({"grid": {"intruder.n": [5, 0]}}, ["intruder.n", "intruder.n = 0"]),
+        ({"grid": {"drop.h0_m": [-1.0]}}, ["drop.h0_m"]),
+        ({"grid": {"intruder.rows": [3]}}, ["intruder.rows", "jets only"]),
+        ({"grid": {"engine": ["pymunk", "box2d"]}}, ["engine", "box2d"]),
+        ({"grid": {"bed.seed": []}}, ["bed.seed", "empty"]),
+        ({"grid": {"bed": [1]}}, ["'bed'", "section"]),
+        ({"base": {"bed": {"seed": [1, 2]}}}, ["bed.seed", "[base]"]),
+        ({"base": {"cell": {"width": 0.1}}}, ["cell.width", "[base]"]),
+        ({"cases": [{"intruder.kind": "jet", "intruder.columns": [1, 0]}]}, ["intruder.columns", "[[cases]] #1"]),
+        ({"grids": {}}, ["grids"]),
+    ],
+)
 def test_bad_spec_names_the_key(spec, words):
     with pytest.raises(SceneError) as ex:
         expand(spec)
@@ -218,6 +251,7 @@ def test_any_error_text_stays_on_one_line(tmp_path_factory, text):
 
 # -- real sweeps -----------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def local_sweep(tmp_path_factory):
     """The mixed spec run once on 2 local processes, keeping the run folders."""
@@ -235,8 +269,9 @@ def local_sweep(tmp_path_factory):
 def test_a_line_per_finished_scene(local_sweep):
     """name, y_F, wall time, n done of N, and the limits in words; errors say so."""
     spec, out, code = local_sweep
-    lines = [ln for ln in (out.parent / "stdout.txt").read_text().splitlines() if ln.startswith("sweep: ")
-             and "/6 " in ln]
+    lines = [
+        ln for ln in (out.parent / "stdout.txt").read_text().splitlines() if ln.startswith("sweep: ") and "/6 " in ln
+    ]
     assert len(lines) == 6
     assert [ln.split()[1] for ln in lines] == [f"{i}/6" for i in range(1, 7)]
     names = {r["scene_name"] for r in read_rows(out)}
@@ -248,8 +283,16 @@ def test_a_line_per_finished_scene(local_sweep):
 def test_row_line_says_the_limits_in_words():
     from pymgran.study.sweep import row_line
 
-    ok = {"status": "ok", "scene_name": "rigid3", "final_depth_m": 0.0412, "wall_time_s": 3.21,
-          "reached_floor": False, "reached_wall": False, "at_rest": True, "stop_reason": "rest"}
+    ok = {
+        "status": "ok",
+        "scene_name": "rigid3",
+        "final_depth_m": 0.0412,
+        "wall_time_s": 3.21,
+        "reached_floor": False,
+        "reached_wall": False,
+        "at_rest": True,
+        "stop_reason": "rest",
+    }
     assert row_line(ok, 2, 5) == "sweep: 2/5 rigid3: y_F 4.12 cm, 3.2 s wall"
     bad = {**ok, "reached_floor": True, "reached_wall": True, "at_rest": False, "stop_reason": "t_max"}
     assert row_line(bad, 5, 5).endswith("; floor-limited, wall-limited, never came to rest (stopped on t_max)")
@@ -294,8 +337,9 @@ def test_dask_cluster_gives_the_same_rows_as_local_processes(local_sweep, tmp_pa
     spec, local_out, _ = local_sweep
     sweep = load_sweep(spec)
     out = tmp_path / "dask.csv"
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         summary = run_sweep(sweep, out, scheduler=cluster.scheduler_address, progress=False)
     assert (summary.ok, summary.errors) == (5, 1)
@@ -330,7 +374,7 @@ def test_killed_sweep_resumes_without_losing_or_repeating_rows(tmp_path):
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
     before = out.read_text()
-    before = before[:before.rfind("\n") + 1]  # its complete lines
+    before = before[: before.rfind("\n") + 1]  # its complete lines
     done_before = [r["scene_hash"] for r in read_rows(out)]
     assert 1 <= len(done_before) < len(expected), "the kill came too late to test anything"
     # a kill in the middle of a write leaves a partial last line: make one
@@ -355,8 +399,13 @@ def test_interrupted_sweep_stops_its_workers_and_keeps_its_rows(tmp_path):
     spec = write(tmp_path / "kill.toml", KILL_SPEC)
     out = tmp_path / "results.csv"
     argv = [sys.executable, "-m", "pymgran.cli", "sweep", str(spec), "--out", str(out), "--workers", "2"]
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        argv,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and proc.poll() is None:

@@ -6,12 +6,22 @@ bed; the runner reads the state once per sample for every observer that is due.
 
 from .base import Observer
 from .forces import ForceRecorder
-from .freeze import BedFreezer
 from .frames import FrameCapture
+from .freeze import BedFreezer
 from .guard import StabilityGuard
 from .progress import ProgressObserver
 from .reach import BedReach
 from .rest import RestDetector
 from .track import TrackRecorder
 
-__all__ = ["BedFreezer", "BedReach", "ForceRecorder", "Observer", "FrameCapture", "StabilityGuard", "ProgressObserver", "RestDetector", "TrackRecorder"]
+__all__ = [
+    "BedFreezer",
+    "BedReach",
+    "ForceRecorder",
+    "Observer",
+    "FrameCapture",
+    "StabilityGuard",
+    "ProgressObserver",
+    "RestDetector",
+    "TrackRecorder",
+]

@@ -32,8 +32,10 @@ def capture_interval(sample_hz: float, capture_hz: float) -> int:
     if not capture_hz > 0:
         raise SceneError(f"capture rate must be > 0 Hz, got {capture_hz!r}")
     if capture_hz > sample_hz * (1 + 1e-9):
-        raise SceneError(f"capture rate {capture_hz:g} Hz is above the run's sample rate {sample_hz:g} Hz; "
-                         f"raise the sample rate (--sample-hz) to capture faster")
+        raise SceneError(
+            f"capture rate {capture_hz:g} Hz is above the run's sample rate {sample_hz:g} Hz; "
+            f"raise the sample rate (--sample-hz) to capture faster"
+        )
     return max(1, int(round(sample_hz / capture_hz)))
 
 
@@ -64,12 +66,21 @@ class FrameCapture(Observer):
         self.effective_hz = sample_hz / self.frame_every
         n_bed = len(self.bed)
         radius = np.concatenate([np.asarray(self.bed.radius, np.float32), np.asarray(layout.radius, np.float32)])
-        kind = np.concatenate([np.full(n_bed, KIND_CODES["bed"], np.uint8),
-                               np.full(layout.count, KIND_CODES[layout.kind], np.uint8)])
-        static = dict(radius=radius, kind=kind, n_bed=n_bed, intruder_kind=layout.kind,
-                      cell=tuple(self.bed.walls), surface_y=float(self.bed.surface_y),
-                      capture_hz=self.effective_hz, name=scene.name, seed=scene.bed.seed,
-                      scene_json=scene.to_json())
+        kind = np.concatenate(
+            [np.full(n_bed, KIND_CODES["bed"], np.uint8), np.full(layout.count, KIND_CODES[layout.kind], np.uint8)]
+        )
+        static = dict(
+            radius=radius,
+            kind=kind,
+            n_bed=n_bed,
+            intruder_kind=layout.kind,
+            cell=tuple(self.bed.walls),
+            surface_y=float(self.bed.surface_y),
+            capture_hz=self.effective_hz,
+            name=scene.name,
+            seed=scene.bed.seed,
+            scene_json=scene.to_json(),
+        )
         self.writer = StatesBuffer(**static) if self.path is None else StatesWriter(self.path, **static)
 
     @property
@@ -100,8 +111,7 @@ class FrameCapture(Observer):
         exc = sys.exc_info()[0]
         if isinstance(self.writer, StatesWriter):
             t0 = time.perf_counter()
-            self.states_file = self.writer.close(complete=exc is None,
-                                                 stopped_by="" if exc is None else exc.__name__)
+            self.states_file = self.writer.close(complete=exc is None, stopped_by="" if exc is None else exc.__name__)
             self.wall_s += time.perf_counter() - t0
 
     def record(self):

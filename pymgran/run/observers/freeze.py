@@ -12,15 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...model.glass import particle_limits
 from ...physics.far_bed import FarBedRule
 from ...physics.freezing import FreezeRule
-from ...model.glass import particle_limits
 from .base import Observer
 
 
 class BedFreezer(Observer):
     needs_bed = False
-    changes_engine = True   # frozen grains: the engine's motion is not the unfrozen run's
+    changes_engine = True  # frozen grains: the engine's motion is not the unfrozen run's
 
     def __init__(self, scene, bed):
         self.scene = scene
@@ -41,8 +41,16 @@ class BedFreezer(Observer):
         else:
             const, coeff = particle_limits(self.scene, self.bed_mass, layout.bead_mass)
             nb = engine.bed_count
-            self.rule = FreezeRule(skip, const[:nb], coeff[:nb], self.bed_mass, self.bed_radius,
-                                   float(np.max(layout.radius)), self.scene.drop.gravity_m_s2, engine.dt)
+            self.rule = FreezeRule(
+                skip,
+                const[:nb],
+                coeff[:nb],
+                self.bed_mass,
+                self.bed_radius,
+                float(np.max(layout.radius)),
+                self.scene.drop.gravity_m_s2,
+                engine.dt,
+            )
         engine.attach_freezer(self.rule, skip.check_steps(engine.dt))
 
     def observe(self, state):

@@ -40,12 +40,13 @@ instability: it raises SceneError.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ...physics import energy
 from ...model.errors import SceneError, StabilityError
+from ...physics import energy
 from .base import Observer
 
 #: overlap allowed before a pair counts as tunnelling, as a fraction of the smaller radius:
@@ -180,10 +181,19 @@ class StabilityGuard(Observer):
     check_energy: off, energy growth is not checked (the stability map turns it
     on and off on its own)."""
 
-    def __init__(self, scene, bed=None, *, bed_interval: int = 10, bed_overlap_every: int = 5,
-                 overlap_limit: float = OVERLAP_LIMIT, energy_rel: float = energy.ENERGY_REL_TOL,
-                 energy_abs_height_m: float = energy.ENERGY_ABS_HEIGHT_M, check_energy: bool = True,
-                 drift_limit: float = GUARD_DRIFT_LIMIT):
+    def __init__(
+        self,
+        scene,
+        bed=None,
+        *,
+        bed_interval: int = 10,
+        bed_overlap_every: int = 5,
+        overlap_limit: float = OVERLAP_LIMIT,
+        energy_rel: float = energy.ENERGY_REL_TOL,
+        energy_abs_height_m: float = energy.ENERGY_ABS_HEIGHT_M,
+        check_energy: bool = True,
+        drift_limit: float = GUARD_DRIFT_LIMIT,
+    ):
         self.interval = 1
         self.drift_limit = float(drift_limit)
         self.chain = False
@@ -240,13 +250,21 @@ class StabilityGuard(Observer):
     def _fail(self, state, particle: str, what: str):
         step, t = int(state.step), float(state.t)
         sugg = suggest_dt(self.dt) if self.dt else None
-        self.failure = {"step": step, "t_s": t, "particle": particle, "what": what, "dt_s": self.dt,
-                        "suggested_dt_s": sugg, "engine": self.engine_name}
+        self.failure = {
+            "step": step,
+            "t_s": t,
+            "particle": particle,
+            "what": what,
+            "dt_s": self.dt,
+            "suggested_dt_s": sugg,
+            "engine": self.engine_name,
+        }
         if step == 0:
             raise SceneError(f"the initial state is invalid: {particle} {what} (check the bed file and the scene)")
         hint = f"; try a time step of {sugg:.2g} s or less (now {self.dt:.3g} s)" if sugg else ""
-        err = StabilityError(f"unstable at step {step} (t = {t:.6g} s, {self.engine_name} engine): "
-                             f"{particle} {what}{hint}")
+        err = StabilityError(
+            f"unstable at step {step} (t = {t:.6g} s, {self.engine_name} engine): {particle} {what}{hint}"
+        )
         err.failure = self.failure
         err.last_good = self.last_good
         raise err
@@ -271,22 +289,27 @@ class StabilityGuard(Observer):
             self._fail(state, f"intruder bead {i}", "has a NaN or infinite position or velocity")
         i = first_outside(pos, self.lo, self.hi)
         if i is not None:
-            self._fail(state, f"intruder bead {i}",
-                       f"left the cell (at x = {pos[i, 0]:.4g}, y = {pos[i, 1]:.4g} m)")
+            self._fail(state, f"intruder bead {i}", f"left the cell (at x = {pos[i, 0]:.4g}, y = {pos[i, 1]:.4g} m)")
         if self.intruder_radius is not None:
             ov = wall_overlap(pos, self.intruder_radius, self.walls)
             k = int(np.argmax(ov))
             if ov[k] > self.overlap_limit:
-                self._fail(state, f"intruder bead {k}",
-                           f"is {ov[k]:.0%} of its radius into a wall or the floor (limit "
-                           f"{self.overlap_limit:.0%}): it is tunnelling out of the cell")
+                self._fail(
+                    state,
+                    f"intruder bead {k}",
+                    f"is {ov[k]:.0%} of its radius into a wall or the floor (limit "
+                    f"{self.overlap_limit:.0%}): it is tunnelling out of the cell",
+                )
         if self.chain:
             f, k = chain_drift(pos, state.intruder_angle, float(self.intruder_radius[0]))
             self.max_drift = max(self.max_drift, f)
             if f > self.drift_limit:
-                self._fail(state, f"flexible-rod joint {k} (beads {k} and {k + 1})",
-                           f"has drifted: its pivot's two anchors {f:.1%} of a bead diameter apart "
-                           f"(limit {self.drift_limit:.0%}), the pivot joints are not holding")
+                self._fail(
+                    state,
+                    f"flexible-rod joint {k} (beads {k} and {k + 1})",
+                    f"has drifted: its pivot's two anchors {f:.1%} of a bead diameter apart "
+                    f"(limit {self.drift_limit:.0%}), the pivot joints are not holding",
+                )
 
     def _check_bed(self, state):
         self._bed_checks += 1
@@ -303,18 +326,28 @@ class StabilityGuard(Observer):
         f, i, j = pair_overlap(ip, r_i, bp, self.bed_radius)
         self.max_overlap = max(self.max_overlap, f)
         if f > self.overlap_limit:
-            self._fail(state, f"intruder bead {i}", f"overlaps bed grain {j} by {f:.0%} of the smaller radius "
-                       f"(limit {self.overlap_limit:.0%}): tunnelling or an explosion")
+            self._fail(
+                state,
+                f"intruder bead {i}",
+                f"overlaps bed grain {j} by {f:.0%} of the smaller radius "
+                f"(limit {self.overlap_limit:.0%}): tunnelling or an explosion",
+            )
         if len(ip) > 1 and self.intruder_radius is not None:
             f, i, j = self_overlap(ip, self.intruder_radius)
             if f > self.overlap_limit:
-                self._fail(state, f"intruder bead {i}", f"overlaps intruder bead {j} by {f:.0%} of its radius "
-                           f"(limit {self.overlap_limit:.0%})")
+                self._fail(
+                    state,
+                    f"intruder bead {i}",
+                    f"overlaps intruder bead {j} by {f:.0%} of its radius (limit {self.overlap_limit:.0%})",
+                )
         if len(bp) > 1 and self._bed_checks % self.bed_overlap_every == 0:
             f, i, j = self_overlap(bp, self.bed_radius)
             if f > self.overlap_limit:
-                self._fail(state, f"bed grain {i}", f"overlaps bed grain {j} by {f:.0%} of the smaller radius "
-                           f"(limit {self.overlap_limit:.0%})")
+                self._fail(
+                    state,
+                    f"bed grain {i}",
+                    f"overlaps bed grain {j} by {f:.0%} of the smaller radius (limit {self.overlap_limit:.0%})",
+                )
         if self.check_energy and self.intruder_mass is not None:
             self._check_energy(state)
 
@@ -323,16 +356,21 @@ class StabilityGuard(Observer):
         if self.e0 is None:
             self.e0 = e["total"]
             mass = float(self.intruder_mass.sum()) + (0.0 if self.bed_mass is None else float(self.bed_mass.sum()))
-            self.energy_tolerance = energy.default_tolerance(e["intruder_kinetic"], mass, self.gravity,
-                                                             self.energy_rel, self.energy_abs_height_m)
+            self.energy_tolerance = energy.default_tolerance(
+                e["intruder_kinetic"], mass, self.gravity, self.energy_rel, self.energy_abs_height_m
+            )
             return
         rise = e["total"] - self.e0
         self.max_energy_rise = max(self.max_energy_rise, rise)
         if rise > self.energy_tolerance:
             particle, speed = self._fastest(state)
-            self._fail(state, particle, f"is the fastest body ({speed:.3g} m/s) while the mechanical energy rose "
-                       f"to {e['total']:.4g} J, {rise:.3g} J above the initial {self.e0:.4g} J (tolerance "
-                       f"{self.energy_tolerance:.2g} J): the integrator is making energy")
+            self._fail(
+                state,
+                particle,
+                f"is the fastest body ({speed:.3g} m/s) while the mechanical energy rose "
+                f"to {e['total']:.4g} J, {rise:.3g} J above the initial {self.e0:.4g} J (tolerance "
+                f"{self.energy_tolerance:.2g} J): the integrator is making energy",
+            )
 
     @staticmethod
     def _fastest(state):
@@ -354,16 +392,33 @@ class StabilityGuard(Observer):
         if s is None:
             return None
         path = Path(path)
-        data = dict(t=s.t, step=s.step, intruder_pos=s.intruder_pos, intruder_vel=s.intruder_vel,
-                    intruder_radius=np.zeros(0) if self.intruder_radius is None else self.intruder_radius,
-                    dt=np.nan if self.dt is None else self.dt, engine=self.engine_name, message=message)
+        data = dict(
+            t=s.t,
+            step=s.step,
+            intruder_pos=s.intruder_pos,
+            intruder_vel=s.intruder_vel,
+            intruder_radius=np.zeros(0) if self.intruder_radius is None else self.intruder_radius,
+            dt=np.nan if self.dt is None else self.dt,
+            engine=self.engine_name,
+            message=message,
+        )
         if b is not None:
-            data.update(bed_t=b.t, bed_step=b.step, bed_pos=b.bed_pos, bed_vel=b.bed_vel,
-                        bed_radius=self.bed_radius, bed_intruder_pos=b.intruder_pos,
-                        bed_intruder_vel=b.intruder_vel)
+            data.update(
+                bed_t=b.t,
+                bed_step=b.step,
+                bed_pos=b.bed_pos,
+                bed_vel=b.bed_vel,
+                bed_radius=self.bed_radius,
+                bed_intruder_pos=b.intruder_pos,
+                bed_intruder_vel=b.intruder_vel,
+            )
         if self.failure is not None:
-            data.update(fail_step=self.failure["step"], fail_t=self.failure["t_s"],
-                        fail_particle=self.failure["particle"], fail_what=self.failure["what"])
+            data.update(
+                fail_step=self.failure["step"],
+                fail_t=self.failure["t_s"],
+                fail_particle=self.failure["particle"],
+                fail_what=self.failure["what"],
+            )
         tmp = path.with_name(path.name + ".part.npz")
         np.savez_compressed(tmp, **data)
         tmp.replace(path)

@@ -21,13 +21,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...physics.energy import mechanical, potential
 from ...model.errors import SceneError
+from ...physics.energy import mechanical, potential
 from .base import Observer
 
 GLASS = ("glass_viscous_bed", "glass_viscous_intruder", "glass_static_bed", "glass_static_intruder")
-COLUMNS = ("t_s", "intruder_kinetic_j", "bed_kinetic_j", "gravity_work_j", *(g + "_j" for g in GLASS),
-           "contacts_j", "bonds_j", "elastic_j", "bed_carried_j", "residual_j")
+COLUMNS = (
+    "t_s",
+    "intruder_kinetic_j",
+    "bed_kinetic_j",
+    "gravity_work_j",
+    *(g + "_j" for g in GLASS),
+    "contacts_j",
+    "bonds_j",
+    "elastic_j",
+    "bed_carried_j",
+    "residual_j",
+)
 
 
 class EnergyLedger(Observer):
@@ -51,9 +61,15 @@ class EnergyLedger(Observer):
         pe_i = potential(self.mass, state.intruder_pos, self.g)
         book = self.engine.energy_ledger()
         ke_b = mech["kinetic"] - mech["intruder_kinetic"]
-        return {**book, "t": state.t, "ke_i": mech["intruder_kinetic"] + book["spin_intruder"],
-                "ke_b": ke_b + book["spin_bed"], "pe_i": pe_i, "pe_b": mech["potential"] - pe_i,
-                "elastic": book["elastic"] or 0.0}
+        return {
+            **book,
+            "t": state.t,
+            "ke_i": mech["intruder_kinetic"] + book["spin_intruder"],
+            "ke_b": ke_b + book["spin_bed"],
+            "pe_i": pe_i,
+            "pe_b": mech["potential"] - pe_i,
+            "elastic": book["elastic"] or 0.0,
+        }
 
     def observe(self, state):
         x = self._terms(state)
@@ -64,13 +80,26 @@ class EnergyLedger(Observer):
         glass = sum(x[g] for g in GLASS)
         losses = glass + x["contacts"] + (x["bonds"] or 0.0)
         resid = (f["ke_i"] + f["ke_b"] + f["elastic"] + w_g) - (x["ke_i"] + x["ke_b"] + x["elastic"] + losses)
-        self.rows.append({"t_s": x["t"], "intruder_kinetic_j": x["ke_i"], "bed_kinetic_j": x["ke_b"],
-                          "gravity_work_j": w_g, **{g + "_j": x[g] for g in GLASS}, "contacts_j": x["contacts"],
-                          "bonds_j": x["bonds"], "elastic_j": x["elastic"],
-                          "bed_carried_j": (x["ke_b"] - f["ke_b"]) + (x["pe_b"] - f["pe_b"])
-                          + x["glass_viscous_bed"] + x["glass_static_bed"], "residual_j": resid,
-                          "_gravity_intruder": f["pe_i"] - x["pe_i"], "_gravity_bed": f["pe_b"] - x["pe_b"],
-                          "_contacts_normal": x["contacts_normal"]})
+        self.rows.append(
+            {
+                "t_s": x["t"],
+                "intruder_kinetic_j": x["ke_i"],
+                "bed_kinetic_j": x["ke_b"],
+                "gravity_work_j": w_g,
+                **{g + "_j": x[g] for g in GLASS},
+                "contacts_j": x["contacts"],
+                "bonds_j": x["bonds"],
+                "elastic_j": x["elastic"],
+                "bed_carried_j": (x["ke_b"] - f["ke_b"])
+                + (x["pe_b"] - f["pe_b"])
+                + x["glass_viscous_bed"]
+                + x["glass_static_bed"],
+                "residual_j": resid,
+                "_gravity_intruder": f["pe_i"] - x["pe_i"],
+                "_gravity_bed": f["pe_b"] - x["pe_b"],
+                "_contacts_normal": x["contacts_normal"],
+            }
+        )
         return None
 
     def summary(self) -> dict:
@@ -83,16 +112,21 @@ class EnergyLedger(Observer):
         return {
             "engine": self.engine_name,
             "ke_in_j": ke_in,
-            "gravity_work_intruder_j": end["_gravity_intruder"], "gravity_work_bed_j": end["_gravity_bed"],
+            "gravity_work_intruder_j": end["_gravity_intruder"],
+            "gravity_work_bed_j": end["_gravity_bed"],
             **{g + "_j": end[g + "_j"] for g in GLASS},
             "contacts_j": end["contacts_j"],
-            "contacts_source": "dashpots and sliding (reference kernel)" if self.engine_name == "reference"
+            "contacts_source": "dashpots and sliding (reference kernel)"
+            if self.engine_name == "reference"
             else "the contact impulses' work (pymunk)",
-            "contacts_normal_j": end["_contacts_normal"], "bonds_j": end["bonds_j"],
+            "contacts_normal_j": end["_contacts_normal"],
+            "bonds_j": end["bonds_j"],
             "elastic_change_j": end["elastic_j"] - self._first["elastic"],
-            "intruder_kinetic_end_j": end["intruder_kinetic_j"], "bed_kinetic_end_j": end["bed_kinetic_j"],
+            "intruder_kinetic_end_j": end["intruder_kinetic_j"],
+            "bed_kinetic_end_j": end["bed_kinetic_j"],
             "bed_carried_j": end["bed_carried_j"],
-            "residual_j": end["residual_j"], "residual_rel": end["residual_j"] / ke_in if ke_in > 0 else None,
+            "residual_j": end["residual_j"],
+            "residual_rel": end["residual_j"] / ke_in if ke_in > 0 else None,
             "residual_max_rel": float(abs(res[worst]) / ke_in) if ke_in > 0 else None,
             "residual_max_t_s": self.rows[worst]["t_s"],
         }
@@ -108,8 +142,9 @@ def summary_line(e: dict) -> str:
     mj = lambda k: (e.get(k) or 0.0) * 1e3  # noqa: E731
     glass = sum(mj(g + "_j") for g in GLASS)
     rel = e.get("residual_rel")
-    return (f"energy: in {mj('ke_in_j'):.3f} mJ + gravity {mj('gravity_work_intruder_j') + mj('gravity_work_bed_j'):.3f}"
-            f" mJ -> glass {glass:.3f} (static {mj('glass_static_intruder_j') + mj('glass_static_bed_j'):.3f}), "
-            f"contacts {mj('contacts_j'):.3f}, bed carried {mj('bed_carried_j'):.3f} mJ; residual "
-            f"{mj('residual_j'):.3f} mJ ({'-' if rel is None else f'{rel * 100:.2f} %'} of the energy in)")
-
+    return (
+        f"energy: in {mj('ke_in_j'):.3f} mJ + gravity {mj('gravity_work_intruder_j') + mj('gravity_work_bed_j'):.3f}"
+        f" mJ -> glass {glass:.3f} (static {mj('glass_static_intruder_j') + mj('glass_static_bed_j'):.3f}), "
+        f"contacts {mj('contacts_j'):.3f}, bed carried {mj('bed_carried_j'):.3f} mJ; residual "
+        f"{mj('residual_j'):.3f} mJ ({'-' if rel is None else f'{rel * 100:.2f} %'} of the energy in)"
+    )

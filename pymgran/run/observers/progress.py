@@ -44,8 +44,16 @@ def rest_progress(v: float, v_peak: float, v_rest: float) -> float:
 
 
 class ProgressObserver(Observer):
-    def __init__(self, t_max_s: float, label: str = "simulating", interval: int = 10, *, rest=None,
-                 surface_y: float | None = None, log_every_s: float | None = None):
+    def __init__(
+        self,
+        t_max_s: float,
+        label: str = "simulating",
+        interval: int = 10,
+        *,
+        rest=None,
+        surface_y: float | None = None,
+        log_every_s: float | None = None,
+    ):
         """rest: the run's RestDetector (its window-mean speed); surface_y: the bed's
         free surface, m (for the depth in the status line); log_every_s: None takes
         pymgran.model.progress.LOG_EVERY_S."""
@@ -68,8 +76,12 @@ class ProgressObserver(Observer):
         rc = scene.run if scene is not None else None
         self.v_rest = rc.rest_displacement_m / rc.rest_window_s if rc is not None else 0.0
         self.ticker = LogTicker(self.log_every_s)
-        self.bar = progress_bar(total=1000, desc=self.label, unit="‰", bar_format=(
-            "{desc}: {percentage:3.0f}% to rest |{bar}| {elapsed}<{remaining} {postfix}"))
+        self.bar = progress_bar(
+            total=1000,
+            desc=self.label,
+            unit="‰",
+            bar_format=("{desc}: {percentage:3.0f}% to rest |{bar}| {elapsed}<{remaining} {postfix}"),
+        )
 
     def observe(self, state):
         vel = np.asarray(state.intruder_vel, float)
@@ -96,8 +108,10 @@ class ProgressObserver(Observer):
         if self.surface_y is not None:
             depth = f", depth {(self.surface_y - float(np.mean(state.intruder_pos[:, 1]))) * 100:.2f} cm"
         steps = getattr(self._engine, "steps", state.step)
-        return (f"{self.label}: t {state.t:.3f} s, {steps} steps{depth}, speed {v * 1000:.1f} mm/s, "
-                f"{100 * self.fraction:.0f} % to rest, {self.ticker.wall_s:.1f} s wall")
+        return (
+            f"{self.label}: t {state.t:.3f} s, {steps} steps{depth}, speed {v * 1000:.1f} mm/s, "
+            f"{100 * self.fraction:.0f} % to rest, {self.ticker.wall_s:.1f} s wall"
+        )
 
     def finish(self, state):
         if self.rest is not None and self.rest.stop and self.rest.rest_time_s is not None:

@@ -16,7 +16,7 @@ import numpy as np
 from .base import Observer
 
 #: every this many samples: never after the first (the runner samples every observer at t = 0)
-_ONLY_AT_START = 2 ** 62
+_ONLY_AT_START = 2**62
 
 
 class BedReach(Observer):

@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pymgran.model.scene import RunControl
 from pymgran.run import observers
 from pymgran.run.observers import Observer
 from pymgran.run.observers.ledger import EnergyLedger
-from pymgran.model.scene import RunControl
 from pymgran.run.simulate import simulate
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
@@ -63,11 +63,11 @@ def test_a_watching_observer_sees_every_sample_and_changes_nothing(tmp_path):
     res = simulate(scene(), tmp_path / "with", progress=False, observers=[every, third])
     track = np.load(tmp_path / "with" / "track.npz")
     n = len(track["t"])
-    assert res["stop_reason"] == "t_max" and n == 31   # t = 0, then every 1 ms to 30 ms
+    assert res["stop_reason"] == "t_max" and n == 31  # t = 0, then every 1 ms to 30 ms
     assert every.calls == ["start"] + ["observe"] * n + ["finish"]
     assert np.array_equal(every.t, track["t"])
     assert np.array_equal(np.stack(every.pos), track["pos"])
-    assert third.t == every.t[::3]                      # t = 0, then every third sample
+    assert third.t == every.t[::3]  # t = 0, then every third sample
     assert every.last.t == pytest.approx(res["stop_time_s"]) and third.last is every.last
     simulate(scene(), tmp_path / "without", progress=False)
     assert np.array_equal(np.load(tmp_path / "without" / "track.npz")["pos"], track["pos"])
@@ -83,7 +83,7 @@ def test_an_observer_stops_the_run_with_its_reason(tmp_path, k, samples):
     assert res["stop_reason"] == "enough samples" and not res["at_rest"]
     assert len(t) == samples and stop.seen == samples
     assert res["stop_time_s"] == pytest.approx((samples - 1) / sc.run.sample_hz)
-    assert after.t == list(t)                           # the sample that stops the run is seen by all
+    assert after.t == list(t)  # the sample that stops the run is seen by all
 
 
 def test_only_the_bed_freezer_changes_the_engine():

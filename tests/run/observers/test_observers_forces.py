@@ -12,8 +12,8 @@ import pytest
 from pymgran.cli import main
 from pymgran.engines.base import Engine
 from pymgran.model.errors import SceneError
-from pymgran.run.observers import ForceRecorder
 from pymgran.model.scene import RunControl
+from pymgran.run.observers import ForceRecorder
 from pymgran.run.simulate import simulate
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.dirname(__file__))))
@@ -30,13 +30,13 @@ def test_forces_in_the_track_and_the_same_run_without(tmp_path):
     on = simulate(scene, tmp_path / "on", progress=False, forces=True)
     off = simulate(scene, tmp_path / "off", progress=False)
     a, b = np.load(tmp_path / "on" / "track.npz"), np.load(tmp_path / "off" / "track.npz")
-    assert np.array_equal(a["pos"], b["pos"])                      # recording changes nothing
+    assert np.array_equal(a["pos"], b["pos"])  # recording changes nothing
     assert "contact" not in b and "forces" not in off
     n = len(a["t"])
     assert a["contact"].shape == (n, 5, 2) and a["contact_moment"].shape == (n, 5)
     assert a["glass_viscous"].shape == a["glass_static"].shape == (n, 5, 2)
     assert np.isnan(a["contact"][0]).all() and np.isfinite(a["contact"][1:]).all()
-    assert np.abs(a["contact"][1:]).max() > 0                      # the bed pushed it
+    assert np.abs(a["contact"][1:]).max() > 0  # the bed pushed it
     assert np.array_equal(on["forces"]["contact"][1:], a["contact"][1:])
     head = _header(tmp_path / "on" / "track.csv")
     assert head[-7:] == ["force_x_n", "force_y_n", "torque_n_m", "lead_x_n", "lead_y_n", "tail_x_n", "tail_y_n"]
@@ -53,8 +53,25 @@ def test_an_engine_without_forces_is_refused():
 
 def test_cli_forces_plot(tmp_path, capsys):
     png = tmp_path / "forces.png"
-    argv = ["run", "--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "4", "--tilt", "20",
-            "--t-max", "0.1", "--out", str(tmp_path / "run"), "--forces-plot", str(png)]
+    argv = [
+        "run",
+        "--bed-width",
+        "0.08",
+        "--bed-depth",
+        "0.06",
+        "--h0",
+        "0.05",
+        "--n",
+        "4",
+        "--tilt",
+        "20",
+        "--t-max",
+        "0.1",
+        "--out",
+        str(tmp_path / "run"),
+        "--forces-plot",
+        str(png),
+    ]
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert png.stat().st_size > 10000 and "|F1| > |F2| in" in out

@@ -2,14 +2,14 @@
 
 import numpy as np
 import pytest
-
 from conftest import small_scene
+
 from pymgran.cli import main
 from pymgran.model.errors import SceneError, StabilityError
 from pymgran.run.observers import FrameCapture, Observer
 from pymgran.run.observers.frames import capture_interval
-from pymgran.run.states import decode_positions, load_states
 from pymgran.run.simulate import simulate
+from pymgran.run.states import decode_positions, load_states
 
 
 def short(scene, t_max=0.03):
@@ -47,8 +47,26 @@ def test_no_capture_unless_asked(tmp_path, attached, monkeypatch, capsys):
     assert not any(isinstance(o, FrameCapture) for o in attached[-1])
     assert not (tmp_path / "a" / "states.npz").exists()
     # the CLI too: a run with --out and no rendering flag records no frame
-    assert main(["run", "--bed-width", "0.08", "--bed-depth", "0.06", "--h0", "0.05", "--n", "5",
-                 "--t-max", "0.02", "--out", str(tmp_path / "b")]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--bed-width",
+                "0.08",
+                "--bed-depth",
+                "0.06",
+                "--h0",
+                "0.05",
+                "--n",
+                "5",
+                "--t-max",
+                "0.02",
+                "--out",
+                str(tmp_path / "b"),
+            ]
+        )
+        == 0
+    )
     assert not any(isinstance(o, FrameCapture) for o in attached[-1])
     assert not (tmp_path / "b" / "states.npz").exists()
     assert "captured" not in capsys.readouterr().out
@@ -79,7 +97,7 @@ def test_states_file_matches_track(tmp_path, attached):
     raw = rec.n_frames * rec.n * 2 * 4  # format 1: float32, uncompressed
     with zipfile.ZipFile(tmp_path / "states.npz") as zf:
         assert zf.getinfo("pos_delta_um.npy").compress_size < raw / 1.6  # 2.1x right at impact
-    assert (rec.kind[: st.n_bed] == 0).all() and (rec.kind[st.n_bed:] == 1).all()
+    assert (rec.kind[: st.n_bed] == 0).all() and (rec.kind[st.n_bed :] == 1).all()
     assert np.allclose(rec.markers["tip"], track["pos"][::2, 0], atol=1e-7)
     assert np.allclose(rec.markers["centre"], track["pos"][::2].mean(axis=1), atol=1e-7)
     assert np.allclose(rec.markers["tail"], track["pos"][::2, -1], atol=1e-7)
@@ -118,8 +136,19 @@ def test_partial_run_keeps_its_frames(tmp_path, exc):
 
 
 def test_cli_rejects_capture_faster_than_sampling(tmp_path, capsys):
-    argv = ["run", "--bed-width", "0.08", "--bed-depth", "0.06", "--out", str(tmp_path),
-            "--video", str(tmp_path / "v.mp4"), "--capture-hz", "5000"]
+    argv = [
+        "run",
+        "--bed-width",
+        "0.08",
+        "--bed-depth",
+        "0.06",
+        "--out",
+        str(tmp_path),
+        "--video",
+        str(tmp_path / "v.mp4"),
+        "--capture-hz",
+        "5000",
+    ]
     assert main(argv) == 2
     assert "above the run's sample rate" in capsys.readouterr().err
     assert main(["run", "--out", str(tmp_path), "--capture-hz", "500"]) == 2
@@ -130,7 +159,9 @@ def test_frame_capture_imports_no_rendering():
     import subprocess
     import sys
 
-    code = ("import sys, pymgran.run.observers.frames, pymgran.run.simulate; "
-            "print([m for m in sys.modules if m.startswith('pymgran.render')])")
+    code = (
+        "import sys, pymgran.run.observers.frames, pymgran.run.simulate; "
+        "print([m for m in sys.modules if m.startswith('pymgran.render')])"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"

@@ -8,10 +8,10 @@ import pymunk
 import pytest
 from conftest import small_scene
 
-from pymgran.engines.pour import get_bed
 from pymgran.engines.chipmunk import PymunkEngine
-from pymgran.physics.intruder import layout_intruder
+from pymgran.engines.pour import get_bed
 from pymgran.model.scene import Drop, Skipping
+from pymgran.physics.intruder import layout_intruder
 from pymgran.run.simulate import build_run, simulate
 
 ENGINES = ["pymunk", "reference"]
@@ -32,10 +32,10 @@ def frozen_run(engine, skip, lift=0.0, h0=0.0):
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_a_settled_bed_freezes_and_its_frozen_grains_stay_bit_for_bit_still(engine):
-    eng, bed = frozen_run(engine, Skipping(freeze_bed=True), lift=1.0)   # the bead stays 1 m up
-    eng.step(int(round((0.06 if engine == "pymunk" else 0.03) / eng.dt)))   # the reference: ~30x the steps
+    eng, bed = frozen_run(engine, Skipping(freeze_bed=True), lift=1.0)  # the bead stays 1 m up
+    eng.step(int(round((0.06 if engine == "pymunk" else 0.03) / eng.dt)))  # the reference: ~30x the steps
     before, still = eng.state(bed=True), eng.frozen
-    for _ in range(10):                       # the grains frozen all through the next 10 ms
+    for _ in range(10):  # the grains frozen all through the next 10 ms
         eng.step(int(round(0.001 / eng.dt)))
         still &= eng.frozen
     after = eng.state(bed=True)
@@ -68,17 +68,17 @@ def test_grains_loaded_past_their_glass_limit_wake_and_give_way(engine):
     of the impact and the bead bounces off it first: the one-step delay that the skin
     rule is there to avoid.)"""
     skip = Skipping(freeze_bed=True, mover_speed_m_s=10.0, skin_m=0.0)
-    eng, bed = frozen_run(engine, skip, lift=0.02)             # lands after ~64 ms
+    eng, bed = frozen_run(engine, skip, lift=0.02)  # lands after ~64 ms
     eng.step(int(round(0.05 / eng.dt)))
     start, frozen0 = eng.state(bed=True), eng.frozen
     assert frozen0.mean() > 0.5
-    eng._freezer.set_freeze_after(10 ** 6)                      # nothing freezes again
+    eng._freezer.set_freeze_after(10**6)  # nothing freezes again
     touched = np.zeros(len(frozen0), bool)
     for _ in range(8):
         eng.step(int(round(0.01 / eng.dt)))
         st = eng.state(bed=True)
         touch = np.hypot(*(st.bed_pos - st.intruder_pos[0]).T) < bed.radius + 0.00235 + 1e-4
-        assert not np.any(eng.frozen[touch])                    # nothing the bead rests on is frozen
+        assert not np.any(eng.frozen[touch])  # nothing the bead rests on is frozen
         touched |= touch
     moved = np.hypot(*(eng.state(bed=True).bed_pos - start.bed_pos).T)
     # frozen ones among them, pushed > 0.1 mm (which way the bead shoves them is chaos: down on
@@ -99,7 +99,7 @@ def test_frozen_pymunk_grains_are_static_and_wake_with_their_mass():
     after = eng.state(bed=True)
     assert np.array_equal(after.bed_pos[mask], before[mask])
     assert np.all(after.bed_vel[mask] == 0)
-    i, j, _ = eng.contact_pairs()     # no contact between two static bodies is reported
+    i, j, _ = eng.contact_pairs()  # no contact between two static bodies is reported
     static = np.concatenate([mask, [False], [True]])
     assert not np.any(static[i] & static[j])
     eng.set_frozen(np.zeros(len(bed), bool))
@@ -148,7 +148,7 @@ def test_a_bed_the_engine_settled_freezes_at_the_first_check(engine):
     freeze at the first check instead of after freeze_after_s; pymunk's bed waits."""
     eng, bed = frozen_run(engine, Skipping(freeze_bed=True), lift=1.0)
     assert eng.bed_at_rest == (engine == "reference")
-    eng.step(eng._freeze_every)   # one check interval: the first check
+    eng.step(eng._freeze_every)  # one check interval: the first check
     frozen = eng.frozen.mean()
     if engine == "reference":
         assert frozen > 0.5
@@ -181,8 +181,9 @@ def test_reference_visits_every_pair_with_a_live_end():
     assert live_pair.any() and live.mark[i[live_pair]].all() and live.mark[j[live_pair]].all()
     outside = p.frozen & ~live.mark
     assert outside.sum() >= 5
-    assert np.array_equal(p.force[outside], p.held_force[outside]) and np.array_equal(p.load[outside],
-                                                                                       p.held_load[outside])
+    assert np.array_equal(p.force[outside], p.held_force[outside]) and np.array_equal(
+        p.load[outside], p.held_load[outside]
+    )
 
 
 def test_reference_held_sums_follow_the_frozen_set_as_grains_wake():
@@ -198,15 +199,22 @@ def test_reference_held_sums_follow_the_frozen_set_as_grains_wake():
     eng, bed = _woken_reference_bed()
     p, nb = eng.particles, len(bed)
     frozen = eng.frozen
-    assert 0 < (~frozen).sum() < 0.9 * nb            # the impact woke some, others stay frozen
+    assert 0 < (~frozen).sum() < 0.9 * nb  # the impact woke some, others stay frozen
     held = [a.copy() for a in (p.held_force, p.held_torque, p.held_load)]
     full = p._replace(**{name: getattr(p, name).copy() for name in p._fields})
     hold_frozen(p, eng.walls, eng._list, eng.friction)
     for a, b in zip(held, (p.held_force, p.held_torque, p.held_load)):
         assert np.abs(a[:nb][frozen] - b[:nb][frozen]).max() <= 1e-9 * np.abs(b).max()
     full.frozen[:] = False
-    forces(full, eng.walls._replace(ft=eng.walls.ft.copy()), eng._list._replace(ft=eng._list.ft.copy()),
-           eng.rigid._replace(body=eng.rigid.body.copy()), eng.chain, eng.friction, 0.0)
+    forces(
+        full,
+        eng.walls._replace(ft=eng.walls.ft.copy()),
+        eng._list._replace(ft=eng._list.ft.copy()),
+        eng.rigid._replace(body=eng.rigid.body.copy()),
+        eng.chain,
+        eng.friction,
+        0.0,
+    )
     awake = np.concatenate([~frozen, np.ones(len(p.radius) - nb, bool)])
     reach = cKDTree(p.pos[awake]).query(p.pos[:nb])[0] > 2 * p.radius.max() + 1e-4
     inner = frozen & reach

@@ -15,20 +15,28 @@ import re
 
 import numpy as np
 import pytest
-
 from conftest import small_scene
-from pymgran.physics import energy
-from pymgran.engines.pour import get_bed
+
 from pymgran.engines.base import State
 from pymgran.model.errors import SceneError, StabilityError
-from pymgran.run.observers.base import Observer
-from pymgran.run.observers.guard import (OVERLAP_LIMIT, StabilityGuard, chain_drift, pair_overlap, self_overlap,
-                                     suggest_dt, wall_overlap)
 from pymgran.model.scene import Cell, Drop, Glass, ReferenceNumerics, RunControl, Scene
+from pymgran.physics import energy
+from pymgran.run.observers.base import Observer
+from pymgran.run.observers.guard import (
+    OVERLAP_LIMIT,
+    StabilityGuard,
+    chain_drift,
+    pair_overlap,
+    self_overlap,
+    suggest_dt,
+    wall_overlap,
+)
 from pymgran.run.simulate import simulate
 
-MESSAGE = re.compile(r"unstable at step (\d+) \(t = ([0-9.e+-]+) s, (\w+) engine\): (intruder bead|bed grain) (\d+) "
-                     r".*; try a time step of ([0-9.e+-]+) s or less")
+MESSAGE = re.compile(
+    r"unstable at step (\d+) \(t = ([0-9.e+-]+) s, (\w+) engine\): (intruder bead|bed grain) (\d+) "
+    r".*; try a time step of ([0-9.e+-]+) s or less"
+)
 
 
 # -- pure checks ---------------------------------------------------------------------
@@ -155,7 +163,7 @@ def set_intruder_velocity(engine, vel):
         for b in [b for b in engine.space.bodies if b not in bed]:
             b.velocity = tuple(vel)
     else:
-        engine.particles.vel[engine.bed_count:] = vel
+        engine.particles.vel[engine.bed_count :] = vel
 
 
 def quick_scene(engine="pymunk", t_max=0.1, **kw):
@@ -224,8 +232,11 @@ def test_joint_drift_of_a_flexible_rod_stops_the_run(tmp_path):
     sc = small_scene("flexible", n=5, h0=0.05).replace(run=RunControl(t_max_s=0.05, stop_at_rest=False))
     d = sc.materials.magnet.diameter_m
     inj = Inject(0.01, lambda e: pull_magnet(e, 2, 0.8 * d))
-    with pytest.raises(StabilityError, match=r"flexible-rod joint [12] \(beads \d and \d\) has drifted: its pivot's two "
-                       r"anchors \d+\.\d% of a bead diameter apart \(limit 10%\)") as ei:
+    with pytest.raises(
+        StabilityError,
+        match=r"flexible-rod joint [12] \(beads \d and \d\) has drifted: its pivot's two "
+        r"anchors \d+\.\d% of a bead diameter apart \(limit 10%\)",
+    ) as ei:
         simulate(sc, tmp_path, observers=[inj], progress=False)
     assert ei.value.failure["t_s"] == pytest.approx(inj.done_at, abs=1.5e-3)
     assert (tmp_path / "last_good_state.npz").exists() and (tmp_path / "track.csv").exists()
@@ -253,8 +264,11 @@ def test_energy_burst_is_energy_growth(tmp_path):
     # the bead kicked upwards at 5 m/s: energy from nowhere (a kicked EPS grain would not
     # do: its wall damping, beta / m ~ 600 /s, takes the energy out within a few ms)
     inj = Inject(0.0305, lambda e: set_intruder_velocity(e, (0.0, 5.0)))
-    with pytest.raises(StabilityError, match=r"intruder bead 0 is the fastest .* mechanical energy rose .* "
-                       r"making energy") as ei:
+    with pytest.raises(
+        StabilityError,
+        match=r"intruder bead 0 is the fastest .* mechanical energy rose .* "
+        r"making energy",
+    ) as ei:
         simulate(quick_scene(), tmp_path, observers=[inj], progress=False)
     check_failure(ei.value, tmp_path, "intruder bead 0", inj.done_at)
 
@@ -262,8 +276,14 @@ def test_energy_burst_is_energy_growth(tmp_path):
 def huge_dt_scene(engine):
     from pymgran.model.scene import Bed, Intruder
 
-    sc = Scene(cell=Cell(width_m=0.08, height_m=2.2), bed=Bed(depth_m=0.06), intruder=Intruder(kind="jet", rows=1),
-               drop=Drop(h0_m=2.0), engine=engine, run=RunControl(t_max_s=0.2, stop_at_rest=False))
+    sc = Scene(
+        cell=Cell(width_m=0.08, height_m=2.2),
+        bed=Bed(depth_m=0.06),
+        intruder=Intruder(kind="jet", rows=1),
+        drop=Drop(h0_m=2.0),
+        engine=engine,
+        run=RunControl(t_max_s=0.2, stop_at_rest=False),
+    )
     if engine == "pymunk":
         return sc.replace(pymunk=sc.pymunk.__class__(dt_s=0.01))
     return sc.replace(reference=ReferenceNumerics(dt_s=5e-5))

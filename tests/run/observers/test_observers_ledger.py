@@ -19,9 +19,9 @@ import pytest
 
 from pymgran.bed.bed import BedState
 from pymgran.engines import make_engine
+from pymgran.model.scene import Drop, Glass, Intruder, Scene
 from pymgran.physics.freefall import damped_distance, damped_velocity
 from pymgran.physics.intruder import layout_intruder
-from pymgran.model.scene import Drop, Glass, Intruder, Scene
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from conftest import small_scene  # noqa: E402
@@ -53,7 +53,7 @@ def test_free_fall_viscous_loss_is_analytic(engine):
     t = eng.time
     loss = m * g * damped_distance(g, k, t) - 0.5 * m * damped_velocity(0.0, g, k, t) ** 2
     book = eng.energy_ledger()
-    assert loss > 0.05 * m * g * damped_distance(g, k, t)         # a case that can fail: ~10 % of the drop
+    assert loss > 0.05 * m * g * damped_distance(g, k, t)  # a case that can fail: ~10 % of the drop
     assert book["glass_viscous_intruder"] == pytest.approx(loss, rel=1e-6)
     assert book["glass_static_intruder"] == pytest.approx(0.0, abs=1e-12 * loss)
     assert book["glass_viscous_bed"] == 0.0 and abs(book["contacts"]) < 1e-12 * loss
@@ -73,7 +73,9 @@ def test_sliding_bead_static_loss_is_limit_times_distance(engine):
     # both book the kinetic energy the Coulomb impulse F_max phi dt takes, at the kick's (step's) mean
     # velocity, while the bead moves by the velocity after it: first order in dt, measured +6e-5
     # (reference, 2 half kicks per step) and +0.50 % (pymunk, dt 1e-4 s) here
-    assert book["glass_static_intruder"] == pytest.approx(wf * m * g * distance, rel=2e-4 if engine == "reference" else 1e-2)
+    assert book["glass_static_intruder"] == pytest.approx(
+        wf * m * g * distance, rel=2e-4 if engine == "reference" else 1e-2
+    )
 
 
 @pytest.mark.parametrize("engine", ENGINES)
@@ -106,9 +108,17 @@ def closure(engine, t_max):
 
 def check_closure(e, tol):
     assert e["ke_in_j"] > 0
-    spent = sum(e[k] for k in ("glass_viscous_bed_j", "glass_viscous_intruder_j", "glass_static_bed_j",
-                               "glass_static_intruder_j", "contacts_j"))
-    assert spent > 0.5 * (e["ke_in_j"] + e["gravity_work_intruder_j"])    # most of it is gone by the end
+    spent = sum(
+        e[k]
+        for k in (
+            "glass_viscous_bed_j",
+            "glass_viscous_intruder_j",
+            "glass_static_bed_j",
+            "glass_static_intruder_j",
+            "contacts_j",
+        )
+    )
+    assert spent > 0.5 * (e["ke_in_j"] + e["gravity_work_intruder_j"])  # most of it is gone by the end
     assert e["contacts_j"] > 0 and e["glass_static_bed_j"] > 0
     assert e["residual_max_rel"] < tol
 

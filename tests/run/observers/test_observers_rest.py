@@ -5,8 +5,8 @@ import pytest
 
 from pymgran.bed.bed import BedState
 from pymgran.engines.base import State
-from pymgran.run.observers import BedReach, RestDetector
 from pymgran.model.scene import RunControl
+from pymgran.run.observers import BedReach, RestDetector
 
 DT = 1e-3  # 1000 Hz samples
 
@@ -67,8 +67,8 @@ def test_the_default_window_parts_creep_on_either_side_of_1e_4_m_s(speed, at_res
     track = np.column_stack([0.1 + 0 * t, 0.05 - speed * t])[:, None, :]
     track[:200, 0, 1] += np.linspace(0.02, 0.0, 200)  # falls fast, then creeps
     i = _feed(_detector(), track)
-    if at_rest:   # found as soon as one window of creep has passed
-        assert i == 199 + 50   # the fall ends at sample 199
+    if at_rest:  # found as soon as one window of creep has passed
+        assert i == 199 + 50  # the fall ends at sample 199
     else:
         assert i is None
 
@@ -99,7 +99,7 @@ def _reach(bed, end):
 def test_bed_reach_flags_grains_moved_at_the_walls_and_the_floor_only():
     bed = _grid_bed()
     d = 2 * 2.35e-3
-    assert BedReach.interval > 10 ** 9 and BedReach.needs_bed  # the bed is read at t = 0 (and at the end)
+    assert BedReach.interval > 10**9 and BedReach.needs_bed  # the bed is read at t = 0 (and at the end)
     centre = np.argmin(np.hypot(bed.pos[:, 0] - 0.05, bed.pos[:, 1] - 0.03))
     end = bed.pos.copy()
     end[centre] += (0, -2 * d)  # the middle of the bed moved a lot: neither wall nor floor
