@@ -560,54 +560,18 @@ def _sum_rigid(p, rigid):
 
 
 @njit(cache=True, inline="always")
-def _kick_v(v, f, inv_m, dh, ph, gc, gpl, load, g, i):
-    """Half kick of particle i on plain arrays (Particles' vel, force, inv_mass, decay, kick,
-    glass_const, glass_per_load, load): exact damped update, then the glass's Coulomb
-    projection; returns the projection's velocity change (sx, sy). (Taken out of the named
-    tuple before the loop: reading them through it in the loop cost 2-3x.)"""
-    vx = v[i, 0] * dh[i] + f[i, 0] * inv_m[i] * ph[i]
-    vy = v[i, 1] * dh[i] + (f[i, 1] * inv_m[i] - g) * ph[i]
-    fmax = gc[i] + gpl[i] * load[i]
-    sx = 0.0
-    sy = 0.0
+def kicked(vx, vy, fx, fy, inv_m, dh, ph, fmax, g):
+    """Half kick of one particle from velocity (vx, vy) m/s under force (fx, fy) N: the
+    exact damped update (dh = exp(-k h), ph = the kick factor), then the glass's Coulomb
+    projection for its limit fmax (N); returns (vx', vy', sx, sy), (sx, sy) the projection's
+    velocity change. Scalars in and out: an inlined helper that takes the state's arrays pays
+    a reference count per array per call, more than this arithmetic (docs/performance.md)."""
+    vx = vx * dh + fx * inv_m * ph
+    vy = vy * dh + (fy * inv_m - g) * ph
     if fmax > 0.0:
-        ux, uy = coulomb(vx, vy, fmax * inv_m[i] * ph[i])
-        sx = ux - vx
-        sy = uy - vy
-        vx = ux
-        vy = uy
-    v[i, 0] = vx
-    v[i, 1] = vy
-    return sx, sy
-
-
-@njit(cache=True, inline="always")
-def _kick_one(p, g, i):
-    """_kick_v of particle i of p (the few-particle loops)."""
-    return _kick_v(p.vel, p.force, p.inv_mass, p.decay, p.kick, p.glass_const, p.glass_per_load, p.load, g, i)
-
-
-@njit(cache=True, inline="always")
-def _tally_static(p, static, first, i, sx, sy):
-    """Add particle i (>= first) its static glass impulse (its velocity change sx, sy) to the tally."""
-    static[i - first, 0] += sx / p.inv_mass[i]
-    static[i - first, 1] += sy / p.inv_mass[i]
-
-
-@njit(cache=True, inline="always")
-def _kick_drift(p, g, i, dt, h):
-    """First half kick and drift of particle i; returns (its squared move since the
-    neighbour list's build, m^2, and the static glass's velocity change sx, sy)."""
-    x, v, w, th, xb, inv_I, tq = p.pos, p.vel, p.omega, p.angle, p.pos_at_build, p.inv_inertia, p.torque
-    sx, sy = _kick_one(p, g, i)
-    x[i, 0] += v[i, 0] * dt
-    x[i, 1] += v[i, 1] * dt
-    if inv_I[i] != 0.0:
-        w[i] += tq[i] * inv_I[i] * h
-        th[i] += w[i] * dt
-    ddx = x[i, 0] - xb[i, 0]
-    ddy = x[i, 1] - xb[i, 1]
-    return ddx * ddx + ddy * ddy, sx, sy
+        ux, uy = coulomb(vx, vy, fmax * inv_m * ph)
+        return ux, uy, ux - vx, uy - vy
+    return vx, vy, 0.0, 0.0
 
 
 @njit(cache=True, inline="always")
@@ -672,12 +636,17 @@ def _kick(p, rigid, g, h, static, rows, nrows):
         if i >= first:
             break
         if moves[i]:
-            _kick_v(v, f, inv_m, dh, ph, gc, gpl, load, g, i)
+            v[i, 0], v[i, 1], _, _ = kicked(
+                v[i, 0], v[i, 1], f[i, 0], f[i, 1], inv_m[i], dh[i], ph[i], gc[i] + gpl[i] * load[i], g
+            )
             w[i] += tq[i] * inv_I[i] * h
     for i in range(first, n):
-        if p.moves[i]:
-            sx, sy = _kick_one(p, g, i)
-            _tally_static(p, static, first, i, sx, sy)
+        if moves[i]:
+            v[i, 0], v[i, 1], sx, sy = kicked(
+                v[i, 0], v[i, 1], f[i, 0], f[i, 1], inv_m[i], dh[i], ph[i], gc[i] + gpl[i] * load[i], g
+            )
+            static[i - first, 0] += sx / inv_m[i]
+            static[i - first, 1] += sy / inv_m[i]
             w[i] += tq[i] * inv_I[i] * h
     if rigid.first >= 0:
         _kick_rigid(p, rigid, g, static)
@@ -722,15 +691,17 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
     lim2 = 0.25 * num.skin * num.skin
     first = n - tally.contact.shape[0] if tallying else n
     # first half kick and drift, fused (one pass over the particles), on the arrays taken out
-    # of p above; the tallied beads in a loop of their own, as in _kick; the bed's loop spells
-    # out what _kick_drift does: through the inlined helper (a tuple returned) it ran 1.6x slower
+    # of p above (kicked takes scalars: see its docstring); the tallied beads in a loop of their
+    # own, as in _kick, which also adds their static glass impulses to the tally
     dmax = 0.0
     for q in range(nrows):
         i = rows[q]
         if i >= first:
             break
         if moves[i]:
-            _kick_v(v, f, inv_m, dh, ph, gc, gpl, load, g, i)
+            v[i, 0], v[i, 1], _, _ = kicked(
+                v[i, 0], v[i, 1], f[i, 0], f[i, 1], inv_m[i], dh[i], ph[i], gc[i] + gpl[i] * load[i], g
+            )
             x[i, 0] += v[i, 0] * dt
             x[i, 1] += v[i, 1] * dt
             if inv_I[i] != 0.0:
@@ -742,9 +713,20 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
             if d2 > dmax or d2 != d2:
                 dmax = d2
     for i in range(first, n):
-        if p.moves[i]:
-            d2, sx, sy = _kick_drift(p, g, i, dt, h)
-            _tally_static(p, static, first, i, sx, sy)
+        if moves[i]:
+            v[i, 0], v[i, 1], sx, sy = kicked(
+                v[i, 0], v[i, 1], f[i, 0], f[i, 1], inv_m[i], dh[i], ph[i], gc[i] + gpl[i] * load[i], g
+            )
+            static[i - first, 0] += sx / inv_m[i]
+            static[i - first, 1] += sy / inv_m[i]
+            x[i, 0] += v[i, 0] * dt
+            x[i, 1] += v[i, 1] * dt
+            if inv_I[i] != 0.0:
+                w[i] += tq[i] * inv_I[i] * h
+                th[i] += w[i] * dt
+            ddx = x[i, 0] - xb[i, 0]
+            ddy = x[i, 1] - xb[i, 1]
+            d2 = ddx * ddx + ddy * ddy
             if d2 > dmax or d2 != d2:
                 dmax = d2
     if rigid.first >= 0:
@@ -847,17 +829,20 @@ def _mark_around(i, mark, start, nbr, rev_start, rev_i):
 @njit(cache=True)
 def _wake_loaded(p, live, g, h):
     """Wake the frozen grains of the live rows (v = 0, moves False) the glass no longer
-    holds: those whose half kick (_kick_one) gives a nonzero velocity, i.e. |F + m g| >
+    holds: those whose half kick (kicked) gives a nonzero velocity, i.e. |F + m g| >
     F_max. A woken grain keeps that half kick, the one the unfrozen grain would have had
     after this step's forces; they go to live.woken; returns how many. (A frozen grain not
     in the rows has only its held sums, checked when it was frozen or last unloaded.)"""
     woken = 0
-    frozen = p.frozen
+    frozen, v, f = p.frozen, p.vel, p.force
+    inv_m, dh, ph, gc, gpl, load = p.inv_mass, p.decay, p.kick, p.glass_const, p.glass_per_load, p.load
     for q in range(live.count[0]):
         i = live.rows[q]
         if frozen[i]:
-            _kick_one(p, g, i)
-            if p.vel[i, 0] != 0.0 or p.vel[i, 1] != 0.0:
+            v[i, 0], v[i, 1], _, _ = kicked(
+                v[i, 0], v[i, 1], f[i, 0], f[i, 1], inv_m[i], dh[i], ph[i], gc[i] + gpl[i] * load[i], g
+            )
+            if v[i, 0] != 0.0 or v[i, 1] != 0.0:
                 frozen[i] = False
                 p.moves[i] = True
                 p.omega[i] += p.torque[i] * p.inv_inertia[i] * h
