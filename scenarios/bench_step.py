@@ -11,6 +11,9 @@ each on the last step's arbiters: the batch arbiter read, the per-body contact l
 damping forces (the rest of apply_wall_damping: velocity read, forces, batch write).
 Prints the median CPU ms per step of each and the ratio engine step / space.step.
 --state PATH: save the full state after the warm-up steps (npz) to compare two versions bit for bit.
+--split: then Chipmunk's own step taken apart: bare space.step at 1 and at the scene's iterations,
+alternated, with the glass joints and (at the end) without them: its fixed part (collision
+detection, arbiter and joint set-up) and its cost per solver iteration, contacts and glass joints.
 """
 
 from __future__ import annotations
@@ -41,6 +44,7 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=9)
     ap.add_argument("--warm", type=int, default=200)
     ap.add_argument("--state", default=None)
+    ap.add_argument("--split", action="store_true")
     a = ap.parse_args(argv)
     scene = Scene()
     bed = get_bed(scene)
@@ -83,6 +87,41 @@ def main(argv=None) -> None:
     print(
         f"  engine.step / space.step {med['engine.step'] / med['space.step']:.3f}; "
         f"engine.step - space.step {med['engine.step'] - med['space.step']:.3f} ms"
+    )
+    if a.split:
+        split_space_step(space, dt, a.steps, a.repeats)
+
+
+def split_space_step(space, dt: float, steps: int, repeats: int) -> None:
+    """Bare space.step (CPU ms) at 1 and at the space's iterations, with the glass joints (every
+    constraint on the static body) and then without them; prints the fixed part and the cost
+    per iteration of contacts and of glass joints (a straight line through the two counts)."""
+    its = space.iterations
+
+    def at(n_it):
+        space.iterations = n_it
+        return per_step_ms(lambda: space.step(dt), steps)
+
+    def line(label):
+        one, full = [], []
+        for _ in range(repeats):
+            one.append(at(1))
+            full.append(at(its))
+        t1, tn = statistics.median(one), statistics.median(full)
+        per_it = (tn - t1) / (its - 1)
+        print(f"  {label}: space.step {t1:.3f} ms at 1 iteration, {tn:.3f} at {its}; per iteration {per_it:.4f} ms")
+        return t1 - per_it, per_it
+
+    glass = [c for c in space.constraints if space.static_body in (c.a, c.b)]
+    bodies = len(space.bodies)
+    fixed_g, it_g = line(f"with the {len(glass)} glass joints")
+    space.remove(*glass)
+    fixed_n, it_n = line("without them")
+    space.iterations = its
+    print(
+        f"  fixed part {fixed_n:.3f} ms (+{fixed_g - fixed_n:.3f} for the glass joints' set-up); per iteration: "
+        f"contacts {it_n:.4f} ms, glass joints {it_g - it_n:.4f} ms; at {its} iterations the solver is "
+        f"{its * it_g:.2f} of {fixed_g + its * it_g:.2f} ms ({bodies} bodies)"
     )
 
 
