@@ -45,12 +45,12 @@ def scene(paths: dict | None = None, /, base=None, **sections):
     ``pymunk={"dt_s": 2.5e-4}``) or a plain value (``engine="reference"``);
     paths: the same as dotted keys, ``{"bed.depth_m": 0.1, "drop.h0_m": 0.1}``.
     A new intruder kind without a material takes that kind's default material; a
-    new glass law without materials takes that law's calibrated betas (as
-    ``pymgran run --glass`` and sweeps do)."""
+    new glass law or engine without materials takes its calibrated constants (as
+    ``pymgran run --glass`` / ``--engine`` and sweeps do)."""
     from .model.scene import Scene
 
     d = copy.deepcopy((Scene() if base is None else base).to_dict())
-    old_kind, old_law = d["intruder"]["kind"], d["glass"]["law"]
+    old_kind, old_law, old_engine = d["intruder"]["kind"], d["glass"]["law"], d["engine"]
     nested: dict = {}
     for path, value in (paths or {}).items():
         node = nested
@@ -71,7 +71,7 @@ def scene(paths: dict | None = None, /, base=None, **sections):
             intr["rows"] = intr["columns"] = None
     out = Scene.from_dict(d)
     if "materials" not in nested and "materials" not in sections:
-        out = out.with_glass_calibration(old_law)
+        out = out.with_glass_calibration(old_law, old_engine)
     return out
 
 

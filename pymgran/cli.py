@@ -100,7 +100,7 @@ def build_scene(args):
 
     scene = Scene.load(args.scene) if getattr(args, "scene", None) else Scene()
     d = scene.to_dict()
-    old_law = scene.glass.law
+    old_law, old_engine = scene.glass.law, scene.engine
 
     def put(section, key, value):
         if value is not None:
@@ -164,7 +164,7 @@ def build_scene(args):
         d["bed"]["depth_m"] = round(bed.surface_y, 6)  # the file's bed, as it is
         if bed.seed >= 0:
             d["bed"]["seed"] = bed.seed
-    scene = Scene.from_dict(d).with_glass_calibration(old_law)
+    scene = Scene.from_dict(d).with_glass_calibration(old_law, old_engine)
     if args.glass is not None and load_calibration(args.glass) is None:
         print(
             f"note: no calibrated beta for glass law {args.glass!r}: the materials keep "

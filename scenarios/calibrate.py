@@ -10,13 +10,19 @@ the reference engine with its Coulomb friction on, as in the cross-check.
 
     python scenarios/calibrate.py [--glass janssen] [--engine pymunk] [--seeds 5]
                                   [--betas 1e-4,3e-4,1e-3,3e-3] [--write] [--workers 2]
+    python scenarios/calibrate.py --mu-glass 0.3,0.4,0.5 --seeds 8     # at the betas calibrated
+
+--mu-glass scans the spheres' glass friction coefficient (Material.glass_friction, every
+material alike) instead of beta, at the calibrated betas: the constant where beta cannot reach
+5 cm (under the janssen glass a bead at beta ~ 0 may still stop short of it). --write stores
+the fitted constant as the engine's own (calibration.json: the law's ``engines`` entry).
 
 For each beta it runs the bead on every seed (a new bed per seed), prints the mean
 and standard deviation of y_F, interpolates the beta at which the mean crosses
 5.0 cm (linear in log beta between the bracketing values), checks it on the same
 seeds, and with --write stores it in pymgran/model/data/calibration.json with its
-provenance (date, engine, seeds, per-seed depths, residual), under the glass law
-(calibration.json's glass_laws). If 5.0 cm is not bracketed it says so and names
+provenance (date, engine, seeds, per-seed depths, residual) as that engine's own constant
+under the glass law (glass_laws[law].engines[engine]: each engine is calibrated on its own). If 5.0 cm is not bracketed it says so and names
 the closest beta; that beta is accepted (status "closest, not bracketed") only
 when its mean is within the tolerance of 5.0 cm, else it exits with code 1
 without writing. (Under the Janssen glass the bead stops near 5 cm with beta ~ 0:
@@ -46,7 +52,17 @@ CALIBRATION_DT_S = 1e-4
 CALIBRATION_ITERATIONS = 60
 
 
-def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS, glass=None):
+def bead_scene(
+    engine: str,
+    beta: float | None,
+    seed: int,
+    dt=CALIBRATION_DT_S,
+    iterations=CALIBRATION_ITERATIONS,
+    glass=None,
+    mu_glass: float | None = None,
+):
+    """The calibration bead's scene; beta None keeps the calibrated betas, mu_glass None the
+    materials' glass friction."""
     from pymgran.model.scene import Bed, Drop, Glass, Intruder, PymunkNumerics, ReferenceNumerics, Scene
 
     base = Scene(
@@ -59,33 +75,38 @@ def bead_scene(engine: str, beta: float, seed: int, dt=CALIBRATION_DT_S, iterati
         glass=Glass(law=glass or Glass.law),
     )
     m = base.materials
+    change = {} if beta is None else {"wall_damping_kg_s": beta}
+    if mu_glass is not None:
+        change["glass_friction"] = mu_glass
     mats = dataclasses.replace(
-        m, **{k: dataclasses.replace(getattr(m, k), wall_damping_kg_s=beta) for k in ("eps", "steel", "magnet")}
+        m, **{k: dataclasses.replace(getattr(m, k), **change) for k in ("eps", "steel", "magnet")}
     )
     return base.replace(materials=mats)
 
 
 def run_one(args):
-    engine, beta, seed, dt, iterations, glass = args
+    engine, beta, seed, dt, iterations, glass, mu = args
     from pymgran.run.simulate import simulate
 
-    res = simulate(bead_scene(engine, beta, seed, dt, iterations, glass), None, progress=False)
+    scene = bead_scene(engine, None if mu else beta, seed, dt, iterations, glass, beta if mu else None)
+    res = simulate(scene, None, progress=False)
     return beta, seed, res["final_depth_m"], res["stop_time_s"], res["wall_time_s"], res["at_rest"]
 
 
-def depths(engine, betas, seeds, workers, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS, glass=None):
+def depths(engine, betas, seeds, workers, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS, glass=None, mu=False):
+    """{value: {seed: y_F}} for each beta (kg/s), or each glass friction coefficient if mu."""
     from pymgran.study.executor import map_tasks
 
     def report(_, res):
         beta, seed, yf, stop, wall, at_rest = res
         flag = "" if at_rest else "  (not at rest at t_max)"
         print(
-            f"beta {beta:.3g} kg/s seed {seed}: y_F = {yf * 100:.2f} cm, stop {stop * 1000:.0f} ms, "
+            f"{'mu_glass' if mu else 'beta'} {beta:.3g}{'' if mu else ' kg/s'} seed {seed}: y_F = {yf * 100:.2f} cm, stop {stop * 1000:.0f} ms, "
             f"{wall:.1f} s wall{flag}",
             flush=True,
         )
 
-    jobs = [(engine, b, s, dt, iterations, glass) for b in betas for s in seeds]
+    jobs = [(engine, b, s, dt, iterations, glass, mu) for b in betas for s in seeds]
     table = {b: {} for b in betas}
     for beta, seed, yf, *_ in map_tasks(run_one, jobs, workers=workers, each=report):  # in job order
         table[beta][seed] = yf
@@ -109,76 +130,95 @@ def main(argv=None):
     ap.add_argument("--engine", default="pymunk", choices=["pymunk", "reference"])
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--betas", default="1e-4,3e-4,1e-3,3e-3")
+    ap.add_argument("--mu-glass", default=None, help="scan these glass friction coefficients instead of beta")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--dt", type=float, default=CALIBRATION_DT_S, help="pymunk time step, s")
     ap.add_argument("--iterations", type=int, default=CALIBRATION_ITERATIONS, help="pymunk solver iterations")
-    ap.add_argument("--write", action="store_true", help="store the fitted beta in pymgran/model/data/calibration.json")
+    ap.add_argument(
+        "--write", action="store_true", help="store the fitted constant in pymgran/model/data/calibration.json"
+    )
     a = ap.parse_args(argv)
-    betas = sorted(float(b) for b in a.betas.split(","))
     seeds = list(range(a.seeds))
     t0 = time.perf_counter()
-    table = depths(a.engine, betas, seeds, a.workers, a.dt, a.iterations, a.glass)
-    means = [float(np.mean(list(table[b].values()))) for b in betas]
+    mu = a.mu_glass is not None
+    name, field, unit = ("mu_glass", "glass_friction", "") if mu else ("beta", "wall_damping_kg_s", " kg/s")
+    values = sorted(float(b) for b in (a.mu_glass if mu else a.betas).split(","))
+    table = depths(a.engine, values, seeds, a.workers, a.dt, a.iterations, a.glass, mu=mu)
+    means = [float(np.mean(list(table[b].values()))) for b in values]
     sems = [
         float(np.std(list(table[b].values()), ddof=1) / math.sqrt(len(seeds))) if len(seeds) > 1 else math.nan
-        for b in betas
+        for b in values
     ]
-    for b, m, e in zip(betas, means, sems):
-        print(f"beta {b:.3g}: mean y_F = {m * 100:.2f} +- {e * 100:.2f} cm (sem)")
-    beta = crossing(betas, means, TARGET_M)
-    status = "calibrated"
-    if beta is None:
+    for b, m, e in zip(values, means, sems):
+        print(f"{name} {b:.3g}: mean y_F = {m * 100:.2f} +- {e * 100:.2f} cm (sem)")
+    value = crossing(values, means, TARGET_M)
+    status = "calibrated: bracketed, interpolated and checked"
+    if value is None:
         k = int(np.argmin([abs(m - TARGET_M) for m in means]))
         print(
             f"calibration point not bracketed with {a.engine}, glass {a.glass}: the mean y_F spans "
-            f"{min(means) * 100:.2f}-{max(means) * 100:.2f} cm over beta {betas[0]:g}-{betas[-1]:g} kg/s; "
-            f"closest beta {betas[k]:g} gives {means[k] * 100:.2f} cm (target 5.0 +- 0.3 cm)"
+            f"{min(means) * 100:.2f}-{max(means) * 100:.2f} cm over {name} {values[0]:g}-{values[-1]:g}{unit}; "
+            f"closest {name} {values[k]:g} gives {means[k] * 100:.2f} cm (target 5.0 +- 0.3 cm)"
         )
         if abs(means[k] - TARGET_M) > TOLERANCE_M:
             return 1
-        beta, check, status = betas[k], table[betas[k]], "closest, not bracketed"
+        value, check, status = values[k], table[values[k]], "closest, not bracketed"
     else:
-        check = depths(a.engine, [beta], seeds, a.workers, a.dt, a.iterations, a.glass)[beta]
+        value = float(f"{value:.3g}")
+        check = depths(a.engine, [value], seeds, a.workers, a.dt, a.iterations, a.glass, mu=mu)[value]
     mean = float(np.mean(list(check.values())))
     residual = mean - TARGET_M
     print(
-        f"fitted beta = {beta:.4g} kg/s: mean y_F = {mean * 100:.2f} cm over seeds {seeds} "
+        f"fitted {name} = {value:.4g}{unit}: mean y_F = {mean * 100:.2f} cm over seeds {seeds} "
         f"(residual {residual * 100:+.2f} cm) in {time.perf_counter() - t0:.0f} s"
     )
     if abs(residual) > TOLERANCE_M:
         print("residual outside +-0.3 cm: not written")
         return 1
     if a.write:
-        from pymgran.model.materials import calibration_path
-
-        path = calibration_path()
-        data = json.loads(path.read_text())
-        entry = data["glass_laws"].setdefault(a.glass, {"materials": {}})
-        for k in ("eps", "steel", "magnet"):
-            entry["materials"].setdefault(k, {})["wall_damping_kg_s"] = float(f"{beta:.4g}")
-        entry["provenance"] = {
-            "status": status,
-            "date": date.today().isoformat(),
-            "engine": a.engine,
-            "seeds": seeds,
-            "numerics": (
-                {"pymunk_dt_s": a.dt, "pymunk_iterations": a.iterations}
-                if a.engine == "pymunk"
-                else {"reference": "default dt, Coulomb friction on"}
-            ),
-            "target_m": TARGET_M,
-            "mean_final_depth_m": mean,
-            "residual_m": residual,
-            "sem_final_depth_m": float(np.std(list(check.values()), ddof=1) / math.sqrt(len(check)))
-            if len(check) > 1
-            else None,
-            "per_seed_final_depth_m": {str(s): v for s, v in check.items()},
-            "scan": {f"{b:g}": {"mean_final_depth_m": m, "sem_m": e} for b, m, e in zip(betas, means, sems)},
-            "command": "python scenarios/calibrate.py " + " ".join(argv if argv is not None else sys.argv[1:]),
-        }
-        path.write_text(json.dumps(data, indent=2) + "\n")
-        print(f"wrote {path}")
+        write(a, argv, field, value, status, seeds, check, values, means, sems)
     return 0
+
+
+def write(a, argv, field, value, status, seeds, check, values, means, sems) -> None:
+    """Store the engine's own constant under its glass law (calibration.json: glass_laws[law]
+    .engines[engine], over the law's shared materials), with its provenance."""
+    from pymgran.model.materials import calibration_path
+
+    path = calibration_path()
+    data = json.loads(path.read_text())
+    law = data["glass_laws"].setdefault(a.glass, {"materials": {}})
+    entry = law.setdefault("engines", {}).setdefault(a.engine, {})
+    mats = entry.setdefault("materials", {})
+    for k in ("eps", "steel", "magnet"):
+        mats.setdefault(k, {})[field] = float(f"{value:.4g}")
+    sem = float(np.std(list(check.values()), ddof=1) / math.sqrt(len(check))) if len(check) > 1 else None
+    entry["provenance"] = {
+        "status": status,
+        "date": date.today().isoformat(),
+        "engine": a.engine,
+        "constant": field,
+        "seeds": seeds,
+        "numerics": (
+            {"pymunk_dt_s": a.dt, "pymunk_iterations": a.iterations}
+            if a.engine == "pymunk"
+            else {"reference": "default (adaptive) dt, Coulomb friction on"}
+        ),
+        "bed": "the default bed (0.25 x 0.25 m), one per seed",
+        "target_m": TARGET_M,
+        "mean_final_depth_m": mean_of(check),
+        "residual_m": mean_of(check) - TARGET_M,
+        "sem_final_depth_m": sem,
+        "per_seed_final_depth_m": {str(s): v for s, v in check.items()},
+        "scan": {f"{b:g}": {"mean_final_depth_m": m, "sem_m": e} for b, m, e in zip(values, means, sems)},
+        "command": "python scenarios/calibrate.py " + " ".join(argv if argv is not None else sys.argv[1:]),
+    }
+    path.write_text(json.dumps(data, indent=2) + "\n")
+    print(f"wrote {path}")
+
+
+def mean_of(check: dict) -> float:
+    return float(np.mean(list(check.values())))
 
 
 if __name__ == "__main__":

@@ -88,23 +88,30 @@ def calibration_path() -> Path:
     return Path(str(resources.files("pymgran.model") / "data" / "calibration.json"))
 
 
-def load_calibration(glass_law: str, path: Path | None = None) -> dict | None:
+def load_calibration(glass_law: str, path: Path | None = None, engine: str | None = None) -> dict | None:
     """The calibrated material overrides for one glass law ({material: {field: value}}),
     or None when the calibration file has none for that law. The law must be one of
-    glass.GLASS_LAWS (SceneError naming them otherwise)."""
+    glass.GLASS_LAWS (SceneError naming them otherwise). engine: with that engine's own
+    constants (the law's ``engines`` entry, e.g. the reference engine's beta) over the law's."""
     _glass_law(glass_law)
     path = calibration_path() if path is None else Path(path)
     try:
         laws = json.loads(Path(path).read_text())["glass_laws"]
         entry = laws.get(glass_law)
-        return None if entry is None else {k: dict(v) for k, v in entry["materials"].items()}
+        if entry is None:
+            return None
+        out = {k: dict(v) for k, v in entry["materials"].items()}
+        own = entry.get("engines", {}).get(engine, {}) if engine is not None else {}
+        for k, v in own.get("materials", {}).items():
+            out.setdefault(k, {}).update(v)
+        return out
     except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
         raise SceneError(f"calibration file {path} is missing or malformed: {exc}") from None
 
 
-def default_materials(glass_law: str = "janssen") -> Materials:
-    """The study's materials with the constants calibrated for ``glass_law`` applied
-    (the default Glass law's; SceneError if that law has no calibration)."""
+def default_materials(glass_law: str = "janssen", engine: str = "pymunk") -> Materials:
+    """The study's materials with the constants calibrated for ``glass_law`` and ``engine``
+    applied (load_calibration; SceneError if that law has no calibration)."""
     base = dict(
         eps=Material("eps", 4.7e-3, 1.69e-6, 5.0e6, 0.3, elasticity=0.5, friction=0.5, wall_damping_kg_s=0.0),
         steel=Material("steel", 4.7e-3, 0.44e-3, 200e9, 0.3, elasticity=0.9, friction=0.3, wall_damping_kg_s=0.0),
@@ -113,7 +120,7 @@ def default_materials(glass_law: str = "janssen") -> Materials:
         ),
     )
     known = {f.name for f in fields(Material)}
-    calibrated = load_calibration(glass_law)
+    calibrated = load_calibration(glass_law, engine=engine)
     if calibrated is None:
         raise SceneError(f"calibration file {calibration_path()} has no constants for glass law {glass_law!r}")
     for name, overrides in calibrated.items():

@@ -43,13 +43,13 @@ def default_for(scene):
     it = scene.intruder
     base = Scene()
     intr = Intruder(kind=it.kind, n=it.n, rows=it.rows, columns=it.columns)
-    law = base.replace(glass=dataclasses.replace(base.glass, law=scene.glass.law))
+    law = base.replace(glass=dataclasses.replace(base.glass, law=scene.glass.law), engine=scene.engine)
     return base.replace(
         intruder=intr,
         drop=dataclasses.replace(base.drop, h0_m=scene.drop.h0_m),
         bed=dataclasses.replace(base.bed, seed=scene.bed.seed),
         engine=scene.engine,
-        materials=law.with_glass_calibration(base.glass.law).materials,
+        materials=law.with_glass_calibration(base.glass.law, base.engine).materials,
     )
 
 

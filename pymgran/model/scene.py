@@ -249,7 +249,9 @@ class RunControl:
 
 @dataclass(frozen=True)
 class Scene:
-    materials: Materials = field(default_factory=lambda: default_materials(Glass.law))
+    #: None: the materials calibrated for the scene's glass law (the default law's if it has
+    #: none) and its engine (default_materials): each engine has its own calibration
+    materials: Materials | None = None
     cell: Cell = field(default_factory=Cell)
     glass: Glass = field(default_factory=Glass)
     bed: Bed = field(default_factory=Bed)
@@ -264,6 +266,8 @@ class Scene:
     def __post_init__(self):
         if not isinstance(self.engine, str) or self.engine not in ENGINES:  # engines.REGISTRY: names only
             raise SceneError(f"engine must be one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.materials is None:
+            object.__setattr__(self, "materials", default_materials(_calibrated_law(self.glass.law), self.engine))
         if self.bed.depth_m + self.drop.h0_m + self.intruder_height_m() > self.cell.height_m:
             raise SceneError(
                 f"bed.depth_m + drop.h0_m + intruder height must fit in cell.height_m = "
@@ -345,17 +349,27 @@ class Scene:
     def replace(self, **sections) -> "Scene":
         return dataclasses.replace(self, **sections)
 
-    def with_glass_calibration(self, old_law: str) -> "Scene":
-        """This scene with the betas calibrated for its glass law, if its betas are still
-        the ones calibrated for ``old_law`` (a user's own betas, or a law without a
-        calibration, keep them as they are)."""
-        old, new = load_calibration(old_law), load_calibration(self.glass.law)
-        if old is None or new is None or old_law == self.glass.law:
+    def with_glass_calibration(self, old_law: str, old_engine: str | None = None) -> "Scene":
+        """This scene with the constants calibrated for its glass law and engine, if its
+        materials still hold the ones calibrated for ``old_law`` and ``old_engine`` (default:
+        its own engine); a user's own constants, or a law without a calibration, are kept."""
+        old_engine = self.engine if old_engine is None else old_engine
+        old = load_calibration(old_law, engine=old_engine)
+        new = load_calibration(self.glass.law, engine=self.engine)
+        if old is None or new is None or (old_law, old_engine) == (self.glass.law, self.engine):
             return self
         names = ("eps", "steel", "magnet")
-        if any(getattr(self.materials, m).wall_damping_kg_s != old[m]["wall_damping_kg_s"] for m in names):
-            return self
-        mats = {m: dataclasses.replace(getattr(self.materials, m), **new[m]) for m in names}
+        for m in names:
+            mat = getattr(self.materials, m)
+            if any(getattr(mat, f) != v for f, v in old.get(m, {}).items()):
+                return self
+        calibrated = default_materials(self.glass.law, self.engine)
+        mats = {}
+        for m in names:
+            keys = set(old.get(m, {})) | set(new.get(m, {}))
+            mats[m] = dataclasses.replace(
+                getattr(self.materials, m), **{f: getattr(getattr(calibrated, m), f) for f in keys}
+            )
         return self.replace(materials=Materials(**mats))
 
 
@@ -374,7 +388,11 @@ def _build(cls, data, where: str):
         value = data[name]
         sub = _SECTIONS.get((cls, name))
         if sub is Materials:
-            value = _build_materials(value, f"{where}.{name}")
+            glass = data.get("glass")
+            law = _calibrated_law(glass.get("law", Glass.law) if isinstance(glass, dict) else Glass.law)
+            value = _build_materials(
+                value, f"{where}.{name}", default_materials(law, str(data.get("engine", "pymunk")))
+            )
         elif sub is not None:
             value = _build(sub, value, f"{where}.{name}")
         kwargs[name] = value
@@ -384,10 +402,19 @@ def _build(cls, data, where: str):
         raise SceneError(f"{where}: {exc}") from None
 
 
-def _build_materials(data, where):
+def _calibrated_law(law) -> str:
+    """law if it is a glass law with calibrated constants, else the default law (whose
+    constants a scene of an uncalibrated law starts from; a bad law is Glass's to refuse)."""
+    try:
+        return law if load_calibration(law) is not None else Glass.law
+    except SceneError:
+        return Glass.law
+
+
+def _build_materials(data, where, defaults: Materials):
+    """Materials from a scene file's section: each material's given fields over defaults'."""
     if not isinstance(data, dict):
         raise SceneError(f"{where} must be a JSON object")
-    defaults = default_materials()
     mats = {}
     for name in ("eps", "steel", "magnet"):
         base = dataclasses.asdict(getattr(defaults, name))

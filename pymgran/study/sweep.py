@@ -291,7 +291,7 @@ def expand(spec: dict, base_dir=None) -> Sweep:
             try:
                 scene = Scene.from_dict(_nest(flat))
                 if not any(k.startswith("materials.") for k in flat):  # the law's own calibrated betas
-                    scene = scene.with_glass_calibration(template["glass"]["law"])
+                    scene = scene.with_glass_calibration(template["glass"]["law"], template["engine"])
             except SceneError as exc:
                 what = ", ".join(f"{n} = {v!r}" for n, v in zip(names, combo))
                 raise SceneError(f"sweep spec {where}" + (f" ({what})" if what else "") + f": {exc}") from None
