@@ -87,14 +87,14 @@ def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_facto
         )
     # the rest these tolerances were measured with (the default before the janssen glass, 0.5 mm over 0.1 s): under
     # 1e-4 m/s over 0.5 s (a former default window) the jet 5x1 on seed 3 still creeps at t_max (both engines' beds creep)
-    # each glass law with its own calibrated beta (data/calibration.json)
+    # each glass law and engine with its own calibrated constants (data/calibration.json)
     return sc.replace(
         engine=engine,
         run=RunControl(t_max_s=T_MAX_S, rest_window_s=0.1, rest_displacement_m=5e-4),
         glass=Glass(law=glass),
         pymunk=PymunkNumerics(dt_s=pymunk_dt, iterations=PYMUNK_ITERATIONS),
         reference=ReferenceNumerics(friction=True, steps_per_contact=STEPS_PER_CONTACT),
-    ).with_glass_calibration(sc.glass.law)
+    ).with_glass_calibration(sc.glass.law, sc.engine)
 
 
 def run_one(args):

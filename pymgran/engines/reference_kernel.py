@@ -492,20 +492,6 @@ def _hold_pair(p, pl, k, i, j, friction, si, sj):
 
 
 @njit(cache=True)
-def _unhold(p, pl, friction, woke):
-    """Grains that woke this step (woke[i]): each pair of one with a frozen grain is live
-    again, so it leaves the frozen grain's held sums (computed where the grains still are)."""
-    fr = p.frozen
-    for i in range(fr.shape[0]):
-        for k in range(pl.start[i], pl.start[i + 1]):
-            j = pl.nbr[k]
-            if woke[i] and fr[j]:
-                _hold_pair(p, pl, k, i, j, friction, 0.0, -1.0)
-            elif fr[i] and woke[j]:
-                _hold_pair(p, pl, k, i, j, friction, -1.0, 0.0)
-
-
-@njit(cache=True)
 def _bonds(p, chain):
     """A flexible rod's anchor bonds and rotary springs between beads i and i + 1, added."""
     x, v, th, w, f, tq = p.pos, p.vel, p.angle, p.omega, p.force, p.torque
