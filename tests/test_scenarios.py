@@ -327,6 +327,30 @@ def test_numerics_pair(tmp_path):
     assert (out / "summary.txt").read_text().splitlines()[1].split()[:2] == ["bead", "1"]
 
 
+def test_numerics_pair_reference(tmp_path):
+    """The reference engine's settings: its adaptive step against a fixed one, on the same bed;
+    a setting that is neither is a one-line usage error."""
+    out = tmp_path / "numerics_pair_ref"
+    run_script("numerics_pair", out, "--workers", "1", "--engine", "reference", "--a", "adaptive", "--b", "2e-6")
+    _, rows = read_csv(out / "numerics_pair.csv")
+    assert sorted(r["numerics"] for r in rows) == ["2e-6", "adaptive"]
+    assert all(positive(r["final_depth_m"]) and r["stop_reason"] == "rest" for r in rows)
+    fixed = next(r for r in rows if r["numerics"] == "2e-6")
+    assert int(fixed["steps"]) * 2e-6 == pytest.approx(float(fixed["stop_time_s"]) + 0.05, abs=2e-4)
+    cmd = [
+        sys.executable,
+        str(SCENARIOS / "numerics_pair.py"),
+        "--engine",
+        "reference",
+        "--a",
+        "fast",
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--a" in proc.stderr and "'adaptive' or a step in s" in proc.stderr
+
+
 def test_realisations(tmp_path):
     """Two beds x two drop positions, each run once on a fresh copy of its bed: a row per
     (seed, offset), the table and a resume that runs nothing."""
