@@ -561,6 +561,21 @@ def kicked(vx, vy, fx, fy, inv_m, dh, ph, fmax, g):
 
 
 @njit(cache=True, inline="always")
+def drifted(x0, x1, vx, vy, w, th, tq, inv_i, xb0, xb1, dt, h):
+    """The drift of one particle over dt (s) after its first half kick, and the half kick of its
+    spin w by its torque tq (inverse inertia inv_i; none when 0) over h; returns (x0', x1', w',
+    th', its squared move since the neighbour list's build at (xb0, xb1), m^2). Scalars: see kicked."""
+    x0 += vx * dt
+    x1 += vy * dt
+    if inv_i != 0.0:
+        w += tq * inv_i * h
+        th += w * dt
+    ddx = x0 - xb0
+    ddy = x1 - xb1
+    return x0, x1, w, th, ddx * ddx + ddy * ddy
+
+
+@njit(cache=True, inline="always")
 def _kick_rigid(p, rigid, g, static):
     """The rigid rod's half kick; its static glass impulse goes to static's last row if it has rows.
     The glass: at the centre (F_max; the torque limit F_max x the lever), or per bead (rod_coulomb)."""
@@ -688,14 +703,9 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
             v[i, 0], v[i, 1], _, _ = kicked(
                 v[i, 0], v[i, 1], f[i, 0], f[i, 1], inv_m[i], dh[i], ph[i], gc[i] + gpl[i] * load[i], g
             )
-            x[i, 0] += v[i, 0] * dt
-            x[i, 1] += v[i, 1] * dt
-            if inv_I[i] != 0.0:
-                w[i] += tq[i] * inv_I[i] * h
-                th[i] += w[i] * dt
-            ddx = x[i, 0] - xb[i, 0]
-            ddy = x[i, 1] - xb[i, 1]
-            d2 = ddx * ddx + ddy * ddy
+            x[i, 0], x[i, 1], w[i], th[i], d2 = drifted(
+                x[i, 0], x[i, 1], v[i, 0], v[i, 1], w[i], th[i], tq[i], inv_I[i], xb[i, 0], xb[i, 1], dt, h
+            )
             if d2 > dmax or d2 != d2:
                 dmax = d2
     for i in range(first, n):
@@ -705,14 +715,9 @@ def _step(p, walls, pl, tables, rigid, chain, num, tally, rows, nrows):
             )
             static[i - first, 0] += sx / inv_m[i]
             static[i - first, 1] += sy / inv_m[i]
-            x[i, 0] += v[i, 0] * dt
-            x[i, 1] += v[i, 1] * dt
-            if inv_I[i] != 0.0:
-                w[i] += tq[i] * inv_I[i] * h
-                th[i] += w[i] * dt
-            ddx = x[i, 0] - xb[i, 0]
-            ddy = x[i, 1] - xb[i, 1]
-            d2 = ddx * ddx + ddy * ddy
+            x[i, 0], x[i, 1], w[i], th[i], d2 = drifted(
+                x[i, 0], x[i, 1], v[i, 0], v[i, 1], w[i], th[i], tq[i], inv_I[i], xb[i, 0], xb[i, 1], dt, h
+            )
             if d2 > dmax or d2 != d2:
                 dmax = d2
     if rigid.first >= 0:
