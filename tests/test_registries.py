@@ -17,7 +17,7 @@ from pymgran.cli import main
 from pymgran.engines.chipmunk import PymunkEngine
 from pymgran.model.errors import SceneError
 from pymgran.model.glass import GLASS_LAWS, GlassLaw, particle_limits
-from pymgran.model.materials import calibration_path, load_calibration
+from pymgran.model.materials import CALIBRATION_ENV, calibration_path, load_calibration
 from pymgran.model.scene import Glass, Scene
 
 SMALL = [
@@ -55,10 +55,16 @@ class ToyEngine(PymunkEngine):
 
 
 @pytest.fixture
-def toys(monkeypatch):
-    """The toy law and the toy engine, each registered in its one registry."""
+def toys(monkeypatch, tmp_path):
+    """The toy law and the toy engine, each registered in its one registry; the toy engine's
+    calibration is pymunk's (a calibration file whose janssen law gives "toy" pymunk's constants)."""
     monkeypatch.setitem(GLASS_LAWS, "double_janssen", GlassLaw(_double_janssen, "janssen x 2 (a test's toy)"))
     monkeypatch.setitem(engines.REGISTRY, "toy", (__name__, "ToyEngine"))
+    data = json.loads(calibration_path().read_text())
+    own = data["glass_laws"]["janssen"].setdefault("engines", {})
+    own["toy"] = own.get("pymunk", {"materials": {}})
+    (tmp_path / "calibration.json").write_text(json.dumps(data))
+    monkeypatch.setenv(CALIBRATION_ENV, str(tmp_path / "calibration.json"))
     CALLS.clear()
     ToyEngine.built = 0
 

@@ -563,10 +563,13 @@ class PymunkEngine(Engine):
         return joints
 
     def _add_glass_friction(self, bodies, bed, layout, k_v, k_w) -> None:
-        """Static glass friction (glass.py): a PivotJoint from the static body to each
+        """Static glass friction (glass.py): a PivotJoint from a static body to each
         body's centre with max_bias 0 and max_force F_max phi (a rigid rod also gets a
         GearJoint, torque limit F_max phi_w rigid_lever_m); phi, phi_w = relax_factor
-        of the body's damping rates k_v, k_w: the exact damped slide.
+        of the body's damping rates k_v, k_w: the exact damped slide. Each body's joints
+        hang on a static body of their own (no shape, never stepped): Chipmunk applies every
+        joint's impulse to both its bodies, and thousands of joints on the space's one static
+        body queue up on its velocity (docs/performance.md).
 
         glass.rigid_friction "per_bead": the rod gets no centre pivot and no gear but one
         PivotJoint per bead, anchored on the rod at the bead's offset, max_force F_i phi (its
@@ -609,8 +612,10 @@ class PymunkEngine(Engine):
                     bead_pivots.append(pivot)
                 self._glass_joints.append((None, None))
                 continue
-            pivot = pymunk.PivotJoint(sb, b, tuple(b.position), (0.0, 0.0))
-            gear = pymunk.GearJoint(sb, b, 0.0, 1.0) if arm > 0 else None
+            anchor = pymunk.Body(body_type=pymunk.Body.STATIC)  # its own: see the docstring
+            self.space.add(anchor)
+            pivot = pymunk.PivotJoint(anchor, b, tuple(b.position), (0.0, 0.0))
+            gear = pymunk.GearJoint(anchor, b, 0.0, 1.0) if arm > 0 else None
             for j in (pivot, gear):
                 if j is not None:
                     j.max_bias = 0.0

@@ -351,18 +351,23 @@ class Scene:
 
     def with_glass_calibration(self, old_law: str, old_engine: str | None = None) -> "Scene":
         """This scene with the constants calibrated for its glass law and engine, if its
-        materials still hold the ones calibrated for ``old_law`` and ``old_engine`` (default:
-        its own engine); a user's own constants, or a law without a calibration, are kept."""
-        old_engine = self.engine if old_engine is None else old_engine
-        old = load_calibration(old_law, engine=old_engine)
+        materials still hold the ones calibrated for ``old_law`` and ``old_engine`` (None: for
+        ``old_law`` and whichever engine's constants they hold, its own engine's first); a
+        user's own constants, or a law without a calibration, are kept."""
         new = load_calibration(self.glass.law, engine=self.engine)
-        if old is None or new is None or (old_law, old_engine) == (self.glass.law, self.engine):
+        if new is None or load_calibration(old_law) is None:
             return self
         names = ("eps", "steel", "magnet")
-        for m in names:
-            mat = getattr(self.materials, m)
-            if any(getattr(mat, f) != v for f, v in old.get(m, {}).items()):
-                return self
+
+        def held(engine):
+            old = load_calibration(old_law, engine=engine)
+            return all(getattr(getattr(self.materials, m), f) == v for m in names for f, v in old.get(m, {}).items())
+
+        engines = [old_engine] if old_engine is not None else [self.engine, *(e for e in ENGINES if e != self.engine)]
+        old_engine = next((e for e in engines if held(e)), None)
+        if old_engine is None or (old_law, old_engine) == (self.glass.law, self.engine):
+            return self
+        old = load_calibration(old_law, engine=old_engine)
         calibrated = default_materials(self.glass.law, self.engine)
         mats = {}
         for m in names:

@@ -135,7 +135,9 @@ def test_limits_per_law_and_material():
     assert np.all(const[2:] == 0) and np.all(coeff == 0)  # the steel rod gets none
     scene = Scene(glass=Glass(law="janssen"))
     const, coeff = particle_limits(scene, np.array([1e-6]), np.full(2, 0.44e-3))
-    assert np.all(const == 0) and coeff == pytest.approx(0.5 * 0.3 / 4.7)
+    mu = scene.materials.eps.glass_friction  # the engine's calibrated glass friction (calibration.json)
+    assert scene.materials.steel.glass_friction == mu  # calibrated alike for every sphere
+    assert np.all(const == 0) and coeff == pytest.approx(mu * 0.3 / 4.7)
     assert np.all(particle_limits(Scene(), np.ones(4), np.ones(2))[0] == 0)
     assert rigid_lever_m(rod_offsets(3, 1.0)) == pytest.approx(2 / 3)
 

@@ -62,13 +62,17 @@ def test_reference_freezing_leaves_a_settled_bed_as_it_would_be():
 
 @pytest.mark.parametrize("engine", ENGINES)
 def test_grains_loaded_past_their_glass_limit_wake_and_give_way(engine):
-    """A bead (260 grain weights) dropped 2 cm onto a frozen bed with the skin rule off
+    """A bead (260 grain weights) dropped onto a frozen bed with the skin rule off
     (movers wake nothing): only the load rule can wake the grains it lands on, and it
     must; they give way under the bead. (pymunk: such a grain is immovable in the step
     of the impact and the bead bounces off it first: the one-step delay that the skin
-    rule is there to avoid.)"""
+    rule is there to avoid. From 2 cm pymunk's bead can bounce off the frozen surface and
+    roll aside onto grains that were awake, as it does on this bed at its calibrated glass;
+    from 5 mm, landing after ~32 ms, it stays where it lands.)"""
     skip = Skipping(freeze_bed=True, mover_speed_m_s=10.0, skin_m=0.0)
-    eng, bed = frozen_run(engine, skip, lift=0.02)  # lands after ~64 ms
+    eng, bed = frozen_run(
+        engine, skip, lift=0.005 if engine == "pymunk" else 0.02
+    )  # the reference's lands after ~64 ms
     eng.step(int(round(0.05 / eng.dt)))
     start, frozen0 = eng.state(bed=True), eng.frozen
     assert frozen0.mean() > 0.5

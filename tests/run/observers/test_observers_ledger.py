@@ -69,7 +69,7 @@ def test_sliding_bead_static_loss_is_limit_times_distance(engine):
     st = advance(eng, 0.05)
     book = eng.energy_ledger()
     distance = y0 - st.intruder_pos[0, 1]
-    assert distance > 0.005
+    assert distance > 0.004  # it slides (the reference's calibrated beta is 4.5x pymunk's: 4.96 mm)
     # both book the kinetic energy the Coulomb impulse F_max phi dt takes, at the kick's (step's) mean
     # velocity, while the bead moves by the velocity after it: first order in dt, measured +6e-5
     # (reference, 2 half kicks per step) and +0.50 % (pymunk, dt 1e-4 s) here
