@@ -61,12 +61,11 @@ PYMUNK_DT_S = 1e-4
 PYMUNK_ITERATIONS = 60
 
 
-#: glass laws cross-checked. The Janssen static friction (glass.law = "janssen") runs with
-#: ``python tests/test_crosscheck.py janssen`` but is not asserted: the engines disagree on
-#: it (reference deeper on the means; docs/glass_friction.md), because its load, the sum of
-#: contact-force magnitudes, is not fixed by statics in a frictional packing and the
-#: pymunk-settled bed carries about half the Hertz bed's (24 against 54 bed weights).
-GLASS_LAWS = ("none",)
+#: glass laws cross-checked, each engine with its own calibrated constants (calibration.json):
+#: the viscous glass, and the default janssen glass, whose engines were calibrated apart to the
+#: single bead's 5 cm on the default bed (docs/glass_friction.md); uncalibrated, the reference's
+#: bead went 1.29 +- 0.24 cm deeper on these beds under janssen (docs/crosscheck.md)
+GLASS_LAWS = ("none", "janssen")
 
 
 def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_factor=1.0, pymunk_dt=PYMUNK_DT_S):
@@ -165,7 +164,8 @@ def _print_table(table, engines):
     for (label, seed), r in table.items():
         line = " | ".join(
             f"{e} {r[e]['depth'] * 100:5.2f} cm (max {r[e]['depth_max'] * 100:5.2f}, tilt {r[e]['tilt']}, "
-            f"stop {r[e]['stop']:.3f} s, {r[e]['wall']:.1f} s wall, dt {r[e]['dt']:.3g})"
+            f"stop {r[e]['stop']:.3f} s, {r[e]['wall']:.1f} s wall, "
+            f"dt {'varied' if r[e]['dt'] is None else format(r[e]['dt'], '.3g')})"
             for e in engines
         )
         if len(engines) == 2:
