@@ -88,8 +88,10 @@ def test_resting_steel_bead_does_not_sink():
     t = np.array(snaps.t)
     depth = bed.surface_y - np.array([b[0, 1] for b in snaps.bead])
     at = lambda s: depth[np.argmin(np.abs(t - s))]  # noqa: E731
-    # Measured with the default numerics (dt 1e-4 s, 60 iterations), janssen glass: 2.955 cm at every
-    # 0.25 s from 0.25 s to 3 s (2026-12-24): the bead sinks in within ~0.2 s and the glass holds it.
-    print(f"bead depth {at(0.5) * 100:.3f} cm at 0.5 s, {at(1.5) * 100:.3f} at 1.5 s")
+    # Measured with the default numerics (dt 1e-4 s, 60 iterations), janssen glass at pymunk's calibrated
+    # glass friction 0.453 (2026-12-24): the bead sinks in within ~0.6 s (3.83 cm at 0.5 s, 3.8483 at
+    # 0.625 s), 3.8489 cm at 1 s and 3.8491 cm at every 0.125 s from 1.25 s to 2.5 s: the glass holds it.
+    # (At the former 0.5 it was in by 0.2 s: 2.955 cm from 0.25 s to 3 s.)
+    print(f"bead depth {at(1.0) * 100:.4f} cm at 1 s, {at(1.5) * 100:.4f} at 1.5 s")
     assert 0.02 < at(1.5) < bed.surface_y - 2 * d  # it stopped inside the bed, above the floor
-    assert abs(at(1.5) - at(0.5)) < 0.02 * d, (at(1.5) - at(0.5)) / d  # and stays there
+    assert abs(at(1.5) - at(1.0)) < 0.02 * d, (at(1.5) - at(1.0)) / d  # and stays there

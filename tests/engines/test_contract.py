@@ -192,12 +192,13 @@ def test_the_interface_imports_no_engine():
 
 @pytest.mark.slow
 def test_a_folding_flexible_rod_does_not_pass_through_itself():
-    """The rod of 15 from H0 = 0.15 m into the 8 x 8 cm bed of seed 9 folds on itself in
-    pymunk (beads 6 and 14 come within 1.03 d). When a chain's beads never collided,
-    bead 7 went into bead 14 by 144 % of a radius at 0.09 s and the guard stopped the
-    run. Now the run ends at rest and no two beads of the rod that are not neighbours
-    come closer than 0.9 d. (The reference's rule: tests/engines/test_neighbours.py; on
-    this bed its rod ends at 6.57 cm against pymunk's 6.50, folding less tightly.)"""
+    """The rod of 15 from H0 = 0.15 m into the 8 x 8 cm bed of seed 4 folds on itself in
+    pymunk (two beads that are not neighbours come within 0.99 d; of seeds 0-13 the only
+    one that folds this tightly at pymunk's calibrated glass friction, 2026-12-24; at the
+    former 0.5 it was seed 9). When a chain's beads never collided, a bead of a folding
+    rod went into another by 144 % of a radius and the guard stopped the run. Now the run
+    ends at rest and no two beads of the rod that are not neighbours come closer than
+    0.9 d. (The reference's rule: tests/engines/test_neighbours.py.)"""
     engine = "pymunk"
     from pymgran import api
     from pymgran.model.scene import Bed, Cell, RunControl
@@ -207,7 +208,7 @@ def test_a_folding_flexible_rod_does_not_pass_through_itself():
         drop=Drop(h0_m=0.15),
         engine=engine,
         cell=Cell(width_m=0.08),
-        bed=Bed(depth_m=0.08, seed=9),
+        bed=Bed(depth_m=0.08, seed=4),
         run=RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4),
     )
     run = api.run(scene)
