@@ -85,12 +85,13 @@ def bead_scene(
 
 
 def run_one(args):
-    engine, beta, seed, dt, iterations, glass, mu = args
+    """One bead run; value is beta (kg/s), or the glass friction coefficient if mu."""
+    engine, value, seed, dt, iterations, glass, mu = args
     from pymgran.run.simulate import simulate
 
-    scene = bead_scene(engine, None if mu else beta, seed, dt, iterations, glass, beta if mu else None)
+    scene = bead_scene(engine, None if mu else value, seed, dt, iterations, glass, value if mu else None)
     res = simulate(scene, None, progress=False)
-    return beta, seed, res["final_depth_m"], res["stop_time_s"], res["wall_time_s"], res["at_rest"]
+    return value, seed, res["final_depth_m"], res["stop_time_s"], res["wall_time_s"], res["at_rest"]
 
 
 def depths(engine, betas, seeds, workers, dt=CALIBRATION_DT_S, iterations=CALIBRATION_ITERATIONS, glass=None, mu=False):
