@@ -61,7 +61,14 @@ def _add_scene_options(p):
         "--phi",
         type=float,
         help="target bulk area fraction of the bed (default: none, "
-        "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88)",
+        "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88, with --pour-glass 0.77-0.80)",
+    )
+    p.add_argument(
+        "--pour-glass",
+        action="store_true",
+        default=None,
+        help="pour the bed with the glass's friction acting on the grains, as in a cell filled by "
+        "pouring (bed.pour_glass; looser beds: phi ~0.80 at deposition friction 0.5)",
     )
     p.add_argument(
         "--dt",
@@ -141,6 +148,7 @@ def build_scene(args):
     put("bed", "seed", args.seed)
     put("bed", "depth_m", args.bed_depth)
     put("bed", "target_phi", args.phi)
+    put("bed", "pour_glass", args.pour_glass)
     put("cell", "width_m", args.bed_width)
     put("glass", "law", args.glass)
     put("glass", "weight_fraction", args.glass_weight_fraction)

@@ -2,6 +2,7 @@
 monolayer, and whether each bed stays at rest under the run's own model.
 
     python scenarios/bed_mechanisms.py [--seeds 3] [--width 0.15] [--depth 0.10] [--workers 2]
+    python scenarios/bed_mechanisms.py --built     # the beds pymgran makes, under both engines
 
 Each bed is poured like bed/bed.py's (engines/pour.py: a jittered lattice, random velocities,
 a mild global drag, 5e-4 s, 20 iterations, at rest below 0.5 mm/s over 0.25 s) with, during
@@ -15,7 +16,10 @@ the pour only:
 Then the settled bed runs 0.3 s under the default scene's own model (PymunkEngine: EPS friction
 0.5, janssen glass, the calibrated beta, 1e-4 s, 60 iterations; the intruder 1 m above the bed,
 out of reach): phi after, and the largest grain displacement. A mechanism the run does not carry
-leaves a bed that is not at rest under it. Prints one line per bed and a table (mean +- sd).
+leaves a bed that is not at rest under it. --built: the beds pymgran itself pours (bed.pour_glass,
+bed.target_phi: engines/pour.py), each as the engine starts from it (the reference engine's
+relaxed and settled under its own Hertz contacts), then 0.3 s under that engine's run model; the
+move is counted from the pymunk-poured bed. Prints one line per bed and a table (mean +- sd).
 """
 
 from __future__ import annotations
@@ -46,6 +50,16 @@ MECHANISMS = [
     ("mu 2 + rolling 0.5", dict(mu=2.0, roll=0.5)),
     ("mu 2 + rolling 2", dict(mu=2.0, roll=2.0)),
     ("janssen 0.032 + rolling 0.1", dict(janssen=0.5 * 0.3 / 4.7, roll=0.1)),
+]
+
+#: (label, (bed.pour_glass, bed.target_phi, engine)): the beds pymgran makes, --built
+BUILT = [
+    ("plain, default friction, pymunk", (False, None, "pymunk")),
+    ("plain, default friction, reference", (False, None, "reference")),
+    ("pour_glass, default friction, pymunk", (True, None, "pymunk")),
+    ("pour_glass, default friction, reference", (True, None, "reference")),
+    ("pour_glass, phi 0.785, pymunk", (True, 0.785, "pymunk")),
+    ("pour_glass, phi 0.785, reference", (True, 0.785, "reference")),
 ]
 
 
@@ -106,22 +120,44 @@ def pour(scene, seed: int, mu=0.5, janssen=0.0, weight=0.0, roll=0.0):
     return p[keep], radius[keep], mass[keep]
 
 
-def under_the_run(scene, pos, radius, mass, seconds=0.3):
-    """(phi, largest displacement m) of the bed after `seconds` under the default scene's model."""
+def under_the_run(scene, pos, radius, mass, seconds=0.3, bed=None, origin=None):
+    """(phi, largest displacement m from origin, default the start) of the bed after `seconds`
+    under the scene's model (its engine); bed: the BedState the engine starts from (default:
+    one made of pos, radius, mass)."""
     from pymgran.bed.bed import BedState, bulk_phi, free_surface
     from pymgran.engines import make_engine
     from pymgran.physics.intruder import layout_intruder
 
     width = scene.cell.width_m
-    surface = free_surface(pos, radius, width)
-    bed = BedState(pos, radius, mass, surface, bulk_phi(pos, radius, width, surface), (0.0, width, 0.0), 0, "", 0.0)
+    if bed is None:
+        surface = free_surface(pos, radius, width)
+        phi = bulk_phi(pos, radius, width, surface)
+        bed = BedState(pos, radius, mass, surface, phi, (0.0, width, 0.0), 0, "", 0.0)
     lay = layout_intruder(scene, bed)
     lay = dataclasses.replace(lay, pos=lay.pos + np.array([0.0, 1.0]), velocity=np.zeros(2))  # out of reach
     eng = make_engine(scene, bed, lay)
     eng.step(int(round(seconds / eng.dt)))
     after = eng.state(bed=True).bed_pos
-    s2 = free_surface(after, radius, width)
-    return bulk_phi(after, radius, width, s2), float(np.max(np.hypot(*(after - pos).T)))
+    s2 = free_surface(after, bed.radius, width)
+    origin = bed.pos if origin is None else origin
+    return bulk_phi(after, bed.radius, width, s2), float(np.max(np.hypot(*(after - origin).T)))
+
+
+def built(job):
+    """A bed made by pymgran's own pour (bed.pour_glass, bed.target_phi) as the engine starts from
+    it (get_bed: the reference engine's relaxed and settled under its own contacts), then 0.3 s
+    under that engine's run model: (label, seed, phi poured, phi after, largest move from the
+    poured bed m, CPU s)."""
+    label, (glass, target, engine), seed, width, depth = job
+    from pymgran.api import scene as make_scene
+    from pymgran.engines.pour import _settled_bed, get_bed
+
+    bed = {"depth_m": depth, "seed": seed, "pour_glass": glass, "target_phi": target}
+    scene = make_scene(cell={"width_m": width, "height_m": depth + 1.2}, bed=bed, engine=engine)
+    t = time.process_time()
+    poured = _settled_bed(scene, use_cache=True)
+    phi_run, move = under_the_run(scene, None, None, None, bed=get_bed(scene), origin=poured.pos)
+    return label, seed, poured.phi, phi_run, move, time.process_time() - t
 
 
 def one(job):
@@ -145,9 +181,15 @@ def main(argv=None) -> int:
     ap.add_argument("--width", type=float, default=0.15)
     ap.add_argument("--depth", type=float, default=0.10)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--only", default=None, help="comma-separated row numbers of MECHANISMS (default: all)")
+    ap.add_argument("--only", default=None, help="comma-separated row numbers of the list (default: all)")
+    ap.add_argument(
+        "--built",
+        action="store_true",
+        help="the beds pymgran itself makes (BUILT: bed.pour_glass, --phi), both engines",
+    )
     a = ap.parse_args(argv)
-    rows = MECHANISMS if a.only is None else [MECHANISMS[int(k)] for k in a.only.split(",")]
+    table = BUILT if a.built else MECHANISMS
+    rows = table if a.only is None else [table[int(k)] for k in a.only.split(",")]
     jobs = [(label, mech, s, a.width, a.depth) for label, mech in rows for s in range(a.seeds)]
 
     def report(_, r):
@@ -158,7 +200,7 @@ def main(argv=None) -> int:
         )
 
     out: dict = {}
-    for label, _, phi, phi_run, move, _ in map_tasks(one, jobs, workers=a.workers, each=report):
+    for label, _, phi, phi_run, move, _ in map_tasks(built if a.built else one, jobs, workers=a.workers, each=report):
         out.setdefault(label, []).append((phi, phi_run, move))
     print(f"\n{a.width:g} x {a.depth:g} m beds, {a.seeds} seeds; 0.3 s under the run's model\n")
     print("| pour mechanism | phi poured | phi after 0.3 s under the run | largest grain move (mm) |")

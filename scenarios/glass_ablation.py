@@ -85,21 +85,22 @@ def beta_fields(beta: float) -> dict:
     return {f"materials.{m}.wall_damping_kg_s": float(beta) for m in ("eps", "steel", "magnet")}
 
 
-def sweep(out: Path, name: str, quick: bool, cases: list, workers: int, dt_s=None) -> list[dict]:
+def sweep(out: Path, name: str, quick: bool, cases: list, workers: int, dt_s=None, base=None) -> list[dict]:
     """Run the cases with pymgran's sweep (resumable); ok rows with their run folders.
-    dt_s: the pymunk step instead of the base's (the table's name says it)."""
+    dt_s: the pymunk step instead of the base's (the table's name says it); base: the sweep's
+    base sections (default BASE, or QUICK_BASE if quick)."""
     import tomli_w
 
     from pymgran.study.sweep import load_sweep, run_sweep
 
-    base = json.loads(json.dumps(QUICK_BASE if quick else BASE))
+    base = json.loads(json.dumps(base if base is not None else QUICK_BASE if quick else BASE))
     if dt_s is not None:
         base["pymunk"]["dt_s"] = dt_s
         name += f"_dt{dt_s:g}"
     spec_path, csv_path = out / f"{name}.toml", out / f"{name}_runs.csv"
     spec = {"base": base, "cases": cases}
     spec_path.write_text(
-        f"# written by scenarios/glass_ablation.py; the same runs: pymgran sweep "
+        f"# written by scenarios/{Path(sys.argv[0]).name}; the same runs: pymgran sweep "
         f"{spec_path.name} --out {csv_path.name} --keep-runs\n" + tomli_w.dumps(spec)
     )
     sw = load_sweep(spec_path)

@@ -19,6 +19,7 @@ Why friction, why the window speed, measured settling times: docs/performance.md
 from __future__ import annotations
 
 import ast
+import dataclasses
 import functools
 import hashlib
 import json
@@ -66,7 +67,23 @@ WALL_OVERLAP_TOLERANCE = 0.05
 #: these goes in this list (tests/bed/test_bed.py checks that every one they name is listed).
 POUR_CODE = (
     ("bed/bed.py", ("layered", "free_surface", "bulk_phi")),
-    ("engines/pour.py", ("_initial_column", "settle_limits", "_settle", "_pour_layers", "generate_bed")),
+    (
+        "model/glass.py",
+        ("GlassLaw", "particle_limits", "glass_law", "_zeros", "_none", "_constant", "_janssen", "GLASS_LAWS"),
+    ),
+    ("physics/freefall.py", ("EXPM1_SERIES_MAX", "_INV_FACTORIALS", "expm1", "relax_factor")),
+    (
+        "engines/pour.py",
+        (
+            "_initial_column",
+            "settle_limits",
+            "pour_glass_scene",
+            "_PourGlass",
+            "_settle",
+            "_pour_layers",
+            "generate_bed",
+        ),
+    ),
     (
         "engines/chipmunk.py",
         (
@@ -82,9 +99,29 @@ POUR_CODE = (
             "BodyBatch.get",
             "BodyBatch.who",
             "BodyBatch._ours",
+            "BodyBatch.arbiters",
+            "BodyBatch.contacts",
+            "_addresses",
+            "_PAIR",
+            "_PAIR_IMPULSE",
+            "_NO_REC",
         ),
     ),
-    ("engines/chipmunk_kernel.py", ("_GOLD", "_slot", "id_table", "_fill", "body_index")),
+    (
+        "engines/chipmunk_kernel.py",
+        (
+            "_GOLD",
+            "_slot",
+            "id_table",
+            "_fill",
+            "body_index",
+            "_doubles",
+            "CONSTRAINT_MAX_FORCE",
+            "contact_loads",
+            "set_limits",
+            "damping_forces",
+        ),
+    ),
 )
 
 
@@ -232,6 +269,16 @@ def bed_key(scene, deposition_friction: float | None = None) -> str:
         slop=scene.pymunk.collision_slop_m,
         code=pour_code_hash(),
     )
+    if b.pour_glass:  # the glass that acts during the pour (engines/pour.py: pour_glass_scene)
+        from ..engines.pour import pour_glass_scene
+
+        glass = pour_glass_scene(scene)
+        shaping["pour_glass"] = dict(
+            law=glass.glass.law,
+            weight_fraction=glass.glass.weight_fraction,
+            tilt_sine=glass.glass.tilt_sine,
+            eps=dataclasses.asdict(glass.materials.eps),
+        )
     if layered(scene):
         shaping["layers"] = (LAYERED_ABOVE_M, LAYER_M, LAYER_SKIN_D)
     return hashlib.sha256(json.dumps(shaping, sort_keys=True).encode()).hexdigest()[:16]
@@ -336,17 +383,25 @@ def phi_table() -> dict:
     return json.loads(path.read_text())
 
 
-def friction_for_phi(target: float) -> float:
-    """Deposition friction for a target phi, interpolated in the measured table;
-    a target outside the measured range is refused."""
+def friction_for_phi(target: float, pour_glass: bool = False) -> float:
+    """Deposition friction for a target phi, interpolated in the measured table of the pour
+    (plain, or with the glass acting: pour_glass); a target outside its range is refused."""
     table = phi_table()
-    mu = np.array([row["deposition_friction"] for row in table["rows"]])
-    phi = np.array([row["phi_mean"] for row in table["rows"]])
+    rows = [row for row in table["rows"] if row.get("pour_glass", False) == pour_glass]
+    mu = np.array([row["deposition_friction"] for row in rows])
+    phi = np.array([row["phi_mean"] for row in rows])
     order = np.argsort(phi)
     lo, hi = phi.min(), phi.max()
     if not lo <= target <= hi:
+        other = [row["phi_mean"] for row in table["rows"] if row.get("pour_glass", False) != pour_glass]
+        hint = (
+            f"; with bed.pour_glass {str(not pour_glass).lower()} it is [{min(other):.3f}, {max(other):.3f}]"
+            if other
+            else ""
+        )
         raise SceneError(
-            f"bed.target_phi must be in [{lo:.3f}, {hi:.3f}] (what deposition with friction "
-            f"{mu.min():g} to {mu.max():g} reaches; see pymgran/bed/bed.py), got {target!r}"
+            f"bed.target_phi must be in [{lo:.3f}, {hi:.3f}] with bed.pour_glass {str(pour_glass).lower()} "
+            f"(what deposition with friction {mu.min():g} to {mu.max():g} reaches; docs/study.md){hint}, "
+            f"got {target!r}"
         )
     return float(np.interp(target, phi[order], mu[order]))

@@ -64,12 +64,75 @@ def settle_limits(scene, column_top_m: float) -> tuple[float, float]:
     return pour, final
 
 
+def pour_glass_scene(scene):
+    """The scene whose glass acts during a glass pour (bed.pour_glass): the scene on pymunk
+    with pymunk's calibrated materials for its glass law, whatever the scene's engine and
+    materials, so that both engines, and a scan of a calibration constant, start from the
+    same beds (the pour is pymunk's)."""
+    import dataclasses
+
+    return dataclasses.replace(scene, engine="pymunk", materials=None)
+
+
+class _PourGlass:
+    """The glass on the grains of a pour (bed.pour_glass), as PymunkEngine applies it in a run:
+    a PivotJoint per grain to a static body of its own, max_bias 0, max_force F_max phi from
+    the last step's contact loads (glass.particle_limits), and the viscous glass's exact force
+    m [g (phi - 1) - v (1 - D) / dt] (chipmunk.py's docstring; D = exp(-k dt), k = beta / m,
+    phi = (1 - D) / (k dt)), before every step. Constants: pour_glass_scene."""
+
+    def __init__(self, scene, space, bodies, batch, mass, dt):
+        import pymunk
+
+        from ..model.glass import particle_limits
+        from ..physics.freefall import expm1, relax_factor
+        from .chipmunk import _addresses
+
+        glass = pour_glass_scene(scene)
+        eps, g = glass.materials.eps, glass.drop.gravity_m_s2
+        self.const, self.coeff = particle_limits(glass, mass, np.zeros(0))
+        k = np.full(len(bodies), eps.wall_damping_kg_s / eps.mass_kg)  # beta scales with the mass
+        self.phi = relax_factor(k, dt)
+        self.batch, self.dt = batch, dt
+        self.pivots = []
+        for b in bodies:
+            anchor = pymunk.Body(body_type=pymunk.Body.STATIC)
+            pivot = pymunk.PivotJoint(anchor, b, tuple(b.position), (0.0, 0.0))
+            pivot.max_bias, pivot.max_force = 0.0, 0.0
+            space.add(anchor, pivot)
+            self.pivots.append(pivot)
+        self.addr = _addresses(p._constraint for p in self.pivots)
+        self.body_addr = _addresses(b._body for b in bodies)
+        masses = np.asarray(mass, float)
+        moments = np.array([b.moment for b in bodies])
+        self.inertia = np.column_stack([masses, masses, moments])
+        lose = -expm1(-k * dt) / dt
+        self.lose = np.column_stack([lose, lose, np.zeros(len(bodies))])
+        self.gterm = np.zeros((len(bodies), 3))
+        self.gterm[:, 1] = -g * (self.phi - 1.0)
+        self.live = np.ones(len(bodies), dtype=bool)
+        self.still = np.zeros(len(bodies), dtype=bool)
+        self.none_i, self.none_f = np.zeros(0, dtype=np.int64), np.zeros(0)
+        self.none_a = np.zeros(0, dtype=np.uint64)
+
+    def before_step(self) -> None:
+        from .chipmunk_kernel import damping_forces, set_limits
+
+        touching, impulse = self.batch.contacts(True)
+        limits = (self.const + self.coeff * impulse / self.dt) * self.phi
+        set_limits(self.addr, self.live, limits, self.none_i, self.none_a, self.none_f, self.none_a, self.none_f)
+        n = len(self.body_addr)
+        v, f = np.empty((n, 3)), np.empty((n, 3))
+        damping_forces(self.body_addr, self.inertia, self.gterm, self.lose, touching, self.still, v, f)
+
+
 def _settle(scene, pos, radius, mass, friction, vel, max_s, label, fixed=None):
     """Let discs fall and settle in the cell, at most max_s; returns (positions, at
     rest, rest speed). Rest speed: max over grains of |x(t) - x(t - W)| / W, m/s, with
     W = SETTLE_REST_WINDOW_S (inf before a window has passed); at rest below
     SETTLE_REST_SPEED_M_S, judged from 0.2 s on. fixed: (positions, radii) of static
-    discs the others settle on (a layer's support), or None."""
+    discs the others settle on (a layer's support), or None. bed.pour_glass: the glass
+    acts on the discs before every step (_PourGlass)."""
     import dataclasses
 
     import pymunk
@@ -91,6 +154,7 @@ def _settle(scene, pos, radius, mass, friction, vel, max_s, label, fixed=None):
     for b, v in zip(bodies, vel):
         b.velocity = (float(v[0]), float(v[1]))
     batch = BodyBatch(space, bodies)
+    glass = _PourGlass(scene, space, bodies, batch, mass, SETTLE_DT_S) if scene.bed.pour_glass else None
     steps = int(round(max_s / SETTLE_DT_S))
     check = 50
     lag = max(1, int(round(SETTLE_REST_WINDOW_S / (check * SETTLE_DT_S))))  # checks per window
@@ -102,6 +166,8 @@ def _settle(scene, pos, radius, mass, friction, vel, max_s, label, fixed=None):
     with progress_bar(total=steps, desc=label, unit="step") as bar:
         for k in range(0, steps, check):
             for _ in range(check):
+                if glass is not None:
+                    glass.before_step()
                 space.step(SETTLE_DT_S)
             bar.update(check)
             if ticker.due():  # in a log (stderr not a terminal): a line every few seconds
@@ -158,7 +224,10 @@ def _pour_layers(scene, rng, n, friction):
 def generate_bed(scene, friction: float | None = None) -> BedState:
     """Pour and settle a new bed (no cache); a bed that does not come to rest within
     the depth's settle limits (``settle_limits``) is a BedError. Beds deeper than
-    LAYERED_ABOVE_M are poured in layers (``_pour_layers``), the others at once."""
+    LAYERED_ABOVE_M are poured in layers (``_pour_layers``), the others at once. The pour
+    runs at the deposition friction; a glass pour's last settle (bed.pour_glass) at the
+    EPS grains' own friction, so that a bed poured looser than the run's model holds
+    relaxes to what it holds before the run starts (docs/study.md)."""
     b = scene.bed
     friction = b.deposition_friction if friction is None else friction
     eps = scene.materials.eps
@@ -178,7 +247,9 @@ def generate_bed(scene, friction: float | None = None) -> BedState:
     if keep.sum() < 10:
         raise SceneError("bed.depth_m too small: the bed would hold fewer than 10 grains")
     pos, radius, mass = pos[keep], radius[keep], mass[keep]
-    pos, ok, speed = _settle(scene, pos, radius, mass, friction, np.zeros_like(pos), final_s, "settling bed")
+    # a glass pour settles at last at the grains' own friction: at rest under the run's model
+    last = pour_glass_scene(scene).materials.eps.friction if b.pour_glass else friction
+    pos, ok, speed = _settle(scene, pos, radius, mass, last, np.zeros_like(pos), final_s, "settling bed")
     if not ok and not speed < SETTLE_ACCEPT_SPEED_M_S:
         raise BedError(
             f"bed ({width:g} m x {b.depth_m:g} m, seed {b.seed}) did not come to rest within "
@@ -209,7 +280,7 @@ def _settled_bed(scene, use_cache: bool) -> BedState:
         return bed
     friction = None
     if scene.bed.target_phi is not None:
-        friction = friction_for_phi(scene.bed.target_phi)
+        friction = friction_for_phi(scene.bed.target_phi, scene.bed.pour_glass)
     key = bed_key(scene, friction)
     path = cache_dir() / f"bed_{key}.npz"
     if use_cache and path.exists():

@@ -63,6 +63,7 @@ _ONE_FIELD_WORDS = (
     ("run.stop_at_rest", lambda s, num: "norest"),
     ("skip.freeze_bed", lambda s, num: "frozen" if s.skip.freeze_bed else "unfrozen"),
     ("glass.rigid_friction", lambda s, num: s.glass.rigid_friction.replace("_", "")),
+    ("bed.pour_glass", lambda s, num: "pourglass" if s.bed.pour_glass else "pourplain"),
 )
 
 

@@ -99,8 +99,13 @@ class Bed:
     width and the EPS material; the cache key is their hash.
 
     ``target_phi``: None keeps the deposition friction as given; a number picks
-    the deposition friction that gives this bulk area fraction (see bed.py for
-    the reachable range and why the study's image value 0.66 is below it).
+    the deposition friction that gives this bulk area fraction with the pour's
+    mechanism (bed.py's measured tables; the reachable range and why the study's
+    image value 0.66 is below it: docs/study.md).
+    ``pour_glass``: the glass's static friction (the scene's glass law, with pymunk's
+    calibrated EPS constants) and the viscous glass act on the grains while they are
+    poured and settle, as they do in a cell filled by pouring (engines/pour.py); the
+    grains come to rest against the glass, looser than without it.
     """
 
     #: deep enough that a rigid N = 15 rod from H0 = 0.15 m stops above the floor
@@ -111,6 +116,7 @@ class Bed:
     #: Coulomb friction between EPS spheres while the bed is poured and settles
     deposition_friction: float = 0.5
     target_phi: float | None = None
+    pour_glass: bool = False
     #: an npz bed file to use instead of generating one ("pymgran run --bed")
     file: str | None = None
 
@@ -121,6 +127,8 @@ class Bed:
         check_range("bed.deposition_friction", self.deposition_friction, 0.0, 5.0, lo_open=False)
         if self.target_phi is not None:
             check_range("bed.target_phi", self.target_phi, 0.0, 0.9069)
+        if not isinstance(self.pour_glass, bool):
+            raise SceneError(f"bed.pour_glass must be true or false, got {self.pour_glass!r}")
         if self.file is not None and not isinstance(self.file, str):
             raise SceneError(f"bed.file must be a path string, got {self.file!r}")
 
@@ -282,6 +290,9 @@ class Scene:
             )
         if self.cell.width_m < 4 * self.materials.eps.diameter_m:
             raise SceneError("cell.width_m must be at least 4 EPS diameters")
+        if self.bed.pour_glass and self.glass.law == "none":
+            static = " or ".join(repr(n) for n in GLASS_LAWS if n != "none")
+            raise SceneError(f"bed.pour_glass needs a glass law with static friction ({static}), got glass.law 'none'")
 
     # -- derived, engine-neutral -------------------------------------------
     @property

@@ -217,7 +217,7 @@ def test_the_key_holds_the_pouring_code_and_nothing_else(monkeypatch):
             == base
         )
         assert key_with("bed/bed.py", "def load_bed(path) -> BedState:", "def load_bed(path, x=0) -> BedState:") == base
-        assert key_with("engines/chipmunk_kernel.py", "def contact_loads(", "def contact_loads_(") == base
+        assert key_with("engines/chipmunk_kernel.py", "def rod_bead_loads(", "def rod_bead_loads_(") == base
         # a listed definition that no longer exists is an error, not a silent key
         with pytest.raises(RuntimeError, match="'_settle'"):
             key_with("engines/pour.py", "def _settle(", "def _settle_renamed(")
@@ -273,3 +273,47 @@ def test_every_definition_the_pour_names_is_in_the_key():
     }
     assert not missing, f"add these to bed.POUR_CODE (or to bed_key's settings): {sorted(missing)}"
     assert {"_settle", "generate_bed", "make_space", "add_walls", "add_discs", "body_index"} <= listed
+
+
+# -- beds poured with the glass acting (bed.pour_glass) ------------------------------------
+def _glass(scene, **bed):
+    import dataclasses
+
+    return scene.replace(bed=dataclasses.replace(scene.bed, pour_glass=True, **bed))
+
+
+def test_a_bed_poured_with_the_glass_is_looser_and_at_rest(beds):
+    """The glass's static friction arrests grains as they come to rest: the same seed packs
+    looser (0.815 -> 0.803 on the 0.15 x 0.10 m table beds; here at least 0.005 looser), at rest."""
+    glassy = get_bed(_glass(small_scene(seed=0)))
+    assert glassy.phi < beds[0].phi - 0.005
+    assert glassy.rest_speed_m_s < bedmod.SETTLE_ACCEPT_SPEED_M_S
+    assert max_overlap(glassy.pos, glassy.radius) < 0.05
+
+
+def test_the_glass_pour_has_its_own_key_and_phi_table():
+    import dataclasses
+
+    plain, glassy = small_scene(), _glass(small_scene())
+    assert bedmod.bed_key(plain) != bedmod.bed_key(glassy)
+    # the pour's glass is pymunk's calibrated one: a scene's own glass constants (a calibration
+    # scan) and its engine leave the bed as it is; the glass law and its tilt shape it
+    weak = dataclasses.replace(glassy.materials.eps, glass_friction=0.2)
+    assert bedmod.bed_key(glassy.replace(materials=dataclasses.replace(glassy.materials, eps=weak))) == (
+        bedmod.bed_key(glassy)
+    )
+    assert bedmod.bed_key(glassy.replace(engine="reference")) == bedmod.bed_key(glassy)
+    steep = glassy.replace(glass=dataclasses.replace(glassy.glass, tilt_sine=0.1))
+    assert bedmod.bed_key(steep) != bedmod.bed_key(glassy)
+    assert bedmod.bed_key(plain.replace(glass=steep.glass)) == bedmod.bed_key(plain)
+    per_bead = glassy.replace(glass=dataclasses.replace(glassy.glass, rigid_friction="per_bead"))
+    assert bedmod.bed_key(per_bead) == bedmod.bed_key(glassy)  # the rod's friction is not the bed's
+    # each pour has its own measured range; a target outside it names the other's
+    lo_glass = min(r["phi_mean"] for r in bedmod.phi_table()["rows"] if r["pour_glass"])
+    lo_plain = min(r["phi_mean"] for r in bedmod.phi_table()["rows"] if not r["pour_glass"])
+    assert lo_glass < lo_plain - 0.01
+    assert bedmod.friction_for_phi(lo_glass + 0.002, pour_glass=True) > 1.0
+    with pytest.raises(SceneError, match=r"bed.target_phi must be in .*pour_glass false.*pour_glass true it is"):
+        bedmod.friction_for_phi(lo_glass + 0.002)
+    with pytest.raises(SceneError, match=r"bed.pour_glass needs a glass law with static friction"):
+        _glass(small_scene()).replace(glass=small_scene().glass.__class__(law="none"))
