@@ -317,3 +317,33 @@ def test_the_glass_pour_has_its_own_key_and_phi_table():
         bedmod.friction_for_phi(lo_glass + 0.002)
     with pytest.raises(SceneError, match=r"bed.pour_glass needs a glass law with static friction"):
         _glass(small_scene()).replace(glass=small_scene().glass.__class__(law="none"))
+
+
+@pytest.mark.slow
+def test_the_loosest_glass_bed_is_at_its_target_and_at_rest_under_both_engines():
+    """`--pour-glass --phi 0.785`: the bed is within 0.02 of its target (the done-when of the
+    packing), and 0.3 s under each engine's run model (the intruder out of reach) leave its phi
+    within 0.01 (the reference engine's Hertz relaxation loses ~0.005 on every bed) and, under
+    pymunk, 99 % of the grains within a tenth of a diameter, all within one."""
+    import dataclasses
+
+    from pymgran.bed.bed import bulk_phi, free_surface
+    from pymgran.engines import make_engine
+    from pymgran.physics.intruder import layout_intruder
+
+    scene = _glass(small_scene(width=0.15, depth=0.10), target_phi=0.785)  # the table beds' size
+    scene = scene.replace(cell=dataclasses.replace(scene.cell, height_m=1.5))
+    for engine in ("pymunk", "reference"):
+        s = scene.replace(engine=engine, materials=None)
+        bed = get_bed(s)
+        assert abs(bed.phi - 0.785) < 0.02
+        lay = layout_intruder(s, bed)
+        lay = dataclasses.replace(lay, pos=lay.pos + np.array([0.0, 1.0]), velocity=np.zeros(2))
+        eng = make_engine(s, bed, lay)
+        eng.step(int(round(0.3 / eng.dt)))
+        after = eng.state(bed=True).bed_pos
+        w = s.cell.width_m
+        assert abs(bulk_phi(after, bed.radius, w, free_surface(after, bed.radius, w)) - bed.phi) < 0.01
+        if engine == "pymunk":  # a surface grain may roll: 99 % stay within 0.1 d, all within 1 d
+            move = np.hypot(*(after - bed.pos).T) / (2 * bed.radius.mean())
+            assert np.quantile(move, 0.99) < 0.1 and move.max() < 1.0
