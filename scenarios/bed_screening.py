@@ -22,7 +22,8 @@ OUT/claims.md; runs in OUT/*_runs.csv and their folders.
 
 The bed is 0.25 x 0.25 m; pymunk runs at 5e-5 s / 60 iterations (the step at which the
 rigid rod's tilt converges within its standard error, docs/study.md), the reference engine
-at its own adaptive step; t_max 2.5 s, at rest when no bead moved 50 um in 0.5 s.
+at its own adaptive step; the run control is the package's (rest: no bead moved 5 um in 0.05 s;
+t_max 2 s).
 --quick is a smoke test (8 x 6 cm beds, two seeds, short runs): not a result.
 """
 
@@ -63,14 +64,13 @@ BASE = {
     "cell": {"width_m": 0.25},
     "bed": {"depth_m": 0.25},
     "pymunk": {"dt_s": 5e-5, "iterations": 60},
-    "run": {"t_max_s": 2.5, "rest_window_s": 0.5, "rest_displacement_m": 5e-5},
 }
 QUICK_BASE = {
     "cell": {"width_m": 0.08},
     "bed": {"depth_m": 0.06},
     "drop": {"h0_m": 0.05},
     "pymunk": {"dt_s": 2.5e-4, "iterations": 30},
-    "run": {"t_max_s": 0.4, "rest_window_s": 0.1, "rest_displacement_m": 5e-5},
+    "run": {"t_max_s": 0.4},
 }
 #: a rod "ends horizontal" at a mean final tilt from the vertical of at least this, deg
 HORIZONTAL_DEG = 60.0
