@@ -69,7 +69,7 @@ QUICK_BASE = {
     "cell": {"width_m": 0.08},
     "bed": {"depth_m": 0.06},
     "drop": {"h0_m": 0.05},
-    "pymunk": {"dt_s": 2.5e-4, "iterations": 30},
+    "pymunk": {"dt_s": 1e-4, "iterations": 30},
     "run": {"t_max_s": 0.4},
 }
 #: a rod "ends horizontal" at a mean final tilt from the vertical of at least this, deg
@@ -307,14 +307,8 @@ def main(argv=None) -> int:
     ap.add_argument("--engine", default="reference", choices=list(KNOBS))
     ap.add_argument("--seeds", type=int, help="bed seeds 0, 1, ... (default 8; --quick 2)")
     a = ap.parse_args(argv)
-    a.variants = [v for v in a.variants.split(",") if v]
-    a.scenes = [s for s in a.scenes.split(",") if s]
-    for v in a.variants:
-        if v not in VARIANTS:
-            ap.error(f"--variants: unknown variant {v!r}; allowed: {', '.join(VARIANTS)}")
-    for s in a.scenes:
-        if s not in SCENES:
-            ap.error(f"--scenes: unknown scene {s!r}; allowed: {', '.join(SCENES)}")
+    a.variants = study.names(ap, "--variants", a.variants, VARIANTS)
+    a.scenes = study.names(ap, "--scenes", a.scenes, SCENES)
     a.seeds = a.seeds if a.seeds is not None else (2 if a.quick else 8)
     out = study.out_dir(a, __file__)
     t0 = time.perf_counter()

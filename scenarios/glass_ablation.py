@@ -372,14 +372,8 @@ def main(argv=None) -> int:
         help="pymunk time step, s (default 2.5e-4: screening numerics; 1e-4 s checks a result at the accurate default)",
     )
     a = ap.parse_args(argv)
-    a.variants = [v for v in a.variants.split(",") if v]
-    a.scenes = [s for s in a.scenes.split(",") if s]
-    for v in a.variants:
-        if v not in VARIANTS:
-            ap.error(f"--variants: unknown variant {v!r}; allowed: {', '.join(VARIANTS)}")
-    for s in a.scenes:
-        if s not in SCENES:
-            ap.error(f"--scenes: unknown scene {s!r}; allowed: {', '.join(SCENES)}")
+    a.variants = study.names(ap, "--variants", a.variants, VARIANTS)
+    a.scenes = study.names(ap, "--scenes", a.scenes, SCENES)
     a.betas = [float(b) for b in a.betas.split(",")] if a.betas else None
     a.seeds = a.seeds if a.seeds is not None else (2 if a.quick else 6)
     out = study.out_dir(a, __file__)

@@ -302,6 +302,16 @@ def start(ap, argv, script_file: str) -> Start:
     return Start(a, out, ns, n_seeds, cell, dt, t0)
 
 
+def names(ap, option: str, text: str, allowed) -> list[str]:
+    """The comma-separated names of an option's text, each one of allowed (else ap.error
+    naming the option and the allowed names)."""
+    out = [v for v in text.split(",") if v]
+    for v in out:
+        if v not in allowed:
+            ap.error(f"{option}: unknown name {v!r}; allowed: {', '.join(allowed)}")
+    return out
+
+
 def seeds(count: int, start: int = 0) -> list[int]:
     if count < 1:
         raise SystemExit("--seeds must be at least 1")

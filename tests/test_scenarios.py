@@ -255,6 +255,26 @@ def test_glass_ablation(tmp_path):
     assert_picture(out / "screen.png")
 
 
+def test_bed_screening(tmp_path):
+    """beds, calibrate and screen one glass-poured variant in --quick mode on pymunk: its glass
+    friction coefficient scanned, the six scenes summarised, each of the study's claims scored."""
+    out = tmp_path / "bs"
+    common = ("--variants", "pourglass", "--engine", "pymunk", "--seeds", "2", "--workers", "1")
+    assert "pourglass seed 1: phi 0." in run_script("bed_screening", out, "beds", *common)
+    stdout = run_script("bed_screening", out, "calibrate", *common)
+    assert "pourglass: glass_friction 0.5: bead y_F =" in stdout
+    cal = json.loads((out / "calibration.json").read_text())["pymunk"]["pourglass"]
+    assert cal["field"] == "glass_friction" and set(cal["scan"]) == {"0.35", "0.5", "0.7"}
+    assert 0.35 <= cal["value"] <= 0.7 and all(positive(v) for v in cal["scan"].values())
+    run_script("bed_screening", out, "screen", *common)
+    summary = (out / "summary_pymunk.md").read_text().splitlines()
+    assert sum(line.startswith("| pourglass | 0.") for line in summary) == 6  # one row per scene
+    claims = [line for line in (out / "claims_pymunk.md").read_text().splitlines() if line.startswith("| pourglass")]
+    assert len(claims) == 6 and all(line.endswith(("| holds |", "| fails |")) for line in claims)
+    cols, rows = read_csv(out / "screen_pymunk.csv")
+    assert len(rows) == 12 and {"phi", "final_depth_m", "at_rest"} <= set(cols)
+
+
 def test_drag_law(tmp_path):
     """Both drag laws fitted per run, summarised per kind and N, compared with the recorded force."""
     out = tmp_path / "drag"
