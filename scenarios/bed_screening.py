@@ -7,7 +7,9 @@
 
 Each variant is a bed (VARIANTS: poured plain, the default; poured with the glass acting,
 bed.pour_glass; and that at the lowest packing it reaches, deposition friction 2), every one
-with the rigid rod's glass friction on each bead (glass.rigid_friction "per_bead").
+with the rigid rod's glass friction on each bead (glass.rigid_friction "per_bead"), and the
+plain bed with the rod's friction at its centre (plain_centre: only its rigid rods run; the
+other scenes and the calibration are plain's).
 beds: pours each variant's beds (bed seeds 0, 1, ...) and prepares them for the engine, two
 at a time, so that the sweeps never pour one bed twice.
 calibrate: the single steel bead from 0.15 m on each variant's beds, on a grid of the
@@ -47,8 +49,13 @@ VARIANTS = {
     "plain": {},
     "pourglass": {"bed.pour_glass": True},
     "pourglass_mu2": {"bed.pour_glass": True, "bed.deposition_friction": 2.0},
+    # the plain bed with the rigid rod's friction at its centre (the default before per_bead)
+    "plain_centre": {"glass.rigid_friction": "centre"},
 }
 COMMON = {"glass.rigid_friction": "per_bead"}
+#: a variant that differs from another only in the rigid rod's glass friction: calibrated and
+#: run as that one, but for its rigid scenes (the bead, jets and flexible rods are the same runs)
+SAME_BED = {"plain_centre": "plain"}
 SCENES = {
     **{k: ABLATION_SCENES[k] for k in ("bead", "jet15x1", "rigid15", "flexible15")},
     "rigid5": {"intruder.kind": "rigid", "intruder.n": 5},
@@ -88,13 +95,26 @@ def base(a) -> dict:
 
 
 def variant_of(res: dict) -> str:
-    bed = res["scene"]["bed"]
+    bed, rod = res["scene"]["bed"], res["scene"]["glass"]["rigid_friction"]
     for name, f in VARIANTS.items():
-        if bed["pour_glass"] == f.get("bed.pour_glass", False) and bed["deposition_friction"] == f.get(
-            "bed.deposition_friction", 0.5
+        if (
+            bed["pour_glass"] == f.get("bed.pour_glass", False)
+            and bed["deposition_friction"] == f.get("bed.deposition_friction", 0.5)
+            and rod == f.get("glass.rigid_friction", COMMON["glass.rigid_friction"])
         ):
             return name
     return "?"
+
+
+def with_borrowed(rows: list[dict]) -> list[dict]:
+    """rows plus, for each SAME_BED variant, its twin's runs of the scenes without a rigid rod."""
+    out = list(rows)
+    for v, twin in SAME_BED.items():
+        if any(r["variant"] == v for r in rows):
+            out += [
+                {**r, "variant": v} for r in rows if r["variant"] == twin and not r["scene_kind"].startswith("rigid")
+            ]
+    return out
 
 
 def _prepare(job):
@@ -115,7 +135,7 @@ def _prepare(job):
 def beds(a, out: Path) -> int:
     from pymgran.study.executor import map_tasks
 
-    jobs = [(v, s, base(a)) for v in a.variants for s in study.seeds(a.seeds)]
+    jobs = [(v, s, base(a)) for v in a.variants if v not in SAME_BED for s in study.seeds(a.seeds)]
 
     def report(_, r):
         print(f"{r[0]} seed {r[1]}: phi {r[2]:.4f} ({r[3]:.0f} s)", flush=True)
@@ -128,15 +148,16 @@ def beds(a, out: Path) -> int:
 def calibrate(a, out: Path) -> int:
     seeds = study.seeds(a.seeds)
     field, grid = KNOBS[a.engine]
+    variants = [v for v in a.variants if v not in SAME_BED]  # calibrated as their twin
     cases = [
-        {**VARIANTS[v], **COMMON, **SCENES["bead"], **knob_fields(a.engine, x), "bed.seed": seeds}
-        for v in a.variants
+        {**COMMON, **VARIANTS[v], **SCENES["bead"], **knob_fields(a.engine, x), "bed.seed": seeds}
+        for v in variants
         for x in grid
     ]
-    rows = sweep(out, f"calibrate_{a.engine}_" + "_".join(a.variants), a.quick, cases, a.workers, base=base(a))
+    rows = sweep(out, f"calibrate_{a.engine}_" + "_".join(variants), a.quick, cases, a.workers, base=base(a))
     path = out / "calibration.json"
     cal = json.loads(path.read_text()) if path.exists() else {}
-    for v in a.variants:
+    for v in variants:
         table = {x: [r["final_depth_m"] for r in rows if variant_of(r) == v and _knob(r, field) == x] for x in grid}
         means = [float(np.mean(table[x])) if table[x] else float("nan") for x in grid]
         value = crossing(list(grid), means, TARGET_M)
@@ -169,12 +190,15 @@ def screen(a, out: Path) -> int:
     cal = _calibration(out).get(a.engine, {})
     cases = []
     for v in a.variants:
-        if v not in cal:
-            print(f"{v}: not calibrated on {a.engine}: run 'calibrate --variants {v}' first")
+        own = SAME_BED.get(v, v)
+        if own not in cal:
+            print(f"{v}: not calibrated on {a.engine}: run 'calibrate --variants {own}' first")
             continue
+        fields = knob_fields(a.engine, cal[own]["value"])
         for s in a.scenes:
-            fields = knob_fields(a.engine, cal[v]["value"])
-            cases.append({**VARIANTS[v], **COMMON, **SCENES[s], **fields, "bed.seed": study.seeds(a.seeds)})
+            if v in SAME_BED and not s.startswith("rigid"):
+                continue  # the twin's run (with_borrowed)
+            cases.append({**COMMON, **VARIANTS[v], **SCENES[s], **fields, "bed.seed": study.seeds(a.seeds)})
     sweep(out, f"screen_{a.engine}_" + "_".join(a.variants), a.quick, cases, a.workers, base=base(a))
     return report(a, out)
 
@@ -240,8 +264,10 @@ def report(a, out: Path) -> int:
 
     cal = _calibration(out).get(a.engine, {})
     rows = [r for p in sorted(out.glob(f"screen_{a.engine}_*_runs.csv")) for r in read_runs(p)]
+    rows = list({r["run_dir"]: r for r in rows}.values())  # a run in two tables counts once
     for r in rows:
         r["variant"], r["scene_kind"] = variant_of(r), scene_name(r)
+    rows = with_borrowed(rows)
     study.write_csv(
         out / f"screen_{a.engine}.csv",
         rows,
@@ -261,7 +287,7 @@ def report(a, out: Path) -> int:
         ],
     )
     md = [
-        f"engine {a.engine}; per-bead rod friction; 0.25 x 0.25 m beds",
+        f"engine {a.engine}; the rigid rod's glass friction per bead (plain_centre: at its centre)",
         "",
         "| bed | phi | calibrated | scene | runs | y_F cm | tilt deg | at rest | floor | wall |",
         "|---|---|---|---|---|---|---|---|---|---|",
@@ -272,7 +298,7 @@ def report(a, out: Path) -> int:
         if not mine:
             continue
         phi, phie = mean_sem([r["phi"] for r in mine if r["scene_kind"] == "bead"] or [r["phi"] for r in mine])
-        c = cal.get(v, {})
+        c = cal.get(SAME_BED.get(v, v), {})
         knob = f"{c.get('field', '?')} {c.get('value', float('nan')):.3g}"
         for s in a.scenes:
             sel = [r for r in mine if r["scene_kind"] == s]
