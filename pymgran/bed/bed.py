@@ -269,10 +269,8 @@ def bed_key(scene, deposition_friction: float | None = None) -> str:
         slop=scene.pymunk.collision_slop_m,
         code=pour_code_hash(),
     )
-    if b.pour_glass:  # the glass that acts during the pour (engines/pour.py: pour_glass_scene)
-        from ..engines.pour import pour_glass_scene
-
-        glass = pour_glass_scene(scene)
+    if b.pour_glass:  # the glass that acts during the pour: engines/pour.py's pour_glass_scene
+        glass = dataclasses.replace(scene, engine="pymunk", materials=None)
         shaping["pour_glass"] = dict(
             law=glass.glass.law,
             weight_fraction=glass.glass.weight_fraction,

@@ -306,6 +306,8 @@ def test_the_glass_pour_has_its_own_key_and_phi_table():
     steep = glassy.replace(glass=dataclasses.replace(glassy.glass, tilt_sine=0.1))
     assert bedmod.bed_key(steep) != bedmod.bed_key(glassy)
     assert bedmod.bed_key(plain.replace(glass=steep.glass)) == bedmod.bed_key(plain)
+    # the key reads the pour's glass constants as the pour takes them
+    assert pour.pour_glass_scene(glassy.replace(engine="reference")) == glassy.replace(materials=None)
     per_bead = glassy.replace(glass=dataclasses.replace(glassy.glass, rigid_friction="per_bead"))
     assert bedmod.bed_key(per_bead) == bedmod.bed_key(glassy)  # the rod's friction is not the bed's
     # each pour has its own measured range; a target outside it names the other's
