@@ -256,7 +256,21 @@ def claims(rows, v) -> list[tuple[str, str, str]]:
     n_rest = sum(bool(r["at_rest"]) for r in rows if r["variant"] == v)
     n = sum(r["variant"] == v for r in rows)
     out.append(("every intruder comes to rest", f"{n_rest} of {n} runs", n_rest == n))
-    return [(c, m, "holds" if ok else "fails") for c, m, ok in out]
+    scenes = {
+        "rods sink deeper": ("rigid15", "flexible15", "jet15x1"),
+        "short rods": ("rigid5", "flexible5"),
+        "long rigid": ("rigid15", "flexible15"),
+        "rods end": ("rigid15", "flexible15"),
+        "jets end": ("jet15x1",),
+        "every intruder": tuple(SCENES),
+    }
+    verdicts = []
+    for c, m, ok in out:
+        used = next(v for k, v in scenes.items() if c.startswith(k))
+        floor = sum(bool(r.get("reached_floor")) for s in used for r in sel(s))
+        note = f" ({floor} run(s) floor-limited: their depth is a lower bound)" if floor else ""
+        verdicts.append((c, m + note, "holds" if ok else "fails"))
+    return verdicts
 
 
 def report(a, out: Path) -> int:
