@@ -61,7 +61,7 @@ def _add_scene_options(p):
         "--phi",
         type=float,
         help="target bulk area fraction of the bed (default: none, "
-        "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88, with --pour-glass 0.77-0.80)",
+        "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88, with --pour-glass 0.78-0.80)",
     )
     p.add_argument(
         "--pour-glass",
