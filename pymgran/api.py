@@ -45,8 +45,9 @@ def scene(paths: dict | None = None, /, base=None, **sections):
     ``pymunk={"dt_s": 2.5e-4}``) or a plain value (``engine="reference"``);
     paths: the same as dotted keys, ``{"bed.depth_m": 0.1, "drop.h0_m": 0.1}``.
     A new intruder kind without a material takes that kind's default material; a
-    new glass law or engine without materials takes its calibrated constants (as
-    ``pymgran run --glass`` / ``--engine`` and sweeps do)."""
+    new glass law or engine without materials takes its calibrated constants, and a new
+    law without ``bed.pour_glass`` its own pour (as ``pymgran run --glass`` / ``--engine``
+    and sweeps do)."""
     from .model.scene import Scene
 
     d = copy.deepcopy((Scene() if base is None else base).to_dict())
@@ -69,6 +70,9 @@ def scene(paths: dict | None = None, /, base=None, **sections):
     if intr["kind"] != "jet":
         if "rows" not in given and "columns" not in given:
             intr["rows"] = intr["columns"] = None
+    bed_given = {**nested.get("bed", {}), **sections.get("bed", {})}
+    if d["glass"]["law"] != old_law and "pour_glass" not in bed_given and d["bed"]["pour_glass"] == (old_law != "none"):
+        d["bed"]["pour_glass"] = None  # a bed poured as the old law's default: the new law's own pour
     out = Scene.from_dict(d)
     if "materials" not in nested and "materials" not in sections:
         out = out.with_glass_calibration(old_law, old_engine)

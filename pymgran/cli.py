@@ -32,7 +32,7 @@ def _add_scene_options(p):
     when the parser is built (make_parser, called by main)."""
     from .engines import REGISTRY
     from .model.glass import GLASS_LAWS
-    from .model.scene import Glass, Scene
+    from .model.scene import Bed, Cell, Glass, Scene
 
     p.add_argument("--engine", choices=list(REGISTRY), help=f"physics engine (default: {Scene.engine})")
     p.add_argument("--intruder", help="rigid | flexible | jet (default: rigid)")
@@ -55,20 +55,21 @@ def _add_scene_options(p):
     p.add_argument("--h0", type=float, help="drop height above the bed surface, m (default: 0.15)")
     p.add_argument("--seed", type=int, help="bed seed (default: 0)")
     p.add_argument("--bed", help="run on exactly this bed (npz from 'pymgran bed')")
-    p.add_argument("--bed-width", type=float, help="cell and bed width, m (default: 0.25)")
-    p.add_argument("--bed-depth", type=float, help="bed depth, m (default: 0.25)")
+    p.add_argument("--bed-width", type=float, help=f"cell and bed width, m (default: {Cell.width_m:g})")
+    p.add_argument("--bed-depth", type=float, help=f"bed depth, m (default: {Bed.depth_m:g})")
     p.add_argument(
         "--phi",
         type=float,
         help="target bulk area fraction of the bed (default: none, "
-        "deposition friction 0.5 gives ~0.82; reachable 0.79-0.88, with --pour-glass 0.78-0.80)",
+        "deposition friction 0.5 gives ~0.80; reachable 0.78-0.80, with --no-pour-glass 0.79-0.88)",
     )
     p.add_argument(
         "--pour-glass",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
         default=None,
         help="pour the bed with the glass's friction acting on the grains, as in a cell filled by "
-        "pouring (bed.pour_glass; looser beds: phi ~0.80 at deposition friction 0.5)",
+        "pouring (bed.pour_glass; default: on for a glass law with static friction, off for "
+        "--glass none; --no-pour-glass: the plain pour, denser beds, phi ~0.83)",
     )
     p.add_argument(
         "--dt",
@@ -149,6 +150,8 @@ def build_scene(args):
     put("bed", "depth_m", args.bed_depth)
     put("bed", "target_phi", args.phi)
     put("bed", "pour_glass", args.pour_glass)
+    if args.glass is not None and args.pour_glass is None and d["bed"]["pour_glass"] == (old_law != "none"):
+        d["bed"]["pour_glass"] = None  # a bed poured as the old law's default: the new law's own pour
     put("cell", "width_m", args.bed_width)
     put("glass", "law", args.glass)
     put("glass", "weight_fraction", args.glass_weight_fraction)

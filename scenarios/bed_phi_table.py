@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pymgran.engines.pour import generate_bed
+from pymgran.engines.pour import generate_bed, pour_glass_scene
 from pymgran.model.scene import Bed, Cell, Scene
 from pymgran.study.executor import map_tasks
 
@@ -58,8 +58,16 @@ def main():
         rows.setdefault(mu, []).append(phi)
     old = json.loads(OUT.read_text()) if OUT.exists() else {"rows": []}
     kept = [r for r in old["rows"] if r.get("pour_glass", False) != glass]
+    # a glass pour's rows name the glass constant it poured with (pymunk's calibrated one)
+    poured_with = {"pour_glass_friction": pour_glass_scene(Scene()).materials.eps.glass_friction} if glass else {}
     new = [
-        {"pour_glass": glass, "deposition_friction": mu, "phi_mean": float(np.mean(v)), "phi_std": float(np.std(v))}
+        {
+            "pour_glass": glass,
+            "deposition_friction": mu,
+            "phi_mean": float(np.mean(v)),
+            "phi_std": float(np.std(v)),
+            **poured_with,
+        }
         for mu, v in sorted(rows.items())
     ]
     for r in kept:

@@ -5,8 +5,8 @@
     python scenarios/bed_screening.py screen    [--variants ...] [--seeds 8] [--engine reference]
     python scenarios/bed_screening.py report    [--variants ...]              (from what OUT holds)
 
-Each variant is a bed (VARIANTS: poured plain, the default; poured with the glass acting,
-bed.pour_glass; and that at the lowest packing it reaches, deposition friction 2), every one
+Each variant is a bed (VARIANTS: poured plain; poured with the glass acting, bed.pour_glass,
+the package's default; and that at the lowest packing it reaches, deposition friction 2), every one
 with the rigid rod's glass friction on each bead (glass.rigid_friction "per_bead"), and the
 plain bed with the rod's friction at its centre (plain_centre: only its rigid rods run; the
 other scenes and the calibration are plain's).
@@ -46,11 +46,11 @@ from glass_ablation import SCENES as ABLATION_SCENES  # noqa: E402
 from glass_ablation import mean_sem, scene_name, sweep  # noqa: E402
 
 VARIANTS = {
-    "plain": {},
+    "plain": {"bed.pour_glass": False},
     "pourglass": {"bed.pour_glass": True},
     "pourglass_mu2": {"bed.pour_glass": True, "bed.deposition_friction": 2.0},
-    # the plain bed with the rigid rod's friction at its centre (the default before per_bead)
-    "plain_centre": {"glass.rigid_friction": "centre"},
+    # the plain bed with the rigid rod's friction at its centre
+    "plain_centre": {"bed.pour_glass": False, "glass.rigid_friction": "centre"},
 }
 COMMON = {"glass.rigid_friction": "per_bead"}
 #: a variant that differs from another only in the rigid rod's glass friction: calibrated and
@@ -98,7 +98,7 @@ def variant_of(res: dict) -> str:
     bed, rod = res["scene"]["bed"], res["scene"]["glass"]["rigid_friction"]
     for name, f in VARIANTS.items():
         if (
-            bed["pour_glass"] == f.get("bed.pour_glass", False)
+            bed["pour_glass"] == f["bed.pour_glass"]
             and bed["deposition_friction"] == f.get("bed.deposition_friction", 0.5)
             and rod == f.get("glass.rigid_friction", COMMON["glass.rigid_friction"])
         ):

@@ -65,7 +65,7 @@ def main(argv=None) -> int:
         "--reference-bed",
         choices=["small", "default"],
         default="small",
-        help="the reference engine's bed: the 8 x 8 cm cross-check bed, or the default 0.25 x 0.25 m",
+        help="the reference engine's bed: the 8 x 8 cm cross-check bed, or the default bed",
     )
     args = ap.parse_args(argv)
     print("engine     kind      grains  dt_s      steps/block  off_ms  on_ms   on/off")

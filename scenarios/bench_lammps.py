@@ -1,7 +1,7 @@
 """Cost of one simulated grain-second: LAMMPS running pymgran's exported deck against the
 reference engine on the same scene, window and dt, one core each.
 
-The scene: the default one (rigid rod N = 15 from H0 = 0.15 m on the default 0.25 x 0.25 m bed,
+The scene: the default one (rigid rod N = 15 from H0 = 0.15 m on the default bed,
 ~2950 grains) with glass 'none' (the viscous glass alone: the physics both carry; LAMMPS has no
 static glass) and the far-bed freezing off (LAMMPS has none), from impact for --window-s of
 simulated time. Both start from the same particles (export_lammps builds the deck from a

@@ -2,7 +2,7 @@
 
     python scenarios/bench_reference_kick.py [--calls 200] [--repeats 7]
 
-The default scene (rigid rod of 15 on the 0.25 x 0.25 m bed, the bed from $PYMGRAN_CACHE),
+The default scene (rigid rod of 15 on the default bed, the bed from $PYMGRAN_CACHE),
 with the rod held still where the layout puts it; times the kernel's second half kick (_kick,
 the whole bed) and the first half kick fused with the drift (_step, no list rebuild:
 the bed is at rest) over --calls calls in one compiled loop, median of --repeats (process CPU time: the machine is shared). Prints

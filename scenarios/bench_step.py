@@ -2,7 +2,7 @@
 
     python scenarios/bench_step.py [--steps 50] [--repeats 9] [--warm 200] [--state PATH]
 
-The default scene (rigid rod N = 15, janssen glass) on the default bed (0.25 x 0.25 m, seed 0)
+The default scene (rigid rod N = 15, janssen glass) on the default bed (seed 0)
 at the scene's numerics (1e-4 s, 60 iterations), after ``--warm`` engine steps from the impact.
 Per repeat, over ``--steps`` steps each: ``PymunkEngine.step`` and a bare ``space.step`` alternated
 (the same evolving bed), then the engine's pre-step work (apply_wall_damping) and its pieces,

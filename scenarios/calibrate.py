@@ -205,7 +205,7 @@ def write(a, argv, field, value, status, seeds, check, values, means, sems) -> N
             if a.engine == "pymunk"
             else {"reference": "default (adaptive) dt, Coulomb friction on"}
         ),
-        "bed": "the default bed (0.25 x 0.25 m), one per seed",
+        "bed": bed_description(a),
         "target_m": TARGET_M,
         "mean_final_depth_m": mean_of(check),
         "residual_m": mean_of(check) - TARGET_M,
@@ -216,6 +216,21 @@ def write(a, argv, field, value, status, seeds, check, values, means, sems) -> N
     }
     path.write_text(json.dumps(data, indent=2) + "\n")
     print(f"wrote {path}")
+
+
+def bed_description(a) -> str:
+    """The calibration's beds in words: size, pour and, for a glass pour, the glass constants
+    it was poured with (pymunk's calibrated ones at the time: engines/pour.py, pour_glass_scene)."""
+    from pymgran.engines.pour import pour_glass_scene
+
+    scene = bead_scene(a.engine, None, 0, glass=a.glass)
+    text = f"the default bed ({scene.cell.width_m:g} x {scene.bed.depth_m:g} m"
+    if scene.bed.pour_glass:
+        eps = pour_glass_scene(scene).materials.eps
+        text += (
+            f", glass pour at EPS glass_friction {eps.glass_friction:g}, wall_damping_kg_s {eps.wall_damping_kg_s:g}"
+        )
+    return text + "), one per seed"
 
 
 def mean_of(check: dict) -> float:

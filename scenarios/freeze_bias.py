@@ -11,7 +11,7 @@ pairs, frozen runs only).
 
 Beds: ``--bed small`` (default) the cross-check's 8 x 8 cm beds (tests/test_crosscheck.py,
 ~290 grains, run control of the cross-check: t_max 2 s, rest 0.5 mm over 0.1 s);
-``--bed default`` the 0.25 x 0.25 m default bed (the scene's own run control).
+``--bed default`` the default bed (the scene's own run control).
 Numerics: the scene default (pymunk 1e-4 s, 60 iterations) or ``--fast`` (2.5e-4 s, 30);
 ``--engine reference``: the reference engine (its default step; on the default bed with the
 cross-check's run control, its runs costing ~100x pymunk's steps).

@@ -1,7 +1,7 @@
 """Numerics, paired: two settings of one engine's numerics on the same beds.
 
 For each scene (bead, rigid15, flexible15, jet15x1 of pymgran/study/paired.py; H0 = 0.15 m,
-the default glass, the default bed 0.25 x 0.25 m) and bed seed, one run at each
+the default glass, the default bed) and bed seed, one run at each
 setting; the table (pymgran/study/paired.py) gives per scene the mean paired difference
 b - a of y_F and of the tilt with its standard error, and the wall-time ratio a / b.
 A setting is "DT/ITERATIONS", e.g. 1e-4/60 (the step in s, Chipmunk's iterations); with

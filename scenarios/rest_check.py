@@ -209,7 +209,7 @@ def main(argv=None) -> int:
         "--bed",
         choices=("default", "small"),
         default="default",
-        help="default: the Scene's 0.25 x 0.25 m bed; small: the cross-check's 8 x 8 cm bed",
+        help="default: the Scene's default bed; small: the cross-check's 8 x 8 cm bed",
     )
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="renders/rest_check", help="output folder")

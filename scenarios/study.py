@@ -30,11 +30,14 @@ matplotlib.use("Agg")  # files only, no display
 import numpy as np  # noqa: E402
 import tomli_w  # noqa: E402  (the standard library reads TOML but cannot write it)
 
+from pymgran.model.scene import Bed, Cell  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 RENDERS = ROOT / "renders"
 
-CELL_WIDTH_M = 0.25
-BED_DEPTH_M = 0.25
+#: the figure bed: the default one
+CELL_WIDTH_M = Cell.width_m
+BED_DEPTH_M = Bed.depth_m
 QUICK_CELL_WIDTH_M = 0.10
 QUICK_BED_DEPTH_M = 0.08
 QUICK_T_MAX_S = 0.5

@@ -36,8 +36,8 @@ def _num(value: float, scale: float = 1.0) -> tuple[str, bool]:
 
 def default_for(scene):
     """The default Scene with this scene's intruder shape, drop height, bed seed and engine,
-    and the materials calibrated for this scene's glass law (``--glass none`` picks that
-    law's beta: the word glass-none says it)."""
+    and the materials calibrated for this scene's glass law and its own pour (``--glass none``
+    picks that law's beta and the plain pour: the word glass-none says it)."""
     from .scene import Intruder, Scene
 
     it = scene.intruder
@@ -47,7 +47,7 @@ def default_for(scene):
     return base.replace(
         intruder=intr,
         drop=dataclasses.replace(base.drop, h0_m=scene.drop.h0_m),
-        bed=dataclasses.replace(base.bed, seed=scene.bed.seed),
+        bed=dataclasses.replace(base.bed, seed=scene.bed.seed, pour_glass=law.bed.pour_glass),
         engine=scene.engine,
         materials=law.with_glass_calibration(base.glass.law, base.engine).materials,
     )

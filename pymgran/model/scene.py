@@ -2,8 +2,8 @@
 
 Both engines read the same Scene; the only engine-specific parts are the
 clearly named ``pymunk`` and ``reference`` numerics sections. SI units in every
-field name. Defaults are the study's values, except the bed size (0.25 x
-0.25 m, smaller than the study's 1 m cell so that a run takes minutes). The
+field name. Defaults are the study's values, except the bed size (0.25 m wide,
+0.40 m deep, smaller than the study's 1 m cell so that a run takes a minute). The
 numerics sections live in numerics.py.
 """
 
@@ -63,11 +63,11 @@ class Glass:
       part of its contact forces f_c presses it on the glass (mu_glass =
       Material.glass_friction; tilt_sine = (gap - d) / d = (5.0 - 4.7) / 4.7, the
       largest tilt of a contact between the study's spheres in its 5.0 mm gap).
-    A rigid rod (``rigid_friction``, RIGID_FRICTIONS): "centre" (default) holds the
-    rod's translation below the sum of its beads' F_max at its centre and its rotation
-    below that sum times the beads' mean distance from the centre of mass, however fast
-    it slides; "per_bead" puts each bead's own F_max at the bead, against that bead's
-    velocity v + omega x r_i (docs/model.md, "Per-bead glass friction on a rigid rod");
+    A rigid rod (``rigid_friction``, RIGID_FRICTIONS): "per_bead" (default) puts each
+    bead's own F_max at the bead, against that bead's velocity v + omega x r_i (docs/model.md,
+    "Per-bead glass friction on a rigid rod"); "centre" holds the rod's translation below
+    the sum of its beads' F_max at its centre and its rotation below that sum times the
+    beads' mean distance from the centre of mass, however fast it slides;
     a jet's or a flexible rod's beads are bodies of their own, each with its own limit either way.
     A disc's spin is free (its glass contact is a point).
     Default janssen: the ablation of docs/glass_friction.md chose it."""
@@ -75,7 +75,7 @@ class Glass:
     law: str = "janssen"
     weight_fraction: float = 0.0
     tilt_sine: float = 0.3 / 4.7
-    rigid_friction: str = "centre"
+    rigid_friction: str = "per_bead"
     RIGID_FRICTIONS = ("centre", "per_bead")  # not a field (no annotation)
 
     def __post_init__(self):
@@ -105,18 +105,20 @@ class Bed:
     ``pour_glass``: the glass's static friction (the scene's glass law, with pymunk's
     calibrated EPS constants) and the viscous glass act on the grains while they are
     poured and settle, as they do in a cell filled by pouring (engines/pour.py); the
-    grains come to rest against the glass, looser than without it.
+    grains come to rest against the glass, looser than without it. None (default): true
+    for a glass law with static friction, false for glass.law "none" (the Scene resolves it).
     """
 
-    #: deep enough that a rigid N = 15 rod from H0 = 0.15 m stops above the floor
-    depth_m: float = 0.25
+    #: deep enough that a rigid N = 15 rod from H0 = 0.15 m stops above the floor and its
+    #: wake does not reach it (docs/study.md, "The default model")
+    depth_m: float = 0.40
     seed: int = 0
     #: relative standard deviation of the EPS diameter (study: 0.1 mm / 4.7 mm)
     dispersity: float = 0.02
     #: Coulomb friction between EPS spheres while the bed is poured and settles
     deposition_friction: float = 0.5
     target_phi: float | None = None
-    pour_glass: bool = False
+    pour_glass: bool | None = None
     #: an npz bed file to use instead of generating one ("pymgran run --bed")
     file: str | None = None
 
@@ -127,8 +129,8 @@ class Bed:
         check_range("bed.deposition_friction", self.deposition_friction, 0.0, 5.0, lo_open=False)
         if self.target_phi is not None:
             check_range("bed.target_phi", self.target_phi, 0.0, 0.9069)
-        if not isinstance(self.pour_glass, bool):
-            raise SceneError(f"bed.pour_glass must be true or false, got {self.pour_glass!r}")
+        if self.pour_glass is not None and not isinstance(self.pour_glass, bool):
+            raise SceneError(f"bed.pour_glass must be true, false or null, got {self.pour_glass!r}")
         if self.file is not None and not isinstance(self.file, str):
             raise SceneError(f"bed.file must be a path string, got {self.file!r}")
 
@@ -290,6 +292,8 @@ class Scene:
             )
         if self.cell.width_m < 4 * self.materials.eps.diameter_m:
             raise SceneError("cell.width_m must be at least 4 EPS diameters")
+        if self.bed.pour_glass is None:  # the law's own pour: with the glass if it has static friction
+            object.__setattr__(self, "bed", dataclasses.replace(self.bed, pour_glass=self.glass.law != "none"))
         if self.bed.pour_glass and self.glass.law == "none":
             static = " or ".join(repr(n) for n in GLASS_LAWS if n != "none")
             raise SceneError(f"bed.pour_glass needs a glass law with static friction ({static}), got glass.law 'none'")
@@ -358,6 +362,11 @@ class Scene:
             raise SceneError(f"scene file {path}: {exc}") from None
 
     def replace(self, **sections) -> "Scene":
+        """This scene with whole sections replaced; a new glass law without a new bed, on a bed
+        poured as the old law's default, takes the new law's own pour (Bed.pour_glass None)."""
+        new_law = "glass" in sections and "bed" not in sections and sections["glass"].law != self.glass.law
+        if new_law and self.bed.pour_glass == (self.glass.law != "none"):
+            sections["bed"] = dataclasses.replace(self.bed, pour_glass=None)
         return dataclasses.replace(self, **sections)
 
     def with_glass_calibration(self, old_law: str, old_engine: str | None = None) -> "Scene":

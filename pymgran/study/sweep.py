@@ -285,6 +285,10 @@ def expand(spec: dict, base_dir=None) -> Sweep:
         names = list(axes)
         for combo in itertools.product(*(axes[n] for n in names)):
             flat = {**base_flat, **fixed, **dict(zip(names, combo))}
+            old_law = template["glass"]["law"]
+            own_pour = "bed.pour_glass" not in fixed and "bed.pour_glass" not in names
+            if flat.get("glass.law") != old_law and own_pour and flat.get("bed.pour_glass") == (old_law != "none"):
+                flat["bed.pour_glass"] = None  # a bed poured as the old law's default: the new law's own pour
             file = flat.get("bed.file")
             if isinstance(file, str) and base_dir is not None and not os.path.isabs(file):
                 flat["bed.file"] = str((Path(base_dir) / file).resolve())

@@ -318,7 +318,7 @@ def test_the_glass_pour_has_its_own_key_and_phi_table():
     with pytest.raises(SceneError, match=r"bed.target_phi must be in .*pour_glass false.*pour_glass true it is"):
         bedmod.friction_for_phi(lo_glass + 0.002)
     with pytest.raises(SceneError, match=r"bed.pour_glass needs a glass law with static friction"):
-        _glass(small_scene()).replace(glass=small_scene().glass.__class__(law="none"))
+        glassy.replace(glass=dataclasses.replace(glassy.glass, law="none"), bed=glassy.bed)  # asked for, refused
 
 
 @pytest.mark.slow

@@ -214,8 +214,10 @@ def test_body_ids_map_to_the_batch_order(loaded_bed):
 
 def test_glass_limits_reach_the_joints_of_awake_bodies_only():
     """_set_glass_limits writes every glass pivot's max_force (and the rod's gear: x its arm);
-    a frozen grain's pivot, out of the space, keeps the value it had."""
-    scene = small_scene()
+    a frozen grain's pivot, out of the space, keeps the value it had (the rod's friction at its centre)."""
+    from pymgran.model.scene import Glass
+
+    scene = small_scene().replace(glass=Glass(rigid_friction="centre"))
     bed = get_bed(scene)
     eng = PymunkEngine(scene, bed, layout_intruder(scene, bed))
     pivots = [p for p, _ in eng._glass_joints]

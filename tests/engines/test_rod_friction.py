@@ -342,15 +342,15 @@ def test_rod_bead_loads_take_each_contact_to_its_nearest_bead():
 
 def test_rigid_friction_is_a_scene_field_with_its_word_and_flag():
     """Validated (one line naming the field and the values), JSON round trip, run name word
-    "perbead" (the default adds none), pymunk run --rigid-friction."""
+    "centre" (the default, per_bead, adds none), pymunk run --rigid-friction."""
     with pytest.raises(SceneError, match=r"^glass.rigid_friction must be one of centre, per_bead, got 'tip'$"):
         Glass(rigid_friction="tip")
-    s = Scene(glass=Glass(rigid_friction="per_bead"))
-    assert Scene.from_json(s.to_json()) == s and Scene.from_dict(s.to_dict()).glass.rigid_friction == "per_bead"
-    assert Scene().glass.rigid_friction == "centre"
-    assert run_name(s) == "rigid15_h15cm_seed0_pymunk_perbead" and run_name(Scene()) == "rigid15_h15cm_seed0_pymunk"
-    args = make_parser().parse_args(["run", "--rigid-friction", "per_bead"])
-    assert build_scene(args).glass.rigid_friction == "per_bead"
-    assert build_scene(make_parser().parse_args(["run"])).glass.rigid_friction == "centre"
+    s = Scene(glass=Glass(rigid_friction="centre"))
+    assert Scene.from_json(s.to_json()) == s and Scene.from_dict(s.to_dict()).glass.rigid_friction == "centre"
+    assert Scene().glass.rigid_friction == "per_bead"
+    assert run_name(s) == "rigid15_h15cm_seed0_pymunk_centre" and run_name(Scene()) == "rigid15_h15cm_seed0_pymunk"
+    args = make_parser().parse_args(["run", "--rigid-friction", "centre"])
+    assert build_scene(args).glass.rigid_friction == "centre"
+    assert build_scene(make_parser().parse_args(["run"])).glass.rigid_friction == "per_bead"
     with pytest.raises(SystemExit):
         make_parser().parse_args(["run", "--rigid-friction", "tip"])

@@ -112,7 +112,7 @@ def test_glass_stops_a_spinning_rod_by_its_torque_limit(engine):
     """A rod of EPS-material beads hung on the glass (constant law, eps > 1) and spun about
     its centre: the torque limit F_max mean|r_i| and the viscous -beta sum r_i^2 omega stop
     it where the analytic motion does, and its centre never moves."""
-    glass = Glass(law="constant", weight_fraction=1.5)
+    glass = Glass(law="constant", weight_fraction=1.5, rigid_friction="centre")
     scene, eng = build(engine, Intruder(kind="rigid", n=3, tilt_deg=90.0, material="eps"), glass, 0.3)
     omega0 = 50.0  # stops within ~150 steps: one step's discretisation is < 1 %
     spin(eng, omega0)

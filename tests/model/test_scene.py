@@ -18,6 +18,34 @@ def test_defaults_are_the_study():
     assert Scene(intruder=Intruder(kind="flexible")).intruder.material == "magnet"
 
 
+def test_the_default_bed_is_the_glass_pour_and_a_law_without_static_friction_pours_plain():
+    """The default model: the glass pour on a 0.40 m deep bed, the rigid rod's friction per bead;
+    Bed.pour_glass None resolves by the glass law (none: the plain pour), Scene.replace of the law
+    re-resolves a default pour, keeps a chosen one, and the CLI's --glass / --no-pour-glass do the same."""
+    from pymgran.cli import build_scene, make_parser
+    from pymgran.model.scene import Glass
+
+    s = Scene()
+    assert s.bed.pour_glass is True and s.bed.depth_m == 0.40 and s.glass.rigid_friction == "per_bead"
+    assert Bed().pour_glass is None and Scene(glass=Glass(law="none")).bed.pour_glass is False
+    assert Scene.from_json(s.to_json()) == s and Scene.from_dict(s.to_dict()).bed.pour_glass is True
+    none = s.replace(glass=Glass(law="none"))
+    assert none.bed.pour_glass is False and none.replace(glass=Glass()).bed.pour_glass is True
+    plain = s.replace(bed=Bed(pour_glass=False))
+    assert plain.replace(glass=Glass(law="constant", weight_fraction=0.5)).bed.pour_glass is False
+    with pytest.raises(SceneError, match=r"^bed.pour_glass needs a glass law with static friction"):
+        Scene(glass=Glass(law="none"), bed=Bed(pour_glass=True))
+    with pytest.raises(SceneError, match=r"^bed.pour_glass must be true, false or null, got 'yes'$"):
+        Bed(pour_glass="yes")
+    cli = lambda *a: build_scene(make_parser().parse_args(["run", *a]))  # noqa: E731
+    assert cli().bed.pour_glass is True and cli("--no-pour-glass").bed.pour_glass is False
+    assert (
+        cli("--glass", "none").bed.pour_glass is False and not cli("--glass", "none", "--no-pour-glass").bed.pour_glass
+    )
+    with pytest.raises(SceneError, match=r"bed.pour_glass needs a glass law"):
+        cli("--glass", "none", "--pour-glass")
+
+
 @pytest.mark.parametrize(
     "make, name",
     [

@@ -140,6 +140,12 @@ def test_key_spellings_are_equivalent():
     assert expand({"grid": {"engine": ["pymunk", "reference"]}}).columns.count("engine") == 1
 
 
+def test_a_glass_law_axis_takes_each_laws_own_pour_unless_the_spec_sets_it():
+    pours = lambda spec: [t.scene.bed.pour_glass for t in expand(spec).tasks]  # noqa: E731
+    assert pours({"grid": {"glass.law": ["janssen", "none"]}}) == [True, False]
+    assert pours({"grid": {"glass.law": ["janssen", "constant"], "bed.pour_glass": [False]}}) == [False, False]
+
+
 @pytest.mark.parametrize(
     "spec, words",
     [
