@@ -6,11 +6,14 @@ setting; the table (pymgran/study/paired.py) gives per scene the mean paired dif
 b - a of y_F and of the tilt with its standard error, and the wall-time ratio a / b.
 A setting is "DT/ITERATIONS", e.g. 1e-4/60 (the step in s, Chipmunk's iterations); with
 --engine reference it is "adaptive" (the reference's default step) or a fixed step in s.
+"ENGINE:SETTING" runs that arm on that engine, e.g. --a pymunk:1e-4/60 --b reference:adaptive:
+the two engines paired on the same beds, each with its own calibrated constants.
 
 Writes OUT/numerics_pair.csv (appended as runs finish; rerun, it runs only what is
 missing) and OUT/summary.txt.
 Run:  python scenarios/numerics_pair.py --a 1e-4/60 --b 2.5e-4/60 --seeds 16 --out renders/numerics_pair
       python scenarios/numerics_pair.py --engine reference --a adaptive --b 1.6e-6 --scenes rigid15 --seeds 8 --out DIR
+      python scenarios/numerics_pair.py --a pymunk:1e-4/60 --b reference:adaptive --seeds 8 --out DIR
       python scenarios/numerics_pair.py --quick --out /tmp/np   (smoke test: seed 0, the bead, 8 x 6 cm bed)
 """
 
@@ -28,10 +31,20 @@ from pymgran.study import paired as pairs  # noqa: E402
 H0_M = 0.15
 
 
+def arm(engine: str, setting: str) -> tuple[str, str]:
+    """(engine, setting) of an arm: "ENGINE:SETTING" names its own engine, else --engine's."""
+    head, sep, rest = setting.partition(":")
+    return (head, rest) if sep else (engine, setting)
+
+
 def numerics(engine: str, setting: str) -> dict:
     """The Scene section of a setting: pymunk "DT/ITERATIONS"; reference "adaptive" or a fixed dt (s)."""
     from pymgran.model.errors import SceneError
     from pymgran.model.numerics import PymunkNumerics, ReferenceNumerics
+
+    engine, setting = arm(engine, setting)
+    if engine not in ("pymunk", "reference"):
+        raise SceneError(f"an arm's engine is pymunk or reference, got {engine!r}")
 
     if engine == "pymunk":
         return dict(pymunk=PymunkNumerics.parse(setting))
@@ -48,7 +61,7 @@ def make_scene(label: str, seed: int, setting: str, quick: bool, engine: str = "
 
     kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.06, seed=seed)) if quick else dict(bed=Bed(seed=seed))
     return Scene(
-        engine=engine,
+        engine=arm(engine, setting)[0],
         intruder=Intruder(**pairs.SCENES[label]),
         drop=Drop(h0_m=H0_M),
         **numerics(engine, setting),

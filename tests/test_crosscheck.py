@@ -76,7 +76,8 @@ def scene_for(label, seed, engine, glass="none", depth=DEPTH_M, eps_youngs_facto
 
     from pymgran.model.scene import Glass, PymunkNumerics, ReferenceNumerics, RunControl
 
-    sc = small_scene(seed=seed, depth=depth, h0=H0_M, **SCENES[label])
+    # each law's own pour (the default model's: the glass pour under janssen, the plain one under none)
+    sc = small_scene(seed=seed, depth=depth, h0=H0_M, pour_glass=glass != "none", **SCENES[label])
     if eps_youngs_factor != 1.0:
         m = sc.materials
         sc = sc.replace(
@@ -123,7 +124,7 @@ def run_matrix(workers=2, glass="none", scenes=tuple(SCENES), seeds=SEEDS, engin
     from pymgran.engines.pour import get_bed
 
     for seed in seeds:  # settle the beds once, before the workers share the cache
-        get_bed(scene_for("bead (jet 1x1)", seed, "pymunk", depth=variant.get("depth", DEPTH_M)))
+        get_bed(scene_for("bead (jet 1x1)", seed, "pymunk", glass, depth=variant.get("depth", DEPTH_M)))
     from pymgran.study.executor import map_tasks
 
     jobs = [(label, seed, eng, glass, *variant.items()) for label in scenes for seed in seeds for eng in engines]

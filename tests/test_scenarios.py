@@ -371,6 +371,27 @@ def test_numerics_pair_reference(tmp_path):
     assert proc.returncode == 2 and "--a" in proc.stderr and "'adaptive' or a step in s" in proc.stderr
 
 
+def test_numerics_pair_engines(tmp_path):
+    """ENGINE:SETTING arms pair the two engines on one bed, each with its own calibrated constant;
+    an unknown engine is a one-line usage error."""
+    from pymgran.model.scene import Scene
+
+    out = tmp_path / "numerics_pair_engines"
+    run_script("numerics_pair", out, "--workers", "1", "--a", "pymunk:1e-4/30", "--b", "reference:adaptive")
+    _, rows = read_csv(out / "numerics_pair.csv")
+    assert sorted(r["numerics"] for r in rows) == ["pymunk:1e-4/30", "reference:adaptive"]
+    assert all(positive(r["final_depth_m"]) and r["stop_reason"] == "rest" for r in rows)
+    runs = {r["numerics"]: r for r in rows}
+    assert int(runs["pymunk:1e-4/30"]["steps"]) * 1e-4 == pytest.approx(
+        float(runs["pymunk:1e-4/30"]["stop_time_s"]) + 0.05, abs=2e-3
+    )
+    assert int(runs["reference:adaptive"]["steps"]) > 10 * int(runs["pymunk:1e-4/30"]["steps"])  # Hertz steps
+    assert Scene(engine="reference").materials != Scene().materials  # the two calibrations the arms take
+    cmd = [sys.executable, str(SCENARIOS / "numerics_pair.py"), "--a", "bullet:1e-4/60", "--out", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--a" in proc.stderr and "pymunk or reference, got 'bullet'" in proc.stderr
+
+
 def test_realisations(tmp_path):
     """Two beds x two drop positions, each run once on a fresh copy of its bed: a row per
     (seed, offset), the table and a resume that runs nothing."""

@@ -8,6 +8,8 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scenarios"))
 import study  # noqa: E402
 
+from pymgran.model.scene import Bed, Cell  # noqa: E402
+
 
 def parse(*argv):
     return study.parser("test", dt=True, cell=True).parse_args(list(argv))
@@ -17,7 +19,7 @@ def test_default_cell_is_the_figure_bed():
     a = parse()
     assert study.cell_size(a) is None
     base = study.base_overrides(False, None, study.cell_size(a))
-    assert base == {"cell": {"width_m": 0.25}, "bed": {"depth_m": 0.25}}
+    assert base == {"cell": {"width_m": Cell().width_m}, "bed": {"depth_m": Bed().depth_m}}  # the default bed
 
 
 def test_study_scale_cell_reaches_the_sweep_base():

@@ -75,10 +75,11 @@ def test_resting_on_the_floor_the_forces_carry_the_weight(engine, what, law):
         # the glass holds a part of the weight, within its Coulomb limit mu tilt_sine sum_c |f_c| (each bead
         # has one contact, the floor's; in a column the beads' static friction may point either way, and so
         # may a rigid rod's: one body on five floor contacts and the glass is statically indeterminate, and
-        # the impulse solver leaves the floor carrying a little more or less than the weight)
+        # the impulse solver leaves the floor carrying a little more or less than the weight; a bead's glass
+        # may hold none of it: the floor alone can carry the weight)
         limit = scene.intruder_material.glass_friction * scene.glass.tilt_sine * np.hypot(*f.contact.T).sum()
         held = f.glass_static.sum(axis=0)[1]
-        assert (abs(held) if what == "rigid" else held) <= limit * (1 + 1e-6) and (what == "rigid" or held > 0)
+        assert (abs(held) if what == "rigid" else held) <= limit * (1 + 1e-6) and (what == "rigid" or held >= 0)
 
 
 @pytest.mark.parametrize("engine", ENGINES)

@@ -73,9 +73,12 @@ def test_grains_loaded_past_their_glass_limit_wake_and_give_way(engine):
     eng, bed = frozen_run(
         engine, skip, lift=0.005 if engine == "pymunk" else 0.02
     )  # the reference's lands after ~64 ms
-    eng.step(int(round(0.05 / eng.dt)))
+    eng.step(int(round((0.03 if engine == "pymunk" else 0.05) / eng.dt)))  # just before the bead lands
+    assert eng.frozen.mean() > 0.5
+    # the whole bed frozen under it (the rule leaves a few surface grains awake, and at the calibrated
+    # glass those under the drop point may be among them): what wakes now, only the load rule wakes
+    eng.set_frozen(np.ones(len(eng.frozen), bool))
     start, frozen0 = eng.state(bed=True), eng.frozen
-    assert frozen0.mean() > 0.5
     eng._freezer.set_freeze_after(10**6)  # nothing freezes again
     touched = np.zeros(len(frozen0), bool)
     for _ in range(8):

@@ -30,8 +30,16 @@ ENGINES = ["pymunk", "reference"]
 EPS_BEAD = Intruder(kind="jet", rows=1, columns=1, material="eps")
 
 
-def empty_cell(engine, glass, y=0.3):
+def empty_cell(engine, glass, y=0.3, beta=None):
+    """A bead y m above the floor of an empty cell; beta (kg/s, every material) instead of the engine's own."""
     scene = Scene(intruder=EPS_BEAD, drop=Drop(h0_m=0.0), engine=engine, glass=glass)
+    if beta is not None:
+        m = scene.materials
+        scene = scene.replace(
+            materials=dataclasses.replace(
+                m, **{k: dataclasses.replace(getattr(m, k), wall_damping_kg_s=beta) for k in ("eps", "steel", "magnet")}
+            )
+        )
     bed = BedState.empty(scene.cell.width_m)
     lay = layout_intruder(scene, bed)
     lay = dataclasses.replace(lay, pos=lay.pos + (0.0, y - lay.pos[:, 1].min()), velocity=np.zeros(2))
@@ -62,14 +70,15 @@ def test_free_fall_viscous_loss_is_analytic(engine):
 @pytest.mark.parametrize("engine", ENGINES)
 def test_sliding_bead_static_loss_is_limit_times_distance(engine):
     wf = 0.4
-    scene, eng = empty_cell(engine, Glass(law="constant", weight_fraction=wf))
+    # pymunk's beta on both (the reference's calibrated one, 44x it, holds the bead to ~1 mm in 0.05 s)
+    scene, eng = empty_cell(engine, Glass(law="constant", weight_fraction=wf), beta=1e-5)
     m, g = scene.materials.eps.mass_kg, scene.drop.gravity_m_s2
     eng.enable_energy_ledger()
     y0 = eng.state().intruder_pos[0, 1]
     st = advance(eng, 0.05)
     book = eng.energy_ledger()
     distance = y0 - st.intruder_pos[0, 1]
-    assert distance > 0.004  # it slides (the reference's calibrated beta is 4.5x pymunk's: 4.96 mm)
+    assert distance > 0.004  # it slides
     # both book the kinetic energy the Coulomb impulse F_max phi dt takes, at the kick's (step's) mean
     # velocity, while the bead moves by the velocity after it: first order in dt, measured +6e-5
     # (reference, 2 half kicks per step) and +0.50 % (pymunk, dt 1e-4 s) here
