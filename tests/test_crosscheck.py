@@ -4,7 +4,8 @@ Four scenes (a single steel bead = jet 1 x 1, a 5 x 1 jet, a rigid and a
 flexible rod of N = 5) from H0 = 0.15 m onto the same small beds (cell 8 cm
 wide, bed 8 cm deep, ~290 grains: 2 cm deeper than tests/conftest.py's
 small_scene, so that a single bead, which goes ~5 cm deep, does not stop on
-the floor), five bed seeds each. The reference runs with its optional Coulomb
+the floor; each glass law on its own pour: the glass pour under janssen, the
+plain one under none), five bed seeds each. The reference runs with its optional Coulomb
 friction on (reference.friction): the pymunk engine has friction (pair
 coefficients EPS 0.5, steel 0.3, walls 0.5, geometric mean for mixed pairs)
 and its beds were settled with friction, so a frictionless reference bed would
