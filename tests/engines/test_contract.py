@@ -192,13 +192,16 @@ def test_the_interface_imports_no_engine():
 
 @pytest.mark.slow
 def test_a_folding_flexible_rod_does_not_pass_through_itself():
-    """The rod of 15 from H0 = 0.15 m into the 8 x 8 cm bed of seed 4 folds on itself in
-    pymunk (two beads that are not neighbours come within 0.99 d; of seeds 0-13 the only
-    one that folds this tightly at pymunk's calibrated glass friction, 2026-12-24; at the
-    former 0.5 it was seed 9). When a chain's beads never collided, a bead of a folding
-    rod went into another by 144 % of a radius and the guard stopped the run. Now the run
-    ends at rest and no two beads of the rod that are not neighbours come closer than
-    0.9 d. (The reference's rule: tests/engines/test_neighbours.py.)"""
+    """The rod of 15 from H0 = 0.15 m into the plain-poured 8 x 8 cm bed of seed 4 folds on
+    itself in pymunk at a glass friction coefficient of 0.453 (two beads that are not
+    neighbours come within 0.99 d; of seeds 0-13 the only one that folds this tightly
+    there, 2026-12-24; at 0.5 it was seed 9): the bed and the constant are pinned, since
+    the fold, not the calibration, is under test. When a chain's beads never collided, a
+    bead of a folding rod went into another by 144 % of a radius and the guard stopped the
+    run. Now the run ends at rest and no two beads of the rod that are not neighbours come
+    closer than 0.9 d. (The reference's rule: tests/engines/test_neighbours.py.)"""
+    import dataclasses
+
     engine = "pymunk"
     from pymgran import api
     from pymgran.model.scene import Bed, Cell, RunControl
@@ -208,9 +211,12 @@ def test_a_folding_flexible_rod_does_not_pass_through_itself():
         drop=Drop(h0_m=0.15),
         engine=engine,
         cell=Cell(width_m=0.08),
-        bed=Bed(depth_m=0.08, seed=4),
+        bed=Bed(depth_m=0.08, seed=4, pour_glass=False),
         run=RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4),
     )
+    m = scene.materials
+    pinned = {k: dataclasses.replace(getattr(m, k), glass_friction=0.453) for k in ("eps", "steel", "magnet")}
+    scene = scene.replace(materials=dataclasses.replace(m, **pinned))
     run = api.run(scene)
     assert run.result["stop_reason"] == "rest"
     d = scene.intruder_material.diameter_m
