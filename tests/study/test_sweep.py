@@ -140,6 +140,20 @@ def test_key_spellings_are_equivalent():
     assert expand({"grid": {"engine": ["pymunk", "reference"]}}).columns.count("engine") == 1
 
 
+def test_the_reference_by_glass_friction_spec_is_the_bead_and_rod_at_pymunks_kind_of_constant():
+    """scenarios/reference_by_glass_friction.toml: the reference engine, beta 1e-5 kg/s and one glass
+    friction on every material, the bead and the rigid rod of 15 on the default bed, 8 seeds each."""
+    spec = Path(__file__).resolve().parents[2] / "scenarios" / "reference_by_glass_friction.toml"
+    tasks = load_sweep(spec).tasks
+    assert len(tasks) == 32 and {t.scene.engine for t in tasks} == {"reference"}
+    for t in tasks:
+        m = t.scene.materials
+        assert {x.wall_damping_kg_s for x in (m.eps, m.steel, m.magnet)} == {1e-5}
+        assert len({x.glass_friction for x in (m.eps, m.steel, m.magnet)}) == 1
+        assert t.scene.bed.pour_glass and t.scene.bed.depth_m == 0.40
+    assert sorted({(t.scene.intruder.kind, t.scene.intruder.n) for t in tasks}) == [("jet", 1), ("rigid", 15)]
+
+
 def test_a_glass_law_axis_takes_each_laws_own_pour_unless_the_spec_sets_it():
     pours = lambda spec: [t.scene.bed.pour_glass for t in expand(spec).tasks]  # noqa: E731
     assert pours({"grid": {"glass.law": ["janssen", "none"]}}) == [True, False]
