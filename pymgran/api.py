@@ -48,7 +48,7 @@ def scene(paths: dict | None = None, /, base=None, **sections):
     new glass law or engine without materials takes its calibrated constants, and a new
     law without ``bed.pour_glass`` its own pour (as ``pymgran run --glass`` / ``--engine``
     and sweeps do)."""
-    from .model.scene import Scene
+    from .model.scene import Scene, law_pour
 
     d = copy.deepcopy((Scene() if base is None else base).to_dict())
     old_kind, old_law, old_engine = d["intruder"]["kind"], d["glass"]["law"], d["engine"]
@@ -70,9 +70,8 @@ def scene(paths: dict | None = None, /, base=None, **sections):
     if intr["kind"] != "jet":
         if "rows" not in given and "columns" not in given:
             intr["rows"] = intr["columns"] = None
-    bed_given = {**nested.get("bed", {}), **sections.get("bed", {})}
-    if d["glass"]["law"] != old_law and "pour_glass" not in bed_given and d["bed"]["pour_glass"] == (old_law != "none"):
-        d["bed"]["pour_glass"] = None  # a bed poured as the old law's default: the new law's own pour
+    if "pour_glass" not in {**nested.get("bed", {}), **sections.get("bed", {})}:
+        d["bed"]["pour_glass"] = law_pour(d["bed"]["pour_glass"], old_law, d["glass"]["law"])
     out = Scene.from_dict(d)
     if "materials" not in nested and "materials" not in sections:
         out = out.with_glass_calibration(old_law, old_engine)

@@ -104,7 +104,7 @@ def _add_scene_options(p):
 def build_scene(args):
     """A Scene from --scene (or the defaults) with the command-line overrides applied."""
     from .model.materials import load_calibration
-    from .model.scene import Intruder, Scene
+    from .model.scene import Intruder, Scene, law_pour
 
     scene = Scene.load(args.scene) if getattr(args, "scene", None) else Scene()
     d = scene.to_dict()
@@ -150,10 +150,10 @@ def build_scene(args):
     put("bed", "depth_m", args.bed_depth)
     put("bed", "target_phi", args.phi)
     put("bed", "pour_glass", args.pour_glass)
-    if args.glass is not None and args.pour_glass is None and d["bed"]["pour_glass"] == (old_law != "none"):
-        d["bed"]["pour_glass"] = None  # a bed poured as the old law's default: the new law's own pour
     put("cell", "width_m", args.bed_width)
     put("glass", "law", args.glass)
+    if args.pour_glass is None:
+        d["bed"]["pour_glass"] = law_pour(d["bed"]["pour_glass"], old_law, d["glass"]["law"])
     put("glass", "weight_fraction", args.glass_weight_fraction)
     put("glass", "rigid_friction", args.rigid_friction)
     put("run", "t_max_s", args.t_max)

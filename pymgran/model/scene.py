@@ -292,8 +292,8 @@ class Scene:
             )
         if self.cell.width_m < 4 * self.materials.eps.diameter_m:
             raise SceneError("cell.width_m must be at least 4 EPS diameters")
-        if self.bed.pour_glass is None:  # the law's own pour: with the glass if it has static friction
-            object.__setattr__(self, "bed", dataclasses.replace(self.bed, pour_glass=self.glass.law != "none"))
+        if self.bed.pour_glass is None:
+            object.__setattr__(self, "bed", dataclasses.replace(self.bed, pour_glass=default_pour(self.glass.law)))
         if self.bed.pour_glass and self.glass.law == "none":
             static = " or ".join(repr(n) for n in GLASS_LAWS if n != "none")
             raise SceneError(f"bed.pour_glass needs a glass law with static friction ({static}), got glass.law 'none'")
@@ -364,9 +364,9 @@ class Scene:
     def replace(self, **sections) -> "Scene":
         """This scene with whole sections replaced; a new glass law without a new bed, on a bed
         poured as the old law's default, takes the new law's own pour (Bed.pour_glass None)."""
-        new_law = "glass" in sections and "bed" not in sections and sections["glass"].law != self.glass.law
-        if new_law and self.bed.pour_glass == (self.glass.law != "none"):
-            sections["bed"] = dataclasses.replace(self.bed, pour_glass=None)
+        if "glass" in sections and "bed" not in sections:
+            pour = law_pour(self.bed.pour_glass, self.glass.law, sections["glass"].law)
+            sections["bed"] = dataclasses.replace(self.bed, pour_glass=pour)
         return dataclasses.replace(self, **sections)
 
     def with_glass_calibration(self, old_law: str, old_engine: str | None = None) -> "Scene":
@@ -425,6 +425,19 @@ def _build(cls, data, where: str):
         return cls(**kwargs)
     except TypeError as exc:
         raise SceneError(f"{where}: {exc}") from None
+
+
+def default_pour(law: str) -> bool:
+    """The pour a glass law takes when bed.pour_glass is None: the glass pour under a law with
+    static friction, the plain one under "none" (whose glass has none to act in the pour)."""
+    return law != "none"
+
+
+def law_pour(pour_glass: bool | None, old_law: str, new_law: str) -> bool | None:
+    """bed.pour_glass once the glass law goes from old_law to new_law: a bed poured as the old
+    law's default takes the new law's own (None, which the Scene resolves); a chosen pour stays.
+    Shared by Scene.replace, the CLI's --glass, api.scene and a sweep's glass.law axis."""
+    return None if new_law != old_law and pour_glass == default_pour(old_law) else pour_glass
 
 
 def _calibrated_law(law) -> str:

@@ -248,7 +248,7 @@ def expand(spec: dict, base_dir=None) -> Sweep:
     """All the scenes of a spec, validated; SceneError names the bad key and combination.
 
     base_dir: the folder a relative ``bed.file`` is taken from (the spec's folder)."""
-    from ..model.scene import Scene
+    from ..model.scene import Scene, law_pour
 
     if not isinstance(spec, dict):
         raise SceneError("sweep spec must be a table")
@@ -285,10 +285,9 @@ def expand(spec: dict, base_dir=None) -> Sweep:
         names = list(axes)
         for combo in itertools.product(*(axes[n] for n in names)):
             flat = {**base_flat, **fixed, **dict(zip(names, combo))}
-            old_law = template["glass"]["law"]
-            own_pour = "bed.pour_glass" not in fixed and "bed.pour_glass" not in names
-            if flat.get("glass.law") != old_law and own_pour and flat.get("bed.pour_glass") == (old_law != "none"):
-                flat["bed.pour_glass"] = None  # a bed poured as the old law's default: the new law's own pour
+            if "bed.pour_glass" in flat and "bed.pour_glass" not in fixed and "bed.pour_glass" not in names:
+                old_law = template["glass"]["law"]
+                flat["bed.pour_glass"] = law_pour(flat["bed.pour_glass"], old_law, flat.get("glass.law", old_law))
             file = flat.get("bed.file")
             if isinstance(file, str) and base_dir is not None and not os.path.isabs(file):
                 flat["bed.file"] = str((Path(base_dir) / file).resolve())
