@@ -13,8 +13,8 @@ Beds: ``--bed small`` (default) the cross-check's 8 x 8 cm beds (tests/test_cros
 ~290 grains, run control of the cross-check: t_max 2 s, rest 0.5 mm over 0.1 s);
 ``--bed default`` the default bed (the scene's own run control).
 Numerics: the scene default (pymunk 1e-4 s, 60 iterations) or ``--fast`` (2.5e-4 s, 30);
-``--engine reference``: the reference engine (its default step; on the default bed with the
-cross-check's run control, its runs costing ~100x pymunk's steps).
+``--engine reference``: the reference engine (its default step and, on the default bed, the
+scene's own run control, as pymunk's).
 
 Writes OUT/freeze_bias.csv (every run, appended as runs finish: a run that fails midway
 loses nothing already run; run again, the script skips the runs the CSV holds and
@@ -47,8 +47,8 @@ def make_scene(label: str, seed: int, freeze: bool, bed: str, fast: bool, engine
     short = RunControl(t_max_s=2.0, rest_window_s=0.1, rest_displacement_m=5e-4)  # the cross-check's
     if bed == "small":
         kw = dict(cell=Cell(width_m=0.08), bed=Bed(depth_m=0.08, seed=seed), run=short)
-    else:  # the reference (~100x pymunk's steps) with the cross-check's run control too
-        kw = dict(bed=Bed(seed=seed), **(dict(run=short) if engine == "reference" else {}))
+    else:
+        kw = dict(bed=Bed(seed=seed))
     skip = Skipping(static_far_bed=freeze) if rule == "far" else Skipping(freeze_bed=freeze)
     sc = Scene(intruder=Intruder(**SCENES[label]), drop=Drop(h0_m=H0_M), skip=skip, engine=engine, **kw)
     if fast is True:

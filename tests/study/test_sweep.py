@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 
 from pymgran import cli
 from pymgran.model.errors import SceneError
+from pymgran.model.scene import Scene
 from pymgran.study.sweep import (
     RESULT_COLUMNS,
     ResultsTable,
@@ -152,6 +153,20 @@ def test_the_reference_by_glass_friction_spec_is_the_bead_and_rod_at_pymunks_kin
         assert len({x.glass_friction for x in (m.eps, m.steel, m.magnet)}) == 1
         assert t.scene.bed.pour_glass and t.scene.bed.depth_m == 0.40
     assert sorted({(t.scene.intruder.kind, t.scene.intruder.n) for t in tasks}) == [("jet", 1), ("rigid", 15)]
+
+
+def test_the_width_check_spec_is_the_four_screening_scenes_on_a_bed_twice_the_default_width():
+    """scenarios/width_check.toml: the default model but the cell (and bed) 0.5 m wide, the bead,
+    the 15 x 1 jet and the rods of 15, 8 seeds each."""
+    spec = Path(__file__).resolve().parents[2] / "scenarios" / "width_check.toml"
+    tasks = load_sweep(spec).tasks
+    default = Scene()
+    assert len(tasks) == 32
+    for t in tasks:
+        assert t.scene.cell.width_m == 2 * default.cell.width_m
+        assert t.scene.replace(cell=default.cell, intruder=default.intruder, bed=default.bed) == default
+    scenes = {(t.scene.intruder.kind, t.scene.intruder.n, t.scene.intruder.rows) for t in tasks}
+    assert len(scenes) == 4 and {t.scene.bed.seed for t in tasks} == set(range(8))
 
 
 def test_a_glass_law_axis_takes_each_laws_own_pour_unless_the_spec_sets_it():
