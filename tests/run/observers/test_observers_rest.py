@@ -89,27 +89,43 @@ def _grid_bed(width=0.1, depth=0.05, r=2.35e-3):
     return BedState(pos, np.full(n, r), np.full(n, 1.7e-6), depth, 0.9, (0.0, width, 0.0))
 
 
-def _reach(bed, end):
+def _reach(bed, end, intruder=(0.05, 0.03)):
+    """BedReach over a run whose intruder (one bead of the grains' size) ends at `intruder`."""
     obs = BedReach(bed)
-    obs.observe(State(0.0, 0, np.zeros((1, 2)), np.zeros((1, 2)), bed.pos.copy(), np.zeros_like(bed.pos)))
-    obs.finish(State(1.0, 10, np.zeros((1, 2)), np.zeros((1, 2)), end, np.zeros_like(end)))
+    bead = np.array([intruder], float)
+    obs.observe(State(0.0, 0, bead, np.zeros((1, 2)), bed.pos.copy(), np.zeros_like(bed.pos)))
+    obs.finish(State(1.0, 10, bead, np.zeros((1, 2)), end, np.zeros_like(end)))
     return obs
 
 
-def test_bed_reach_flags_grains_moved_at_the_walls_and_the_floor_only():
+def test_bed_reach_counts_the_intruders_disturbance_at_the_walls_and_the_floor_only():
     bed = _grid_bed()
     d = 2 * 2.35e-3
     assert BedReach.interval > 10**9 and BedReach.needs_bed  # the bed is read at t = 0 (and at the end)
-    centre = np.argmin(np.hypot(bed.pos[:, 0] - 0.05, bed.pos[:, 1] - 0.03))
+    x, y = bed.pos.T
     end = bed.pos.copy()
-    end[centre] += (0, -2 * d)  # the middle of the bed moved a lot: neither wall nor floor
+    end[np.hypot(x - 0.05, y - 0.03) < 0.02] += (0, -2 * d)  # around the intruder: moved, 2.5 cm from every side
     end += 0.4 * d * np.array([1.0, 0.0])  # everything crept 0.4 d: below the 0.5 d threshold
     r = _reach(bed, end)
     assert r.wall_moved == 0 and r.floor_moved == 0
-    left_low = np.argmin(bed.pos[:, 0] + bed.pos[:, 1])  # the bottom-left corner grain
-    mid_wall = np.argmin(np.abs(bed.pos[:, 1] - 0.03) + bed.pos[:, 0])  # at the left wall, off the floor
-    mid_floor = np.argmin(np.abs(bed.pos[:, 0] - 0.05) + bed.pos[:, 1])  # on the floor, away from walls
     end = bed.pos.copy()
-    end[[left_low, mid_wall, mid_floor]] += (0.0, 0.6 * d)
+    row = np.abs(y - y[np.argmin(np.abs(y - 0.03))]) < 1e-9  # one row of grains, wall to wall, at 3 cm
+    column = np.rint((x - d / 2) / d).astype(int)  # the grid's column, 0 at the left wall
+    end[row & (x < 0.05) & (column % 2 == 0)] += (0.0, 0.6 * d)  # every other grain, intruder to left wall
     r = _reach(bed, end)
-    assert r.wall_moved == 2 and r.floor_moved == 2
+    assert r.wall_moved == 1 and r.floor_moved == 0  # the chain (its gaps bridged) reached the left wall
+
+
+def test_a_grain_moved_at_a_wall_away_from_the_intruders_disturbance_is_not_the_intruders():
+    bed = _grid_bed()
+    d = 2 * 2.35e-3
+    x, y = bed.pos.T
+    end = bed.pos.copy()
+    end[np.hypot(x - 0.05, y - 0.03) < 0.01] += (0, -2 * d)  # the intruder's own disturbance
+    corner, mid_wall = np.argmin(x + y), np.argmin(np.abs(y - 0.03) + x)
+    mid_floor = np.argmin(np.abs(x - 0.05) + y)
+    end[[corner, mid_wall, mid_floor]] += (0.0, 0.6 * d)  # creep at the walls and the floor, 4 cm away
+    r = _reach(bed, end)
+    assert r.wall_moved == 0 and r.floor_moved == 0
+    r = _reach(bed, end, intruder=bed.pos[mid_floor] + (0.0, d))  # an intruder that ends beside the floor grain
+    assert r.wall_moved == 0 and r.floor_moved == 1
