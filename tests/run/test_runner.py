@@ -1,6 +1,9 @@
 """The runner's loop on a fake engine: sampling clock, observer order and intervals,
 which samples read the bed, stop reasons, and finish() after an error."""
 
+import os
+import signal
+
 import numpy as np
 import pytest
 
@@ -105,3 +108,52 @@ def test_finish_is_called_when_an_observer_raises():
     with pytest.raises(RuntimeError, match="boom"):
         run(eng, [a, bad], t_max_s=1.0, sample_hz=1000.0)
     assert a.finished is not None and a.finished.step == 20 and bad.finished is not None
+
+
+class SwallowingEngine(FakeEngine):
+    """A signal comes during the step, inside code that drops every exception (as cffi drops
+    one raised in a Chipmunk callback such as a per-bead rod's velocity_func)."""
+
+    def __init__(self, sig, at_step):
+        super().__init__()
+        self.sig, self.at_step = sig, at_step
+
+    def step(self, n=1):
+        if self.steps == self.at_step:
+            os.kill(os.getpid(), self.sig)
+            try:
+                for _ in range(100_000):  # a Python handler runs (and raises) in here
+                    pass
+            except BaseException:  # noqa: BLE001 - what cffi does
+                pass
+        super().step(n)
+
+
+def _raise(signum, frame):
+    raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_inside_a_step_that_drops_exceptions_still_stops_the_run(sig):
+    handler = signal.default_int_handler if sig == signal.SIGINT else _raise
+    old = signal.signal(sig, handler)
+    try:
+        eng, log = SwallowingEngine(sig, at_step=50), []
+        obs = Log("a", log)
+        with pytest.raises(KeyboardInterrupt):
+            run(eng, [obs], t_max_s=1.0, sample_hz=1000.0)
+        assert eng.steps == 60  # stopped after the step the signal came in: 50 + one sample of 10
+        assert obs.finished is not None  # observers finish (what was asked to be written is kept)
+        assert signal.getsignal(sig) is handler  # the handler is given back
+    finally:
+        signal.signal(sig, old)
+
+
+def test_an_ignored_signal_stays_ignored_during_a_run():
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # a sweep worker's Ctrl-C: the parent stops it
+    try:
+        eng = SwallowingEngine(signal.SIGINT, at_step=50)
+        out = run(eng, [Log("a", [])], t_max_s=0.02, sample_hz=1000.0)
+        assert out.reason == "t_max" and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, old)
