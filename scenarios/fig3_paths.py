@@ -1,10 +1,12 @@
 """Figure 3: paths of the tip, centre and tail of rigid and flexible rods for several N (H0 = 0.15 m).
 
     python scenarios/fig3_paths.py [--quick] [--out DIR] [--ns 3,5,10,15,20,30] [--seeds 1] [--workers 2 | --scheduler ADDRESS]
-                                   [--dt S] [--width M --depth M]
+                                   [--dt S] [--width M --depth M] [--from-csv CSV ...]
 
 Runs through pymgran's sweep (rigid and flexible x N x seeds, kept run folders)
-and reads each run's track.csv. Writes into renders/fig3_paths/ (or --out):
+and reads each run's track.csv; ``--from-csv`` (repeatable) instead draws the rods
+of sweep tables already made, with their kept runs (e.g. fig5_depth_vs_n.csv): those
+at the chosen N, seeds 0 .. --seeds - 1 and H0, nothing run. Writes into renders/fig3_paths/ (or --out):
 
 - fig3_paths.toml, fig3_paths.csv, fig3_paths_runs/: the sweep's spec, table and runs;
 - fig3_paths_long.csv: kind, n, seed, t_s, point (tip | centre | tail), x_m
@@ -29,11 +31,28 @@ LONG_COLUMNS = ("kind", "n", "seed", "t_s", "point", "x_m", "depth_m")
 def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
     study.add_size_options(ap, "rod lengths N", NS, QUICK_NS, 1, 1)
+    study.add_from_csv(ap)
     a, out, ns, n_seeds, cell, dt, t0 = study.start(ap, argv, __file__)
-    grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0], "bed.seed": study.seeds(n_seeds)}
-    rows, runs, failed = study.run_sweep(
-        out, "fig3_paths", a.quick, grid, a.workers, dt_s=dt, cell=cell, scheduler=a.scheduler
-    )
+    seeds = study.seeds(n_seeds)
+    if a.from_csv:
+        rows, failed = study.rows_from_csvs(a.from_csv), 0
+        rows = [
+            r
+            for r in rows
+            if r["intruder"] in study.KINDS
+            and int(r["n"]) in ns
+            and int(r["seed"]) in seeds
+            and abs(float(r["h0_m"]) - a.h0) < 1e-9
+        ]
+        if not rows:
+            raise SystemExit(f"--from-csv: no rod runs at N in {ns}, seeds {seeds}, H0 {a.h0:g} m in those tables")
+        ns = sorted({int(r["n"]) for r in rows})
+    else:
+        grid = {"intruder.kind": list(study.KINDS), "intruder.n": ns, "drop.h0_m": [a.h0], "bed.seed": seeds}
+        rows, runs, failed = study.run_sweep(
+            out, "fig3_paths", a.quick, grid, a.workers, dt_s=dt, cell=cell, scheduler=a.scheduler
+        )
+        rows = [{**r, "run_dir": runs / r["scene_hash"]} for r in rows]
 
     long_rows = []
     fig, axes = plt.subplots(1, len(study.KINDS), figsize=(8, 6), sharex=True, sharey=True, squeeze=False)
@@ -41,7 +60,7 @@ def main(argv=None) -> int:
     for ax, kind in zip(axes[0], study.KINDS):
         for r in sorted((r for r in rows if r["intruder"] == kind), key=lambda r: (int(r["n"]), int(r["seed"]))):
             n, seed = int(r["n"]), int(r["seed"])
-            run_dir = runs / r["scene_hash"]
+            run_dir = r["run_dir"]
             scene = study.read_result(run_dir)["scene"]
             x0 = 0.5 * scene["cell"]["width_m"] + scene["intruder"]["offset_m"]  # the release line
             surface = float(r["surface_y_m"])
@@ -73,7 +92,7 @@ def main(argv=None) -> int:
     axes[0][-1].legend(loc="lower right", fontsize=8)
     png = study.save_figure(fig, out / "fig3.png", dpi=150, quick=a.quick)
     long_csv = study.write_csv(out / "fig3_paths_long.csv", long_rows, LONG_COLUMNS)
-    study.done(__file__, t0, [long_csv, png, out / "fig3_paths.csv"])
+    study.done(__file__, t0, [long_csv, png] + ([] if a.from_csv else [out / "fig3_paths.csv"]))
     return 1 if failed else 0
 
 

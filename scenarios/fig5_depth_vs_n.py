@@ -1,11 +1,12 @@
 """Figure 5: final depth y_F against N for rigid rods, flexible rods and granular jets (H0 = 0.15 m).
 
     python scenarios/fig5_depth_vs_n.py [--quick] [--out DIR] [--ns 1,2,3,5,7,10,15,20,30] [--seeds 5]
-                                        [--h0 0.15] [--workers 2 | --scheduler ADDRESS] [--dt S] [--from-csv CSV]
+                                        [--h0 0.15] [--workers 2 | --scheduler ADDRESS] [--dt S] [--from-csv CSV ...]
                                         [--width M --depth M]
 
 Runs through pymgran's sweep (kind x N x bed seeds; interrupted, it resumes);
-``--from-csv`` summarises and draws the ok rows of a sweep table already made instead:
+``--from-csv`` summarises and draws the ok rows of a sweep table already made instead
+(repeated, the tables combined: e.g. the default bed's short rods and a wider bed's long ones):
 rods of N beads, and jets of N loose beads in one column (N x 1), each point
 the mean and standard deviation over the seeds (the study's five runs). Each
 kind is fitted with y_F = A (1 - exp(-N / N*)) by scipy's curve_fit on the
@@ -151,14 +152,12 @@ def draw(ax, summary, fits, kinds, n_max, *, label=True):
 
 def main(argv=None) -> int:
     ap = study.parser(__doc__, dt=True, cell=True, scheduler=True)
-    ap.add_argument("--from-csv", metavar="CSV", help="summarise and draw this sweep table's ok rows; run nothing")
+    study.add_from_csv(ap)
     study.add_size_options(ap, "sizes N", NS, QUICK_NS, 5, 1)
     a, out, ns, n_seeds, cell, dt, t0 = study.start(ap, argv, __file__)
     seeds = study.seeds(n_seeds)
     if a.from_csv:
-        from pymgran.study.sweep import read_rows
-
-        rows, failed = [r for r in read_rows(a.from_csv) if r["status"] == "ok"], 0
+        rows, failed = study.rows_from_csvs(a.from_csv), 0
         ns = sorted({size_of(r) for r in rows}) or ns
         seeds = sorted({r["seed"] for r in rows})
     else:

@@ -1,8 +1,7 @@
 """Shared settings and helpers of the study's figure scripts (scenarios/fig*.py, rotation_stats.py).
 
-The figure bed is 0.25 m wide and 0.25 m deep: the package's default 0.15 m bed
-is too shallow (a rigid N = 15 rod reaches its floor). Everything else is the
-package's default Scene: calibrated materials, accurate pymunk numerics,
+The figure bed is the package's default one (Cell.width_m x Bed.depth_m).
+Everything else is the package's default Scene: calibrated materials, accurate pymunk numerics,
 t_max 2 s with stop at rest. Nothing here is tuned to any figure.
 
 ``--quick`` is a smoke test of a script, not a result: a 0.10 m x 0.08 m bed,
@@ -241,6 +240,34 @@ def run_sweep(
             f"(reached_floor in {csv_path.name})"
         )
     return [r for r in rows if r["status"] == "ok"], csv_path.with_name(csv_path.stem + "_runs"), len(bad)
+
+
+def add_from_csv(ap) -> None:
+    """--from-csv: draw from sweep tables already made (repeatable) instead of running."""
+    ap.add_argument(
+        "--from-csv",
+        metavar="CSV",
+        action="append",
+        help="summarise and draw the ok rows of this sweep table (its runs beside it in CSV_runs/); "
+        "repeat it to combine tables (e.g. two beds); run nothing",
+    )
+
+
+def rows_from_csvs(paths) -> list[dict]:
+    """The ok rows of the sweep tables at paths, each with "run_dir": its kept run folder
+    (<table>_runs/<scene hash>); a scene in two tables counts once (the first)."""
+    from pymgran.study.sweep import read_rows
+
+    rows, seen = [], set()
+    for path in map(Path, paths):
+        if not path.is_file():
+            raise SystemExit(f"--from-csv: no sweep table at {path}")
+        runs = path.with_name(path.stem + "_runs")
+        for r in read_rows(path):
+            if r["status"] == "ok" and r["scene_hash"] not in seen:
+                seen.add(r["scene_hash"])
+                rows.append({**r, "run_dir": runs / r["scene_hash"]})
+    return rows
 
 
 def read_track(run_dir) -> dict:

@@ -102,6 +102,12 @@ def test_fig3_paths(tmp_path):
     _, sweep_rows = read_csv(out / "fig3_paths.csv")
     assert len(sweep_rows) == 4 and all(r["status"] == "ok" for r in sweep_rows)
     assert_picture(out / "fig3.png")
+    # --from-csv draws the same paths from the table and its kept runs, running nothing;
+    # --ns picks among them
+    again = tmp_path / "again"
+    run_script("fig3_paths", again, "--from-csv", str(out / "fig3_paths.csv"), "--ns", "15")
+    _, again_rows = read_csv(again / "fig3_paths_long.csv")
+    assert again_rows == [r for r in rows if r["n"] == "15"] and not (again / "fig3_paths.csv").exists()
 
 
 def test_fig4_jet(tmp_path):

@@ -81,3 +81,14 @@ def test_dt_refused_with_quick(script, tmp_path):
     with pytest.raises(SystemExit, match=r"^--dt does not go with --quick"):
         main(["--quick", "--dt", "1e-4", "--out", str(tmp_path / "out")])
     assert not (tmp_path / "out").exists()
+
+
+def test_rows_from_csvs_combines_tables_once_per_scene_with_their_run_folders(tmp_path):
+    a, b = tmp_path / "a.csv", tmp_path / "wide.csv"
+    a.write_text("scene_hash,status,n\nh1,ok,1\nh2,error,2\n")
+    b.write_text("scene_hash,status,n\nh1,ok,99\nh3,ok,30\n")
+    rows = study.rows_from_csvs([a, b])
+    assert [(r["scene_hash"], r["n"]) for r in rows] == [("h1", "1"), ("h3", "30")]  # failed rows and repeats out
+    assert rows[0]["run_dir"] == tmp_path / "a_runs" / "h1" and rows[1]["run_dir"] == tmp_path / "wide_runs" / "h3"
+    with pytest.raises(SystemExit, match=r"^--from-csv: no sweep table at .*missing.csv$"):
+        study.rows_from_csvs([tmp_path / "missing.csv"])
