@@ -20,8 +20,11 @@ Writes into renders/fig5_depth_vs_n/ (or --out):
 - fig5_depth_vs_n.toml, fig5_depth_vs_n.csv (the sweep's table, one row per run);
 - fig5_summary.csv: kind, n, runs, yf_mean_m, yf_std_m (population std), yf_sem_m (standard
   error of the mean, sample std / sqrt(runs)), tilt_mean_deg (rods), creep_max_m_s (the largest
-  rest_speed_m_s: bead displacement over the last rest window / the window), and the counts
-  at_rest, reached_floor, reached_wall;
+  rest_speed_m_s: bead displacement over the last rest window / the window), the counts
+  at_rest, reached_floor, reached_wall, and for jets of N >= 2 spread_ratio_mean and
+  spread_ratio_sem: the final horizontal over vertical spread of the beads (track.csv's
+  spread_x_m / spread_y_m, standard deviations of the bead centres), mean and standard error
+  over the runs: > 1 is a jet ended wider than tall (the study's layer), ~0 a standing column;
 - fig5_fits.csv: kind, a_m, a_err_m, n_star, n_star_err, rms_m, runs, reached_floor;
 - fig5.png: y_F (cm) against N, mean +- standard error, the fits; an inset for the jets.
 """
@@ -50,6 +53,8 @@ SUMMARY_COLUMNS = (
     "at_rest",
     "reached_floor",
     "reached_wall",
+    "spread_ratio_mean",
+    "spread_ratio_sem",
 )
 FIT_COLUMNS = ("kind", "a_m", "a_err_m", "n_star", "n_star_err", "rms_m", "runs", "reached_floor")
 
@@ -67,8 +72,26 @@ def size_of(row) -> int:
     return int(row["rows"]) * int(row["columns"]) if row["intruder"] == "jet" else int(row["n"])
 
 
+def spread_ratio(row) -> float:
+    """A jet's final horizontal / vertical spread of its beads (NaN for one bead or a rod)."""
+    if row["intruder"] != "jet" or size_of(row) < 2:
+        return np.nan
+    track = study.read_track(row["run_dir"])
+    return float(track["spread_x_m"][-1] / track["spread_y_m"][-1])
+
+
+def mean_sem(values) -> tuple[float, float]:
+    """The mean and standard error (sample std / sqrt(count)) of the finite values (NaN if none)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return np.nan, np.nan
+    return float(v.mean()), float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else np.nan
+
+
 def summarise(rows):
-    """Per (kind, N): the mean and std over seeds; per kind: the fit."""
+    """Per (kind, N): the mean and std over seeds; per kind: the fit. Each row carries
+    "run_dir", its kept run folder (for the jets' spreads)."""
     summary, fits = [], []
     for kind in KINDS:
         mine = [r for r in rows if r["intruder"] == kind]
@@ -89,10 +112,12 @@ def summarise(rows):
             ]
         )
         creep = np.array([float(r["rest_speed_m_s"]) if r.get("rest_speed_m_s") else np.nan for r in mine])
+        ratio = np.array([spread_ratio(r) for r in mine])
         for k in sorted(set(n.tolist())):
             sel = n == k
             runs = int(sel.sum())
             sem = y[sel].std(ddof=1) / np.sqrt(runs) if runs > 1 else np.nan
+            ratio_mean, ratio_sem = mean_sem(ratio[sel])
             summary.append(
                 {
                     "kind": kind,
@@ -106,6 +131,8 @@ def summarise(rows):
                     "at_rest": int(rest[sel].sum()),
                     "reached_floor": int(floor[sel].sum()),
                     "reached_wall": int(wall[sel].sum()),
+                    "spread_ratio_mean": ratio_mean,
+                    "spread_ratio_sem": ratio_sem,
                 }
             )
         fits.append({"kind": kind, **fit_saturation(n, y), "reached_floor": int(floor.sum())})
@@ -162,9 +189,10 @@ def main(argv=None) -> int:
         seeds = sorted({r["seed"] for r in rows})
     else:
         grid, cases = sweep_spec(ns, seeds, a.h0)
-        rows, _, failed = study.run_sweep(
+        rows, runs, failed = study.run_sweep(
             out, "fig5_depth_vs_n", a.quick, grid, a.workers, cases=cases, dt_s=dt, cell=cell, scheduler=a.scheduler
         )
+        rows = [{**r, "run_dir": runs / r["scene_hash"]} for r in rows]
     summary, fits = summarise(rows)
 
     # the jets also on their own scale, beside the main panel (the study's inset)
@@ -192,6 +220,7 @@ def main(argv=None) -> int:
             f"  {r['kind']:8s} N = {r['n']:2d}: y_F = {100 * r['yf_mean_m']:5.2f} +- {100 * r['yf_sem_m']:.2f} cm "
             f"({r['runs']} runs), tilt {r['tilt_mean_deg']:.0f} deg, creep <= {1000 * r['creep_max_m_s']:.3f} mm/s, "
             f"at rest {r['at_rest']}, floor {r['reached_floor']}, wall {r['reached_wall']}"
+            + (f", spread x/y {r['spread_ratio_mean']:.2f}" if np.isfinite(r["spread_ratio_mean"]) else "")
         )
     for f in fits:
         print(

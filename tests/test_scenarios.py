@@ -195,12 +195,23 @@ def test_fig5_depth_vs_n(tmp_path):
             "at_rest",
             "reached_floor",
             "reached_wall",
+            "spread_ratio_mean",
+            "spread_ratio_sem",
         ]
         and len(summary) == 9
     )
     for r in summary:  # the standard error is the sample std over sqrt(runs); a rod's tilt lies in 0-90
         assert r["runs"] == "1" or float(r["yf_sem_m"]) > 0
         assert r["kind"] == "jet" or 0 <= float(r["tilt_mean_deg"]) <= 90
+        # a jet's final spread x / y: from its own track (a column of one bead has none)
+        if r["kind"] == "jet" and r["n"] != "1":
+            jet = next(j for j in rows if j["intruder"] == "jet" and j["rows"] == r["n"])
+            track = np.genfromtxt(
+                out / "fig5_depth_vs_n_runs" / jet["scene_hash"] / "track.csv", delimiter=",", names=True
+            )
+            assert float(r["spread_ratio_mean"]) == pytest.approx(track["spread_x_m"][-1] / track["spread_y_m"][-1])
+        else:
+            assert r["spread_ratio_mean"] == "nan"
     cols, fits = read_csv(out / "fig5_fits.csv")
     assert cols == ["kind", "a_m", "a_err_m", "n_star", "n_star_err", "rms_m", "runs", "reached_floor"]
     assert [f["kind"] for f in fits] == ["rigid", "flexible", "jet"]
